@@ -1,0 +1,78 @@
+#include "sim/batch.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace qmp::sim {
+
+BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t seed)
+    : spec_(std::move(spec)), task_(std::move(task_of_instance)), seed_(seed) {
+  if (spec_.obs_dim <= 0 || spec_.act_dim <= 0 || spec_.n_task <= 0 || spec_.max_episode_steps <= 0)
+    throw std::invalid_argument("BatchEnv '" + spec_.name + "': obs_dim, act_dim, n_task and max_episode_steps must be positive");
+  if (task_.empty()) throw std::invalid_argument("BatchEnv '" + spec_.name + "': n_env must be at least 1");
+  for (size_t i = 0; i < task_.size(); ++i)
+    if (task_[i] < 0 || task_[i] >= spec_.n_task)
+      throw std::invalid_argument("BatchEnv '" + spec_.name + "': instance " + std::to_string(i) + " has task " +
+                                  std::to_string(task_[i]) + ", expected 0.." + std::to_string(spec_.n_task - 1));
+  const size_t n = task_.size();
+  obs_.assign(n * spec_.obs_dim, 0.0f);
+  final_obs_.assign(n * spec_.obs_dim, 0.0f);
+  reward_.assign(n, 0.0f);
+  terminated_.assign(n, 0);
+  truncated_.assign(n, 0);
+  success_.assign(n, 0);
+  invalid_.assign(n, 0);
+  elapsed_.assign(n, 0);
+  done_mask_.assign(n, 0);
+  rng_.resize(n);
+  for (size_t i = 0; i < n; ++i)
+    rng_[i] = kernels::RngStream(seed_, kernels::make_stream(static_cast<uint32_t>(RngDomain::kEnvInstance), static_cast<uint32_t>(i)));
+}
+
+void BatchEnv::reset_all() {
+  std::vector<uint8_t> all(task_.size(), 1);
+  reset(all);
+}
+
+void BatchEnv::reset(std::span<const uint8_t> mask) {
+  if (mask.size() != task_.size())
+    throw std::invalid_argument("BatchEnv::reset: mask has " + std::to_string(mask.size()) + " entries, expected n_env = " +
+                                std::to_string(task_.size()));
+  for (size_t i = 0; i < mask.size(); ++i)
+    if (mask[i]) elapsed_[i] = 0;
+  reset_instances(mask);
+}
+
+void BatchEnv::step(const float* actions) {
+  physics_step(actions);
+  const int n = n_env();
+  const int d = spec_.obs_dim;
+  bool any_done = false;
+  for (int i = 0; i < n; ++i) {
+    bool finite = std::isfinite(reward_[i]);
+    const float* o = obs_.data() + static_cast<size_t>(i) * d;
+    for (int k = 0; k < d; ++k) finite = finite && std::isfinite(o[k]);
+    invalid_[i] = !finite;
+    if (!finite) {
+      ++blowup_count_;
+      terminated_[i] = 0;
+      success_[i] = 0;
+      reward_[i] = 0.0f;
+    }
+    ++elapsed_[i];
+    truncated_[i] = finite && !terminated_[i] && elapsed_[i] >= spec_.max_episode_steps;
+    done_mask_[i] = terminated_[i] | truncated_[i] | invalid_[i];
+    any_done |= done_mask_[i] != 0;
+  }
+  final_obs_ = obs_;
+  if (any_done) reset(done_mask_);
+}
+
+std::vector<int> round_robin_tasks(int n_env, int n_task) {
+  std::vector<int> t(n_env);
+  for (int i = 0; i < n_env; ++i) t[i] = i % n_task;
+  return t;
+}
+
+}  // namespace qmp::sim

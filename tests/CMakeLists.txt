@@ -1,0 +1,32 @@
+# tests/ mirrors the source tree: one GoogleTest binary per layer. Files named *_mujoco_test.cpp
+# compare against MuJoCo and are built only when libmujoco-dev is found.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(qmp_layer_tests layer)
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/*_test.cpp)
+  list(FILTER srcs EXCLUDE REGEX "_mujoco_test\\.cpp$")
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(qmp_test_${layer} ${srcs})
+  target_link_libraries(qmp_test_${layer} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_compile_definitions(qmp_test_${layer} PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                                        QMP_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(qmp_test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+qmp_layer_tests(kernels qmp_kernels)
+qmp_layer_tests(sim qmp_sim)
+qmp_layer_tests(rl qmp_rl)
+qmp_layer_tests(tools qmp_rl)
+
+if(QMP_HAVE_MUJOCO)
+  file(GLOB_RECURSE mj_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_mujoco_test.cpp)
+  if(mj_srcs)
+    add_executable(qmp_test_mujoco ${mj_srcs})
+    target_link_libraries(qmp_test_mujoco PRIVATE qmp_sim qmp_mujoco GTest::gtest GTest::gtest_main)
+    target_compile_definitions(qmp_test_mujoco PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    gtest_discover_tests(qmp_test_mujoco DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
+endif()

@@ -1,0 +1,7 @@
+# tools/: the qmp command-line binary (one file per subcommand) and scripts.
+file(GLOB QMP_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/qmp/*.cpp)
+add_executable(qmp ${QMP_CLI_SOURCES})
+target_link_libraries(qmp PRIVATE qmp_rl qmp_sim qmp_kernels CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_include_directories(qmp PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(qmp PRIVATE QMP_VERSION_STRING="${PROJECT_VERSION}")
+set_target_properties(qmp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

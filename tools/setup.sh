@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Installs, from Debian's packages, whatever qmp's build, tests and peer benchmarks need and
+# the machine lacks. Does nothing (and needs no network) when everything is present.
+#
+#   tools/setup.sh            build + test deps, and the reference peers (MuJoCo, libtorch)
+#   QMP_NO_PEERS=1 tools/setup.sh   build + test deps only
+set -euo pipefail
+
+build_pkgs=(
+  build-essential cmake ninja-build pkg-config
+  libeigen3-dev        # Eigen 3.4: dense products
+  libbox2d-dev         # Box2D 2.4: maze physics
+  libgtest-dev libgmock-dev
+  libbenchmark-dev     # Google Benchmark
+  libcli11-dev         # the qmp command line
+  libtomlplusplus-dev  # configs and maze layouts
+  nlohmann-json3-dev   # summary.json, eval --json
+  libfmt-dev
+  libpugixml-dev       # MJCF models
+  python3-matplotlib   # tools/plot_runs.py (Debian's /usr/bin/python3)
+)
+# References, not runtime dependencies: the build uses them only when found.
+peer_pkgs=(libmujoco-dev libtorch-dev python3-torch)
+
+wanted=("${build_pkgs[@]}")
+if [[ "${QMP_NO_PEERS:-0}" != 1 ]]; then wanted+=("${peer_pkgs[@]}"); fi
+
+missing=()
+for p in "${wanted[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  exit 0
+fi
+
+echo "setup: installing ${missing[*]}" >&2
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO=sudo; fi
+export DEBIAN_FRONTEND=noninteractive
+# A fresh machine may have empty package lists.
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "setup: done" >&2
