@@ -1,0 +1,46 @@
+#include "sim/registry.hpp"
+
+#include <stdexcept>
+
+namespace qmp::sim {
+
+// Each family's registration function lives beside its env; add one line here per family.
+// (Declared here rather than in headers so that registry.cpp is the single list.)
+
+const std::vector<EnvFamily>& env_families() {
+  static const std::vector<EnvFamily> families = [] {
+    std::vector<EnvFamily> f;
+    return f;
+  }();
+  return families;
+}
+
+const EnvFamily& find_env_family(const std::string& name) {
+  std::string known;
+  for (const EnvFamily& f : env_families()) {
+    if (f.name == name) return f;
+    known += (known.empty() ? "" : ", ") + f.name;
+  }
+  throw std::invalid_argument("unknown env '" + name + "' (expected one of: " + known + ")");
+}
+
+namespace {
+class RandomPolicy final : public BatchPolicy {
+ public:
+  explicit RandomPolicy(uint64_t seed) : seed_(seed) {}
+  void act(const BatchEnv& env, float* actions) override {
+    // One block of draws per step, addressed by the step count: reproducible for any threads.
+    const size_t n = static_cast<size_t>(env.act_dim()) * env.n_env();
+    counter_ = kernels::fill_uniform(actions, n, -1.0f, 1.0f, seed_,
+                                     kernels::make_stream(static_cast<uint32_t>(RngDomain::kPolicy), 0xFFFFu), counter_);
+  }
+
+ private:
+  uint64_t seed_;
+  uint64_t counter_ = 0;
+};
+}  // namespace
+
+std::unique_ptr<BatchPolicy> make_random_policy(uint64_t seed) { return std::make_unique<RandomPolicy>(seed); }
+
+}  // namespace qmp::sim
