@@ -11,6 +11,7 @@ function(qmp_layer_tests layer)
   endif()
   add_executable(qmp_test_${layer} ${srcs})
   target_link_libraries(qmp_test_${layer} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_include_directories(qmp_test_${layer} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(qmp_test_${layer} PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                         QMP_BINARY_DIR="${PROJECT_BINARY_DIR}")
   gtest_discover_tests(qmp_test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -19,9 +19,9 @@ double peak_gflops(int threads) { return qmp::kernels::fma_peak_gflops(threads);
 
 void report_flops(benchmark::State& state, double flops_per_iter, int threads) {
   const double total = flops_per_iter * static_cast<double>(state.iterations());
-  state.counters["GFLOP/s"] = benchmark::Counter(total * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP"] = benchmark::Counter(total * 1e-9, benchmark::Counter::kIsRate);
   // kIsRate divides by the elapsed seconds: (flops / peak_flops_per_s * 100) / s = percent.
-  state.counters["pct_peak"] =
+  state.counters["peak_pct"] =
       benchmark::Counter(total * 1e-9 / peak_gflops(threads) * 100.0, benchmark::Counter::kIsRate);
 }
 

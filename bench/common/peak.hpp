@@ -12,7 +12,8 @@ void record_machine_context();
 // Peak (GFLOP/s) measured in this run for `threads` threads.
 double peak_gflops(int threads);
 
-// Sets counters GFLOP/s and pct_peak (of the `threads`-thread peak) from flops per iteration.
+// Sets the rate counters GFLOP (shown as GFLOP/s) and peak_pct (percent of the `threads`-thread
+// FMA peak measured in this run, shown with a "/s" suffix that Google Benchmark adds to rates).
 void report_flops(benchmark::State& state, double flops_per_iter, int threads);
 
 // Runs `threads` OpenMP threads for the body of a benchmark; restores the previous count.

@@ -1,0 +1,119 @@
+#include "kernels/linear.hpp"
+
+#include <cmath>
+
+#include "kernels/dense.hpp"
+
+namespace qmp::kernels {
+
+template <class T>
+void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
+                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B) {
+  configure_eigen();
+  auto y = map(Y, out, B, ld_y);
+  // Bias first, then accumulate the product into it: one pass over Y instead of two.
+  const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> bias(b, out);
+  for (ptrdiff_t j = 0; j < B; ++j) y.col(j) = bias;
+  y.noalias() += cmap(W, out, in, ld_w) * cmap(X, in, B, ld_x);
+}
+
+template <class T>
+void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
+                     const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in, ptrdiff_t B,
+                     T beta) {
+  configure_eigen();
+  auto dy = cmap(dY, out, B, ld_dy);
+  auto dw = map(dW, out, in, ld_dw);
+  Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> dbias(db, out);
+  if (beta == T(0)) {
+    dw.noalias() = dy * cmap(X, in, B, ld_x).transpose();
+    dbias.noalias() = dy.rowwise().sum();
+  } else {
+    if (beta != T(1)) {
+      dw *= beta;
+      dbias *= beta;
+    }
+    dw.noalias() += dy * cmap(X, in, B, ld_x).transpose();
+    dbias.noalias() += dy.rowwise().sum();
+  }
+  if (dX) map(dX, in, B, ld_dx).noalias() = cmap(W, out, in, ld_w).transpose() * dy;
+}
+
+template <class T>
+void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f) {
+  if (f == Activation::kIdentity) return;
+  for (ptrdiff_t j = 0; j < B; ++j) {
+    T* a = A + j * ld;
+    if (f == Activation::kTanh) {
+      auto col = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>(a, rows);
+      col = col.tanh();  // Eigen's vectorised rational tanh for float
+    } else {
+      for (ptrdiff_t i = 0; i < rows; ++i) a[i] = a[i] > T(0) ? a[i] : T(0);
+    }
+  }
+}
+
+template <class T>
+void activation_backward(T* dA, ptrdiff_t ld_d, const T* A, ptrdiff_t ld_a, ptrdiff_t rows, ptrdiff_t B, Activation f) {
+  if (f == Activation::kIdentity) return;
+  for (ptrdiff_t j = 0; j < B; ++j) {
+    T* d = dA + j * ld_d;
+    const T* a = A + j * ld_a;
+    if (f == Activation::kTanh) {
+      for (ptrdiff_t i = 0; i < rows; ++i) d[i] *= T(1) - a[i] * a[i];
+    } else {
+      for (ptrdiff_t i = 0; i < rows; ++i) d[i] = a[i] > T(0) ? d[i] : T(0);
+    }
+  }
+}
+
+template <class T>
+void linear_forward_ref(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
+                        ptrdiff_t out, ptrdiff_t in, ptrdiff_t B) {
+  for (ptrdiff_t j = 0; j < B; ++j)
+    for (ptrdiff_t o = 0; o < out; ++o) {
+      double s = b[o];
+      for (ptrdiff_t k = 0; k < in; ++k) s += double(W[o + k * ld_w]) * double(X[k + j * ld_x]);
+      Y[o + j * ld_y] = T(s);
+    }
+}
+
+template <class T>
+void linear_backward_ref(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
+                         const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in,
+                         ptrdiff_t B, T beta) {
+  for (ptrdiff_t o = 0; o < out; ++o) {
+    double sb = 0;
+    for (ptrdiff_t j = 0; j < B; ++j) sb += dY[o + j * ld_dy];
+    db[o] = T(double(beta) * db[o] + sb);
+    for (ptrdiff_t k = 0; k < in; ++k) {
+      double s = 0;
+      for (ptrdiff_t j = 0; j < B; ++j) s += double(dY[o + j * ld_dy]) * double(X[k + j * ld_x]);
+      dW[o + k * ld_dw] = T(double(beta) * dW[o + k * ld_dw] + s);
+    }
+  }
+  if (!dX) return;
+  for (ptrdiff_t j = 0; j < B; ++j)
+    for (ptrdiff_t k = 0; k < in; ++k) {
+      double s = 0;
+      for (ptrdiff_t o = 0; o < out; ++o) s += double(W[o + k * ld_w]) * double(dY[o + j * ld_dy]);
+      dX[k + j * ld_dx] = T(s);
+    }
+}
+
+#define QMP_INSTANTIATE_LINEAR(T)                                                                                     \
+  template void linear_forward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,       \
+                                  ptrdiff_t, ptrdiff_t);                                                               \
+  template void linear_backward<T>(T*, ptrdiff_t, T*, ptrdiff_t, T*, const T*, ptrdiff_t, const T*, ptrdiff_t,       \
+                                   const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, T);                           \
+  template void activation_forward<T>(T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);                               \
+  template void activation_backward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);         \
+  template void linear_forward_ref<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,   \
+                                      ptrdiff_t, ptrdiff_t);                                                           \
+  template void linear_backward_ref<T>(T*, ptrdiff_t, T*, ptrdiff_t, T*, const T*, ptrdiff_t, const T*, ptrdiff_t,   \
+                                       const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, T);
+QMP_INSTANTIATE_LINEAR(float)
+QMP_INSTANTIATE_LINEAR(double)
+#undef QMP_INSTANTIATE_LINEAR
+
+}  // namespace qmp::kernels

@@ -1,0 +1,44 @@
+// A fully connected layer and its activations, forward and backward, on column-major blocks
+// with the batch in columns:
+//   X (in x B), W (out x in), b (out), Y (out x B).
+// Each fast kernel (Eigen products) has a plain-loop `_ref` twin; tests compare the two, and
+// the twins are templates so gradients can be checked against finite differences in double.
+#pragma once
+
+#include <cstddef>
+
+namespace qmp::kernels {
+
+enum class Activation { kIdentity, kTanh, kRelu };
+
+// Y = W X + b 1^T.   Y: (out x B) ld_y; W: (out x in) ld_w; X: (in x B) ld_x; b: (out)
+template <class T>
+void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
+                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B);
+
+// dW = beta dW + dY X^T;  db = beta db + dY 1;  dX = W^T dY (skipped when dX is null).
+// beta = 0 overwrites, beta = 1 accumulates (a trunk shared by several heads).
+template <class T>
+void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
+                     const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in, ptrdiff_t B,
+                     T beta);
+
+// In place: A = f(A) on the (rows x B) block.
+template <class T>
+void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f);
+
+// In place: dA = dA * f'(.) where f' is computed from the activation's output A
+// (tanh' = 1 - A^2, relu' = [A > 0]).
+template <class T>
+void activation_backward(T* dA, ptrdiff_t ld_d, const T* A, ptrdiff_t ld_a, ptrdiff_t rows, ptrdiff_t B, Activation f);
+
+// ---- reference twins: triple loops, no Eigen -------------------------------------------
+template <class T>
+void linear_forward_ref(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
+                        ptrdiff_t out, ptrdiff_t in, ptrdiff_t B);
+template <class T>
+void linear_backward_ref(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
+                         const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in,
+                         ptrdiff_t B, T beta);
+
+}  // namespace qmp::kernels
