@@ -1,8 +1,10 @@
 #include "kernels/linear.hpp"
 
 #include <cmath>
+#include <type_traits>
 
 #include "kernels/dense.hpp"
+#include "kernels/gemm.hpp"
 
 namespace qmp::kernels {
 
@@ -14,7 +16,10 @@ void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b
   // Bias first, then accumulate the product into it: one pass over Y instead of two.
   const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> bias(b, out);
   for (ptrdiff_t j = 0; j < B; ++j) y.col(j) = bias;
-  y.noalias() += cmap(W, out, in, ld_w) * cmap(X, in, B, ld_x);
+  if constexpr (std::is_same_v<T, float>)
+    sgemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 1.0f, Y, ld_y);
+  else
+    y.noalias() += cmap(W, out, in, ld_w) * cmap(X, in, B, ld_x);
 }
 
 template <class T>
@@ -25,6 +30,14 @@ void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, cons
   auto dy = cmap(dY, out, B, ld_dy);
   auto dw = map(dW, out, in, ld_dw);
   Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> dbias(db, out);
+  if constexpr (std::is_same_v<T, float>) {
+    // dW = dY X^T (X read transposed), dX = W^T dY (W read transposed).
+    sgemm(out, in, B, dY, 1, ld_dy, X, ld_x, 1, beta, dW, ld_dw);
+    if (beta == 0.0f) dbias.noalias() = dy.rowwise().sum();
+    else dbias = beta * dbias + dy.rowwise().sum();
+    if (dX) sgemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx);
+    return;
+  }
   if (beta == T(0)) {
     dw.noalias() = dy * cmap(X, in, B, ld_x).transpose();
     dbias.noalias() = dy.rowwise().sum();

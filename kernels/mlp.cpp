@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <type_traits>
 
 #include "kernels/dense.hpp"
+#include "kernels/gemm.hpp"
 #include "kernels/rng.hpp"
 
 namespace qmp::kernels {
@@ -92,7 +94,10 @@ void backward_impl(const Mlp& net, const T* params, T* grads, MlpWorkspace<T>& w
       else
         linear_backward(d_in, ld_d_in, dW, Wv.ld, db, d_out, ld_d, Wp, Wv.ld, in, ld_in, w[l + 1], w[l], B, beta);
     } else if (d_in) {
-      map(d_in, w[l], B, ld_d_in).noalias() = cmap(Wp, w[l + 1], w[l], Wv.ld).transpose() * cmap(d_out, w[l + 1], B, ld_d);
+      if constexpr (std::is_same_v<T, float>)
+        sgemm(w[l], B, w[l + 1], Wp, Wv.ld, 1, d_out, 1, ld_d, 0.0f, d_in, ld_d_in);
+      else
+        map(d_in, w[l], B, ld_d_in).noalias() = cmap(Wp, w[l + 1], w[l], Wv.ld).transpose() * cmap(d_out, w[l + 1], B, ld_d);
     }
     if (l > 0) {
       activation_backward(d_in, ld_d_in, in, ld_in, w[l], B, net.shape.hidden_activation);

@@ -8,6 +8,7 @@
 
 #include "common/peak.hpp"
 #include "kernels/dense.hpp"
+#include "kernels/gemm.hpp"
 #include "kernels/rng.hpp"
 
 namespace {
@@ -66,5 +67,36 @@ void BM_SgemmTenProducts(benchmark::State& state) {
   qmp::bench::report_flops(state, 2.0 * kN * kN * kN * kProducts, threads);
 }
 BENCHMARK(BM_SgemmTenProducts)->ArgNames({"threads", "ld"})->Args({1, 272})->Args({2, 256})->Args({2, 272})->UseRealTime();
+
+}  // namespace
+
+namespace {
+
+// qmp's packed AVX-512 kernel against Eigen on the three product forms a layer needs:
+// form 0: C = A B (forward), 1: C = A B^T (dW = dY X^T), 2: C = A^T B (dX = W^T dY).
+void BM_SgemmForms(benchmark::State& state) {
+  const int n = int(state.range(0)), form = int(state.range(1)), impl = int(state.range(2));
+  const int ld = int(qmp::kernels::padded_ld(n));
+  qmp::kernels::configure_eigen();
+  Operands op(n, n, n, ld);
+  auto A = cmap(op.a.data(), n, n, ld);
+  auto B = cmap(op.b.data(), n, n, ld);
+  auto C = map(op.c.data(), n, n, ld);
+  for (auto _ : state) {
+    if (impl == 0) {
+      if (form == 0) C.noalias() = A * B;
+      else if (form == 1) C.noalias() = A * B.transpose();
+      else C.noalias() = A.transpose() * B;
+    } else {
+      const ptrdiff_t rs_a = form == 2 ? ld : 1, cs_a = form == 2 ? 1 : ld;
+      const ptrdiff_t rs_b = form == 1 ? ld : 1, cs_b = form == 1 ? 1 : ld;
+      qmp::kernels::sgemm(n, n, n, op.a.data(), rs_a, cs_a, op.b.data(), rs_b, cs_b, 0.0f, op.c.data(), ld);
+    }
+    benchmark::DoNotOptimize(op.c.data());
+  }
+  qmp::bench::report_flops(state, 2.0 * n * n * n, 1);
+  state.SetLabel(impl == 0 ? "eigen" : "qmp");
+}
+BENCHMARK(BM_SgemmForms)->ArgNames({"n", "form", "impl"})->ArgsProduct({{256}, {0, 1, 2}, {0, 1}});
 
 }  // namespace

@@ -1,0 +1,277 @@
+#include "kernels/gemm.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cstring>
+#include <vector>
+
+#include "kernels/dense.hpp"
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
+namespace qmp::kernels {
+
+void sgemm_ref(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
+               ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc) {
+  for (ptrdiff_t j = 0; j < N; ++j)
+    for (ptrdiff_t i = 0; i < M; ++i) {
+      double s = 0;
+      for (ptrdiff_t k = 0; k < K; ++k) s += double(A[i * rs_a + k * cs_a]) * double(B[k * rs_b + j * cs_b]);
+      float& c = C[i + j * ldc];
+      c = beta == 0.0f ? float(s) : float(s + double(beta) * c);
+    }
+}
+
+namespace {
+// Eigen, for the shapes the packed kernel does not suit. Operands are mapped with a unit
+// inner stride (as the matrix or its transpose) so that Eigen can vectorise: a map with a
+// dynamic inner stride silently takes Eigen's scalar path.
+template <class AOp, class BOp>
+void eigen_product(const AOp& a, const BOp& b, float beta, float* C, ptrdiff_t M, ptrdiff_t N, ptrdiff_t ldc) {
+  auto c = map(C, M, N, ldc);
+  if (beta == 0.0f) {
+    c.noalias() = a * b;
+  } else {
+    if (beta != 1.0f) c *= beta;
+    c.noalias() += a * b;
+  }
+}
+
+template <class AOp>
+void eigen_product_b(const AOp& a, ptrdiff_t N, ptrdiff_t K, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b,
+                     float beta, float* C, ptrdiff_t M, ptrdiff_t ldc) {
+  using Stride = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
+  if (rs_b == 1) eigen_product(a, cmap(B, K, N, cs_b), beta, C, M, N, ldc);
+  else if (cs_b == 1) eigen_product(a, cmap(B, N, K, rs_b).transpose(), beta, C, M, N, ldc);
+  else eigen_product(a, Eigen::Map<const Mat<float>, Eigen::Unaligned, Stride>(B, K, N, Stride(cs_b, rs_b)), beta, C, M, N, ldc);
+}
+
+void sgemm_eigen(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
+                 ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc) {
+  configure_eigen();
+  using Stride = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
+  if (rs_a == 1) eigen_product_b(cmap(A, M, K, cs_a), N, K, B, rs_b, cs_b, beta, C, M, ldc);
+  else if (cs_a == 1) eigen_product_b(cmap(A, K, M, rs_a).transpose(), N, K, B, rs_b, cs_b, beta, C, M, ldc);
+  else eigen_product_b(Eigen::Map<const Mat<float>, Eigen::Unaligned, Stride>(A, M, K, Stride(cs_a, rs_a)), N, K, B, rs_b, cs_b, beta, C, M, ldc);
+}
+}  // namespace
+
+#if defined(__AVX512F__)
+
+bool sgemm_is_native() { return true; }
+
+namespace {
+
+constexpr int kMR = 32;   // rows of a micro-tile: two zmm vectors
+constexpr int kNR = 12;   // columns of a micro-tile: 24 accumulators + 2 A vectors + 1 broadcast
+constexpr ptrdiff_t kKC = 256;  // depth of a packed block: a 32 x 256 A panel is 32 KiB (L1)
+constexpr ptrdiff_t kMC = 256;  // rows of a packed A block: 256 x 256 floats = 256 KiB (L2)
+
+// Packs rows [i0, i0 + mc) x depth [k0, k0 + kc) of A into kMR-row panels, k-major inside a
+// panel, zero-padding the last panel's rows.
+void pack_a(float* __restrict dst, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, ptrdiff_t i0, ptrdiff_t mc,
+            ptrdiff_t k0, ptrdiff_t kc) {
+  for (ptrdiff_t ip = 0; ip < mc; ip += kMR) {
+    const ptrdiff_t rows = std::min<ptrdiff_t>(kMR, mc - ip);
+    float* panel = dst + ip * kc;
+    const float* a = A + (i0 + ip) * rs_a + k0 * cs_a;
+    if (rs_a == 1 && rows == kMR) {
+      // Column-major A: each k is 32 contiguous floats.
+      for (ptrdiff_t k = 0; k < kc; ++k) {
+        _mm512_storeu_ps(panel + k * kMR, _mm512_loadu_ps(a + k * cs_a));
+        _mm512_storeu_ps(panel + k * kMR + 16, _mm512_loadu_ps(a + k * cs_a + 16));
+      }
+    } else if (cs_a == 1 && rows == kMR && rs_a < (1 << 26)) {
+      // Row-major A (a transposed column-major matrix): gather 16 rows at a time per k.
+      const __m512i idx = _mm512_mullo_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
+                                             _mm512_set1_epi32(int(rs_a)));
+      const float* a_hi = a + 16 * rs_a;
+      for (ptrdiff_t k = 0; k < kc; ++k) {
+        _mm512_storeu_ps(panel + k * kMR, _mm512_i32gather_ps(idx, a + k, 4));
+        _mm512_storeu_ps(panel + k * kMR + 16, _mm512_i32gather_ps(idx, a_hi + k, 4));
+      }
+    } else if (cs_a == 1) {
+      // Row-major A, ragged panel: walk each row contiguously.
+      for (ptrdiff_t r = 0; r < kMR; ++r) {
+        if (r < rows) {
+          const float* src = a + r * rs_a;
+          for (ptrdiff_t k = 0; k < kc; ++k) panel[k * kMR + r] = src[k];
+        } else {
+          for (ptrdiff_t k = 0; k < kc; ++k) panel[k * kMR + r] = 0.0f;
+        }
+      }
+    } else {
+      for (ptrdiff_t k = 0; k < kc; ++k)
+        for (ptrdiff_t r = 0; r < kMR; ++r) panel[k * kMR + r] = r < rows ? a[r * rs_a + k * cs_a] : 0.0f;
+    }
+  }
+}
+
+// Packs depth [k0, k0 + kc) x columns [j0, j0 + nc) of B into kNR-column panels, k-major inside
+// a panel, zero-padding the last panel's columns.
+void pack_b(float* __restrict dst, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, ptrdiff_t k0, ptrdiff_t kc,
+            ptrdiff_t j0, ptrdiff_t nc) {
+  for (ptrdiff_t jp = 0; jp < nc; jp += kNR) {
+    const ptrdiff_t cols = std::min<ptrdiff_t>(kNR, nc - jp);
+    float* panel = dst + jp * kc;
+    const float* b = B + k0 * rs_b + (j0 + jp) * cs_b;
+    if (rs_b == 1) {
+      // Column-major B: read each column contiguously.
+      for (ptrdiff_t c = 0; c < kNR; ++c) {
+        if (c < cols) {
+          const float* src = b + c * cs_b;
+          for (ptrdiff_t k = 0; k < kc; ++k) panel[k * kNR + c] = src[k];
+        } else {
+          for (ptrdiff_t k = 0; k < kc; ++k) panel[k * kNR + c] = 0.0f;
+        }
+      }
+    } else if (cs_b == 1 && cols == kNR) {
+      for (ptrdiff_t k = 0; k < kc; ++k) std::memcpy(panel + k * kNR, b + k * rs_b, kNR * sizeof(float));
+    } else {
+      for (ptrdiff_t k = 0; k < kc; ++k)
+        for (ptrdiff_t c = 0; c < kNR; ++c) panel[k * kNR + c] = c < cols ? b[k * rs_b + c * cs_b] : 0.0f;
+    }
+  }
+}
+
+// How the micro-kernel reads B's element (k, j) of a tile.
+enum class BRead {
+  kPacked,     // b[k * kNR + j]: a packed, zero-padded panel
+  kColMajor,   // b[k + j * ldb]: 12 columns as 12 sequential streams that stay in L1
+  kRowMajor,   // b[k * ldb + j]: 12 contiguous floats per k (B is a transposed matrix)
+};
+
+// C[0:rows, 0:cols] = acc + beta C over one 32 x 12 tile of depth kc. A comes from a packed
+// panel. Reading full tiles of B in place saves packing (a transpose of all of B) per product.
+template <BRead kRead>
+inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, const float* __restrict b, ptrdiff_t ldb, float* C,
+                         ptrdiff_t ldc, float beta, int rows, int cols) {
+  __m512 c0[kNR], c1[kNR];
+#pragma GCC unroll 12
+  for (int j = 0; j < kNR; ++j) {
+    c0[j] = _mm512_setzero_ps();
+    c1[j] = _mm512_setzero_ps();
+  }
+  for (ptrdiff_t k = 0; k < kc; ++k) {
+    const __m512 a0 = _mm512_loadu_ps(a + k * kMR);
+    const __m512 a1 = _mm512_loadu_ps(a + k * kMR + 16);
+#pragma GCC unroll 12
+    for (int j = 0; j < kNR; ++j) {
+      const float bkj = kRead == BRead::kPacked ? b[k * kNR + j] : kRead == BRead::kColMajor ? b[k + j * ldb] : b[k * ldb + j];
+      const __m512 bj = _mm512_set1_ps(bkj);
+      c0[j] = _mm512_fmadd_ps(a0, bj, c0[j]);
+      c1[j] = _mm512_fmadd_ps(a1, bj, c1[j]);
+    }
+  }
+  const __mmask16 m0 = rows >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << rows) - 1);
+  const __mmask16 m1 = rows >= 32 ? __mmask16(0xFFFF) : rows <= 16 ? __mmask16(0) : __mmask16((1u << (rows - 16)) - 1);
+  const __m512 vb = _mm512_set1_ps(beta);
+#pragma GCC unroll 12
+  for (int j = 0; j < kNR; ++j) {
+    if (j >= cols) break;
+    float* cj = C + j * ldc;
+    __m512 r0 = c0[j], r1 = c1[j];
+    if (beta != 0.0f) {
+      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cj), r0);
+      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cj + 16), r1);
+    }
+    _mm512_mask_storeu_ps(cj, m0, r0);
+    _mm512_mask_storeu_ps(cj + 16, m1, r1);
+  }
+}
+
+struct PackBuffers {
+  std::vector<float, Eigen::aligned_allocator<float>> a, b;
+};
+PackBuffers& thread_buffers() {
+  thread_local PackBuffers buf;
+  return buf;
+}
+
+// Columns [j0, j0 + n) of C on the calling thread.
+void sgemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a,
+                   ptrdiff_t cs_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc) {
+  PackBuffers& buf = thread_buffers();
+  const ptrdiff_t n_pad = round_up(n, kNR);
+  const ptrdiff_t kc_max = std::min(K, kKC);
+  buf.b.resize(static_cast<size_t>(n_pad * kc_max));
+  buf.a.resize(static_cast<size_t>(round_up(std::min(M, kMC), kMR) * kc_max));
+  for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
+    const ptrdiff_t kc = std::min(kKC, K - pc);
+    const float beta_pc = pc == 0 ? beta : 1.0f;
+    // Full tiles of a column-major B are read in place; the ragged last tile (or a B in any
+    // other layout) is packed, zero-padded to 12 columns.
+    const bool direct_b = rs_b == 1 || cs_b == 1;
+    const ptrdiff_t n_direct = direct_b ? n / kNR * kNR : 0;
+    if (n_direct < n) pack_b(buf.b.data(), B, rs_b, cs_b, pc, kc, j0 + n_direct, n - n_direct);
+    for (ptrdiff_t ic = 0; ic < M; ic += kMC) {
+      const ptrdiff_t mc = std::min(kMC, M - ic);
+      pack_a(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc);
+      for (ptrdiff_t jr = 0; jr < n; jr += kNR) {
+        const int cols = int(std::min<ptrdiff_t>(kNR, n - jr));
+        float* c_tile = C + ic + (j0 + jr) * ldc;
+        const float* bd = B + pc * rs_b + (j0 + jr) * cs_b;
+        for (ptrdiff_t ir = 0; ir < mc; ir += kMR) {
+          const float* ap = buf.a.data() + ir * kc;
+          const int rows = int(std::min<ptrdiff_t>(kMR, mc - ir));
+          if (jr >= n_direct)
+            micro_kernel<BRead::kPacked>(kc, ap, buf.b.data() + (jr - n_direct) * kc, 0, c_tile + ir, ldc, beta_pc, rows, cols);
+          else if (rs_b == 1)
+            micro_kernel<BRead::kColMajor>(kc, ap, bd, cs_b, c_tile + ir, ldc, beta_pc, rows, cols);
+          else
+            micro_kernel<BRead::kRowMajor>(kc, ap, bd, rs_b, c_tile + ir, ldc, beta_pc, rows, cols);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
+           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads) {
+  if (M <= 0 || N <= 0) return;
+  if (K <= 0) {
+    for (ptrdiff_t j = 0; j < N; ++j)
+      for (ptrdiff_t i = 0; i < M; ++i) C[i + j * ldc] = beta == 0.0f ? 0.0f : beta * C[i + j * ldc];
+    return;
+  }
+  // Below 16 rows most of a 32-row tile would be padding; Eigen's GEMV / half-packet paths win
+  // there (measured: M = 1 is 9x faster, M = 8 1.3x; bench/kernels/gemm_bench.cpp).
+  if (M < 16) {
+    sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+    return;
+  }
+  // Split whole micro-tile columns across threads; each tile's arithmetic is unchanged.
+  const ptrdiff_t tiles = (N + kNR - 1) / kNR;
+  const int nt = (threads > 1 && !omp_in_parallel() && tiles >= 2 && double(M) * N * K >= 1e6)
+                     ? int(std::min<ptrdiff_t>(threads, tiles)) : 1;
+  if (nt == 1) {
+    sgemm_columns(M, 0, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+    return;
+  }
+#pragma omp parallel num_threads(nt)
+  {
+    const int t = omp_get_thread_num();
+    const ptrdiff_t t0 = tiles * t / nt, t1 = tiles * (t + 1) / nt;
+    const ptrdiff_t j0 = t0 * kNR, j1 = std::min(N, t1 * kNR);
+    if (j1 > j0) sgemm_columns(M, j0, j1 - j0, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+  }
+}
+
+#else  // no AVX-512: Eigen
+
+bool sgemm_is_native() { return false; }
+
+void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
+           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int /*threads*/) {
+  if (M <= 0 || N <= 0) return;
+  sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+}
+
+#endif
+
+}  // namespace qmp::kernels
