@@ -1,0 +1,70 @@
+// The batched float kernels: one SIMD lane per instance, kLanes instances per call.
+//
+// Each kernel processes one block of kLanes instances whose per-instance arrays are laid out
+// "dof-major": element (j, lane) of an (n x stride) array is at p[j * stride + lane], with the
+// block's lane 0 at p. A vector of kLanes floats is a GCC vector type; on an AVX-512 machine it
+// is one zmm register, elsewhere the compiler splits it (that is the fallback: the same code,
+// narrower instructions). Callers pad the instance count to a multiple of kLanes and fill the
+// padding lanes with a valid state, so there is no separate scalar tail.
+//
+// The model's structure (parent, joint type, constant transforms) is the same for every lane,
+// so the branches on it are uniform; joint axes are +z of their link frames (see model.hpp), so
+// S is a unit vector and every product with S is a component pick.
+#pragma once
+
+#include <cstddef>
+#include <cstring>
+#include <vector>
+
+#include "kernels/articulated/model.hpp"
+
+namespace qmp::kernels {
+
+inline constexpr int kLanes = 16;
+typedef float Lanes __attribute__((vector_size(kLanes * sizeof(float))));
+typedef int LanesI __attribute__((vector_size(kLanes * sizeof(int))));
+
+inline Lanes lanes_load(const float* p) {
+  Lanes v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void lanes_store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
+inline Lanes lanes_splat(float s) { return Lanes{} + s; }
+
+// sin and cos of every lane (Cody-Waite reduction by pi/2, Cephes' single-precision
+// polynomials on [-pi/4, pi/4]); max error about 1e-7 for |x| < 1e4, branch-free.
+void lanes_sincos(Lanes x, Lanes& s, Lanes& c);
+
+// Float constants of an ArticulatedModel, as the lane kernels read them.
+struct LanesModel {
+  explicit LanesModel(const ArticulatedModel& model);
+  int nlink = 0;
+  std::vector<int> parent;            // (nlink)
+  std::vector<unsigned char> hinge;   // (nlink) 1 hinge, 0 slide
+  std::vector<float> E_tree;          // (nlink x 9) R_LP row-major
+  std::vector<float> r_tree;          // (nlink x 3) p_PL in P
+  std::vector<float> qpos0;           // (nlink)
+  std::vector<float> mass;            // (nlink)
+  std::vector<float> com;             // (nlink x 3) centre of mass in L
+  std::vector<float> I_o;             // (nlink x 9) rotational inertia about L's origin
+  std::vector<float> armature;        // (nlink)
+  float gravity[3] = {0, 0, 0};
+};
+
+// Upper bound on links for the kernels' stack scratch.
+inline constexpr int kMaxLanesLinks = 32;
+
+// Forward dynamics by ABA for one block of kLanes instances.
+//   q, qvel, tau: (nv x stride) inputs; qacc: (nv x stride) output;
+//   extra_diag: (nv) added to M's diagonal for every lane (h * damping: implicit damping), may be null;
+//   kinetic: (kLanes) output, kinetic energy of the input state (armature excluded), may be null.
+void aba_lanes(const LanesModel& m, const float* q, const float* qvel, const float* tau, float* qacc, size_t stride,
+               const float* extra_diag, float* kinetic);
+
+// World positions of the given sites for one block: site_xpos is (nsite x 3 x stride):
+// element (s, k, lane) at site_xpos[(3 * s + k) * stride + lane].
+void site_positions_lanes(const LanesModel& m, const ArticulatedModel& model, const float* q, size_t stride,
+                          float* site_xpos);
+
+}  // namespace qmp::kernels

@@ -1,0 +1,149 @@
+#pragma GCC optimize("fp-contract=fast")
+
+#include "sim/articulated/engine.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <stdexcept>
+#include <string>
+
+namespace qmp::sim::articulated {
+
+using kernels::kLanes;
+using kernels::Lanes;
+
+void AlignedFree::operator()(float* p) const { std::free(p); }
+
+AlignedFloats::AlignedFloats(size_t n) : n_(n) {
+  const size_t bytes = ((n * sizeof(float) + 63) / 64) * 64;
+  float* p = static_cast<float*>(std::aligned_alloc(64, std::max<size_t>(bytes, 64)));
+  if (!p) throw std::bad_alloc();
+  std::fill(p, p + n, 0.0f);
+  p_.reset(p);
+}
+
+BatchData::BatchData(const Engine& engine, int n_env) {
+  if (n_env < 1) throw std::invalid_argument("BatchData: n_env must be at least 1");
+  const kernels::ArticulatedModel& m = engine.model();
+  n = n_env;
+  n_pad = (n_env + kLanes - 1) / kLanes * kLanes;
+  nq = m.nq();
+  nv = m.nv();
+  nu = m.nu;
+  nsite = m.nsite;
+  qpos_ = AlignedFloats(size_t(nq) * n_pad);
+  qvel_ = AlignedFloats(size_t(nv) * n_pad);
+  ctrl_ = AlignedFloats(size_t(std::max(nu, 1)) * n_pad);
+  qfrc_ = AlignedFloats(size_t(nv) * n_pad);
+  qacc_ = AlignedFloats(size_t(nv) * n_pad);
+  site_xpos_ = AlignedFloats(size_t(std::max(nsite, 1)) * 3 * n_pad);
+  kinetic_ = AlignedFloats(n_pad);
+  blown.assign(n_pad, 0);
+  for (int j = 0; j < nq; ++j)
+    for (int i = 0; i < n_pad; ++i) qpos(j, i) = static_cast<float>(m.qpos0[j]);
+}
+
+void BatchData::set_state(int i, std::span<const double> q, std::span<const double> v) {
+  if (i < 0 || i >= n) throw std::out_of_range("BatchData::set_state: instance out of range");
+  if (int(q.size()) != nq || int(v.size()) != nv) throw std::invalid_argument("BatchData::set_state: wrong sizes");
+  for (int j = 0; j < nq; ++j) qpos(j, i) = static_cast<float>(q[j]);
+  for (int j = 0; j < nv; ++j) qvel(j, i) = static_cast<float>(v[j]);
+  blown[i] = 0;
+}
+
+void BatchData::set_ctrl(int i, std::span<const double> u) {
+  if (i < 0 || i >= n) throw std::out_of_range("BatchData::set_ctrl: instance out of range");
+  if (int(u.size()) != nu) throw std::invalid_argument("BatchData::set_ctrl: wrong size");
+  for (int k = 0; k < nu; ++k) ctrl(k, i) = static_cast<float>(u[k]);
+}
+
+Engine::Engine(kernels::ArticulatedModel model) : model_(std::move(model)), lanes_(model_) {
+  for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
+}
+
+// Stage 1, actuation: qfrc = gear * clamp(ctrl) - damping * qvel.
+void Engine::block_forces(BatchData& d, int b) const {
+  const size_t st = d.n_pad, off = size_t(b) * kLanes;
+  for (int j = 0; j < model_.nv(); ++j)
+    kernels::lanes_store(d.qfrc_.data() + j * st + off,
+                         kernels::lanes_load(d.qvel_.data() + j * st + off) * static_cast<float>(-model_.damping[j]));
+  for (int k = 0; k < model_.nu; ++k) {
+    Lanes u = kernels::lanes_load(d.ctrl_.data() + k * st + off);
+    if (model_.ctrllimited[k]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.ctrl_lo[k]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.ctrl_hi[k]));
+      u = u < lo ? lo : u;
+      u = u > hi ? hi : u;
+    }
+    float* f = d.qfrc_.data() + model_.actuator_link[k] * st + off;
+    kernels::lanes_store(f, kernels::lanes_load(f) + u * static_cast<float>(model_.gear[k]));
+  }
+}
+
+void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
+  const size_t st = d.n_pad, off = size_t(b) * kLanes;
+  float* q = d.qpos_.data() + off;
+  float* v = d.qvel_.data() + off;
+  float* a = d.qacc_.data() + off;
+  block_forces(d, b);
+  // Stage 2, dynamics: damping enters implicitly through h * damping on M's diagonal.
+  kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
+  // Stages 3 and 4: semi-implicit Euler, then limits.
+  const float h = static_cast<float>(model_.timestep);
+  for (int j = 0; j < model_.nv(); ++j) {
+    Lanes vj = kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st);
+    Lanes qj = kernels::lanes_load(q + j * st) + h * vj;
+    if (enforce_limits && model_.limited[j]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.range_lo[j]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.range_hi[j]));
+      const auto below = qj < lo, above = qj > hi;
+      vj = below ? (vj > 0.0f ? vj : Lanes{}) : vj;
+      vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
+      qj = below ? lo : (above ? hi : qj);
+    }
+    kernels::lanes_store(v + j * st, vj);
+    kernels::lanes_store(q + j * st, qj);
+  }
+  // Stage 5, blow-up: non-finite state or energy out of bounds.
+  for (int l = 0; l < kLanes; ++l) {
+    bool ok = d.kinetic_[off + l] <= max_kinetic_energy;  // false for NaN
+    for (int j = 0; j < model_.nv(); ++j) ok = ok && std::isfinite(q[j * st + l]) && std::isfinite(v[j * st + l]);
+    if (!ok) d.blown[off + l] = 1;
+  }
+}
+
+void Engine::step(BatchData& d, bool enforce_limits, int threads) const {
+  const int nblock = d.n_pad / kLanes;
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= 4 && nt > 1)
+  for (int b = 0; b < nblock; ++b) block_step(d, b, enforce_limits);
+}
+
+void Engine::forward(BatchData& d, bool implicit_damping, int threads) const {
+  const int nblock = d.n_pad / kLanes;
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= 4 && nt > 1)
+  for (int b = 0; b < nblock; ++b) {
+    const size_t off = size_t(b) * kLanes;
+    block_forces(d, b);
+    kernels::aba_lanes(lanes_, d.qpos_.data() + off, d.qvel_.data() + off, d.qfrc_.data() + off, d.qacc_.data() + off,
+                       d.n_pad, implicit_damping ? h_damping_.data() : nullptr, d.kinetic_.data() + off);
+  }
+}
+
+void Engine::site_positions(BatchData& d, int threads) const {
+  if (model_.nsite == 0) return;
+  const int nblock = d.n_pad / kLanes;
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= 4 && nt > 1)
+  for (int b = 0; b < nblock; ++b) {
+    const size_t off = size_t(b) * kLanes;
+    kernels::site_positions_lanes(lanes_, model_, d.qpos_.data() + off, d.n_pad, d.site_xpos_.data() + off);
+  }
+}
+
+}  // namespace qmp::sim::articulated

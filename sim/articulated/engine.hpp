@@ -1,0 +1,96 @@
+// The batched articulated engine: N instances of one model, stepped together in float with one
+// SIMD lane per instance (kernels/articulated/lanes.hpp), threads over blocks of lanes.
+//
+// Engine holds the constants (loaded once, shared); BatchData holds the per-instance state and
+// results as struct-of-arrays. step() is a fixed list of stages, as MuJoCo's mj_step with the
+// Euler integrator:
+//   1. actuation   qfrc = gear * clamp(ctrl) - damping * qvel
+//   2. dynamics    qacc = (M + h diag(damping))^-1 (qfrc - bias)     (ABA; damping implicit)
+//   3. integrate   qvel += h qacc;  qpos += h qvel                    (semi-implicit Euler)
+//   4. limits      a limited joint past its range is put back on it and loses the velocity into
+//                  it (an inelastic stop; stable under any actuator torque)
+//   5. blow-up     a non-finite state or kinetic energy above max_kinetic_energy flags the lane
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "kernels/articulated/lanes.hpp"
+#include "kernels/articulated/model.hpp"
+
+namespace qmp::sim::articulated {
+
+// 64-byte aligned float storage (one lane block per cache line).
+struct AlignedFree {
+  void operator()(float* p) const;
+};
+class AlignedFloats {
+ public:
+  AlignedFloats() = default;
+  explicit AlignedFloats(size_t n);
+  float* data() { return p_.get(); }
+  const float* data() const { return p_.get(); }
+  size_t size() const { return n_; }
+  float& operator[](size_t i) { return p_.get()[i]; }
+  float operator[](size_t i) const { return p_.get()[i]; }
+
+ private:
+  std::unique_ptr<float, AlignedFree> p_;
+  size_t n_ = 0;
+};
+
+class Engine;
+
+// Per-instance state, struct-of-arrays; (rows x n_pad) arrays with instance i in column i.
+struct BatchData {
+  BatchData(const Engine& engine, int n_env);
+  int n = 0;       // instances
+  int n_pad = 0;   // n rounded up to kLanes; padding lanes hold a valid resting state
+  int nq = 0, nv = 0, nu = 0, nsite = 0;
+  AlignedFloats qpos_;       // (nq x n_pad)
+  AlignedFloats qvel_;       // (nv x n_pad)
+  AlignedFloats ctrl_;       // (nu x n_pad)
+  AlignedFloats qfrc_;       // (nv x n_pad) actuator + damping force of the last step
+  AlignedFloats qacc_;       // (nv x n_pad) acceleration of the last step / forward()
+  AlignedFloats site_xpos_;  // (nsite x 3 x n_pad) after site_positions()
+  AlignedFloats kinetic_;    // (n_pad) kinetic energy at the start of the last step
+  std::vector<uint8_t> blown;  // (n_pad) set by step() for lanes that blew up; cleared by set_state
+
+  float& qpos(int j, int i) { return qpos_[size_t(j) * n_pad + i]; }
+  float& qvel(int j, int i) { return qvel_[size_t(j) * n_pad + i]; }
+  float& ctrl(int k, int i) { return ctrl_[size_t(k) * n_pad + i]; }
+  float qacc(int j, int i) const { return qacc_[size_t(j) * n_pad + i]; }
+  float site_pos(int s, int k, int i) const { return site_xpos_[(size_t(3 * s + k)) * n_pad + i]; }
+  void set_state(int i, std::span<const double> q, std::span<const double> v);
+  void set_ctrl(int i, std::span<const double> u);
+};
+
+class Engine {
+ public:
+  explicit Engine(kernels::ArticulatedModel model);
+  const kernels::ArticulatedModel& model() const { return model_; }
+  const kernels::LanesModel& lanes_model() const { return lanes_; }
+
+  // One physics step of every instance (the stages above). threads: 0 = OpenMP default.
+  void step(BatchData& d, bool enforce_limits = true, int threads = 0) const;
+  // qacc of the current state without stepping; implicit_damping=false gives the explicit
+  // acceleration (M^-1 (qfrc - bias)), as mj_forward reports it.
+  void forward(BatchData& d, bool implicit_damping, int threads = 0) const;
+  // World positions of every site into d.site_xpos_.
+  void site_positions(BatchData& d, int threads = 0) const;
+
+  // Kinetic energy (J) above which an instance counts as blown up.
+  float max_kinetic_energy = 1e5f;
+
+ private:
+  void block_step(BatchData& d, int b, bool enforce_limits) const;
+  void block_forces(BatchData& d, int b) const;
+
+  kernels::ArticulatedModel model_;
+  kernels::LanesModel lanes_;
+  std::vector<float> h_damping_;  // (nv) h * damping
+};
+
+}  // namespace qmp::sim::articulated

@@ -1,0 +1,537 @@
+#include "sim/mjcf/mjcf.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <numbers>
+#include <set>
+#include <sstream>
+#include <vector>
+
+#include <pugixml.hpp>
+
+namespace qmp::sim::mjcf {
+
+using kernels::ArticulatedModel;
+using kernels::JointType;
+using kernels::spatial::Mat3;
+using kernels::spatial::Vec3;
+
+namespace {
+
+// A rigid pose: frame F given in frame G as (R_GF, p_GF).
+struct Pose {
+  Mat3 R = Mat3::Identity();
+  Vec3 p = Vec3::Zero();
+  Pose operator*(const Pose& b) const { return {R * b.R, p + R * b.p}; }
+  Pose inverse() const { return {R.transpose(), -(R.transpose() * p)}; }
+};
+
+using AttrMap = std::map<std::string, std::string>;
+
+// The attributes each element may carry. Anything else is an error.
+const std::map<std::string, std::set<std::string>>& allowed_attributes() {
+  static const std::map<std::string, std::set<std::string>> a = {
+      {"mujoco", {"model"}},
+      {"compiler", {"angle", "eulerseq", "inertiafromgeom", "autolimits", "coordinate"}},
+      {"option", {"timestep", "gravity", "integrator"}},
+      {"default", {"class"}},
+      {"worldbody", {}},
+      {"body", {"name", "pos", "quat", "euler", "axisangle", "childclass"}},
+      {"joint", {"name", "class", "type", "axis", "pos", "range", "limited", "damping", "armature", "ref"}},
+      {"geom", {"name", "class", "type", "size", "fromto", "pos", "quat", "euler", "axisangle", "density", "mass", "rgba",
+                "contype", "conaffinity", "group"}},
+      {"inertial", {"pos", "quat", "euler", "axisangle", "mass", "diaginertia", "fullinertia"}},
+      {"site", {"name", "class", "type", "size", "pos", "quat", "euler", "axisangle", "rgba", "group"}},
+      {"actuator", {}},
+      {"motor", {"name", "class", "joint", "gear", "ctrlrange", "ctrllimited"}},
+  };
+  return a;
+}
+
+class Loader {
+ public:
+  Loader(std::string xml, std::string source) : xml_(std::move(xml)), source_(std::move(source)) {}
+
+  ArticulatedModel load() {
+    const pugi::xml_parse_result res = doc_.load_buffer(xml_.data(), xml_.size());
+    if (!res) throw MjcfError(source_ + ":" + std::to_string(line_of(res.offset)) + ": XML parse error: " + res.description());
+    const pugi::xml_node root = doc_.document_element();
+    if (std::string(root.name()) != "mujoco") fail(root, "the root element must be <mujoco>, found <" + std::string(root.name()) + ">");
+    check_attributes(root);
+    // Pass over the top level in a fixed order: compiler and defaults change how the rest reads.
+    for (pugi::xml_node n : root.children()) {
+      if (n.type() != pugi::node_element) continue;
+      const std::string name = n.name();
+      if (name != "compiler" && name != "option" && name != "default" && name != "worldbody" && name != "actuator")
+        fail(n, "unsupported element <" + name + ">");
+    }
+    for (pugi::xml_node n : root.children("compiler")) read_compiler(n);
+    classes_["main"] = {};
+    for (pugi::xml_node n : root.children("default")) read_default(n, "main", true);
+    for (pugi::xml_node n : root.children("option")) read_option(n);
+    for (pugi::xml_node wb : root.children("worldbody")) read_worldbody(wb);
+    finalize_inertias();
+    for (pugi::xml_node act : root.children("actuator")) read_actuator(act);
+    return std::move(m_);
+  }
+
+ private:
+  // ---- errors and attribute access -------------------------------------------------------
+  int line_of(ptrdiff_t offset) const {
+    const ptrdiff_t end = std::min<ptrdiff_t>(offset, static_cast<ptrdiff_t>(xml_.size()));
+    return 1 + static_cast<int>(std::count(xml_.begin(), xml_.begin() + std::max<ptrdiff_t>(end, 0), '\n'));
+  }
+  [[noreturn]] void fail(const pugi::xml_node& n, const std::string& msg) const {
+    throw MjcfError(source_ + ":" + std::to_string(line_of(n.offset_debug())) + ": <" + n.name() + ">: " + msg);
+  }
+
+  void check_attributes(const pugi::xml_node& n, const std::string& as = "") const {
+    const std::string kind = as.empty() ? std::string(n.name()) : as;
+    const auto it = allowed_attributes().find(kind);
+    if (it == allowed_attributes().end()) fail(n, "unsupported element <" + kind + ">");
+    for (pugi::xml_attribute a : n.attributes())
+      if (!it->second.count(a.name())) fail(n, "unsupported attribute '" + std::string(a.name()) + "'");
+  }
+
+  // Explicit attributes, over the element's class defaults, over "main".
+  AttrMap resolve(const pugi::xml_node& n, const std::string& kind, const std::string& inherited_class) const {
+    std::string cls = inherited_class;
+    if (pugi::xml_attribute c = n.attribute("class")) cls = c.value();
+    const auto cit = classes_.find(cls);
+    if (cit == classes_.end()) fail(n, "unknown default class '" + cls + "'");
+    AttrMap out;
+    if (auto k = cit->second.find(kind); k != cit->second.end()) out = k->second;
+    for (pugi::xml_attribute a : n.attributes()) out[a.name()] = a.value();
+    return out;
+  }
+
+  std::vector<double> numbers(const pugi::xml_node& n, const AttrMap& a, const std::string& key) const {
+    std::vector<double> v;
+    auto it = a.find(key);
+    if (it == a.end()) return v;
+    std::istringstream in(it->second);
+    std::string tok;
+    while (in >> tok) {
+      try {
+        size_t used = 0;
+        v.push_back(std::stod(tok, &used));
+        if (used != tok.size()) throw std::invalid_argument(tok);
+      } catch (const std::exception&) {
+        fail(n, "attribute '" + key + "': '" + it->second + "' is not a list of numbers");
+      }
+    }
+    return v;
+  }
+  std::vector<double> numbers_n(const pugi::xml_node& n, const AttrMap& a, const std::string& key, size_t count) const {
+    std::vector<double> v = numbers(n, a, key);
+    if (!v.empty() && v.size() != count)
+      fail(n, "attribute '" + key + "' needs " + std::to_string(count) + " numbers, got " + std::to_string(v.size()));
+    return v;
+  }
+  double number(const pugi::xml_node& n, const AttrMap& a, const std::string& key, double fallback) const {
+    const std::vector<double> v = numbers_n(n, a, key, 1);
+    return v.empty() ? fallback : v[0];
+  }
+  Vec3 vec3(const pugi::xml_node& n, const AttrMap& a, const std::string& key, const Vec3& fallback) const {
+    const std::vector<double> v = numbers_n(n, a, key, 3);
+    return v.empty() ? fallback : Vec3(v[0], v[1], v[2]);
+  }
+  std::string word(const pugi::xml_node& n, const AttrMap& a, const std::string& key, const std::string& fallback,
+                   const std::set<std::string>& allowed) const {
+    auto it = a.find(key);
+    if (it == a.end()) return fallback;
+    if (!allowed.count(it->second)) {
+      std::string list;
+      for (const std::string& s : allowed) list += (list.empty() ? "" : ", ") + s;
+      fail(n, "attribute '" + key + "' = '" + it->second + "' is not supported (expected one of: " + list + ")");
+    }
+    return it->second;
+  }
+  // "true" / "false" / "auto": auto is true when the range attribute is present.
+  bool tristate(const pugi::xml_node& n, const AttrMap& a, const std::string& key, const std::string& range_key) const {
+    const std::string v = word(n, a, key, "auto", {"true", "false", "auto"});
+    if (v == "auto") return autolimits_ && a.count(range_key);
+    return v == "true";
+  }
+  double angle_unit() const { return degrees_ ? std::numbers::pi / 180.0 : 1.0; }
+
+  // Orientation from quat / euler / axisangle (at most one), relative to the parent frame.
+  Mat3 orientation(const pugi::xml_node& n, const AttrMap& a) const {
+    const int count = int(a.count("quat")) + int(a.count("euler")) + int(a.count("axisangle"));
+    if (count > 1) fail(n, "give at most one of quat, euler, axisangle");
+    if (a.count("quat")) {
+      const std::vector<double> q = numbers_n(n, a, "quat", 4);
+      Eigen::Quaterniond qq(q[0], q[1], q[2], q[3]);
+      if (qq.norm() < 1e-12) fail(n, "quat has zero norm");
+      return qq.normalized().toRotationMatrix();
+    }
+    if (a.count("axisangle")) {
+      const std::vector<double> v = numbers_n(n, a, "axisangle", 4);
+      Vec3 axis(v[0], v[1], v[2]);
+      if (axis.norm() < 1e-12) fail(n, "axisangle has a zero axis");
+      return Eigen::AngleAxisd(v[3] * angle_unit(), axis.normalized()).toRotationMatrix();
+    }
+    if (a.count("euler")) {
+      const std::vector<double> e = numbers_n(n, a, "euler", 3);
+      Mat3 R = Mat3::Identity();
+      for (int k = 0; k < 3; ++k) {
+        const char c = eulerseq_[k];
+        const int axis = std::tolower(c) - 'x';
+        const Mat3 Rk = Eigen::AngleAxisd(e[k] * angle_unit(), Vec3::Unit(axis)).toRotationMatrix();
+        // Lower case: intrinsic (about the rotated axes, post-multiply); upper case: extrinsic.
+        R = std::islower(c) ? Mat3(R * Rk) : Mat3(Rk * R);
+      }
+      return R;
+    }
+    return Mat3::Identity();
+  }
+  Pose frame(const pugi::xml_node& n, const AttrMap& a) const { return {orientation(n, a), vec3(n, a, "pos", Vec3::Zero())}; }
+
+  // ---- top-level sections --------------------------------------------------------------
+  void read_compiler(const pugi::xml_node& n) {
+    check_attributes(n);
+    AttrMap a;
+    for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
+    degrees_ = word(n, a, "angle", "degree", {"degree", "radian"}) == "degree";
+    eulerseq_ = a.count("eulerseq") ? a["eulerseq"] : "xyz";
+    if (eulerseq_.size() != 3 || !std::all_of(eulerseq_.begin(), eulerseq_.end(), [](char c) {
+          return std::string("xyzXYZ").find(c) != std::string::npos;
+        }))
+      fail(n, "attribute 'eulerseq' = '" + eulerseq_ + "' must be three of x, y, z, X, Y, Z");
+    word(n, a, "inertiafromgeom", "auto", {"true", "auto"});
+    word(n, a, "coordinate", "local", {"local"});
+    autolimits_ = word(n, a, "autolimits", "true", {"true", "false"}) == "true";
+  }
+
+  void read_option(const pugi::xml_node& n) {
+    check_attributes(n);
+    for (pugi::xml_node c : n.children())
+      if (c.type() == pugi::node_element) fail(c, "unsupported element <" + std::string(c.name()) + "> in <option>");
+    AttrMap a;
+    for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
+    m_.timestep = number(n, a, "timestep", m_.timestep);
+    if (!(m_.timestep > 0.0)) fail(n, "timestep must be positive");
+    m_.gravity = vec3(n, a, "gravity", m_.gravity);
+    word(n, a, "integrator", "Euler", {"Euler"});
+  }
+
+  void read_default(const pugi::xml_node& n, const std::string& parent_class, bool top) {
+    check_attributes(n);
+    std::string cls = n.attribute("class") ? n.attribute("class").value() : (top ? "main" : "");
+    if (cls.empty()) fail(n, "a nested <default> needs a class");
+    if (!top || cls != "main") {
+      if (classes_.count(cls) && cls != "main") fail(n, "default class '" + cls + "' is defined twice");
+      classes_[cls] = classes_[parent_class];
+    }
+    for (pugi::xml_node c : n.children()) {
+      if (c.type() != pugi::node_element) continue;
+      const std::string kind = c.name();
+      if (kind == "default") {
+        read_default(c, cls, false);
+        continue;
+      }
+      if (kind != "joint" && kind != "geom" && kind != "site" && kind != "motor")
+        fail(c, "unsupported element <" + kind + "> in <default>");
+      check_attributes(c);
+      if (c.attribute("class")) fail(c, "attribute 'class' is not allowed inside <default>");
+      for (pugi::xml_attribute at : c.attributes()) classes_[cls][kind][at.name()] = at.value();
+      for (pugi::xml_node cc : c.children())
+        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + std::string(cc.name()) + ">");
+    }
+  }
+
+  void read_worldbody(const pugi::xml_node& wb) {
+    check_attributes(wb);
+    // The world: link -1, body frame = world frame.
+    BodyCtx world{-1, Pose{}, "main"};
+    read_body_contents(wb, world, /*is_world=*/true);
+  }
+
+  struct GeomMass {
+    double m;
+    Vec3 c;   // centre in the link frame
+    Mat3 Ic;  // about the centre, link axes
+  };
+
+  struct BodyCtx {
+    int link;        // the link this body's contents belong to (-1 = world)
+    Pose X_LB;       // this body's frame in that link's frame
+    std::string childclass;
+  };
+
+  // A link's mass properties accumulated from its (welded) bodies' geoms or inertials.
+  struct MassAccum {
+    double m = 0.0;
+    Vec3 mc = Vec3::Zero();   // sum m * c
+    Mat3 I_o = Mat3::Zero();  // inertia about the link origin
+    void add(double mass, const Vec3& c, const Mat3& Ic) {
+      m += mass;
+      mc += mass * c;
+      I_o += Ic + mass * (c.squaredNorm() * Mat3::Identity() - c * c.transpose());
+    }
+  };
+
+  void read_body_contents(const pugi::xml_node& body, const BodyCtx& ctx, bool is_world) {
+    bool has_inertial = false;
+    std::vector<GeomMass> geom_mass;  // this body's geoms; used unless it has an <inertial>
+    for (pugi::xml_node c : body.children()) {
+      if (c.type() != pugi::node_element) continue;
+      const std::string kind = c.name();
+      if (kind == "body") {
+        read_body(c, ctx);
+      } else if (kind == "geom") {
+        read_geom(c, ctx, is_world, geom_mass);
+      } else if (kind == "site") {
+        read_site(c, ctx);
+      } else if (kind == "inertial") {
+        if (is_world) fail(c, "<inertial> is not allowed in <worldbody>");
+        if (has_inertial) fail(c, "a body has at most one <inertial>");
+        has_inertial = true;
+        read_inertial(c, ctx);
+      } else if (kind == "joint") {
+        if (is_world) fail(c, "<joint> is not allowed in <worldbody>");
+        // Handled by read_body before the contents.
+      } else {
+        fail(c, "unsupported element <" + kind + ">");
+      }
+    }
+    // With an <inertial>, the body's geoms carry no mass (MuJoCo's inertiafromgeom="auto").
+    if (!is_world && !has_inertial && ctx.link >= 0)  // bodies welded to the world carry no dynamics
+      for (const GeomMass& g : geom_mass) accum_[ctx.link].add(g.m, g.c, g.Ic);
+  }
+
+  void read_body(const pugi::xml_node& n, const BodyCtx& parent) {
+    check_attributes(n);
+    AttrMap a;
+    for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
+    const Pose X_PB = frame(n, a);  // body in parent body
+    BodyCtx ctx{parent.link, parent.X_LB * X_PB, a.count("childclass") ? a["childclass"] : parent.childclass};
+    if (!classes_.count(ctx.childclass)) fail(n, "unknown childclass '" + ctx.childclass + "'");
+    const std::string body_name = a.count("name") ? a["name"] : "body" + std::to_string(body_count_);
+    ++body_count_;
+
+    std::vector<pugi::xml_node> joints;
+    for (pugi::xml_node j : n.children("joint")) joints.push_back(j);
+    if (joints.size() > 1) fail(joints[1], "more than one joint in a body is not supported (body '" + body_name + "')");
+    if (joints.size() == 1) {
+      const pugi::xml_node jn = joints[0];
+      check_attributes(jn);
+      for (pugi::xml_node cc : jn.children())
+        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + std::string(cc.name()) + ">");
+      const AttrMap ja = resolve(jn, "joint", ctx.childclass);
+      const std::string type = word(jn, ja, "type", "hinge", {"hinge", "slide"});
+      Vec3 axis = vec3(jn, ja, "axis", Vec3::UnitZ());
+      if (axis.norm() < 1e-12) fail(jn, "joint axis has zero length");
+      axis.normalize();
+      const Vec3 anchor = vec3(jn, ja, "pos", Vec3::Zero());
+      // Link frame: origin at the anchor, z along the axis, chosen as a signed permutation of
+      // the body axes when the axis is a coordinate axis (keeps the transforms sparse).
+      const Pose X_BL{frame_with_z(axis), anchor};
+      const Pose X_PL = ctx.X_LB * X_BL;  // new link in the parent link
+      const int link = m_.nlink++;
+      m_.parent.push_back(parent.link);
+      kernels::spatial::Transform X;
+      X.E = X_PL.R.transpose();
+      X.r = X_PL.p;
+      m_.X_tree.push_back(X);
+      const bool hinge = type == "hinge";
+      const double unit = hinge ? angle_unit() : 1.0;
+      m_.joint_type.push_back(hinge ? JointType::kHinge : JointType::kSlide);
+      m_.qpos0.push_back(number(jn, ja, "ref", 0.0) * unit);
+      m_.armature.push_back(number(jn, ja, "armature", 0.0));
+      m_.damping.push_back(number(jn, ja, "damping", 0.0));
+      if (m_.armature.back() < 0 || m_.damping.back() < 0) fail(jn, "armature and damping must be non-negative");
+      const std::vector<double> range = numbers_n(jn, ja, "range", 2);
+      const bool limited = tristate(jn, ja, "limited", "range");
+      if (limited && range.empty()) fail(jn, "limited joint without a range");
+      if (limited && !(range[0] < range[1])) fail(jn, "joint range must have lower < upper");
+      m_.limited.push_back(limited);
+      m_.range_lo.push_back(range.empty() ? 0.0 : range[0] * unit);
+      m_.range_hi.push_back(range.empty() ? 0.0 : range[1] * unit);
+      m_.link_name.push_back(body_name);
+      m_.joint_name.push_back(ja.count("name") ? ja.at("name") : "joint" + std::to_string(link));
+      m_.inertia.emplace_back();
+      accum_.emplace_back();
+      ctx.link = link;
+      ctx.X_LB = X_BL.inverse();
+    }
+    read_body_contents(n, ctx, false);
+  }
+
+  static Mat3 frame_with_z(const Vec3& z) {
+    int k = 0;  // the body axis least aligned with z
+    for (int i = 1; i < 3; ++i)
+      if (std::abs(z[i]) < std::abs(z[k])) k = i;
+    Vec3 x = Vec3::Unit(k) - z[k] * z;
+    x.normalize();
+    Mat3 R;
+    R.col(0) = x;
+    R.col(1) = z.cross(x);
+    R.col(2) = z;
+    return R;
+  }
+
+  void read_geom(const pugi::xml_node& n, const BodyCtx& ctx, bool is_world, std::vector<GeomMass>& out) {
+    check_attributes(n);
+    for (pugi::xml_node cc : n.children())
+      if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + std::string(cc.name()) + ">");
+    const AttrMap a = resolve(n, "geom", ctx.childclass);
+    const std::string type = word(n, a, "type", "sphere", {"sphere", "capsule", "cylinder", "box"});
+    std::vector<double> size = numbers(n, a, "size");
+    Pose X_BG = frame(n, a);
+    if (a.count("fromto")) {
+      if (type != "capsule" && type != "cylinder") fail(n, "fromto is supported for capsule and cylinder geoms only");
+      if (a.count("pos") || a.count("quat") || a.count("euler") || a.count("axisangle"))
+        fail(n, "fromto cannot be combined with pos or an orientation");
+      const std::vector<double> ft = numbers_n(n, a, "fromto", 6);
+      const Vec3 from(ft[0], ft[1], ft[2]), to(ft[3], ft[4], ft[5]);
+      const Vec3 d = to - from;
+      if (d.norm() < 1e-12) fail(n, "fromto has zero length");
+      X_BG.p = 0.5 * (from + to);
+      X_BG.R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), d.normalized()).toRotationMatrix();
+      if (size.empty()) fail(n, "geom needs a size (radius)");
+      size.resize(2);
+      size[1] = 0.5 * d.norm();
+    }
+    const size_t need = type == "sphere" ? 1 : type == "box" ? 3 : 2;
+    if (size.size() < need) fail(n, "geom type '" + type + "' needs " + std::to_string(need) + " size values");
+    for (size_t k = 0; k < need; ++k)
+      if (!(size[k] > 0)) fail(n, "geom size values must be positive");
+    if (is_world) return;  // world geoms are fixed: no dynamic effect
+
+    // Volume and unit-density inertia about the geom centre, in the geom frame.
+    double vol = 0.0;
+    Vec3 I1 = Vec3::Zero();  // per unit mass
+    const double r = size[0];
+    if (type == "sphere") {
+      vol = 4.0 / 3.0 * std::numbers::pi * r * r * r;
+      I1.setConstant(0.4 * r * r);
+    } else if (type == "box") {
+      const double x = size[0], y = size[1], z = size[2];
+      vol = 8.0 * x * y * z;
+      I1 << (y * y + z * z) / 3.0, (x * x + z * z) / 3.0, (x * x + y * y) / 3.0;
+    } else if (type == "cylinder") {
+      const double h = 2.0 * size[1];
+      vol = std::numbers::pi * r * r * h;
+      I1 << (3 * r * r + h * h) / 12.0, (3 * r * r + h * h) / 12.0, r * r / 2.0;
+    } else {  // capsule: a cylinder and two hemispheres
+      const double h = 2.0 * size[1];
+      const double v_cyl = std::numbers::pi * r * r * h, v_sph = 4.0 / 3.0 * std::numbers::pi * r * r * r;
+      vol = v_cyl + v_sph;
+      const double t = (v_cyl * (3 * r * r + h * h) / 12.0 + v_sph * (0.4 * r * r + h * h / 4.0 + 3.0 * h * r / 8.0)) / vol;
+      I1 << t, t, (v_cyl * r * r / 2.0 + v_sph * 0.4 * r * r) / vol;
+    }
+    double mass = number(n, a, "density", 1000.0) * vol;
+    if (a.count("mass")) mass = number(n, a, "mass", 0.0);
+    if (mass < 0) fail(n, "geom mass must be non-negative");
+    const Pose X_LG = ctx.X_LB * X_BG;
+    const Mat3 Ic = X_LG.R * (mass * I1).asDiagonal() * X_LG.R.transpose();
+    out.push_back({mass, X_LG.p, Ic});
+  }
+
+  void read_inertial(const pugi::xml_node& n, const BodyCtx& ctx) {
+    check_attributes(n);
+    AttrMap a;
+    for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
+    if (!a.count("mass")) fail(n, "<inertial> needs a mass");
+    const double mass = number(n, a, "mass", 0.0);
+    if (mass < 0) fail(n, "mass must be non-negative");
+    Mat3 I = Mat3::Zero();
+    if (a.count("diaginertia") && a.count("fullinertia")) fail(n, "give diaginertia or fullinertia, not both");
+    if (a.count("diaginertia")) {
+      const Vec3 d = vec3(n, a, "diaginertia", Vec3::Zero());
+      I = d.asDiagonal();
+    } else if (a.count("fullinertia")) {
+      const std::vector<double> f = numbers_n(n, a, "fullinertia", 6);  // xx yy zz xy xz yz
+      I << f[0], f[3], f[4], f[3], f[1], f[5], f[4], f[5], f[2];
+    } else {
+      fail(n, "<inertial> needs diaginertia or fullinertia");
+    }
+    const Pose X_LI = ctx.X_LB * frame(n, a);
+    if (ctx.link < 0) return;  // welded to the world
+    accum_[ctx.link].add(mass, X_LI.p, X_LI.R * I * X_LI.R.transpose());
+  }
+
+  void read_site(const pugi::xml_node& n, const BodyCtx& ctx) {
+    check_attributes(n);
+    const AttrMap a = resolve(n, "site", ctx.childclass);
+    word(n, a, "type", "sphere", {"sphere", "capsule", "cylinder", "box", "ellipsoid"});
+    numbers(n, a, "size");
+    const Pose X_LS = ctx.X_LB * frame(n, a);
+    m_.site_link.push_back(ctx.link);
+    m_.site_pos.push_back(X_LS.p);
+    m_.site_R.push_back(X_LS.R);
+    m_.site_name.push_back(a.count("name") ? a.at("name") : "site" + std::to_string(m_.nsite));
+    ++m_.nsite;
+  }
+
+  void read_actuator(const pugi::xml_node& act) {
+    check_attributes(act);
+    for (pugi::xml_node n : act.children()) {
+      if (n.type() != pugi::node_element) continue;
+      if (std::string(n.name()) != "motor") fail(n, "unsupported actuator <" + std::string(n.name()) + "> (only <motor>)");
+      check_attributes(n);
+      const AttrMap a = resolve(n, "motor", "main");
+      if (!a.count("joint")) fail(n, "motor needs a joint");
+      const std::string jname = a.at("joint");
+      int link = -1;
+      for (int i = 0; i < m_.nlink; ++i)
+        if (m_.joint_name[i] == jname) link = i;
+      if (link < 0) fail(n, "motor names unknown joint '" + jname + "'");
+      const std::vector<double> gear = numbers(n, a, "gear");
+      if (gear.size() > 1)
+        for (size_t k = 1; k < gear.size(); ++k)
+          if (gear[k] != 0.0) fail(n, "only the first gear component is supported for a joint motor");
+      const std::vector<double> range = numbers_n(n, a, "ctrlrange", 2);
+      const bool limited = tristate(n, a, "ctrllimited", "ctrlrange");
+      if (limited && range.empty()) fail(n, "ctrllimited motor without a ctrlrange");
+      if (limited && !(range[0] < range[1])) fail(n, "ctrlrange must have lower < upper");
+      m_.actuator_link.push_back(link);
+      m_.gear.push_back(gear.empty() ? 1.0 : gear[0]);
+      m_.ctrllimited.push_back(limited);
+      m_.ctrl_lo.push_back(range.empty() ? 0.0 : range[0]);
+      m_.ctrl_hi.push_back(range.empty() ? 0.0 : range[1]);
+      m_.actuator_name.push_back(a.count("name") ? a.at("name") : "motor" + std::to_string(m_.nu));
+      ++m_.nu;
+    }
+  }
+
+  // Convert the accumulated mass of every link to (m, c, Ic).
+  void finalize_inertias() {
+    for (int i = 0; i < m_.nlink; ++i) {
+      const MassAccum& acc = accum_[i];
+      kernels::spatial::RigidInertia& I = m_.inertia[i];
+      I.m = acc.m;
+      I.c = acc.m > 0 ? Vec3(acc.mc / acc.m) : Vec3::Zero();
+      I.Ic = acc.I_o - acc.m * (I.c.squaredNorm() * Mat3::Identity() - I.c * I.c.transpose());
+    }
+  }
+
+  std::string xml_, source_;
+  pugi::xml_document doc_;
+  ArticulatedModel m_;
+  std::map<std::string, std::map<std::string, AttrMap>> classes_;  // class -> element kind -> attributes
+  std::vector<MassAccum> accum_;                                   // (nlink)
+  bool degrees_ = true;
+  bool autolimits_ = true;
+  std::string eulerseq_ = "xyz";
+  int body_count_ = 0;
+};
+
+}  // namespace
+
+ArticulatedModel load_mjcf_string(const std::string& xml, const std::string& source_name) {
+  return Loader(xml, source_name).load();
+}
+
+ArticulatedModel load_mjcf_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw MjcfError(path + ": cannot open file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return Loader(ss.str(), path).load();
+}
+
+}  // namespace qmp::sim::mjcf

@@ -1,0 +1,98 @@
+// The batched float engine: matches the double reference step per instance, keeps joint limits
+// under full torque, flags blow-ups per instance, and gives the same result for any thread count.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "kernels/articulated/reference.hpp"
+#include "sim/articulated/engine.hpp"
+#include "sim/mjcf/mjcf.hpp"
+#include "test_models.hpp"
+
+namespace qmp::sim::articulated {
+namespace {
+
+TEST(Engine, StepMatchesReferencePerInstanceWithLimits) {
+  const Engine engine(mjcf::load_mjcf_file(test::arm6_path()));
+  const kernels::ArticulatedModel& m = engine.model();
+  constexpr int kN = 21;
+  BatchData bd(engine, kN);
+  kernels::RefData rd(m);
+  std::mt19937 g(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<std::vector<double>> Q(kN, std::vector<double>(6)), V = Q, U = Q;
+  for (int i = 0; i < kN; ++i) {
+    for (int j = 0; j < 6; ++j) {
+      Q[i][j] = static_cast<float>(2.5 * u(g));
+      V[i][j] = static_cast<float>(u(g));
+    }
+    bd.set_state(i, Q[i], V[i]);
+  }
+  double worst = 0;
+  for (int step = 0; step < 50; ++step) {
+    for (int i = 0; i < kN; ++i) {
+      for (int k = 0; k < 6; ++k) U[i][k] = static_cast<float>(1.5 * u(g));  // past ctrlrange: clamped
+      bd.set_ctrl(i, U[i]);
+      kernels::step_reference(m, rd, Q[i], V[i], U[i], true);
+    }
+    engine.step(bd, true);
+    for (int i = 0; i < kN; ++i)
+      for (int j = 0; j < 6; ++j) {
+        worst = std::max(worst, std::abs(bd.qpos(j, i) - Q[i][j]));
+        ASSERT_NEAR(bd.qpos(j, i), Q[i][j], 1e-3) << "step " << step << " instance " << i << " joint " << j;
+      }
+  }
+  std::printf("float engine vs double reference, 50 steps with limits: max |dq| %.3g\n", worst);
+}
+
+TEST(Engine, LimitsHoldUnderFullTorque) {
+  const Engine engine(mjcf::load_mjcf_file(test::arm6_path()));
+  const kernels::ArticulatedModel& m = engine.model();
+  BatchData bd(engine, 2);
+  for (int k = 0; k < m.nu; ++k) {
+    bd.ctrl(k, 0) = 1.0f;
+    bd.ctrl(k, 1) = -1.0f;
+  }
+  for (int step = 0; step < 2000; ++step) {
+    engine.step(bd, true);
+    for (int i = 0; i < 2; ++i)
+      for (int j = 0; j < m.nq(); ++j) {
+        ASSERT_GE(bd.qpos(j, i), m.range_lo[j] - 1e-6);
+        ASSERT_LE(bd.qpos(j, i), m.range_hi[j] + 1e-6);
+        ASSERT_TRUE(std::isfinite(bd.qvel(j, i)));
+      }
+  }
+  // Pressed against the stops, the arm comes to rest there.
+  for (int i = 0; i < 2; ++i)
+    for (int j = 1; j < m.nq(); ++j) EXPECT_LT(std::abs(bd.qvel(j, i)), 1.0) << "joint " << j;
+  EXPECT_EQ(bd.blown[0] + bd.blown[1], 0);
+}
+
+TEST(Engine, BlowUpFlagsOnlyThatInstance) {
+  Engine engine(mjcf::load_mjcf_file(test::arm6_path()));
+  BatchData bd(engine, 20);
+  bd.qvel(2, 5) = 1e30f;     // finite, but absurd energy
+  bd.qvel(1, 17) = NAN;      // non-finite
+  engine.step(bd, true);
+  for (int i = 0; i < 20; ++i) EXPECT_EQ(bd.blown[i], i == 5 || i == 17) << "instance " << i;
+}
+
+TEST(Engine, SameResultForAnyThreadCount) {
+  const Engine engine(mjcf::load_mjcf_file(test::arm6_path()));
+  auto run = [&](int threads) {
+    BatchData bd(engine, 100);
+    std::mt19937 g(9);
+    std::uniform_real_distribution<float> u(-1, 1);
+    for (int step = 0; step < 30; ++step) {
+      for (int i = 0; i < 100; ++i)
+        for (int k = 0; k < 6; ++k) bd.ctrl(k, i) = u(g);
+      engine.step(bd, true, threads);
+    }
+    return std::vector<float>(bd.qpos_.data(), bd.qpos_.data() + bd.qpos_.size());
+  };
+  EXPECT_EQ(run(1), run(2));
+}
+
+}  // namespace
+}  // namespace qmp::sim::articulated
