@@ -70,6 +70,40 @@ constexpr int kNR = 12;   // columns of a micro-tile: 24 accumulators + 2 A vect
 constexpr ptrdiff_t kKC = 256;  // depth of a packed block: a 32 x 256 A panel is 32 KiB (L1)
 constexpr ptrdiff_t kMC = 256;  // rows of a packed A block: 256 x 256 floats = 256 KiB (L2)
 
+// dst[c * ld_dst + r] = src[r * ld_src + c] for r, c < 16: four rounds of in-lane unpacks and
+// cross-lane shuffles (64 shuffles per 256 floats; gathers measured 3x slower here).
+inline void transpose_16x16(float* dst, ptrdiff_t ld_dst, const float* src, ptrdiff_t ld_src) {
+  __m512 r[16], t[16];
+  for (int i = 0; i < 16; ++i) r[i] = _mm512_loadu_ps(src + i * ld_src);
+  // Round 1: interleave row pairs within 128-bit lanes.
+  for (int i = 0; i < 8; ++i) {
+    t[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+    t[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+  }
+  // Round 2: in each lane L, r[4g + m] now holds column 4L + m of rows 4g .. 4g + 3.
+  for (int g = 0; g < 4; ++g) {
+    r[4 * g + 0] = _mm512_shuffle_ps(t[4 * g], t[4 * g + 2], 0x44);
+    r[4 * g + 1] = _mm512_shuffle_ps(t[4 * g], t[4 * g + 2], 0xEE);
+    r[4 * g + 2] = _mm512_shuffle_ps(t[4 * g + 1], t[4 * g + 3], 0x44);
+    r[4 * g + 3] = _mm512_shuffle_ps(t[4 * g + 1], t[4 * g + 3], 0xEE);
+  }
+  // Rounds 3 and 4: gather the four row groups' lanes so each register is one column.
+  for (int m = 0; m < 4; ++m) {
+    t[m] = _mm512_shuffle_f32x4(r[m], r[4 + m], 0x88);        // lanes (g0 L0, g0 L2, g1 L0, g1 L2)
+    t[4 + m] = _mm512_shuffle_f32x4(r[m], r[4 + m], 0xDD);    // lanes (g0 L1, g0 L3, g1 L1, g1 L3)
+    t[8 + m] = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0x88);
+    t[12 + m] = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0xDD);
+  }
+  for (int m = 0; m < 4; ++m) {
+    // column 4L + m for L = 0, 2 come from the 0x88 halves, L = 1, 3 from the 0xDD halves.
+    r[m] = _mm512_shuffle_f32x4(t[m], t[8 + m], 0x88);          // L0
+    r[8 + m] = _mm512_shuffle_f32x4(t[m], t[8 + m], 0xDD);      // L2
+    r[4 + m] = _mm512_shuffle_f32x4(t[4 + m], t[12 + m], 0x88);  // L1
+    r[12 + m] = _mm512_shuffle_f32x4(t[4 + m], t[12 + m], 0xDD); // L3
+  }
+  for (int c = 0; c < 16; ++c) _mm512_storeu_ps(dst + c * ld_dst, r[c]);
+}
+
 // Packs rows [i0, i0 + mc) x depth [k0, k0 + kc) of A into kMR-row panels, k-major inside a
 // panel, zero-padding the last panel's rows.
 void pack_a(float* __restrict dst, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, ptrdiff_t i0, ptrdiff_t mc,
@@ -84,15 +118,15 @@ void pack_a(float* __restrict dst, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_
         _mm512_storeu_ps(panel + k * kMR, _mm512_loadu_ps(a + k * cs_a));
         _mm512_storeu_ps(panel + k * kMR + 16, _mm512_loadu_ps(a + k * cs_a + 16));
       }
-    } else if (cs_a == 1 && rows == kMR && rs_a < (1 << 26)) {
-      // Row-major A (a transposed column-major matrix): gather 16 rows at a time per k.
-      const __m512i idx = _mm512_mullo_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
-                                             _mm512_set1_epi32(int(rs_a)));
-      const float* a_hi = a + 16 * rs_a;
-      for (ptrdiff_t k = 0; k < kc; ++k) {
-        _mm512_storeu_ps(panel + k * kMR, _mm512_i32gather_ps(idx, a + k, 4));
-        _mm512_storeu_ps(panel + k * kMR + 16, _mm512_i32gather_ps(idx, a_hi + k, 4));
+    } else if (cs_a == 1 && rows == kMR) {
+      // Row-major A (a transposed column-major matrix): 16 x 16 blocks transposed in registers.
+      ptrdiff_t k = 0;
+      for (; k + 16 <= kc; k += 16) {
+        transpose_16x16(panel + k * kMR, kMR, a + k, rs_a);
+        transpose_16x16(panel + k * kMR + 16, kMR, a + 16 * rs_a + k, rs_a);
       }
+      for (; k < kc; ++k)
+        for (ptrdiff_t r = 0; r < kMR; ++r) panel[k * kMR + r] = a[r * rs_a + k];
     } else if (cs_a == 1) {
       // Row-major A, ragged panel: walk each row contiguously.
       for (ptrdiff_t r = 0; r < kMR; ++r) {
@@ -146,9 +180,11 @@ enum class BRead {
 
 // C[0:rows, 0:cols] = acc + beta C over one 32 x 12 tile of depth kc. A comes from a packed
 // panel. Reading full tiles of B in place saves packing (a transpose of all of B) per product.
+// A is read from a packed panel (lda = kMR) or, when it is column-major with a full 32-row
+// panel, in place (lda = its leading dimension).
 template <BRead kRead>
-inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, const float* __restrict b, ptrdiff_t ldb, float* C,
-                         ptrdiff_t ldc, float beta, int rows, int cols) {
+inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, ptrdiff_t lda, const float* __restrict b,
+                         ptrdiff_t ldb, float* C, ptrdiff_t ldc, float beta, int rows, int cols) {
   __m512 c0[kNR], c1[kNR];
 #pragma GCC unroll 12
   for (int j = 0; j < kNR; ++j) {
@@ -156,8 +192,8 @@ inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, const float* _
     c1[j] = _mm512_setzero_ps();
   }
   for (ptrdiff_t k = 0; k < kc; ++k) {
-    const __m512 a0 = _mm512_loadu_ps(a + k * kMR);
-    const __m512 a1 = _mm512_loadu_ps(a + k * kMR + 16);
+    const __m512 a0 = _mm512_loadu_ps(a + k * lda);
+    const __m512 a1 = _mm512_loadu_ps(a + k * lda + 16);
 #pragma GCC unroll 12
     for (int j = 0; j < kNR; ++j) {
       const float bkj = kRead == BRead::kPacked ? b[k * kNR + j] : kRead == BRead::kColMajor ? b[k + j * ldb] : b[k * ldb + j];
@@ -209,20 +245,24 @@ void sgemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const fl
     if (n_direct < n) pack_b(buf.b.data(), B, rs_b, cs_b, pc, kc, j0 + n_direct, n - n_direct);
     for (ptrdiff_t ic = 0; ic < M; ic += kMC) {
       const ptrdiff_t mc = std::min(kMC, M - ic);
-      pack_a(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc);
+      // A column-major A is read in place when its rows fill whole panels (no pack at all);
+      // otherwise (a transposed A, a ragged last panel) it is packed.
+      const bool direct_a = rs_a == 1 && mc % kMR == 0;
+      if (!direct_a) pack_a(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc);
       for (ptrdiff_t jr = 0; jr < n; jr += kNR) {
         const int cols = int(std::min<ptrdiff_t>(kNR, n - jr));
         float* c_tile = C + ic + (j0 + jr) * ldc;
         const float* bd = B + pc * rs_b + (j0 + jr) * cs_b;
         for (ptrdiff_t ir = 0; ir < mc; ir += kMR) {
-          const float* ap = buf.a.data() + ir * kc;
+          const float* ap = direct_a ? A + (ic + ir) + pc * cs_a : buf.a.data() + ir * kc;
+          const ptrdiff_t lda = direct_a ? cs_a : kMR;
           const int rows = int(std::min<ptrdiff_t>(kMR, mc - ir));
           if (jr >= n_direct)
-            micro_kernel<BRead::kPacked>(kc, ap, buf.b.data() + (jr - n_direct) * kc, 0, c_tile + ir, ldc, beta_pc, rows, cols);
+            micro_kernel<BRead::kPacked>(kc, ap, lda, buf.b.data() + (jr - n_direct) * kc, 0, c_tile + ir, ldc, beta_pc, rows, cols);
           else if (rs_b == 1)
-            micro_kernel<BRead::kColMajor>(kc, ap, bd, cs_b, c_tile + ir, ldc, beta_pc, rows, cols);
+            micro_kernel<BRead::kColMajor>(kc, ap, lda, bd, cs_b, c_tile + ir, ldc, beta_pc, rows, cols);
           else
-            micro_kernel<BRead::kRowMajor>(kc, ap, bd, rs_b, c_tile + ir, ldc, beta_pc, rows, cols);
+            micro_kernel<BRead::kRowMajor>(kc, ap, lda, bd, rs_b, c_tile + ir, ldc, beta_pc, rows, cols);
         }
       }
     }
