@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   });
 
   qmp::cli::add_info_command(app);
+  qmp::cli::add_eval_command(app);
 
   try {
     app.parse(argc, argv);

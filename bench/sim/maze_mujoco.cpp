@@ -1,0 +1,128 @@
+// The physics peer: MuJoCo stepping the D4RL maze2d point mass (sphere, two slide joints,
+// damping 1, gear 100, Euler, dt 0.01, one box geom per wall cell of the same layout), as the
+// reference implementation did. Built only when libmujoco-dev is found (Debian's 2.2.2, SSE2).
+//
+//   BM_MujocoMazeStep/N/threads   N point masses, one mjData per thread; each instance's
+//                                 (qpos, qvel) is swapped in, its velocity clipped to [-5, 5],
+//                                 ctrl set, mj_step, state swapped out. items = env steps.
+#include <benchmark/benchmark.h>
+#include <mujoco/mujoco.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cstring>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "common/peak.hpp"
+#include "kernels/rng.hpp"
+#include "sim/maze/maze_model.hpp"
+
+namespace {
+
+using namespace qmp;
+
+// D4RL's point_maze() XML (d4rl/pointmaze/maze_model.py) for our layout.
+std::string d4rl_maze_xml(const sim::MazeModel& m) {
+  std::string x =
+      "<mujoco model=\"point_maze\">\n"
+      "  <compiler inertiafromgeom=\"true\" angle=\"radian\"/>\n"
+      "  <option timestep=\"0.01\" gravity=\"0 0 0\" iterations=\"20\" integrator=\"Euler\"/>\n"
+      "  <default>\n"
+      "    <joint damping=\"1\" limited=\"false\"/>\n"
+      "    <geom friction=\".5 .1 .1\" density=\"1000\" margin=\"0.002\" condim=\"1\" contype=\"2\" conaffinity=\"1\"/>\n"
+      "  </default>\n"
+      "  <worldbody>\n"
+      "    <geom name=\"ground\" size=\"40 40 0.25\" pos=\"0 0 -0.1\" type=\"plane\" contype=\"1\" conaffinity=\"0\"/>\n"
+      "    <body name=\"particle\" pos=\"1.2 1.2 0\">\n"
+      "      <geom name=\"particle_geom\" type=\"sphere\" size=\"0.1\" contype=\"1\"/>\n"
+      "      <joint name=\"ball_x\" type=\"slide\" pos=\"0 0 0\" axis=\"1 0 0\"/>\n"
+      "      <joint name=\"ball_y\" type=\"slide\" pos=\"0 0 0\" axis=\"0 1 0\"/>\n"
+      "    </body>\n";
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      if (m.is_wall(r, c))
+        x += "    <geom conaffinity=\"1\" type=\"box\" name=\"wall_" + std::to_string(r) + "_" + std::to_string(c) + "\" pos=\"" +
+             std::to_string(r + 1) + " " + std::to_string(c + 1) + " 0\" size=\"0.5 0.5 0.2\"/>\n";
+  x +=
+      "  </worldbody>\n"
+      "  <actuator>\n"
+      "    <motor joint=\"ball_x\" ctrlrange=\"-1 1\" ctrllimited=\"true\" gear=\"100\"/>\n"
+      "    <motor joint=\"ball_y\" ctrlrange=\"-1 1\" ctrllimited=\"true\" gear=\"100\"/>\n"
+      "  </actuator>\n"
+      "</mujoco>\n";
+  return x;
+}
+
+mjModel* load_maze_model() {
+  const std::string xml = d4rl_maze_xml(*sim::builtin_maze_model());
+  auto vfs = std::make_unique<mjVFS>();  // large (file table): keep it off the stack
+  mj_defaultVFS(vfs.get());
+  if (mj_makeEmptyFileVFS(vfs.get(), "maze.xml", static_cast<int>(xml.size())) != 0) throw std::runtime_error("VFS full");
+  const int idx = mj_findFileVFS(vfs.get(), "maze.xml");
+  std::memcpy(vfs->filedata[idx], xml.data(), xml.size());
+  char err[1000] = "";
+  mjModel* m = mj_loadXML("maze.xml", vfs.get(), err, sizeof err);
+  mj_deleteVFS(vfs.get());
+  if (!m) throw std::runtime_error(std::string("mj_loadXML: ") + err);
+  return m;
+}
+
+void BM_MujocoMazeStep(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  bench::ThreadScope scope(threads);
+  mjModel* m = load_maze_model();
+  std::vector<mjData*> data(threads);
+  for (mjData*& d : data) d = mj_makeData(m);
+  // Per-instance state (qpos 2, qvel 2): starts of the 10 tasks in D4RL's qpos frame.
+  const sim::MazeModel& maze = *sim::builtin_maze_model();
+  std::vector<double> qpos(2 * static_cast<size_t>(n)), qvel(2 * static_cast<size_t>(n), 0.0);
+  for (int i = 0; i < n; ++i) {
+    const sim::MazeTask& t = maze.tasks[i % maze.n_task()];
+    qpos[2 * i] = t.start.row;
+    qpos[2 * i + 1] = t.start.col;
+  }
+  constexpr int kBlocks = 16;
+  std::vector<float> pool(2 * static_cast<size_t>(n) * kBlocks);
+  kernels::fill_uniform(pool.data(), pool.size(), -1.0f, 1.0f, 2, 77, 0);
+  auto step_all = [&](int64_t k) {
+    const float* a = pool.data() + 2 * static_cast<size_t>(n) * (k % kBlocks);
+#pragma omp parallel num_threads(threads) if (threads > 1)
+    {
+      mjData* d = data[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (int i = 0; i < n; ++i) {
+        d->qpos[0] = qpos[2 * i];
+        d->qpos[1] = qpos[2 * i + 1];
+        d->qvel[0] = std::clamp(qvel[2 * i], -5.0, 5.0);  // D4RL's clip_velocity()
+        d->qvel[1] = std::clamp(qvel[2 * i + 1], -5.0, 5.0);
+        d->ctrl[0] = a[2 * i];
+        d->ctrl[1] = a[2 * i + 1];
+        mj_step(m, d);
+        qpos[2 * i] = d->qpos[0];
+        qpos[2 * i + 1] = d->qpos[1];
+        qvel[2 * i] = d->qvel[0];
+        qvel[2 * i + 1] = d->qvel[1];
+      }
+    }
+  };
+  for (int k = 0; k < 50; ++k) step_all(k);
+  int64_t k = 0;
+  for (auto _ : state) {
+    step_all(k++);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  state.counters["walls"] = static_cast<double>(m->ngeom - 2);
+  for (mjData* d : data) mj_deleteData(d);
+  mj_deleteModel(m);
+}
+
+BENCHMARK(BM_MujocoMazeStep)
+    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}})
+    ->UseRealTime()
+    ->ArgNames({"N", "threads"});
+
+}  // namespace

@@ -1,0 +1,95 @@
+// Maze Navigation: the immutable model (layout, walls, tasks, point-mass constants).
+//
+// A model is loaded once from a TOML file (the built-in D4RL LARGE_MAZE ships as
+// sim/data/maze/large_maze.toml) and shared, read-only, by every instance and every thread.
+//
+// Frames. Cell (r, c) is row r (0 at the top) and column c. Like D4RL, the agent's x is the row
+// coordinate and y the column coordinate, and a start or goal cell (r, c) is the point (r, c).
+// Wall cell (r, c) is a box of half-size 0.5 centred at (r - frame_offset, c - frame_offset).
+// frame_offset = 0 centres the agent on its cells (our default); 0.2 reproduces D4RL, whose
+// particle body sits at (1.2, 1.2) while walls sit at (r + 1, c + 1).
+#pragma once
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace qmp::sim {
+
+// Every malformed layout or task file raises this, with a one-line message naming the file,
+// the line and/or cell, and what was expected.
+class MazeFileError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+struct MazeCell {
+  int row = 0;
+  int col = 0;
+  friend bool operator==(const MazeCell&, const MazeCell&) = default;
+};
+
+// Point-mass constants; defaults are the spec's (ENVIRONMENTS.md section 1). A file may
+// override them in its [physics] table.
+struct MazePhysics {
+  float radius = 0.1f;              // disc radius
+  float mass = 4.1887902f;          // sphere of radius 0.1 at density 1000 (D4RL's particle)
+  float joint_damping = 1.0f;       // MuJoCo slide-joint damping (N s/m): Box2D damping = this / mass
+  float gear = 100.0f;              // force = gear * action
+  float dt = 0.01f;                 // one physics step per env step
+  float max_velocity = 5.0f;        // |v| clipped per axis before each step
+  float goal_radius = 0.5f;         // terminal success when distance <= this
+  int max_episode_steps = 600;      // truncation (time-out)
+  float reset_position_noise = 0.1f;  // start + U(-noise, noise) per axis
+  float reset_velocity_noise = 0.1f;  // velocity = noise * N(0, 1) per axis
+  int velocity_iterations = 8;      // Box2D solver iterations
+  int position_iterations = 3;
+  // Box2D time-of-impact sub-stepping against walls. Off: a disc may sink up to one step's
+  // travel (<= 0.075) into a wall before the contact pushes it out; it can never tunnel.
+  bool continuous_collision = false;
+};
+
+struct MazeTask {
+  MazeCell start, goal;
+  int path_cells = 0;  // length (in cells) of the shortest 4-connected path start -> goal
+};
+
+// An axis-aligned wall rectangle in the agent's frame (merged from wall cells).
+struct MazeWallBox {
+  float cx, cy;  // centre
+  float hx, hy;  // half extents
+};
+
+struct MazeModel {
+  std::string source;                  // file the model was loaded from (for messages)
+  int rows = 0, cols = 0;
+  std::vector<uint8_t> wall;           // (rows x cols) row-major, 1 = wall
+  float frame_offset = 0.0f;           // see the header comment
+  MazePhysics physics;
+  std::vector<MazeTask> tasks;         // (n_task)
+  // Wall cells merged into maximal row runs stacked over equal rows, plus a frame around the
+  // grid so that a layout without a border still encloses the agent.
+  std::vector<MazeWallBox> boxes;      // (n_box)
+
+  int n_task() const { return static_cast<int>(tasks.size()); }
+  bool inside(int r, int c) const { return r >= 0 && r < rows && c >= 0 && c < cols; }
+  // Outside the grid counts as wall.
+  bool is_wall(int r, int c) const { return !inside(r, c) || wall[static_cast<size_t>(r) * cols + c] != 0; }
+  // The cell whose square contains the agent point (x, y).
+  MazeCell cell_of(float x, float y) const;
+};
+
+// Parses a layout + task file. `source` names it in messages. Throws MazeFileError.
+MazeModel parse_maze_model(std::string_view toml_text, const std::string& source);
+// Reads and parses a file. Throws MazeFileError (also when the file cannot be read).
+MazeModel load_maze_model(const std::string& path);
+// The built-in D4RL LARGE_MAZE with the spec's 10 tasks, loaded once per process.
+std::shared_ptr<const MazeModel> builtin_maze_model();
+std::string builtin_maze_path();
+
+// BFS distances (in cells) from `from` over free cells: (rows x cols), -1 where unreachable.
+std::vector<int> maze_bfs_distances(const MazeModel& model, MazeCell from);
+
+}  // namespace qmp::sim

@@ -1,0 +1,189 @@
+// `qmp eval`: runs a scripted policy (the family's expert, or the random floor) for K episodes
+// per task and reports success rate, return and length per task and in total. Works for every
+// registered env family (sim::find_env_family).
+//
+// Each of the K x n_task instances runs exactly one episode (tasks round-robin, so K per task);
+// later auto-reset episodes are ignored. Episode success = the success flag on the episode's
+// final step (a terminal success); a numerical blow-up counts as a failure and is reported.
+#include <nlohmann/json.hpp>
+
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+#include "sim/registry.hpp"
+#include "tools/qmp/commands.hpp"
+
+namespace qmp::cli {
+
+namespace {
+
+struct EvalOptions {
+  std::string env;
+  std::string policy = "expert";
+  std::vector<std::string> sets;
+  int episodes = 10;
+  uint64_t seed = 1;
+  std::string json;
+  int threads = 0;
+};
+
+struct TaskStats {
+  int episodes = 0, successes = 0, blowups = 0;
+  double return_sum = 0.0, return_sq = 0.0, length_sum = 0.0;
+};
+
+sim::EnvOptions parse_sets(const std::vector<std::string>& sets) {
+  sim::EnvOptions out;
+  for (const std::string& s : sets) {
+    const size_t eq = s.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw std::invalid_argument("--set '" + s + "': expected KEY=VALUE, e.g. env.maze=PATH");
+    const std::string key = s.substr(0, eq);
+    if (key.rfind("env.", 0) != 0 || key.size() == 4)
+      throw std::invalid_argument("--set '" + s + "': unknown key '" + key + "' (eval takes env.<option> keys only)");
+    out[key.substr(4)] = s.substr(eq + 1);
+  }
+  return out;
+}
+
+// Writes `text` to `path` atomically: a temporary file beside it, then rename.
+void write_atomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("--json " + path + ": cannot create " + tmp + ": " + std::strerror(errno));
+    out << text;
+    out.flush();
+    if (!out) {
+      std::remove(tmp.c_str());
+      throw std::runtime_error("--json " + path + ": write failed");
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string err = std::strerror(errno);
+    std::remove(tmp.c_str());
+    throw std::runtime_error("--json " + path + ": cannot rename into place: " + err);
+  }
+}
+
+nlohmann::json stats_json(const TaskStats& s) {
+  const double n = std::max(s.episodes, 1);
+  const double mean = s.return_sum / n;
+  return {{"episodes", s.episodes},
+          {"success_rate", s.successes / n},
+          {"return_mean", mean},
+          {"return_std", std::sqrt(std::max(0.0, s.return_sq / n - mean * mean))},
+          {"length_mean", s.length_sum / n},
+          {"blowups", s.blowups}};
+}
+
+void run_eval(const EvalOptions& o) {
+  const sim::EnvOptions env_options = parse_sets(o.sets);
+  const sim::EnvFamily& family = sim::find_env_family(o.env);
+  const int n_task = family.make(1, o.seed, env_options)->n_task();
+  const int64_t n_env64 = static_cast<int64_t>(n_task) * o.episodes;
+  if (n_env64 > (1 << 22))
+    throw std::invalid_argument("--episodes " + std::to_string(o.episodes) + " x " + std::to_string(n_task) +
+                                " tasks is more than 4194304 episodes");
+  const int n_env = static_cast<int>(n_env64);
+  std::unique_ptr<sim::BatchEnv> env = family.make(n_env, o.seed, env_options);
+  env->set_threads(o.threads);
+  env->reset_all();
+  std::unique_ptr<sim::BatchPolicy> policy =
+      o.policy == "expert" ? family.make_expert(*env)
+                           : sim::make_random_policy(o.seed ^ 0xE7A1u);  // its own key, apart from the env's
+
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<float> actions(static_cast<size_t>(env->act_dim()) * n_env);
+  std::vector<double> ret(n_env, 0.0);
+  std::vector<uint8_t> done(n_env, 0);
+  std::vector<TaskStats> stats(n_task);
+  int open = n_env;
+  const int max_steps = env->spec().max_episode_steps;
+  for (int t = 0; t < max_steps && open > 0; ++t) {
+    policy->act(*env, actions.data());
+    env->step(actions.data());
+    policy->observe_step(*env);
+    for (int i = 0; i < n_env; ++i) {
+      if (done[i]) continue;
+      ret[i] += env->reward()[i];
+      if (env->terminated()[i] || env->truncated()[i] || env->invalid()[i]) {
+        done[i] = 1;
+        --open;
+        TaskStats& s = stats[env->task_ids()[i]];
+        ++s.episodes;
+        s.successes += env->success()[i] && !env->invalid()[i];
+        s.blowups += env->invalid()[i];
+        s.return_sum += ret[i];
+        s.return_sq += ret[i] * ret[i];
+        s.length_sum += t + 1;
+      }
+    }
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  TaskStats total;
+  for (const TaskStats& s : stats) {
+    total.episodes += s.episodes;
+    total.successes += s.successes;
+    total.blowups += s.blowups;
+    total.return_sum += s.return_sum;
+    total.return_sq += s.return_sq;
+    total.length_sum += s.length_sum;
+  }
+  std::printf("qmp eval: env %s, policy %s, %d episodes per task, seed %llu\n", o.env.c_str(), o.policy.c_str(), o.episodes,
+              static_cast<unsigned long long>(o.seed));
+  std::printf("%-6s %9s %8s %12s %12s\n", "task", "episodes", "success", "return", "length");
+  auto row = [](const std::string& name, const TaskStats& s) {
+    const double n = std::max(s.episodes, 1);
+    std::printf("%-6s %9d %8.3f %12.2f %12.1f\n", name.c_str(), s.episodes, s.successes / n, s.return_sum / n, s.length_sum / n);
+  };
+  for (int k = 0; k < n_task; ++k) row(std::to_string(k), stats[k]);
+  row("total", total);
+  if (total.blowups > 0) std::printf("blow-ups (counted as failures): %d\n", total.blowups);
+
+  if (!o.json.empty()) {
+    nlohmann::json j;
+    j["env"] = o.env;
+    j["policy"] = o.policy;
+    j["episodes_per_task"] = o.episodes;
+    j["seed"] = o.seed;
+    j["options"] = env_options;
+    j["seconds"] = seconds;
+    j["tasks"] = nlohmann::json::array();
+    for (int k = 0; k < n_task; ++k) {
+      nlohmann::json tj = stats_json(stats[k]);
+      tj["task"] = k;
+      j["tasks"].push_back(tj);
+    }
+    j["total"] = stats_json(total);
+    write_atomically(o.json, j.dump(2) + "\n");
+  }
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app) {
+  auto opt = std::make_shared<EvalOptions>();
+  CLI::App* cmd = app.add_subcommand("eval", "Run a scripted policy (expert or random) for K episodes per task; print success, return, length");
+  cmd->add_option("--env", opt->env, "Env family (e.g. maze)")->required();
+  cmd->add_option("--policy", opt->policy, "expert (the family's scripted expert) or random (the floor)")
+      ->check(CLI::IsMember({"expert", "random"}));
+  cmd->add_option("--set", opt->sets, "Env option KEY=VALUE, e.g. env.maze=PATH (repeatable)");
+  cmd->add_option("--episodes", opt->episodes, "Episodes per task")->check(CLI::Range(1, 1000000));
+  cmd->add_option("--seed", opt->seed, "Seed for the env's reset noise and the random policy");
+  cmd->add_option("--json", opt->json, "Also write the results as JSON to FILE (atomically)");
+  cmd->add_option("--threads", opt->threads, "Threads for the env step (0: the OpenMP default)")->check(CLI::Range(0, 1024));
+  cmd->callback([opt] { run_eval(*opt); });
+}
+
+}  // namespace qmp::cli
