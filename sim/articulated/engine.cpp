@@ -16,6 +16,10 @@ namespace qmp::sim::articulated {
 using kernels::kLanes;
 using kernels::Lanes;
 
+// Below this many lane blocks a fork/join costs more than it saves (measured on 2 cores: at
+// N = 64 two threads were 10x slower than one), so small batches run on the calling thread.
+constexpr int kMinParallelBlocks = 8;
+
 void AlignedFree::operator()(float* p) const { std::free(p); }
 
 AlignedFloats::AlignedFloats(size_t n) : n_(n) {
@@ -94,6 +98,8 @@ void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
   kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
   // Stages 3 and 4: semi-implicit Euler, then limits.
   const float h = static_cast<float>(model_.timestep);
+  // Stage 5 is folded in: x - x == 0 fails exactly for NaN and Inf.
+  auto ok = kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy;  // false for NaN
   for (int j = 0; j < model_.nv(); ++j) {
     Lanes vj = kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st);
     Lanes qj = kernels::lanes_load(q + j * st) + h * vj;
@@ -105,28 +111,25 @@ void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
       vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
       qj = below ? lo : (above ? hi : qj);
     }
+    ok = ok & ((qj - qj) == 0.0f) & ((vj - vj) == 0.0f);
     kernels::lanes_store(v + j * st, vj);
     kernels::lanes_store(q + j * st, qj);
   }
-  // Stage 5, blow-up: non-finite state or energy out of bounds.
-  for (int l = 0; l < kLanes; ++l) {
-    bool ok = d.kinetic_[off + l] <= max_kinetic_energy;  // false for NaN
-    for (int j = 0; j < model_.nv(); ++j) ok = ok && std::isfinite(q[j * st + l]) && std::isfinite(v[j * st + l]);
-    if (!ok) d.blown[off + l] = 1;
-  }
+  for (int l = 0; l < kLanes; ++l)
+    if (!ok[l]) d.blown[off + l] = 1;
 }
 
 void Engine::step(BatchData& d, bool enforce_limits, int threads) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= 4 && nt > 1)
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) block_step(d, b, enforce_limits);
 }
 
 void Engine::forward(BatchData& d, bool implicit_damping, int threads) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= 4 && nt > 1)
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const size_t off = size_t(b) * kLanes;
     block_forces(d, b);
@@ -139,7 +142,7 @@ void Engine::site_positions(BatchData& d, int threads) const {
   if (model_.nsite == 0) return;
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= 4 && nt > 1)
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const size_t off = size_t(b) * kLanes;
     kernels::site_positions_lanes(lanes_, model_, d.qpos_.data() + off, d.n_pad, d.site_xpos_.data() + off);

@@ -1,0 +1,68 @@
+// The physics peer for the arm: MuJoCo 2.2.2 (Debian, SSE2 build) mj_step on the same MJCF file
+// as our engine (sim/data/models/arm6.xml: 6 hinges, dt 0.01, Euler, limits on, no contacts since
+// every geom has contype = conaffinity = 0). Built only when libmujoco-dev is found.
+//
+//   BM_MujocoArmStep/N/threads   N arms, one mjData per thread; each instance's (qpos, qvel) is
+//                                swapped in, ctrl set, mj_step, state swapped out.
+//                                items = arm physics steps.
+#include <benchmark/benchmark.h>
+#include <mujoco/mujoco.h>
+#include <omp.h>
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "common/peak.hpp"
+#include "kernels/rng.hpp"
+
+namespace {
+
+using namespace qmp;
+
+void BM_MujocoArmStep(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  bench::ThreadScope scope(threads);
+  const std::string path = std::string(QMP_DATA_DIR) + "/models/arm6.xml";
+  char err[1000] = "";
+  mjModel* m = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
+  if (!m) throw std::runtime_error(std::string("mj_loadXML: ") + err);
+  std::vector<mjData*> data(threads);
+  for (mjData*& d : data) d = mj_makeData(m);
+  const int nq = m->nq, nv = m->nv, nu = m->nu;
+  std::vector<double> qpos(size_t(nq) * n, 0.0), qvel(size_t(nv) * n, 0.0);
+  constexpr int kBlocks = 16;
+  std::vector<float> pool(size_t(nu) * n * kBlocks);
+  kernels::fill_uniform(pool.data(), pool.size(), -1.0f, 1.0f, 3, 91, 0);
+  auto step_all = [&](int64_t k) {
+    const float* a = pool.data() + size_t(nu) * n * (k % kBlocks);
+#pragma omp parallel num_threads(threads) if (threads > 1)
+    {
+      mjData* d = data[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < nq; ++j) d->qpos[j] = qpos[size_t(i) * nq + j];
+        for (int j = 0; j < nv; ++j) d->qvel[j] = qvel[size_t(i) * nv + j];
+        for (int j = 0; j < nu; ++j) d->ctrl[j] = a[size_t(i) * nu + j];
+        mj_step(m, d);
+        for (int j = 0; j < nq; ++j) qpos[size_t(i) * nq + j] = d->qpos[j];
+        for (int j = 0; j < nv; ++j) qvel[size_t(i) * nv + j] = d->qvel[j];
+      }
+    }
+  };
+  for (int k = 0; k < 20; ++k) step_all(k);
+  int64_t k = 0;
+  for (auto _ : state) {
+    step_all(k++);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  for (mjData* d : data) mj_deleteData(d);
+  mj_deleteModel(m);
+}
+BENCHMARK(BM_MujocoArmStep)
+    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}})
+    ->ArgNames({"N", "threads"})
+    ->UseRealTime();
+
+}  // namespace

@@ -1,0 +1,219 @@
+#include "sim/reacher/reacher.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "kernels/articulated/reference.hpp"
+#include "sim/mjcf/mjcf.hpp"
+
+namespace qmp::sim::reacher {
+
+namespace {
+BatchSpec reacher_spec(const ReacherConfig& cfg, const kernels::ArticulatedModel& m) {
+  return BatchSpec{"reacher", m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0), m.nu, kReacherTasks, cfg.max_episode_steps};
+}
+
+std::unique_ptr<articulated::Engine> load_engine(const ReacherConfig& cfg) {
+  auto e = std::make_unique<articulated::Engine>(mjcf::load_mjcf_file(cfg.model_path));
+  if (e->model().nq() != 6 || e->model().nu != 6)
+    throw std::invalid_argument("reacher: " + cfg.model_path + " must have 6 joints and 6 motors");
+  return e;
+}
+}  // namespace
+
+ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, uint64_t seed)
+    : BatchEnv(reacher_spec(config, load_engine(config)->model()), std::move(task_of_instance), seed),
+      cfg_(std::move(config)),
+      engine_(load_engine(cfg_)),
+      data_(*engine_, n_env()) {
+  hand_site_ = engine_->model().site_id(cfg_.hand_site);
+  if (cfg_.frame_skip < 1) throw std::invalid_argument("reacher: frame_skip must be at least 1");
+  const int n = n_env();
+  stage_.assign(n, 0);
+  stay_count_.assign(n, 0);
+  final_stage_.assign(n, 0);
+  stay_target_.assign(n, {0, 0, 0});
+}
+
+std::array<float, 3> ReacherEnv::hand(int i) const {
+  return {data_.site_pos(hand_site_, 0, i), data_.site_pos(hand_site_, 1, i), data_.site_pos(hand_site_, 2, i)};
+}
+
+std::array<float, 3> ReacherEnv::target(int i) const {
+  const int t = task_[i];
+  if (t == cfg_.stay_task) return stay_target_[i];
+  return cfg_.subgoals[cfg_.task_subgoals[t][std::min(stage_[i], kStages - 1)]];
+}
+
+void ReacherEnv::qpos(int i, double* out) const {
+  for (int j = 0; j < data_.nq; ++j) out[j] = data_.qpos_[size_t(j) * data_.n_pad + i];
+}
+void ReacherEnv::qvel(int i, double* out) const {
+  for (int j = 0; j < data_.nv; ++j) out[j] = data_.qvel_[size_t(j) * data_.n_pad + i];
+}
+
+void ReacherEnv::write_obs(int i) {
+  float* o = obs_col(i);
+  const size_t np = data_.n_pad;
+  int k = 0;
+  for (int j = 0; j < data_.nq; ++j) o[k++] = data_.qpos_[j * np + i];
+  for (int j = 0; j < data_.nv; ++j) o[k++] = data_.qvel_[j * np + i];
+  for (int s = 0; s < kStages; ++s) o[k++] = (std::min(stage_[i], kStages - 1) == s) ? 1.0f : 0.0f;
+  if (cfg_.obs_hand) {
+    const auto h = hand(i);
+    for (int c = 0; c < 3; ++c) o[k++] = h[c];
+  }
+}
+
+void ReacherEnv::physics_step(const float* actions) {
+  const int n = n_env(), nu = data_.nu;
+  const size_t np = data_.n_pad;
+  // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad), clipped to [-1, 1].
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < nu; ++k) data_.ctrl_[k * np + i] = std::clamp(actions[size_t(i) * nu + k], -1.0f, 1.0f);
+  // Stage: physics, frame_skip steps with the action held.
+  for (int f = 0; f < cfg_.frame_skip; ++f) engine_->step(data_, /*enforce_limits=*/true, threads_);
+  // Stage: the hand.
+  engine_->site_positions(data_, threads_);
+  // Stage: rewards, stage logic, observations.
+  for (int i = 0; i < n; ++i) {
+    const int t = task_[i];
+    const auto h = hand(i), g = target(i);
+    const float d = std::sqrt((h[0] - g[0]) * (h[0] - g[0]) + (h[1] - g[1]) * (h[1] - g[1]) + (h[2] - g[2]) * (h[2] - g[2]));
+    const bool hit = d <= cfg_.success_radius;
+    if (t == cfg_.stay_task) {
+      stay_count_[i] += hit;
+      stage_[i] = std::min(kStages, stay_count_[i] / cfg_.stay_steps_per_stage);
+    } else if (hit) {
+      stage_[i] = std::min(kStages, stage_[i] + 1);
+    }
+    float r = 0.0f;
+    if (t == cfg_.sparse_task) {
+      r += hit ? cfg_.sparse_subgoal_reward : 0.0f;
+    } else {
+      r += -d - cfg_.stage_penalty * static_cast<float>(kStages - stage_[i]);
+    }
+    float a2 = 0, mv = 0, ma = 0;
+    for (int k = 0; k < nu; ++k) a2 += data_.ctrl_[k * np + i] * data_.ctrl_[k * np + i];
+    for (int j = 0; j < data_.nv; ++j) {
+      mv += std::abs(data_.qvel_[j * np + i]);
+      ma += std::abs(data_.qacc_[j * np + i]);
+    }
+    r -= cfg_.ctrl_cost * a2 + cfg_.qvel_cost * mv / data_.nv + cfg_.qacc_cost * ma / data_.nv;
+    const bool done = stage_[i] >= kStages;
+    if (cfg_.preset == RewardPreset::kReleased && t == cfg_.released_shift_task)
+      r += cfg_.released_shift + (done ? cfg_.released_success_bonus : 0.0f);
+    reward_[i] = r;
+    terminated_[i] = done;
+    success_[i] = done;
+    write_obs(i);
+    // A blown-up instance gets a non-finite observation: BatchEnv flags, counts and resets it.
+    if (data_.blown[i]) obs_col(i)[0] = std::numeric_limits<float>::quiet_NaN();
+  }
+}
+
+void ReacherEnv::reset_instances(std::span<const uint8_t> mask) {
+  const kernels::ArticulatedModel& m = engine_->model();
+  const size_t np = data_.n_pad;
+  for (int i = 0; i < n_env(); ++i) {
+    if (!mask[i]) continue;
+    final_stage_[i] = stage_[i];
+    kernels::RngStream& g = rng(i);
+    for (int j = 0; j < m.nq(); ++j)
+      data_.qpos_[j * np + i] = static_cast<float>(m.qpos0[j]) + g.uniform(-cfg_.qpos_noise, cfg_.qpos_noise);
+    for (int j = 0; j < m.nv(); ++j) {
+      data_.qvel_[j * np + i] = g.uniform(-cfg_.qvel_noise, cfg_.qvel_noise);
+      data_.qacc_[j * np + i] = 0.0f;
+    }
+    data_.blown[i] = 0;
+    stage_[i] = 0;
+    stay_count_[i] = 0;
+  }
+  engine_->site_positions(data_, threads_);
+  for (int i = 0; i < n_env(); ++i) {
+    if (!mask[i]) continue;
+    stay_target_[i] = hand(i);
+    write_obs(i);
+  }
+}
+
+// ---- the scripted expert ----------------------------------------------------------------
+
+namespace {
+class ReacherExpert final : public BatchPolicy {
+ public:
+  explicit ReacherExpert(const ReacherEnv& env) : model_(env.engine().model()), data_(model_) {}
+
+  void act(const BatchEnv& base, float* actions) override {
+    const auto& env = dynamic_cast<const ReacherEnv&>(base);
+    const int nv = model_.nv(), nu = model_.nu;
+    std::vector<double> q(nv), v(nv), zero(nv, 0.0), g(nv);
+    Eigen::Matrix<double, 6, Eigen::Dynamic> J;
+    Eigen::MatrixXd M;
+    for (int i = 0; i < env.n_env(); ++i) {
+      env.qpos(i, q.data());
+      env.qvel(i, v.data());
+      const auto tgt = env.target(i);
+      kernels::site_jacobian(model_, data_, q, env.hand_site(), J);
+      const kernels::spatial::Vec3 hand = kernels::site_position(model_, data_, env.hand_site());
+      kernels::spatial::Vec3 err = kernels::spatial::Vec3(tgt[0], tgt[1], tgt[2]) - hand;
+      if (err.norm() > kMaxStep) err *= kMaxStep / err.norm();
+      // Damped least squares: dq = J^T (J J^T + lambda^2 I)^-1 err.
+      const Eigen::Matrix<double, 3, Eigen::Dynamic> Jp = J.bottomRows<3>();
+      const Eigen::Matrix3d A = Jp * Jp.transpose() + kLambda * kLambda * Eigen::Matrix3d::Identity();
+      const Eigen::VectorXd dq = Jp.transpose() * A.ldlt().solve(err);
+      // PD toward q + dq, scaled by M, plus gravity compensation g(q) = rnea(q, 0, 0).
+      kernels::rnea(model_, data_, q, zero, zero, g);
+      kernels::crba(model_, data_, q, M);
+      const Eigen::Map<const Eigen::VectorXd> vq(v.data(), nv);
+      const Eigen::VectorXd tau = Eigen::Map<const Eigen::VectorXd>(g.data(), nv) + M * (kKp * dq - kKd * vq);
+      for (int k = 0; k < nu; ++k)
+        actions[size_t(i) * nu + k] = static_cast<float>(std::clamp(tau[model_.actuator_link[k]] / model_.gear[k], -1.0, 1.0));
+    }
+  }
+
+ private:
+  static constexpr double kLambda = 0.05;  // m: damping of the least-squares solve near singularities
+  static constexpr double kMaxStep = 0.3;  // m: the Cartesian error is clipped to this before IK
+  static constexpr double kKp = 200.0;     // 1/s^2 (about 14 rad/s bandwidth; stable at 0.04 s control period)
+  static constexpr double kKd = 28.0;      // 1/s (critically damped)
+  const kernels::ArticulatedModel& model_;
+  kernels::RefData data_;
+};
+}  // namespace
+
+std::unique_ptr<BatchPolicy> make_reacher_expert(const BatchEnv& env) {
+  const auto* r = dynamic_cast<const ReacherEnv*>(&env);
+  if (!r) throw std::invalid_argument("reacher expert: the env is not a reacher env");
+  return std::make_unique<ReacherExpert>(*r);
+}
+
+EnvFamily reacher_family() {
+  EnvFamily f;
+  f.name = "reacher";
+  f.description = "Multistage Reacher: 6-DoF arm on qmp's articulated engine, 5 tasks (3 subgoal sequences, sparse, stay)";
+  f.make = [](int n_env, uint64_t seed, const EnvOptions& options) -> std::unique_ptr<BatchEnv> {
+    ReacherConfig cfg;
+    for (const auto& [key, value] : options) {
+      if (key == "reward") {
+        if (value == "paper") cfg.preset = RewardPreset::kPaper;
+        else if (value == "released") cfg.preset = RewardPreset::kReleased;
+        else throw std::invalid_argument("reacher: env.reward = '" + value + "', expected paper or released");
+      } else if (key == "obs_hand") {
+        if (value != "0" && value != "1") throw std::invalid_argument("reacher: env.obs_hand = '" + value + "', expected 0 or 1");
+        cfg.obs_hand = value == "1";
+      } else if (key == "model") {
+        cfg.model_path = value;
+      } else {
+        throw std::invalid_argument("reacher: unknown env option '" + key + "' (expected reward, obs_hand, model)");
+      }
+    }
+    return std::make_unique<ReacherEnv>(cfg, round_robin_tasks(n_env, kReacherTasks), seed);
+  };
+  f.make_expert = [](const BatchEnv& env) { return make_reacher_expert(env); };
+  return f;
+}
+
+}  // namespace qmp::sim::reacher

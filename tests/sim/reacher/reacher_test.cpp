@@ -1,0 +1,134 @@
+// Multistage Reacher: the subgoals are inside the arm's workspace and holdable against gravity,
+// the scripted expert completes all stages of all 5 tasks, and the env's layout, rewards and
+// determinism.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <random>
+
+#include "kernels/articulated/reference.hpp"
+#include "sim/reacher/reacher.hpp"
+#include "sim/registry.hpp"
+
+namespace qmp::sim::reacher {
+namespace {
+
+// Damped-least-squares IK to a point, from a start configuration; returns the final error.
+double solve_ik(const kernels::ArticulatedModel& m, kernels::RefData& d, int site, const kernels::spatial::Vec3& goal,
+                std::vector<double>& q) {
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J;
+  for (int it = 0; it < 500; ++it) {
+    kernels::site_jacobian(m, d, q, site, J);
+    const kernels::spatial::Vec3 err = goal - kernels::site_position(m, d, site);
+    if (err.norm() < 1e-6) break;
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> Jp = J.bottomRows<3>();
+    const Eigen::VectorXd dq = Jp.transpose() * (Jp * Jp.transpose() + 1e-4 * Eigen::Matrix3d::Identity()).ldlt().solve(err);
+    for (int j = 0; j < m.nq(); ++j) q[j] = std::clamp(q[j] + 0.5 * dq[j], m.range_lo[j], m.range_hi[j]);
+  }
+  kernels::forward_kinematics(m, d, q);
+  return (goal - kernels::site_position(m, d, site)).norm();
+}
+
+TEST(Reacher, SubgoalsReachableAndHoldableAgainstGravity) {
+  const ReacherEnv env(ReacherConfig{}, {0}, 1);
+  const kernels::ArticulatedModel& m = env.engine().model();
+  kernels::RefData d(m);
+  for (int s = 0; s < 4; ++s) {
+    const auto& g = env.config().subgoals[s];
+    std::vector<double> q(m.nq(), 0.0);
+    q[1] = 0.3;
+    q[2] = 0.6;
+    const double err = solve_ik(m, d, env.hand_site(), {g[0], g[1], g[2]}, q);
+    EXPECT_LT(err, 1e-4) << "subgoal " << s << " is outside the workspace";
+    // Holding torque g(q) = rnea(q, 0, 0) must be within the motors' reach (ctrl 1 x gear), with margin.
+    std::vector<double> zero(m.nv(), 0.0), tau(m.nv());
+    kernels::rnea(m, d, q, zero, zero, tau);
+    double worst = 0;
+    for (int k = 0; k < m.nu; ++k) worst = std::max(worst, std::abs(tau[m.actuator_link[k]]) / m.gear[k]);
+    std::printf("subgoal %d: IK error %.2g m, holding torque at most %.0f%% of the motor's\n", s, err, 100 * worst);
+    EXPECT_LE(worst, 0.7) << "subgoal " << s;
+  }
+}
+
+TEST(Reacher, LayoutAndFamily) {
+  const EnvFamily& f = find_env_family("reacher");
+  auto env = f.make(10, 3, {});
+  EXPECT_EQ(env->obs_dim(), 15);
+  EXPECT_EQ(env->act_dim(), 6);
+  EXPECT_EQ(env->n_task(), 5);
+  EXPECT_EQ(env->spec().max_episode_steps, 200);
+  env->reset_all();
+  for (int i = 0; i < env->n_env(); ++i) {
+    const float* o = env->obs() + i * 15;
+    for (int j = 0; j < 6; ++j) EXPECT_LE(std::abs(o[j]), 0.01f);
+    for (int j = 6; j < 12; ++j) EXPECT_LE(std::abs(o[j]), 0.001f);
+    EXPECT_EQ(o[12], 1.0f);
+    EXPECT_EQ(o[13] + o[14], 0.0f);
+  }
+  auto with_hand = f.make(2, 3, {{"obs_hand", "1"}});
+  EXPECT_EQ(with_hand->obs_dim(), 18);
+  EXPECT_THROW(f.make(2, 3, {{"bogus", "1"}}), std::invalid_argument);
+}
+
+TEST(Reacher, RewardTermsAtRest) {
+  // Zero actions at the start: reward = -d - 0.4 * 3 (time-penalised), 0 for the sparse task,
+  // minus tiny velocity/acceleration costs.
+  ReacherEnv env(ReacherConfig{}, {0, 3, 4}, 5);
+  env.reset_all();
+  std::vector<float> a(6 * 3, 0.0f);
+  env.step(a.data());
+  const auto h = env.hand(0), g = env.target(0);
+  const float d = std::hypot(h[0] - g[0], h[1] - g[1], h[2] - g[2]);
+  EXPECT_NEAR(env.reward()[0], -d - 1.2f, 0.02f);
+  EXPECT_NEAR(env.reward()[1], 0.0f, 0.02f);
+  EXPECT_NEAR(env.reward()[2], -1.2f, 0.06f);  // stay: the hand is still near its start
+}
+
+TEST(Reacher, ExpertCompletesAllStagesOfAllTasks) {
+  constexpr int kPerTask = 8;
+  ReacherEnv env(ReacherConfig{}, round_robin_tasks(5 * kPerTask, 5), 11);
+  auto expert = make_reacher_expert(env);
+  env.reset_all();
+  const int n = env.n_env();
+  std::vector<float> actions(6 * n);
+  std::vector<int> done_at(n, -1), stages(n, 0);
+  for (int step = 0; step < 200; ++step) {
+    expert->act(env, actions.data());
+    env.step(actions.data());
+    expert->observe_step(env);
+    for (int i = 0; i < n; ++i) {
+      ASSERT_FALSE(env.invalid()[i]);
+      if (done_at[i] >= 0) continue;
+      if (env.terminated()[i] || env.truncated()[i]) {
+        done_at[i] = step + 1;
+        stages[i] = env.final_stages(i);
+        EXPECT_TRUE(env.success()[i]) << "instance " << i << " task " << env.task_ids()[i];
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    std::printf("task %d instance %d: %d stages in %d steps\n", env.task_ids()[i], i, stages[i], done_at[i]);
+    EXPECT_EQ(stages[i], 3) << "instance " << i << " task " << env.task_ids()[i];
+  }
+}
+
+TEST(Reacher, SameTrajectoriesForAnyThreadCount) {
+  auto run = [](int threads) {
+    ReacherEnv env(ReacherConfig{}, round_robin_tasks(70, 5), 21);
+    env.set_threads(threads);
+    env.reset_all();
+    auto policy = make_random_policy(4);
+    std::vector<float> a(6 * 70), trace;
+    for (int s = 0; s < 60; ++s) {
+      policy->act(env, a.data());
+      env.step(a.data());
+      trace.insert(trace.end(), env.obs(), env.obs() + 15 * 70);
+      trace.insert(trace.end(), env.reward().begin(), env.reward().end());
+    }
+    return trace;
+  };
+  EXPECT_EQ(run(1), run(2));
+}
+
+}  // namespace
+}  // namespace qmp::sim::reacher
