@@ -1,5 +1,7 @@
 #include "sim/registry.hpp"
 
+#include "sim/point/point.hpp"
+
 #include "sim/reacher/reacher.hpp"
 
 #include "sim/maze/maze_env.hpp"
@@ -14,6 +16,7 @@ namespace qmp::sim {
 const std::vector<EnvFamily>& env_families() {
   static const std::vector<EnvFamily> families = [] {
     std::vector<EnvFamily> f;
+    f.push_back(point_family());
     f.push_back(reacher::reacher_family());
     f.push_back(maze_family());
     return f;

@@ -1,0 +1,157 @@
+#include "rl/eval.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+namespace qmp::rl {
+
+TaskColumns::TaskColumns(std::span<const int> task_of_instance, int n_task) : cols(n_task) {
+  for (size_t i = 0; i < task_of_instance.size(); ++i) {
+    const int t = task_of_instance[i];
+    if (t < 0 || t >= n_task)
+      throw std::invalid_argument("TaskColumns: instance " + std::to_string(i) + " has task " + std::to_string(t) +
+                                  ", expected 0.." + std::to_string(n_task - 1));
+    cols[t].push_back(static_cast<int>(i));
+  }
+  for (const auto& c : cols) max_cols = std::max(max_cols, static_cast<int>(c.size()));
+}
+
+TaskActor::TaskActor(const Sac& sac, std::span<const int> task_of_instance)
+    : sac_(sac), groups_(task_of_instance, sac.n_task()), inf_(sac.config(), std::max(1, groups_.max_cols)) {
+  const size_t m = static_cast<size_t>(std::max(1, groups_.max_cols));
+  obs_g_.resize(m * sac.config().obs_dim);
+  eps_g_.resize(m * sac.config().act_dim);
+  act_g_.resize(m * sac.config().act_dim);
+}
+
+void TaskActor::act(const float* obs, const float* eps, float* actions) {
+  const int O = sac_.config().obs_dim, A = sac_.config().act_dim;
+  for (int t = 0; t < sac_.n_task(); ++t) {
+    const auto& c = groups_.cols[t];
+    const int n = static_cast<int>(c.size());
+    if (n == 0) continue;
+    for (int j = 0; j < n; ++j) {
+      std::memcpy(obs_g_.data() + ptrdiff_t(j) * O, obs + ptrdiff_t(c[j]) * O, sizeof(float) * O);
+      if (eps) std::memcpy(eps_g_.data() + ptrdiff_t(j) * A, eps + ptrdiff_t(c[j]) * A, sizeof(float) * A);
+    }
+    sac_.act(t, obs_g_.data(), O, n, eps ? eps_g_.data() : nullptr, act_g_.data(), A, nullptr, inf_);
+    for (int j = 0; j < n; ++j)
+      std::memcpy(actions + ptrdiff_t(c[j]) * A, act_g_.data() + ptrdiff_t(j) * A, sizeof(float) * A);
+  }
+}
+
+EvalResult evaluate(sim::BatchEnv& env, int episodes_per_task, const BatchActFn& act) {
+  if (episodes_per_task < 1)
+    throw std::invalid_argument("evaluate: episodes_per_task must be >= 1, got " + std::to_string(episodes_per_task));
+  const int T = env.n_task(), n = env.n_env();
+  const TaskColumns groups(env.task_ids(), T);
+  for (int t = 0; t < T; ++t)
+    if (groups.cols[t].empty()) throw std::invalid_argument("evaluate: the env has no instance of task " + std::to_string(t));
+  std::vector<TaskEval> res(T);
+  std::vector<double> ret(n, 0.0);
+  std::vector<uint8_t> succ(n, 0);
+  std::vector<int> len(n, 0);  // the env's own counter is already reset when we see `done`
+  std::vector<float> obs(static_cast<size_t>(env.obs_dim()) * n), actions(static_cast<size_t>(env.act_dim()) * n);
+  env.reset_all();
+  int remaining = T;
+  // Each round of max_episode_steps ends at least one episode per instance.
+  const int64_t max_steps = int64_t(env.spec().max_episode_steps) * (episodes_per_task + 1);
+  for (int64_t k = 0; k < max_steps && remaining > 0; ++k) {
+    std::memcpy(obs.data(), env.obs(), sizeof(float) * obs.size());
+    act(obs.data(), actions.data());
+    env.step(actions.data());
+    for (int i = 0; i < n; ++i) {
+      ret[i] += env.reward()[i];
+      succ[i] |= env.success()[i];
+      ++len[i];
+      const bool done = env.terminated()[i] || env.truncated()[i] || env.invalid()[i];
+      if (!done) continue;
+      TaskEval& e = res[env.task_ids()[i]];
+      if (e.episodes < episodes_per_task) {
+        e.success_rate += succ[i];
+        e.mean_return += ret[i];
+        e.mean_length += len[i];
+        ++e.episodes;
+        if (e.episodes == episodes_per_task) --remaining;
+      }
+      ret[i] = 0;
+      succ[i] = 0;
+      len[i] = 0;
+    }
+  }
+  EvalResult out;
+  out.tasks = res;
+  for (TaskEval& e : out.tasks) {
+    if (e.episodes > 0) {
+      e.success_rate /= e.episodes;
+      e.mean_return /= e.episodes;
+      e.mean_length /= e.episodes;
+    }
+    out.mean_success += e.success_rate / T;
+  }
+  return out;
+}
+
+EvalResult evaluate(sim::BatchEnv& env, int episodes_per_task, const Sac& sac) {
+  TaskActor actor(sac, env.task_ids());
+  return evaluate(env, episodes_per_task, [&](const float* obs, float* actions) { actor.act(obs, nullptr, actions); });
+}
+
+OwnPolicyCollector::OwnPolicyCollector(sim::BatchEnv& env, const Sac& sac, uint64_t seed)
+    : env_(env),
+      actor_(sac, env.task_ids()),
+      rng_(seed, kernels::make_stream(static_cast<uint32_t>(sim::RngDomain::kPolicy), 0x20000u)),
+      obs_(static_cast<size_t>(env.obs_dim()) * env.n_env()),
+      act_(static_cast<size_t>(env.act_dim()) * env.n_env()),
+      eps_(static_cast<size_t>(env.act_dim()) * env.n_env()),
+      ep_return_(env.n_env(), 0.0),
+      ep_success_(env.n_env(), 0),
+      stats_(env.n_task()) {
+  if (env.obs_dim() != sac.config().obs_dim || env.act_dim() != sac.config().act_dim || env.n_task() != sac.n_task())
+    throw std::invalid_argument("OwnPolicyCollector: env (obs " + std::to_string(env.obs_dim()) + ", act " +
+                                std::to_string(env.act_dim()) + ", tasks " + std::to_string(env.n_task()) +
+                                ") does not match the SAC config");
+}
+
+void OwnPolicyCollector::step(std::span<ReplayBuffer> replay, bool random) {
+  const int n = env_.n_env(), O = env_.obs_dim(), A = env_.act_dim();
+  std::memcpy(obs_.data(), env_.obs(), sizeof(float) * obs_.size());
+  if (random) {
+    rng_.fill_uniform(act_.data(), act_.size(), -1.0f, 1.0f);
+  } else {
+    rng_.fill_normal(eps_.data(), eps_.size());
+    actor_.act(obs_.data(), eps_.data(), act_.data());
+  }
+  env_.step(act_.data());
+  for (int i = 0; i < n; ++i) {
+    const int t = env_.task_ids()[i];
+    if (!env_.invalid()[i])
+      replay[t].add(obs_.data() + ptrdiff_t(i) * O, act_.data() + ptrdiff_t(i) * A, env_.reward()[i],
+                    env_.final_obs() + ptrdiff_t(i) * O, env_.terminated()[i] != 0);
+    ep_return_[i] += env_.reward()[i];
+    ep_success_[i] |= env_.success()[i];
+    if (env_.terminated()[i] || env_.truncated()[i] || env_.invalid()[i]) {
+      TaskEval& e = stats_[t];
+      ++e.episodes;
+      e.success_rate += ep_success_[i];
+      e.mean_return += ep_return_[i];
+      ep_return_[i] = 0;
+      ep_success_[i] = 0;
+    }
+  }
+}
+
+std::vector<TaskEval> OwnPolicyCollector::take_episode_stats() {
+  std::vector<TaskEval> out = stats_;
+  for (TaskEval& e : out)
+    if (e.episodes > 0) {
+      e.success_rate /= e.episodes;
+      e.mean_return /= e.episodes;
+    }
+  stats_.assign(stats_.size(), TaskEval{});
+  return out;
+}
+
+}  // namespace qmp::rl

@@ -1,0 +1,307 @@
+// SAC update: gradients against finite differences (double), a hand-computed case for the TD
+// target, entropy term and temperature step, termination vs time-out, and determinism.
+#include "rl/sac.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <sstream>
+#include <vector>
+
+#include "kernels/rng.hpp"
+#include "rl/replay.hpp"
+
+namespace qmp::rl {
+namespace {
+
+SacConfig tiny_config(NetVariant v, int n_task) {
+  SacConfig c;
+  c.obs_dim = 3;
+  c.act_dim = 2;
+  c.n_task = n_task;
+  c.variant = v;
+  c.hidden = {6, 5};
+  c.batch_size = 4;
+  c.lr_actor = c.lr_critic = c.lr_alpha = 0.0f;  // Adam leaves params as they are: grads stay readable
+  c.seed = 11;
+  return c;
+}
+
+// Deterministic, non-trivial inputs for a unit: a batch, noise, targets != online, alpha != 1.
+template <class T>
+void prepare(SacUnit<T>& u) {
+  kernels::RngStream rng(5, 7);
+  auto fill = [&](std::vector<T>& v, float lo, float hi) {
+    for (T& x : v) x = T(rng.uniform(lo, hi));
+  };
+  fill(u.s.obs, -1, 1);
+  fill(u.s.next_obs, -1, 1);
+  fill(u.s.act, -0.9f, 0.9f);
+  fill(u.s.reward, -1, 1);
+  for (size_t j = 0; j < u.s.terminated.size(); ++j) u.s.terminated[j] = T(j % 3 == 1);
+  for (T& x : u.s.eps_next) x = T(rng.normal());
+  for (T& x : u.s.eps_pi) x = T(rng.normal());
+  for (size_t i = 0; i < u.target_block.size(); ++i) u.target_block.params()[i] += T(0.05 * rng.normal());
+  for (int h = 0; h < u.n_heads; ++h) u.alpha_block.param(u.log_alpha)[h] = T(-0.4 + 0.1 * h);
+}
+
+struct Losses {
+  double critic = 0, actor = 0;
+};
+
+Losses run_losses(const SacConfig& cfg, int block, size_t i, double delta, std::vector<double>* grads) {
+  SacUnit<double> u(cfg, 0);
+  prepare(u);
+  kernels::ParamBlock<double>& b = block == 0 ? u.critic_block : u.actor_block;
+  b.params()[i] += delta;
+  std::vector<SacMetrics> m(u.n_heads);
+  sac_update(u, cfg, std::span(m));
+  Losses l;
+  for (const SacMetrics& x : m) {
+    l.critic += x.qf1_loss + x.qf2_loss;
+    l.actor += x.actor_loss;
+  }
+  if (grads) grads->assign(b.grads(), b.grads() + b.size());
+  return l;
+}
+
+void check_gradients(const SacConfig& cfg) {
+  for (int block = 0; block < 2; ++block) {
+    std::vector<double> g;
+    run_losses(cfg, block, 0, 0.0, &g);
+    SacUnit<double> probe(cfg, 0);
+    const kernels::ParamLayout& layout = (block == 0 ? probe.critic_block : probe.actor_block).layout();
+    double max_err = 0;
+    int checked = 0;
+    for (size_t k = 0; k < layout.tensors().size(); ++k) {
+      const kernels::TensorView& t = layout.tensors()[k];
+      for (ptrdiff_t c = 0; c < t.cols; ++c)
+        for (ptrdiff_t r = 0; r < t.rows; ++r) {
+          const size_t i = t.offset + c * t.ld + r;
+          const double h = 1e-6;
+          const Losses lp = run_losses(cfg, block, i, h, nullptr), lm = run_losses(cfg, block, i, -h, nullptr);
+          const double fd = block == 0 ? (lp.critic - lm.critic) / (2 * h) : (lp.actor - lm.actor) / (2 * h);
+          const double err = std::abs(fd - g[i]) / (1e-6 + std::abs(fd) + std::abs(g[i]));
+          max_err = std::max(max_err, err);
+          EXPECT_LT(err, 1e-5) << (block == 0 ? "critic " : "actor ") << layout.names()[k] << " [" << r << "," << c
+                               << "]: analytic " << g[i] << " fd " << fd;
+          ++checked;
+        }
+    }
+    std::printf("%s %s: %d params, max relative error %.2e\n", net_variant_name(cfg.variant),
+                block == 0 ? "critic" : "actor", checked, max_err);
+  }
+}
+
+TEST(SacGradients, SeparateMatchesFiniteDifferences) { check_gradients(tiny_config(NetVariant::kSeparate, 1)); }
+TEST(SacGradients, MultiheadMatchesFiniteDifferences) { check_gradients(tiny_config(NetVariant::kMultihead, 2)); }
+TEST(SacGradients, ReluMatchesFiniteDifferences) {
+  SacConfig c = tiny_config(NetVariant::kSeparate, 1);
+  c.activation = kernels::Activation::kRelu;
+  check_gradients(c);
+}
+
+// All weights zero: every net outputs its head bias, so the update can be computed by hand.
+struct HandCase {
+  SacConfig cfg;
+  double mu = 0.3, ls = -0.5;        // actor head bias
+  double c1 = 0.7, c2 = -0.2;        // online critics' head biases
+  double t1 = 1.5, t2 = 1.1;         // target critics' head biases
+  double log_alpha0 = 0.25;  // exact in float, like every constant here
+  std::vector<double> eps_next = {0.5, -1.0}, eps_pi = {-0.3, 1.2};
+  std::vector<double> r = {0.25, -0.75}, d = {1.0, 0.0};  // sample 0 terminated, sample 1 a time-out
+  HandCase() {
+    cfg.obs_dim = 1;
+    cfg.act_dim = 1;
+    cfg.hidden = {2};
+    cfg.batch_size = 2;
+    cfg.lr_actor = cfg.lr_critic = 0.0f;
+    cfg.lr_alpha = 0.1f;
+    cfg.init_log_alpha = float(log_alpha0);
+  }
+  static double logp(double mu, double ls, double e) {
+    const double u = mu + std::exp(ls) * e;
+    return -0.5 * e * e - ls - 0.5 * std::log(2 * std::numbers::pi) - std::log(1 - std::tanh(u) * std::tanh(u));
+  }
+};
+
+void set_hand_params(SacUnit<double>& u, const HandCase& hc) {
+  for (auto* b : {&u.actor_block, &u.critic_block, &u.target_block}) std::fill(b->params(), b->params() + b->size(), 0.0);
+  u.actor_block.param(u.actor.heads[0].b[0])[0] = hc.mu;
+  u.actor_block.param(u.actor.heads[0].b[0])[1] = hc.ls;
+  u.critic_block.param(u.q1.heads[0].b[0])[0] = hc.c1;
+  u.critic_block.param(u.q2.heads[0].b[0])[0] = hc.c2;
+  u.target_block.param(u.q1.heads[0].b[0])[0] = hc.t1;
+  u.target_block.param(u.q2.heads[0].b[0])[0] = hc.t2;
+  for (int j = 0; j < 2; ++j) {
+    u.s.obs[j] = 0.1 * j;
+    u.s.next_obs[j] = -0.1 * j;
+    u.s.act[j] = 0.2;
+    u.s.reward[j] = hc.r[j];
+    u.s.terminated[j] = hc.d[j];
+    u.s.eps_next[j] = hc.eps_next[j];
+    u.s.eps_pi[j] = hc.eps_pi[j];
+  }
+}
+
+TEST(SacHandCase, TdTargetEntropyAndTemperature) {
+  HandCase hc;
+  SacUnit<double> u(hc.cfg, 0);
+  set_hand_params(u, hc);
+  SacMetrics m;
+  sac_update(u, hc.cfg, std::span(&m, 1));
+
+  const double gamma = double(0.99f), alpha = std::exp(hc.log_alpha0);
+  const double min_t = std::min(hc.t1, hc.t2);
+  // y = r + gamma (1 - d) (min Q' - alpha log pi(a'|s'))
+  const double y0 = hc.r[0];  // terminated: no bootstrap
+  const double y1 = hc.r[1] + gamma * (min_t - alpha * HandCase::logp(hc.mu, hc.ls, hc.eps_next[1]));
+  EXPECT_NEAR(u.s.y[0], y0, 1e-12);
+  EXPECT_NEAR(u.s.y[1], y1, 1e-12);
+  EXPECT_NEAR(m.qf1_loss, 0.5 * ((hc.c1 - y0) * (hc.c1 - y0) + (hc.c1 - y1) * (hc.c1 - y1)), 1e-12);
+  EXPECT_NEAR(m.qf2_loss, 0.5 * ((hc.c2 - y0) * (hc.c2 - y0) + (hc.c2 - y1) * (hc.c2 - y1)), 1e-12);
+  EXPECT_NEAR(m.qf1_values, hc.c1, 1e-12);
+
+  const double lp0 = HandCase::logp(hc.mu, hc.ls, hc.eps_pi[0]), lp1 = HandCase::logp(hc.mu, hc.ls, hc.eps_pi[1]);
+  EXPECT_NEAR(m.entropy, -0.5 * (lp0 + lp1), 1e-12);
+  EXPECT_NEAR(m.alpha, alpha, 1e-12);
+  EXPECT_NEAR(m.actor_loss, 0.5 * ((alpha * lp0 - std::min(hc.c1, hc.c2)) + (alpha * lp1 - std::min(hc.c1, hc.c2))),
+              1e-12);
+  // alpha_loss = mean(-log_alpha (log pi + target_entropy)), target entropy -|A| = -1.
+  const double mean_lp_h = 0.5 * (lp0 + lp1) - 1.0;
+  EXPECT_NEAR(m.alpha_loss, -hc.log_alpha0 * mean_lp_h, 1e-12);
+  // d/d log_alpha = -mean(log pi + H); Adam's first step moves by lr * g / (|g| + eps).
+  const double g = -mean_lp_h;
+  EXPECT_NEAR(u.alpha_block.grad(u.log_alpha)[0], g, 1e-12);
+  EXPECT_NEAR(u.alpha_block.param(u.log_alpha)[0], hc.log_alpha0 - 0.1 * g / (std::abs(g) + 1e-8), 1e-7);
+  // Polyak: target <- 0.995 target + 0.005 online.
+  EXPECT_NEAR(u.target_block.param(u.q1.heads[0].b[0])[0], double(0.995f) * hc.t1 + (1 - double(0.995f)) * hc.c1, 1e-12);
+}
+
+TEST(SacHandCase, TerminatedStopsBootstrapTimeoutDoesNot) {
+  // The same transitions stored as terminated vs as a time-out (terminated = 0) differ by
+  // exactly gamma (min Q' - alpha log pi'), and a terminated target ignores Q' entirely.
+  HandCase a, b;
+  b.d = {0.0, 0.0};
+  b.t1 = a.t1 + 10.0;  // changing the targets must not change a terminated sample's y
+  SacUnit<double> ua(a.cfg, 0), ub(b.cfg, 0);
+  set_hand_params(ua, a);
+  set_hand_params(ub, b);
+  SacMetrics m;
+  sac_update(ua, a.cfg, std::span(&m, 1));
+  sac_update(ub, b.cfg, std::span(&m, 1));
+  EXPECT_EQ(ua.s.y[0], a.r[0]);
+  const double boot = double(0.99f) * (std::min(b.t1, b.t2) - std::exp(b.log_alpha0) * HandCase::logp(b.mu, b.ls, b.eps_next[0]));
+  EXPECT_NEAR(ub.s.y[0], b.r[0] + boot, 1e-12);
+  EXPECT_NE(ua.s.y[0], ub.s.y[0]);
+}
+
+// ---- the T-task learner -------------------------------------------------------------------
+
+std::vector<ReplayBuffer> random_replay(const SacConfig& c, int n) {
+  std::vector<ReplayBuffer> rb;
+  kernels::RngStream rng(3, 9);
+  std::vector<float> o(c.obs_dim), o2(c.obs_dim), a(c.act_dim);
+  for (int t = 0; t < c.n_task; ++t) {
+    rb.emplace_back(c.obs_dim, c.act_dim, 1000);
+    for (int k = 0; k < n; ++k) {
+      for (float& x : o) x = rng.uniform(-1, 1);
+      for (float& x : o2) x = rng.uniform(-1, 1);
+      for (float& x : a) x = rng.uniform(-1, 1);
+      rb.back().add(o.data(), a.data(), rng.uniform(-1, 1), o2.data(), rng.uniform() < 0.1f);
+    }
+  }
+  return rb;
+}
+
+uint64_t hash_after_updates(SacConfig c, int threads, int updates) {
+  c.threads = threads;
+  Sac sac(c);
+  const auto rb = random_replay(c, 300);
+  for (int k = 0; k < updates; ++k) sac.update(rb);
+  return sac.hash();
+}
+
+TEST(SacDeterminism, BitIdenticalOnOneAndTwoThreads) {
+  for (NetVariant v : {NetVariant::kSeparate, NetVariant::kShared, NetVariant::kMultihead}) {
+    SacConfig c;
+    c.obs_dim = 4;
+    c.act_dim = 2;
+    c.n_task = 3;
+    c.variant = v;
+    c.hidden = {32, 32};
+    c.batch_size = 16;
+    c.seed = 21;
+    const uint64_t h1 = hash_after_updates(c, 1, 4), h2 = hash_after_updates(c, 2, 4);
+    EXPECT_EQ(h1, h2) << net_variant_name(v);
+    EXPECT_NE(h1, Sac(c).hash()) << net_variant_name(v) << ": the updates changed nothing";
+  }
+}
+
+TEST(Sac, UpdatesMoveParamsAndReportFiniteMetrics) {
+  SacConfig c;
+  c.obs_dim = 4;
+  c.act_dim = 2;
+  c.n_task = 2;
+  c.hidden = {16, 16};
+  c.batch_size = 8;
+  Sac sac(c);
+  const auto rb = random_replay(c, 50);
+  const auto m = sac.update(rb);
+  ASSERT_EQ(m.size(), 2u);
+  for (const SacMetrics& x : m)
+    for (double v : metric_values(x)) EXPECT_TRUE(std::isfinite(v));
+  EXPECT_EQ(metric_names().size(), metric_values(m[0]).size());
+  EXPECT_DOUBLE_EQ(m[0].alpha, 1.0);  // initial log alpha 0
+}
+
+TEST(Sac, CheckpointRoundTripContinuesIdentically) {
+  SacConfig c;
+  c.obs_dim = 4;
+  c.act_dim = 2;
+  c.n_task = 2;
+  c.hidden = {16, 16};
+  c.batch_size = 8;
+  const auto rb = random_replay(c, 50);
+  Sac a(c);
+  a.update(rb);
+  std::stringstream ss;
+  a.save(ss);
+  Sac b(c);
+  b.load(ss);
+  EXPECT_EQ(a.hash(), b.hash());
+  a.update(rb);
+  b.update(rb);
+  EXPECT_EQ(a.hash(), b.hash());
+}
+
+TEST(SacConfig, RejectsBadFieldsNamingThem) {
+  SacConfig c;
+  c.obs_dim = 4;
+  c.act_dim = 0;
+  try {
+    c.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("act_dim"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_net_variant("sharde"), std::invalid_argument);
+  EXPECT_EQ(parse_net_variant("multihead"), NetVariant::kMultihead);
+}
+
+TEST(SacFlops, CountsEveryProduct) {
+  SacConfig c;
+  c.obs_dim = 4;
+  c.act_dim = 2;
+  c.hidden = {256, 256};
+  c.batch_size = 256;
+  const double ma = 4 * 256 + 256 * 256 + 256 * 4, mc = 6 * 256 + 256 * 256 + 256;
+  // forward counts: pi x2, Q x6 (target x2, critic x2, actor x2); backward: critics 2 x (2 MC - first),
+  // dQ/da 2 x MC, actor 2 MA - first.
+  const double expect = 2.0 * 256 * (2 * ma + 6 * mc + 2 * (2 * mc - 6 * 256) + 2 * mc + 2 * ma - 4 * 256);
+  EXPECT_DOUBLE_EQ(sac_update_flops(c), expect);
+}
+
+}  // namespace
+}  // namespace qmp::rl
