@@ -20,7 +20,9 @@ build_pkgs=(
   python3-matplotlib   # tools/plot_runs.py (Debian's /usr/bin/python3)
 )
 # References, not runtime dependencies: the build uses them only when found.
-peer_pkgs=(libmujoco-dev libtorch-dev python3-torch)
+# OpenBLAS: without it libtorch and numpy fall back to the reference netlib BLAS (libblas3),
+# about 30x slower, which would make the peers look far worse than they are.
+peer_pkgs=(libmujoco-dev libtorch-dev python3-torch libopenblas0-pthread)
 
 wanted=("${build_pkgs[@]}")
 if [[ "${QMP_NO_PEERS:-0}" != 1 ]]; then wanted+=("${peer_pkgs[@]}"); fi
