@@ -10,14 +10,14 @@ namespace qmp::kernels {
 
 template <class T>
 void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
-                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B) {
+                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads) {
   configure_eigen();
   auto y = map(Y, out, B, ld_y);
   // Bias first, then accumulate the product into it: one pass over Y instead of two.
   const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> bias(b, out);
   for (ptrdiff_t j = 0; j < B; ++j) y.col(j) = bias;
   if constexpr (std::is_same_v<T, float>)
-    sgemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 1.0f, Y, ld_y);
+    sgemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 1.0f, Y, ld_y, threads);
   else
     y.noalias() += cmap(W, out, in, ld_w) * cmap(X, in, B, ld_x);
 }
@@ -25,17 +25,17 @@ void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b
 template <class T>
 void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
                      const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in, ptrdiff_t B,
-                     T beta) {
+                     T beta, int threads) {
   configure_eigen();
   auto dy = cmap(dY, out, B, ld_dy);
   auto dw = map(dW, out, in, ld_dw);
   Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> dbias(db, out);
   if constexpr (std::is_same_v<T, float>) {
     // dW = dY X^T (X read transposed), dX = W^T dY (W read transposed).
-    sgemm(out, in, B, dY, 1, ld_dy, X, ld_x, 1, beta, dW, ld_dw);
+    sgemm(out, in, B, dY, 1, ld_dy, X, ld_x, 1, beta, dW, ld_dw, threads);
     if (beta == 0.0f) dbias.noalias() = dy.rowwise().sum();
     else dbias = beta * dbias + dy.rowwise().sum();
-    if (dX) sgemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx);
+    if (dX) sgemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx, threads);
     return;
   }
   if (beta == T(0)) {
@@ -116,9 +116,9 @@ void linear_backward_ref(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, 
 
 #define QMP_INSTANTIATE_LINEAR(T)                                                                                     \
   template void linear_forward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,       \
-                                  ptrdiff_t, ptrdiff_t);                                                               \
+                                  ptrdiff_t, ptrdiff_t, int);                                                          \
   template void linear_backward<T>(T*, ptrdiff_t, T*, ptrdiff_t, T*, const T*, ptrdiff_t, const T*, ptrdiff_t,       \
-                                   const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, T);                           \
+                                   const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, T, int);                      \
   template void activation_forward<T>(T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);                               \
   template void activation_backward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);         \
   template void linear_forward_ref<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,   \

@@ -12,16 +12,18 @@ namespace qmp::kernels {
 enum class Activation { kIdentity, kTanh, kRelu };
 
 // Y = W X + b 1^T.   Y: (out x B) ld_y; W: (out x in) ld_w; X: (in x B) ld_x; b: (out)
+// `threads` > 1 lets the float product split its columns across threads (outside a parallel
+// region only; the result is bit-identical either way).
 template <class T>
 void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
-                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B);
+                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads = 1);
 
 // dW = beta dW + dY X^T;  db = beta db + dY 1;  dX = W^T dY (skipped when dX is null).
 // beta = 0 overwrites, beta = 1 accumulates (a trunk shared by several heads).
 template <class T>
 void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
                      const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in, ptrdiff_t B,
-                     T beta);
+                     T beta, int threads = 1);
 
 // In place: A = f(A) on the (rows x B) block.
 template <class T>

@@ -64,7 +64,8 @@ void forward_impl(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T*
     if constexpr (kRef)
       linear_forward_ref(out, ws.ld(l), params + Wv.offset, Wv.ld, params + net.b[l].offset, in, ld_in, w[l + 1], w[l], B);
     else
-      linear_forward(out, ws.ld(l), params + Wv.offset, Wv.ld, params + net.b[l].offset, in, ld_in, w[l + 1], w[l], B);
+      linear_forward(out, ws.ld(l), params + Wv.offset, Wv.ld, params + net.b[l].offset, in, ld_in, w[l + 1], w[l], B,
+                     ws.gemm_threads());
     if (l + 1 < net.shape.n_layers()) activation_forward(out, ws.ld(l), w[l + 1], B, net.shape.hidden_activation);
     in = out;
     ld_in = ws.ld(l);
@@ -92,10 +93,11 @@ void backward_impl(const Mlp& net, const T* params, T* grads, MlpWorkspace<T>& w
       if constexpr (kRef)
         linear_backward_ref(d_in, ld_d_in, dW, Wv.ld, db, d_out, ld_d, Wp, Wv.ld, in, ld_in, w[l + 1], w[l], B, beta);
       else
-        linear_backward(d_in, ld_d_in, dW, Wv.ld, db, d_out, ld_d, Wp, Wv.ld, in, ld_in, w[l + 1], w[l], B, beta);
+        linear_backward(d_in, ld_d_in, dW, Wv.ld, db, d_out, ld_d, Wp, Wv.ld, in, ld_in, w[l + 1], w[l], B, beta,
+                        ws.gemm_threads());
     } else if (d_in) {
       if constexpr (std::is_same_v<T, float>)
-        sgemm(w[l], B, w[l + 1], Wp, Wv.ld, 1, d_out, 1, ld_d, 0.0f, d_in, ld_d_in);
+        sgemm(w[l], B, w[l + 1], Wp, Wv.ld, 1, d_out, 1, ld_d, 0.0f, d_in, ld_d_in, ws.gemm_threads());
       else
         map(d_in, w[l], B, ld_d_in).noalias() = cmap(Wp, w[l + 1], w[l], Wv.ld).transpose() * cmap(d_out, w[l + 1], B, ld_d);
     }
@@ -133,6 +135,10 @@ template <class T>
 void mlp_forward_many(std::span<const Mlp> nets, std::span<const T* const> params, std::span<MlpWorkspace<T>> ws,
                       std::span<const T* const> X, ptrdiff_t ld_x, ptrdiff_t B) {
   const int n = static_cast<int>(nets.size());
+  if (n == 1) {  // one network: its products may use the threads instead
+    mlp_forward(nets[0], params[0], ws[0], X[0], ld_x, B);
+    return;
+  }
 #pragma omp parallel for schedule(static)
   for (int t = 0; t < n; ++t) mlp_forward(nets[t], params[t], ws[t], X[t], ld_x, B);
 }
@@ -142,6 +148,10 @@ void mlp_backward_many(std::span<const Mlp> nets, std::span<const T* const> para
                        std::span<MlpWorkspace<T>> ws, std::span<const T* const> X, ptrdiff_t ld_x,
                        std::span<const T* const> dY, ptrdiff_t ld_dy, ptrdiff_t B) {
   const int n = static_cast<int>(nets.size());
+  if (n == 1) {
+    mlp_backward(nets[0], params[0], grads[0], ws[0], X[0], ld_x, dY[0], ld_dy, B, static_cast<T*>(nullptr), 0);
+    return;
+  }
 #pragma omp parallel for schedule(static)
   for (int t = 0; t < n; ++t)
     mlp_backward(nets[t], params[t], grads[t], ws[t], X[t], ld_x, dY[t], ld_dy, B, static_cast<T*>(nullptr), 0);

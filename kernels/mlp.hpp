@@ -51,6 +51,10 @@ class MlpWorkspace {
   ptrdiff_t output_ld() const { return act_ld_.back(); }
   T* delta(int k) { return delta_[k].data(); }  // two ping-pong (max_width x B) blocks
   ptrdiff_t delta_ld() const { return delta_ld_; }
+  // Threads one network's products may split across (when not already inside a parallel
+  // region, e.g. a single large network on 2 cores). Results do not depend on it.
+  int gemm_threads() const { return gemm_threads_; }
+  void set_gemm_threads(int n) { gemm_threads_ = n < 1 ? 1 : n; }
 
  private:
   ptrdiff_t max_batch_ = 0;
@@ -59,6 +63,7 @@ class MlpWorkspace {
   std::vector<ptrdiff_t> act_ld_;
   std::vector<T> delta_[2];
   ptrdiff_t delta_ld_ = 0;
+  int gemm_threads_ = 1;
 };
 
 // Forward: ws.output() = mlp(X). X: (in x B) with leading dimension ld_x.

@@ -34,6 +34,8 @@ struct Nets {
     block = ParamBlock<float>(layout);
     for (int t = 0; t < T; ++t) mlp_init_uniform(nets[t], block.params(), 1, t);
     ws.assign(T, MlpWorkspace<float>(shape, B));
+    // A single network uses the threads inside its products; several use one thread each.
+    if (T == 1) ws[0].set_gemm_threads(omp_get_max_threads());
     X.resize(size_t(in) * B * T);
     dY.resize(size_t(out) * B * T);
     fill_uniform(X.data(), X.size(), -1, 1, 2, 0, 0);

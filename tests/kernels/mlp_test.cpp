@@ -139,6 +139,27 @@ TEST(Mlp, ManyNetworksBitIdenticalForAnyThreadCount) {
   EXPECT_EQ(h1, h3);
 }
 
+// One network whose products are split across threads gives the same bits as one thread.
+TEST(Mlp, SplitProductsBitIdenticalForAnyThreadCount) {
+  Net net(MlpShape{{25, 256, 256, 8}, Activation::kTanh});
+  const int B = 256;
+  auto X = random_vec<float>(25 * B, 12);
+  auto dY = random_vec<float>(8 * B, 13);
+  auto run = [&](int threads) {
+    ParamBlock<float> p(net.layout);
+    mlp_init_uniform(net.mlp, p.params(), 5, 5);
+    MlpWorkspace<float> ws(net.mlp.shape, B);
+    ws.set_gemm_threads(threads);
+    std::vector<float> dX(25 * B);
+    mlp_forward(net.mlp, p.params(), ws, X.data(), 25, B);
+    mlp_backward(net.mlp, p.params(), p.grads(), ws, X.data(), 25, dY.data(), 8, B, dX.data(), 25);
+    uint64_t h = hash_bytes(p.grads(), p.size() * sizeof(float));
+    h = hash_bytes(dX.data(), dX.size() * sizeof(float), h);
+    return hash_bytes(ws.output(), sizeof(float) * ws.output_ld() * B, h);
+  };
+  EXPECT_EQ(run(1), run(2));
+}
+
 TEST(ParamBlock, SectionsAreAlignedAndZeroInitialised) {
   ParamLayout layout;
   TensorView a = layout.add("a", 5, 3), b = layout.add("b", 7, 1), c = layout.add("c", 256, 256);
