@@ -18,7 +18,8 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 add_library(qmp_options INTERFACE)
-target_compile_options(qmp_options INTERFACE -Wall -Wextra -Wno-unused-parameter)
+# -fno-math-errno: nothing reads errno, and with it GCC cannot vectorise sqrt/exp loops.
+target_compile_options(qmp_options INTERFACE -Wall -Wextra -Wno-unused-parameter -fno-math-errno)
 if(QMP_NATIVE)
   target_compile_options(qmp_options INTERFACE -march=native)
 else()

@@ -100,3 +100,21 @@ void BM_SgemmForms(benchmark::State& state) {
 BENCHMARK(BM_SgemmForms)->ArgNames({"n", "form", "impl"})->ArgsProduct({{256}, {0, 1, 2}, {0, 1}});
 
 }  // namespace
+
+namespace {
+
+// One large SGEMM (1024^3) on 1 and 2 threads: the practical peak of a product on this machine,
+// beside the FMA loop's theoretical one (peak_bench.cpp).
+void BM_SgemmLarge(benchmark::State& state) {
+  const int n = 1024, threads = int(state.range(0));
+  const int ld = int(qmp::kernels::padded_ld(n));
+  Operands op(n, n, n, ld);
+  for (auto _ : state) {
+    qmp::kernels::sgemm(n, n, n, op.a.data(), 1, ld, op.b.data(), 1, ld, 0.0f, op.c.data(), ld, threads);
+    benchmark::DoNotOptimize(op.c.data());
+  }
+  qmp::bench::report_flops(state, 2.0 * n * n * n, threads);
+}
+BENCHMARK(BM_SgemmLarge)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime();
+
+}  // namespace
