@@ -67,7 +67,7 @@ void headed_forward(const HeadedNet& net, const T* params, HeadedWorkspace<T>& w
     if (n == 0) continue;
     kernels::linear_forward(ws.y.data() + seg[h] * ws.ld_y, ws.ld_y, params + head.W[0].offset, head.W[0].ld,
                             params + head.b[0].offset, ws.h() + seg[h] * ws.h_ld(), ws.h_ld(), net.out(),
-                            net.hidden(), n);
+                            net.hidden(), n, ws.gemm_threads);
   }
 }
 
@@ -86,7 +86,8 @@ void headed_backward(const HeadedNet& net, const T* params, T* grads, HeadedWork
     if (param_grads) {
       // A head with no columns this step still gets its gradient overwritten (beta 0) or kept.
       kernels::linear_backward(dH, ws.ld_h, grads + head.W[0].offset, head.W[0].ld, grads + head.b[0].offset, dy,
-                               ld_dy, W, head.W[0].ld, ws.h() + seg[h] * ws.h_ld(), ws.h_ld(), out, hid, n, beta);
+                               ld_dy, W, head.W[0].ld, ws.h() + seg[h] * ws.h_ld(), ws.h_ld(), out, hid, n, beta,
+                               ws.gemm_threads);
     } else if (n > 0) {
       map(dH, hid, n, ws.ld_h).noalias() = cmap(W, out, hid, head.W[0].ld).transpose() * cmap(dy, out, n, ld_dy);
     }

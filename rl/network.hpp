@@ -53,6 +53,13 @@ struct HeadedWorkspace {
   std::vector<T> y;   // (out x max_cols), ld_y
   std::vector<T> dh;  // (hidden x max_cols), ld_h: d loss / d H
   ptrdiff_t ld_y = 0, ld_h = 0;
+  // Threads each product may split across when called outside a parallel region (a unit that
+  // has the machine to itself). The kernels make results independent of it.
+  void set_gemm_threads(int n) {
+    trunk.set_gemm_threads(n);
+    gemm_threads = trunk.gemm_threads();
+  }
+  int gemm_threads = 1;
   const T* h() const { return trunk.output(); }
   ptrdiff_t h_ld() const { return trunk.output_ld(); }
 };

@@ -403,6 +403,14 @@ Sac::Sac(const SacConfig& cfg) : cfg_(cfg) {
   task_metrics_.resize(cfg_.n_task);
 }
 
+namespace {
+void set_unit_gemm_threads(SacUnit<float>& u, int threads) {
+  u.s.ws_actor.set_gemm_threads(threads);
+  u.s.ws_q1.set_gemm_threads(threads);
+  u.s.ws_q2.set_gemm_threads(threads);
+}
+}  // namespace
+
 void Sac::sample_unit(int ui, std::span<const ReplayBuffer> replay) {
   SacUnit<float>& u = *units_[ui];
   SacScratch<float>& s = u.s;
@@ -465,9 +473,23 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
   // loss term may read other units' batches). Stage 2: the updates.
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
   for (int u = 0; u < n; ++u) sample_unit(u, replay);
-#pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int u = 0; u < n; ++u)
+  // Whole rounds of units run one per thread; the units left over (all of them when there are
+  // fewer units than threads, e.g. one shared network) run one at a time with their products
+  // split across the threads. Either way a unit's arithmetic is the same, so results do not
+  // depend on the thread count.
+  const int n_parallel = threads > 1 ? n - n % threads : n;
+  auto update_unit = [&](int u) {
     sac_update(*units_[u], cfg_, std::span(head_metrics_).subspan(static_cast<size_t>(u) * H, H), extra);
+  };
+#pragma omp parallel for schedule(static, 1) num_threads(threads)
+  for (int u = 0; u < n_parallel; ++u) {
+    set_unit_gemm_threads(*units_[u], 1);
+    update_unit(u);
+  }
+  for (int u = n_parallel; u < n; ++u) {
+    set_unit_gemm_threads(*units_[u], threads);
+    update_unit(u);
+  }
   for (int t = 0; t < cfg_.n_task; ++t)
     task_metrics_[t] = head_metrics_[static_cast<size_t>(unit_of_task(t)) * H + head_of_task(t)];
   return task_metrics_;

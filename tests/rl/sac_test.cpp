@@ -50,26 +50,46 @@ struct Losses {
   double critic = 0, actor = 0;
 };
 
-Losses run_losses(const SacConfig& cfg, int block, size_t i, double delta, std::vector<double>* grads) {
+// An extra actor-loss term, c * mean(mu^2) per head, through the d_head hook (what a DnC KL
+// term on the batch's states does).
+class MeanSquareTerm final : public ActorLossTerm<double> {
+ public:
+  double add_head_grad(SacUnit<double>& u, int h) override {
+    const int A2 = static_cast<int>(u.actor.out()), A = A2 / 2;
+    const ptrdiff_t b = u.s.seg[h], e = u.s.seg[h + 1];
+    double loss = 0;
+    for (ptrdiff_t j = b; j < e; ++j)
+      for (int k = 0; k < A; ++k) {
+        const double mu = u.s.head_pi[j * A2 + k];
+        loss += kC * mu * mu / double(e - b);
+        u.s.d_head[j * A2 + k] += 2 * kC * mu / double(e - b);
+      }
+    return loss;
+  }
+  static constexpr double kC = 0.7;
+};
+
+Losses run_losses(const SacConfig& cfg, int block, size_t i, double delta, std::vector<double>* grads,
+                  ActorLossTerm<double>* extra = nullptr) {
   SacUnit<double> u(cfg, 0);
   prepare(u);
   kernels::ParamBlock<double>& b = block == 0 ? u.critic_block : u.actor_block;
   b.params()[i] += delta;
   std::vector<SacMetrics> m(u.n_heads);
-  sac_update(u, cfg, std::span(m));
+  sac_update(u, cfg, std::span(m), extra);
   Losses l;
   for (const SacMetrics& x : m) {
     l.critic += x.qf1_loss + x.qf2_loss;
-    l.actor += x.actor_loss;
+    l.actor += x.actor_loss + x.extra_actor_loss;
   }
   if (grads) grads->assign(b.grads(), b.grads() + b.size());
   return l;
 }
 
-void check_gradients(const SacConfig& cfg) {
+void check_gradients(const SacConfig& cfg, ActorLossTerm<double>* extra = nullptr) {
   for (int block = 0; block < 2; ++block) {
     std::vector<double> g;
-    run_losses(cfg, block, 0, 0.0, &g);
+    run_losses(cfg, block, 0, 0.0, &g, extra);
     SacUnit<double> probe(cfg, 0);
     const kernels::ParamLayout& layout = (block == 0 ? probe.critic_block : probe.actor_block).layout();
     double max_err = 0;
@@ -80,7 +100,8 @@ void check_gradients(const SacConfig& cfg) {
         for (ptrdiff_t r = 0; r < t.rows; ++r) {
           const size_t i = t.offset + c * t.ld + r;
           const double h = 1e-6;
-          const Losses lp = run_losses(cfg, block, i, h, nullptr), lm = run_losses(cfg, block, i, -h, nullptr);
+          const Losses lp = run_losses(cfg, block, i, h, nullptr, extra),
+                       lm = run_losses(cfg, block, i, -h, nullptr, extra);
           const double fd = block == 0 ? (lp.critic - lm.critic) / (2 * h) : (lp.actor - lm.actor) / (2 * h);
           const double err = std::abs(fd - g[i]) / (1e-6 + std::abs(fd) + std::abs(g[i]));
           max_err = std::max(max_err, err);
@@ -96,6 +117,10 @@ void check_gradients(const SacConfig& cfg) {
 
 TEST(SacGradients, SeparateMatchesFiniteDifferences) { check_gradients(tiny_config(NetVariant::kSeparate, 1)); }
 TEST(SacGradients, MultiheadMatchesFiniteDifferences) { check_gradients(tiny_config(NetVariant::kMultihead, 2)); }
+TEST(SacGradients, ExtraActorTermAddsItsGradient) {
+  MeanSquareTerm term;
+  check_gradients(tiny_config(NetVariant::kMultihead, 2), &term);
+}
 TEST(SacGradients, ReluMatchesFiniteDifferences) {
   SacConfig c = tiny_config(NetVariant::kSeparate, 1);
   c.activation = kernels::Activation::kRelu;
