@@ -17,6 +17,23 @@ int main(int argc, char** argv) {
 
   qmp::cli::add_info_command(app);
   qmp::cli::add_eval_command(app);
+  qmp::cli::add_train_command(app);
+  qmp::cli::add_report_command(app);
+
+  // CLI11 reports a mistyped command as "a subcommand is required"; name it instead.
+  if (argc > 1 && argv[1][0] != '-') {
+    std::string known;
+    bool found = false;
+    for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+      found |= sub->get_name() == argv[1];
+      known += (known.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!found) {
+      std::fprintf(stderr, "qmp: error: unknown command '%s' (expected one of: %s; see 'qmp --help')\n", argv[1],
+                   known.c_str());
+      return 2;
+    }
+  }
 
   try {
     app.parse(argc, argv);
