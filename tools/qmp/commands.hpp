@@ -9,5 +9,9 @@ namespace qmp::cli {
 void add_info_command(CLI::App& app);
 // `qmp eval`: scripted expert or random policy, K episodes per task, success/return/length.
 void add_eval_command(CLI::App& app);
+// `qmp train`: one method on one env, one seed or a range of seeds; writes a run directory.
+void add_train_command(CLI::App& app);
+// `qmp report`: final success per method over seeds, with a 95% interval.
+void add_report_command(CLI::App& app);
 
 }  // namespace qmp::cli

@@ -1,0 +1,36 @@
+// Run directories: every file is written whole to a temporary beside it and renamed into
+// place, so an interrupted run never leaves a half-written config, CSV, summary or checkpoint.
+#pragma once
+
+#include <cstdint>
+#include <istream>
+#include <ostream>
+#include <stdexcept>
+#include <string>
+
+namespace qmp::rl::io {
+
+// Writes `bytes` to `path` via path.tmp.<pid> + rename. Throws naming the path.
+void write_atomic(const std::string& path, const std::string& bytes);
+// The whole file; throws naming the path if it cannot be read.
+std::string read_file(const std::string& path);
+bool file_exists(const std::string& path);
+// Creates the directory and its parents; throws naming the path on failure.
+void make_dirs(const std::string& path);
+
+// Plain binary values for checkpoints.
+template <class V>
+void put(std::ostream& os, const V& v) {
+  os.write(reinterpret_cast<const char*>(&v), sizeof(V));
+}
+template <class V>
+V get(std::istream& is, const char* what = "checkpoint") {
+  V v{};
+  is.read(reinterpret_cast<char*>(&v), sizeof(V));
+  if (!is) throw std::runtime_error(std::string(what) + ": file ended early");
+  return v;
+}
+void put_string(std::ostream& os, const std::string& s);
+std::string get_string(std::istream& is, const char* what = "checkpoint");
+
+}  // namespace qmp::rl::io

@@ -1,0 +1,491 @@
+#include "rl/trainer/trainer.hpp"
+
+#include <fmt/format.h>
+#include <omp.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+
+#include "rl/eval.hpp"
+#include "rl/gate/gate.hpp"
+#include "rl/io/run_dir.hpp"
+#include "rl/methods/dnc.hpp"
+#include "rl/methods/method.hpp"
+#include "rl/replay.hpp"
+#include "rl/sac.hpp"
+#include "rl/timer.hpp"
+#include "sim/registry.hpp"
+
+namespace qmp::rl {
+
+TrainConfig resolve_config(const std::string& env, const std::string& method, const std::string& preset,
+                           const std::vector<std::string>& sets) {
+  find_method(method);  // an unknown method is an error naming it, before anything else
+  sim::find_env_family(env);
+  TrainConfig cfg;
+  std::string path;
+  if (preset.empty()) {
+    path = preset_path(env);
+  } else if (preset.find('/') != std::string::npos || preset.ends_with(".toml")) {
+    path = preset;
+  } else {
+    path = preset_path(env, preset);
+  }
+  apply_toml_file(cfg, path, method);
+  cfg.env.name = env;
+  cfg.train.method = method;
+  for (const std::string& s : sets) apply_set(cfg, s);
+  cfg.validate();
+  return cfg;
+}
+
+namespace {
+
+constexpr uint64_t kCheckpointMagic = 0x3154504b43504d51ull;  // "QMPCKPT1"
+
+uint64_t mix64(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+std::string num(double v) { return fmt::format("{}", v); }
+
+std::string duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  const int64_t t = static_cast<int64_t>(s + 0.5);
+  if (t >= 3600) return fmt::format("{}h{:02}m", t / 3600, (t / 60) % 60);
+  if (t >= 60) return fmt::format("{}m{:02}s", t / 60, t % 60);
+  return fmt::format("{}s", t);
+}
+
+// Seconds per stage over one evaluation interval (timing columns of progress.csv).
+struct StageTimes {
+  double sim = 0, policy = 0, qswitch = 0, replay = 0, update = 0, eval = 0;
+};
+
+class Trainer {
+ public:
+  Trainer(const TrainConfig& cfg, std::string dir, const TrainHooks& hooks)
+      : cfg_(cfg), dir_(std::move(dir)), hooks_(hooks), method_(find_method(cfg.train.method)),
+        family_(sim::find_env_family(cfg.env.name)) {
+    cfg_.validate();
+    if (cfg_.train.threads > 0) omp_set_num_threads(cfg_.train.threads);
+    threads_ = cfg_.train.threads > 0 ? cfg_.train.threads : omp_get_max_threads();
+    // Probe the env once for its spec (and to check env.<option> keys early).
+    auto probe = family_.make(1, 0, cfg_.env.options);
+    spec_ = probe->spec();
+    T_ = spec_.n_task;
+    n_env_ = T_ * cfg_.env.n_per_task;
+    if (cfg_.train.steps_per_update % cfg_.env.n_per_task != 0)
+      throw std::invalid_argument("train.steps_per_update: expected a multiple of env.n_per_task (" +
+                                  std::to_string(cfg_.env.n_per_task) + "), got " +
+                                  std::to_string(cfg_.train.steps_per_update));
+    SacConfig sc;
+    sc.obs_dim = spec_.obs_dim;
+    sc.act_dim = spec_.act_dim;
+    sc.n_task = T_;
+    sc.variant = method_.variant;
+    sc.hidden = cfg_.sac.hidden;
+    sc.activation = cfg_.sac.activation == "relu" ? kernels::Activation::kRelu : kernels::Activation::kTanh;
+    sc.batch_size = cfg_.sac.batch_size;
+    sc.gamma = float(cfg_.sac.gamma);
+    sc.polyak_keep = float(cfg_.sac.polyak_keep);
+    sc.lr_actor = sc.lr_critic = sc.lr_alpha = float(cfg_.sac.lr);
+    sc.init_log_alpha = float(cfg_.sac.init_log_alpha);
+    sc.seed = cfg_.train.seed;
+    sc.threads = threads_;
+    sac_ = std::make_unique<Sac>(sc);
+    for (int t = 0; t < T_; ++t)
+      replay_.emplace_back(spec_.obs_dim, spec_.act_dim, static_cast<size_t>(cfg_.train.replay_capacity));
+    GateConfig gc;
+    gc.kind = method_.gate;
+    gc.score_mean = cfg_.qswitch.score == "mean";
+    gc.score_min = cfg_.qswitch.critic == "min";
+    gc.hold = cfg_.qswitch.hold;
+    if (method_.gate == GateKind::kDomain && !cfg_.qswitch.domain.empty()) {
+      if (static_cast<int>(cfg_.qswitch.domain.size()) != T_)
+        throw std::invalid_argument("qswitch.domain: expected " + std::to_string(T_) + " x " + std::to_string(T_) +
+                                    " weights for env " + cfg_.env.name + ", got " +
+                                    std::to_string(cfg_.qswitch.domain.size()) + " rows");
+      for (const auto& row : cfg_.qswitch.domain) gc.domain.insert(gc.domain.end(), row.begin(), row.end());
+    }
+    tasks_ = sim::round_robin_tasks(n_env_, T_);
+    gate_ = std::make_unique<BehaviourGate>(*sac_, tasks_, gc, cfg_.train.seed);
+    if (method_.dnc_kl)
+      kl_ = std::make_unique<DncKlTerm<float>>(sc, cfg_.dnc.beta,
+                                               cfg_.dnc.kl_states == "own" ? KlStates::kOwn : KlStates::kMixed);
+    obs_.resize(size_t(spec_.obs_dim) * n_env_);
+    act_.resize(size_t(spec_.act_dim) * n_env_);
+    done_.resize(n_env_);
+    mix_.assign(size_t(T_) * T_, 0);
+    metric_sum_.assign(size_t(T_) * metric_names().size(), 0.0);
+    tty_ = !hooks_.force_plain && ::isatty(STDOUT_FILENO);
+  }
+
+  TrainResult run(bool resume) {
+    io::make_dirs(dir_);
+    if (resume) {
+      load_checkpoint();
+    } else {
+      io::write_atomic(dir_ + "/config.toml", cfg_.to_toml());
+      csv_ = header() + "\n";
+      io::write_atomic(dir_ + "/progress.csv", csv_);
+    }
+    const int64_t total = cfg_.train.env_steps;
+    session_clock_ = std::chrono::steady_clock::now();
+    session_steps0_ = env_steps_;
+    TrainResult res;
+    while (env_steps_ < total) {
+      if (!env_) start_segment();
+      collect_step();
+      if (steps_since_update_ >= cfg_.train.steps_per_update) {
+        steps_since_update_ = 0;
+        ++iteration_;
+        update_stage();
+      }
+      if (env_steps_ >= next_eval_ || env_steps_ >= total) {
+        evaluate_stage(res);
+        if (env_steps_ < total && cfg_.train.checkpoint_every > 0 && n_evals_ % cfg_.train.checkpoint_every == 0) {
+          save_checkpoint();
+          env_.reset();  // the next segment starts from a fresh env (see trainer.hpp)
+          if (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)) {
+            res.finished = false;
+            res.env_steps = env_steps_;
+            res.wall_s = wall_s();
+            return res;
+          }
+        }
+      } else {
+        progress_line(false);
+      }
+    }
+    // A final checkpoint lets `--resume --env-steps M` extend a finished run (its env segment
+    // is cut here, as at any checkpoint).
+    if (cfg_.train.checkpoint_every > 0) save_checkpoint();
+    write_summary(res);
+    res.finished = true;
+    return res;
+  }
+
+ private:
+  // ---- stages ----------------------------------------------------------------------------
+
+  void start_segment() {
+    env_ = family_.make(n_env_, mix64(cfg_.train.seed * 0x100000001b3ull + uint64_t(segment_)), cfg_.env.options);
+    env_->set_threads(threads_);
+    env_->reset_all();
+    gate_->reset_holds();
+    ++segment_;
+  }
+
+  void collect_step() {
+    const int O = spec_.obs_dim, A = spec_.act_dim;
+    // Policy inference + Q-switch (the gate times both).
+    const GateTimes g0 = gate_->times();
+    std::copy(env_->obs(), env_->obs() + obs_.size(), obs_.begin());
+    gate_->act(obs_.data(), iteration_ >= cfg_.qswitch.warmup, act_.data());
+    times_.policy += gate_->times().policy - g0.policy;
+    times_.qswitch += gate_->times().qswitch - g0.qswitch;
+    // Simulation.
+    Stopwatch clock;
+    env_->step(act_.data());
+    times_.sim += clock.lap();
+    // Replay: every valid transition to its task's buffer, whichever policy acted.
+    const auto choice = gate_->choice();
+    for (int k = 0; k < n_env_; ++k) {
+      const int t = tasks_[k];
+      done_[k] = env_->terminated()[k] || env_->truncated()[k] || env_->invalid()[k];
+      if (env_->invalid()[k]) {  // a blow-up: its transition is dropped (the env reset it)
+        ++blowups_;
+        continue;
+      }
+      replay_[t].add(obs_.data() + size_t(k) * O, act_.data() + size_t(k) * A, env_->reward()[k],
+                     env_->final_obs() + size_t(k) * O, env_->terminated()[k] != 0);
+      ++mix_[size_t(t) * T_ + choice[k]];
+    }
+    gate_->end_episodes(done_);
+    times_.replay += clock.lap();
+    env_steps_ += n_env_;
+    steps_since_update_ += cfg_.env.n_per_task;
+  }
+
+  void update_stage() {
+    for (const ReplayBuffer& rb : replay_)
+      if (rb.size() < static_cast<size_t>(cfg_.train.min_buffer)) return;
+    const int G = cfg_.train.grad_steps * (method_.variant == NetVariant::kShared ? T_ : 1);
+    const double sample0 = sac_->stage_times().sample;
+    Stopwatch clock;
+    const size_t M = metric_names().size();
+    for (int g = 0; g < G; ++g) {
+      const auto m = sac_->update(replay_, kl_.get());
+      for (int t = 0; t < T_; ++t) {
+        const auto v = metric_values(m[t]);
+        for (size_t k = 0; k < M; ++k) metric_sum_[t * M + k] += v[k];
+      }
+      ++metric_count_;
+      ++grad_steps_;
+    }
+    // Replay sampling runs inside the update, one unit per thread: its summed unit time over
+    // the threads estimates its wall share.
+    const double sample = (sac_->stage_times().sample - sample0) / std::max(1, std::min(threads_, sac_->n_units()));
+    const double wall = clock.lap();
+    times_.replay += sample;
+    times_.update += wall - sample;
+    // DnC: distil into a central policy and reset every task policy to it, every
+    // distill_every of training.
+    if (method_.dnc_distill) {
+      const double every = cfg_.dnc.distill_every * double(cfg_.train.env_steps);
+      if (double(env_steps_) >= every * double(n_distill_ + 1)) {
+        const auto r = dnc_distill(*sac_, replay_, cfg_.dnc.distill_steps, float(cfg_.sac.lr), cfg_.train.seed,
+                                   uint64_t(n_distill_));
+        ++n_distill_;
+        last_distill_kl_ = r.kl_after;
+        times_.update += clock.lap();
+      }
+    }
+  }
+
+  void evaluate_stage(TrainResult& res) {
+    Stopwatch clock;
+    const int E = cfg_.eval.episodes;
+    auto env = family_.make(T_ * E, mix64(cfg_.train.seed ^ 0x5eed5eedull) + uint64_t(n_evals_), cfg_.env.options);
+    env->set_threads(threads_);
+    const EvalResult ev = evaluate(*env, E, *sac_);
+    times_.eval += clock.lap();
+    ++n_evals_;
+    next_eval_ += cfg_.eval.interval;
+    while (next_eval_ <= env_steps_) next_eval_ += cfg_.eval.interval;
+    append_row(ev);
+    io::write_atomic(dir_ + "/progress.csv", csv_);
+    last_success_ = ev.mean_success;
+    res.final_success_mean = ev.mean_success;
+    res.final_success.clear();
+    for (const TaskEval& e : ev.tasks) res.final_success.push_back(e.success_rate);
+    res.evaluations = n_evals_;
+    res.env_steps = env_steps_;
+    res.wall_s = wall_s();
+    last_eval_ = ev;
+    progress_line(true);
+  }
+
+  // ---- progress.csv ----------------------------------------------------------------------
+
+  std::string header() const {
+    std::vector<std::string> c = {"env_steps", "iteration", "grad_steps", "success_mean"};
+    for (int t = 0; t < T_; ++t) c.push_back(fmt::format("success_task{}", t));
+    c.push_back("return_mean");
+    for (int t = 0; t < T_; ++t) c.push_back(fmt::format("return_task{}", t));
+    for (const std::string& m : metric_names()) c.push_back(m.substr(m.find('/') + 1));
+    for (int t = 0; t < T_; ++t) c.push_back(fmt::format("alpha_task{}", t));
+    if (method_.mixture())
+      for (int i = 0; i < T_; ++i)
+        for (int j = 0; j < T_; ++j) c.push_back(fmt::format("mix_{}_{}", i, j));
+    if (method_.dnc_distill) c.push_back("distill_kl");
+    c.push_back("replay_min");
+    // Timing columns last (they differ between runs; everything before them must not).
+    for (const char* s : {"env_steps_per_s", "wall_s", "sim_s", "policy_s", "qswitch_s", "replay_s", "update_s", "eval_s"})
+      c.push_back(s);
+    std::string h;
+    for (const auto& s : c) h += (h.empty() ? "" : ",") + s;
+    return h;
+  }
+
+  void append_row(const EvalResult& ev) {
+    std::vector<std::string> v = {std::to_string(env_steps_), std::to_string(iteration_), std::to_string(grad_steps_),
+                                  num(ev.mean_success)};
+    double ret = 0;
+    for (const TaskEval& e : ev.tasks) v.push_back(num(e.success_rate)), ret += e.mean_return / T_;
+    v.push_back(num(ret));
+    for (const TaskEval& e : ev.tasks) v.push_back(num(e.mean_return));
+    const size_t M = metric_names().size();
+    const double n = std::max<int64_t>(metric_count_, 1);
+    for (size_t k = 0; k < M; ++k) {
+      double s = 0;
+      for (int t = 0; t < T_; ++t) s += metric_sum_[t * M + k];
+      v.push_back(num(s / n / T_));
+    }
+    const size_t k_alpha = 5;  // losses/alpha in metric_names()
+    for (int t = 0; t < T_; ++t) v.push_back(num(metric_sum_[t * M + k_alpha] / n));
+    if (method_.mixture())
+      for (int i = 0; i < T_; ++i) {
+        double row = 0;
+        for (int j = 0; j < T_; ++j) row += double(mix_[size_t(i) * T_ + j]);
+        for (int j = 0; j < T_; ++j) v.push_back(num(row > 0 ? double(mix_[size_t(i) * T_ + j]) / row : 0.0));
+      }
+    if (method_.dnc_distill) v.push_back(num(last_distill_kl_));
+    size_t rmin = replay_[0].size();
+    for (const auto& rb : replay_) rmin = std::min(rmin, rb.size());
+    v.push_back(std::to_string(rmin));
+    const double interval_wall = times_.sim + times_.policy + times_.qswitch + times_.replay + times_.update + times_.eval;
+    const double steps = double(env_steps_ - steps_at_last_eval_);
+    v.push_back(num(interval_wall > 0 ? steps / interval_wall : 0.0));
+    v.push_back(num(wall_s()));
+    for (double s : {times_.sim, times_.policy, times_.qswitch, times_.replay, times_.update, times_.eval}) v.push_back(num(s));
+    std::string line;
+    for (const auto& s : v) line += (line.empty() ? "" : ",") + s;
+    csv_ += line + "\n";
+    // The next interval starts empty.
+    std::fill(mix_.begin(), mix_.end(), 0);
+    std::fill(metric_sum_.begin(), metric_sum_.end(), 0.0);
+    metric_count_ = 0;
+    times_ = StageTimes{};
+    steps_at_last_eval_ = env_steps_;
+  }
+
+  void write_summary(TrainResult& res) {
+    nlohmann::json j;
+    j["method"] = cfg_.train.method;
+    j["env"] = cfg_.env.name;
+    j["seed"] = cfg_.train.seed;
+    j["n_task"] = T_;
+    j["env_steps"] = env_steps_;
+    j["grad_steps"] = grad_steps_;
+    j["evaluations"] = n_evals_;
+    j["wall_s"] = wall_s();
+    j["env_steps_per_s"] = wall_s() > 0 ? double(env_steps_) / wall_s() : 0.0;
+    j["final_success_mean"] = last_eval_.mean_success;
+    std::vector<double> per_task;
+    for (const TaskEval& e : last_eval_.tasks) per_task.push_back(e.success_rate);
+    j["final_success_task"] = per_task;
+    j["threads"] = threads_;
+    j["blowups"] = blowups_;
+    io::write_atomic(dir_ + "/summary.json", j.dump(2) + "\n");
+    res.final_success_mean = last_eval_.mean_success;
+    res.env_steps = env_steps_;
+    res.wall_s = wall_s();
+    progress_line(true, true);
+  }
+
+  // ---- checkpoints -----------------------------------------------------------------------
+
+  void save_checkpoint() {
+    std::ostringstream os(std::ios::binary);
+    io::put(os, kCheckpointMagic);
+    io::put_string(os, cfg_.to_toml());
+    for (int64_t v : {env_steps_, iteration_, grad_steps_, steps_since_update_, next_eval_, int64_t(n_evals_),
+                      int64_t(segment_), int64_t(n_distill_), steps_at_last_eval_, blowups_})
+      io::put(os, v);
+    io::put(os, wall_s());
+    io::put(os, last_distill_kl_);
+    io::put(os, gate_->rng().counter());
+    sac_->save(os);
+    for (const ReplayBuffer& rb : replay_) rb.save(os);
+    io::put_string(os, csv_);
+    io::write_atomic(dir_ + "/checkpoint.bin", os.str());
+  }
+
+  void load_checkpoint() {
+    const std::string path = dir_ + "/checkpoint.bin";
+    if (!io::file_exists(path)) throw std::runtime_error(path + ": no checkpoint to resume from");
+    std::istringstream is(io::read_file(path), std::ios::binary);
+    if (io::get<uint64_t>(is, path.c_str()) != kCheckpointMagic) throw std::runtime_error(path + ": not a qmp checkpoint");
+    io::get_string(is, path.c_str());  // the config it was written with (config.toml is the same)
+    int64_t* fields[] = {&env_steps_, &iteration_, &grad_steps_, &steps_since_update_, &next_eval_};
+    for (int64_t* f : fields) *f = io::get<int64_t>(is, path.c_str());
+    n_evals_ = int(io::get<int64_t>(is, path.c_str()));
+    segment_ = int(io::get<int64_t>(is, path.c_str()));
+    n_distill_ = int(io::get<int64_t>(is, path.c_str()));
+    steps_at_last_eval_ = io::get<int64_t>(is, path.c_str());
+    blowups_ = io::get<int64_t>(is, path.c_str());
+    wall_prev_ = io::get<double>(is, path.c_str());
+    last_distill_kl_ = io::get<double>(is, path.c_str());
+    gate_->rng().set_counter(io::get<uint64_t>(is, path.c_str()));
+    sac_->load(is);
+    for (ReplayBuffer& rb : replay_) rb.load(is);
+    csv_ = io::get_string(is, path.c_str());
+    io::write_atomic(dir_ + "/progress.csv", csv_);
+  }
+
+  // ---- output ----------------------------------------------------------------------------
+
+  double session_s() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - session_clock_).count();
+  }
+  double wall_s() const { return wall_prev_ + session_s(); }
+
+  void progress_line(bool at_eval, bool final = false) {
+    if (hooks_.quiet) return;
+    const double s = session_s();
+    if (!at_eval && (!tty_ || s - last_print_ < 0.5)) return;
+    last_print_ = s;
+    const double rate = s > 0 ? double(env_steps_ - session_steps0_) / s : 0.0;
+    const double eta = rate > 0 ? double(cfg_.train.env_steps - env_steps_) / rate : NAN;
+    const std::string line = fmt::format("{} {} seed {}: step {}/{}  success {:.3f}  {:.0f} env steps/s  ETA {}",
+                                         cfg_.env.name, cfg_.train.method, cfg_.train.seed, env_steps_,
+                                         cfg_.train.env_steps, last_success_, rate, final ? "done" : duration(eta));
+    if (tty_) {
+      std::printf("\r%-100s", line.c_str());
+      if (final) std::printf("\n");
+    } else if (at_eval) {
+      std::printf("%s\n", line.c_str());
+    }
+    std::fflush(stdout);
+  }
+
+  TrainConfig cfg_;
+  std::string dir_;
+  TrainHooks hooks_;
+  const MethodSpec& method_;
+  const sim::EnvFamily& family_;
+  sim::BatchSpec spec_;
+  int T_ = 0, n_env_ = 0, threads_ = 1;
+  std::vector<int> tasks_;
+  std::unique_ptr<Sac> sac_;
+  std::vector<ReplayBuffer> replay_;
+  std::unique_ptr<BehaviourGate> gate_;
+  std::unique_ptr<DncKlTerm<float>> kl_;
+  std::unique_ptr<sim::BatchEnv> env_;
+  std::vector<float> obs_, act_;
+  std::vector<uint8_t> done_;
+  // Counters (all in the checkpoint).
+  int64_t env_steps_ = 0, iteration_ = 0, grad_steps_ = 0, steps_since_update_ = 0, next_eval_ = 0;
+  int64_t steps_at_last_eval_ = 0, blowups_ = 0;
+  int n_evals_ = 0, segment_ = 0, n_distill_ = 0;
+  double wall_prev_ = 0, last_distill_kl_ = 0;
+  // Interval accumulators (empty at every checkpoint, which follows an evaluation).
+  std::vector<int64_t> mix_;
+  std::vector<double> metric_sum_;
+  int64_t metric_count_ = 0;
+  StageTimes times_;
+  std::string csv_;
+  EvalResult last_eval_;
+  double last_success_ = 0;
+  bool tty_ = false;
+  std::chrono::steady_clock::time_point session_clock_;
+  int64_t session_steps0_ = 0;
+  double last_print_ = -1;
+
+ public:
+  void init_next_eval() { next_eval_ = cfg_.eval.interval; }
+};
+
+}  // namespace
+
+TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
+  TrainConfig cfg = cfg_in;
+  if (resume) {
+    const std::string path = out_dir + "/config.toml";
+    if (!io::file_exists(path)) throw std::runtime_error(path + ": no config.toml to resume from");
+    TrainConfig saved;
+    apply_toml_file(saved, path);
+    if (hooks.resume_env_steps > 0) saved.train.env_steps = hooks.resume_env_steps;
+    saved.train.threads = cfg_in.train.threads;
+    cfg = saved;
+  }
+  Trainer t(cfg, out_dir, hooks);
+  if (!resume) t.init_next_eval();
+  return t.run(resume);
+}
+
+}  // namespace qmp::rl

@@ -1,0 +1,58 @@
+// The one training loop every method runs (METHODS.md; ARCHITECTURE.md "One training
+// iteration"). A method only picks the network variant, the behaviour gate and the extra
+// actor-loss terms; the loop is the same list of timed stages for all of them:
+//
+//   per batched env step (n_env = n_task x n_per_task instances):
+//     policy inference + Q-switch   gate.act(obs) -> actions, choice per instance
+//     simulation                    env.step(actions)
+//     replay                        valid transitions -> their task's buffer (blow-ups dropped)
+//   every K env steps per task, once every buffer holds min_buffer:
+//     updates                       G gradient steps for every task (shared: G x n_task)
+//     (dnc) distillation            every distill_every of training
+//   every eval.interval env steps (total over tasks):
+//     evaluation                    deterministic pi_i, eval.episodes per task -> progress.csv
+//     checkpoint                    every train.checkpoint_every evaluations
+//
+// Resume is exact: at each checkpoint the env is rebuilt from (seed, segment) and reset, in the
+// uninterrupted run too, so the env state after a checkpoint is a function of the counters
+// that the checkpoint holds (the batch interface has no state save). Episodes running at a
+// checkpoint are cut there (their transitions are stored as non-terminal, so they bootstrap).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "rl/config/train_config.hpp"
+
+namespace qmp::rl {
+
+struct TrainResult {
+  double final_success_mean = 0;
+  std::vector<double> final_success;  // (n_task)
+  int64_t env_steps = 0;
+  double wall_s = 0;
+  int evaluations = 0;
+  bool finished = false;  // false when stopped by the hook
+};
+
+struct TrainHooks {
+  // Called after each checkpoint with the env steps so far; returning true stops the run there
+  // (tests use it to simulate an interrupt).
+  std::function<bool(int64_t env_steps)> stop_after_checkpoint;
+  bool quiet = false;       // no progress output
+  bool force_plain = false; // plain log lines even on a terminal
+  int64_t resume_env_steps = 0;  // with resume: a new total (0: keep the run's own)
+};
+
+// Trains with cfg into out_dir (created). resume: continue from out_dir/checkpoint.bin, with
+// out_dir/config.toml as the config (cfg is then only used for train.threads).
+TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks = {});
+
+// The resolved config: defaults < preset for env (variant "authors" etc. via preset name) <
+// its [method.<method>] table < sets. preset: "" for <env>.toml, else a preset name or path.
+TrainConfig resolve_config(const std::string& env, const std::string& method, const std::string& preset,
+                           const std::vector<std::string>& sets);
+
+}  // namespace qmp::rl

@@ -1,0 +1,181 @@
+// The trainer end to end on the built-in point task: every method completes and writes its
+// run directory; the mixture rows sum to 1; the same seed gives the same progress.csv on 1 and
+// 2 threads; a run interrupted after a checkpoint and resumed reproduces the uninterrupted one
+// bit for bit; config errors name the key.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "rl/config/train_config.hpp"
+#include "rl/io/run_dir.hpp"
+#include "rl/methods/method.hpp"
+#include "rl/trainer/trainer.hpp"
+
+namespace qmp::rl {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string tmp_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("qmp_trainer_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(p);
+  return p.string();
+}
+
+// A small, fast point config: 4 tasks x 4 instances, tiny nets.
+TrainConfig small(const std::string& method, std::vector<std::string> extra = {}) {
+  std::vector<std::string> sets = {"sac.hidden=[16, 16]", "sac.batch_size=16", "train.env_steps=1600",
+                                   "train.min_buffer=32",  "train.steps_per_update=8", "train.grad_steps=2",
+                                   "eval.interval=400",    "eval.episodes=2",          "train.checkpoint_every=1",
+                                   "dnc.distill_steps=5"};
+  sets.insert(sets.end(), extra.begin(), extra.end());
+  return resolve_config("point", method, "", sets);
+}
+
+// progress.csv without its timing columns (env_steps_per_s and every "*_s" column).
+std::string without_timing(const std::string& csv) {
+  std::istringstream in(csv);
+  std::string line, out;
+  std::vector<bool> keep;
+  bool header = true;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::string c;
+    for (std::istringstream ls(line); std::getline(ls, c, ',');) cells.push_back(c);
+    if (header) {
+      for (const auto& h : cells) keep.push_back(!(h.size() > 2 && h.compare(h.size() - 2, 2, "_s") == 0));
+      header = false;
+    }
+    for (size_t k = 0; k < cells.size(); ++k)
+      if (k < keep.size() && keep[k]) out += cells[k] + ",";
+    out += "\n";
+  }
+  return out;
+}
+
+std::vector<std::vector<std::string>> rows_of(const std::string& csv) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(csv);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::string c;
+    for (std::istringstream ls(line); std::getline(ls, c, ',');) cells.push_back(c);
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+TEST(Trainer, EveryMethodCompletesOnThePointTask) {
+  for (const MethodSpec& m : methods()) {
+    const std::string dir = tmp_dir("all_" + m.name);
+    TrainHooks quiet;
+    quiet.quiet = true;
+    const TrainResult r = train(small(m.name), dir, false, quiet);
+    EXPECT_TRUE(r.finished) << m.name;
+    EXPECT_EQ(r.env_steps, 1600) << m.name;
+    for (const char* f : {"config.toml", "progress.csv", "summary.json", "checkpoint.bin"})
+      EXPECT_TRUE(fs::exists(dir + "/" + f)) << m.name << " " << f;
+    const auto rows = rows_of(io::read_file(dir + "/progress.csv"));
+    ASSERT_EQ(rows.size(), 5u) << m.name;  // header + 4 evaluations
+    const auto& h = rows[0];
+    for (const char* col : {"env_steps", "success_mean", "success_task0", "success_task3", "env_steps_per_s"})
+      EXPECT_NE(std::find(h.begin(), h.end(), col), h.end()) << m.name << " " << col;
+    // Mixture methods: mix_i_j columns, every row of the matrix sums to 1.
+    const bool has_mix = std::find(h.begin(), h.end(), "mix_0_0") != h.end();
+    EXPECT_EQ(has_mix, m.mixture()) << m.name;
+    if (has_mix)
+      for (size_t r = 1; r < rows.size(); ++r)
+        for (int i = 0; i < 4; ++i) {
+          double s = 0;
+          for (int j = 0; j < 4; ++j) {
+            const std::string col = "mix_" + std::to_string(i) + "_" + std::to_string(j);
+            s += std::stod(rows[r][std::find(h.begin(), h.end(), col) - h.begin()]);
+          }
+          EXPECT_NEAR(s, 1.0, 1e-12) << m.name << " row " << r << " task " << i;
+        }
+    // The resolved config reads back to the same config.
+    TrainConfig back;
+    apply_toml_file(back, dir + "/config.toml");
+    EXPECT_EQ(back.to_toml(), small(m.name).to_toml()) << m.name;
+  }
+}
+
+TEST(Trainer, SameSeedSameProgressOnOneAndTwoThreads) {
+  for (const std::string method : {"qmp", "shared", "dnc"}) {
+    TrainHooks quiet;
+    quiet.quiet = true;
+    const std::string a = tmp_dir("t1_" + method), b = tmp_dir("t2_" + method);
+    train(small(method, {"train.threads=1"}), a, false, quiet);
+    train(small(method, {"train.threads=2"}), b, false, quiet);
+    EXPECT_EQ(without_timing(io::read_file(a + "/progress.csv")), without_timing(io::read_file(b + "/progress.csv")))
+        << method;
+  }
+}
+
+TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
+  for (const std::string method : {"qmp", "dnc"}) {
+    TrainHooks quiet;
+    quiet.quiet = true;
+    const std::string full = tmp_dir("full_" + method), cut = tmp_dir("cut_" + method);
+    train(small(method), full, false, quiet);
+    TrainHooks stop = quiet;
+    stop.stop_after_checkpoint = [](int64_t steps) { return steps >= 800; };
+    const TrainResult part = train(small(method), cut, false, stop);
+    EXPECT_FALSE(part.finished);
+    EXPECT_FALSE(fs::exists(cut + "/summary.json"));
+    // A half-written temporary next to the files must not matter (an interrupt mid-write).
+    io::write_atomic(cut + "/junk.txt", "x");
+    const TrainResult rest = train(TrainConfig{}, cut, true, quiet);
+    EXPECT_TRUE(rest.finished);
+    EXPECT_EQ(without_timing(io::read_file(full + "/progress.csv")), without_timing(io::read_file(cut + "/progress.csv")))
+        << method;
+    // (progress.csv holds every evaluation's success, returns, losses and alpha, each a function
+    // of the networks' weights bit for bit.)
+  }
+}
+
+TEST(TrainConfig, ErrorsNameTheKeyAndTheExpectation) {
+  auto message = [](const std::vector<std::string>& sets) {
+    try {
+      resolve_config("point", "qmp", "", sets);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message({"sac.batchsize=3"}).find("sac.batchsize"), std::string::npos);
+  EXPECT_NE(message({"sac.batchsize=3"}).find("unknown key"), std::string::npos);
+  EXPECT_NE(message({"sac.batch_size=0"}).find("sac.batch_size"), std::string::npos);
+  EXPECT_NE(message({"sac.batch_size=0"}).find("expected"), std::string::npos);
+  EXPECT_NE(message({"sac.lr=fast"}).find("sac.lr"), std::string::npos);
+  EXPECT_NE(message({"qswitch.score=best"}).find("sampled, mean"), std::string::npos);
+  EXPECT_NE(message({"eval.episodes=2.5"}).find("an integer"), std::string::npos);
+  EXPECT_NE(message({"nosection.x=1"}).find("nosection"), std::string::npos);
+  EXPECT_NE(message({"batch_size"}).find("KEY=VALUE"), std::string::npos);
+  try {
+    resolve_config("point", "qmpp", "", {});
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown method 'qmpp'"), std::string::npos);
+  }
+  // Overrides land; the method's preset table applies (shared widens its network).
+  const TrainConfig c = resolve_config("point", "shared", "", {"sac.batch_size=64", "qswitch.hold=3"});
+  EXPECT_EQ(c.sac.batch_size, 64);
+  EXPECT_EQ(c.qswitch.hold, 3);
+  EXPECT_EQ(c.sac.hidden, (std::vector<int>{64, 64}));
+  // Every preset parses for every method.
+  for (const char* env : {"maze", "reacher", "point"})
+    for (const MethodSpec& m : methods()) EXPECT_NO_THROW(resolve_config(env, m.name, "", {})) << env << " " << m.name;
+  for (const char* env : {"maze", "reacher"})
+    for (const MethodSpec& m : methods()) EXPECT_NO_THROW(resolve_config(env, m.name, "authors", {})) << env << " " << m.name;
+}
+
+}  // namespace
+}  // namespace qmp::rl

@@ -1,0 +1,89 @@
+// `qmp train` / `qmp report` from the outside: one-line errors that name the bad key, value or
+// method; a tiny run and its report. Skipped when the qmp binary has not been built.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Out {
+  int code = 0;
+  std::string text;  // stdout + stderr
+};
+
+Out run(const std::string& args) {
+  const std::string cmd = std::string(QMP_BINARY_DIR) + "/qmp " + args + " 2>&1";
+  Out o;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) o.text.append(buf.data(), n);
+  o.code = ::pclose(p);
+  return o;
+}
+
+bool have_binary() { return fs::exists(std::string(QMP_BINARY_DIR) + "/qmp"); }
+
+std::string tmp(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("qmp_cli_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(p);
+  return p.string();
+}
+
+int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+
+TEST(TrainCli, ErrorsAreOneLineNamingTheProblem) {
+  if (!have_binary()) GTEST_SKIP() << "qmp not built";
+  const std::string out = tmp("err");
+  struct Case {
+    std::string args, must_contain;
+  } cases[] = {
+      {"train --env point --method qmp --out " + out + " --set sac.batchsize=3", "sac.batchsize"},
+      {"train --env point --method qmp --out " + out + " --set sac.batch_size=-1", "sac.batch_size"},
+      {"train --env point --method qmp --out " + out + " --set qswitch.critic=q3", "qswitch.critic"},
+      {"train --env point --method qmpx --out " + out, "unknown method 'qmpx'"},
+      {"train --env mars --method qmp --out " + out, "mars"},
+      {"train --env point --method qmp --out " + out + " --set env.colour=red", "colour"},
+  };
+  for (const Case& c : cases) {
+    const Out o = run(c.args);
+    EXPECT_NE(o.code, 0) << c.args;
+    EXPECT_EQ(lines(o.text), 1) << c.args << "\n" << o.text;
+    EXPECT_NE(o.text.find(c.must_contain), std::string::npos) << c.args << "\n" << o.text;
+  }
+}
+
+TEST(TrainCli, TrainsSeedsAndReports) {
+  if (!have_binary()) GTEST_SKIP() << "qmp not built";
+  const std::string out = tmp("runs");
+  const std::string common = " --env point --env-steps 800 --set sac.hidden=[16,16] --set sac.batch_size=16"
+                             " --set train.min_buffer=32 --set train.steps_per_update=8 --set train.grad_steps=1"
+                             " --set eval.interval=400 --set eval.episodes=2 --quiet";
+  Out o = run("train --method qmp --seeds 0-1 --threads 2 --out " + out + "/qmp" + common);
+  ASSERT_EQ(o.code, 0) << o.text;
+  o = run("train --method separated --seed 3 --out " + out + "/separated" + common);
+  ASSERT_EQ(o.code, 0) << o.text;
+  for (const char* d : {"/qmp/seed0", "/qmp/seed1", "/separated"})
+    EXPECT_TRUE(fs::exists(out + d + "/summary.json")) << d;
+  // A second train into the same directory is refused unless --resume.
+  o = run("train --method separated --seed 3 --out " + out + "/separated" + common);
+  EXPECT_NE(o.code, 0);
+  EXPECT_NE(o.text.find("--resume"), std::string::npos) << o.text;
+  o = run("report " + out);
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("qmp"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("separated"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("95%"), std::string::npos) << o.text;
+  o = run("report " + out + "/nothing-here");
+  EXPECT_NE(o.code, 0);
+  EXPECT_EQ(lines(o.text), 1) << o.text;
+}
+
+}  // namespace
