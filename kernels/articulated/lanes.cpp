@@ -141,8 +141,11 @@ void lanes_sincos(Lanes x, Lanes& s, Lanes& c) {
   const L magic = lanes_splat(12582912.0f);  // 1.5 * 2^23: adding it rounds to an integer
   const L kf = (x * (2.0f / std::numbers::pi_v<float>) + magic) - magic;
   const LanesI k = __builtin_convertvector(kf, LanesI);
-  L r = x - kf * 1.57079637050628662109375f;  // pi/2 rounded up to float
-  r = r + kf * 4.37113900018624283e-8f;        // ... and the excess given back
+  // pi/2 in three parts; the first two have short mantissas so k * part is exact for |k| < 2^12
+  // whether or not the compiler contracts to FMA.
+  L r = x - kf * 1.5703125f;
+  r = r - kf * 4.837512969970703125e-4f;
+  r = r - kf * 7.54978995489188216e-8f;
   const L r2 = r * r;
   const L sp = r + r * r2 * (-1.6666654611e-1f + r2 * (8.3321608736e-3f + r2 * -1.9515295891e-4f));
   const L cp = 1.0f - 0.5f * r2 + r2 * r2 * (4.166664568298827e-2f + r2 * (-1.388731625493765e-3f + r2 * 2.443315711809948e-5f));

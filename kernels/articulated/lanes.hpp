@@ -33,7 +33,7 @@ inline void lanes_store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
 inline Lanes lanes_splat(float s) { return Lanes{} + s; }
 
 // sin and cos of every lane (Cody-Waite reduction by pi/2, Cephes' single-precision
-// polynomials on [-pi/4, pi/4]); max error about 1e-7 for |x| < 1e4, branch-free.
+// polynomials on [-pi/4, pi/4]); max error about 2e-7 for |x| < 6e3, branch-free.
 void lanes_sincos(Lanes x, Lanes& s, Lanes& c);
 
 // Float constants of an ArticulatedModel, as the lane kernels read them.
