@@ -1,8 +1,11 @@
 #include "rl/network.hpp"
 
+#include <algorithm>
 #include <stdexcept>
+#include <type_traits>
 
 #include "kernels/dense.hpp"
+#include "kernels/gemm.hpp"
 #include "kernels/linear.hpp"
 
 namespace qmp::rl {
@@ -52,6 +55,10 @@ HeadedWorkspace<T>::HeadedWorkspace(const HeadedNet& net, ptrdiff_t max_cols)
     : trunk(net.trunk.shape, max_cols), ld_y(kernels::padded_ld(net.out())), ld_h(kernels::padded_ld(net.hidden())) {
   y.assign(static_cast<size_t>(ld_y * max_cols), T(0));
   dh.assign(static_cast<size_t>(ld_h * max_cols), T(0));
+  int max_w = 0;
+  for (int l = 0; l < net.trunk.shape.n_layers(); ++l) max_w = std::max(max_w, net.trunk.shape.widths[l + 1]);
+  ld_t = kernels::padded_ld(max_w);
+  for (auto& d : dt) d.assign(static_cast<size_t>(ld_t * max_cols), T(0));
 }
 
 template <class T>
@@ -97,12 +104,57 @@ void headed_backward(const HeadedNet& net, const T* params, T* grads, HeadedWork
                         param_grads);
 }
 
+namespace {
+// C (m x N) = W[:, c0 : c0 + m]^T D;  W (out x in) ld_w, D (out x N) ld_d.
+template <class T>
+void gemm_wt(T* C, ptrdiff_t ldc, const T* W, ptrdiff_t ld_w, ptrdiff_t out, ptrdiff_t c0, ptrdiff_t m, const T* D,
+             ptrdiff_t ld_d, ptrdiff_t N, int threads) {
+  if constexpr (std::is_same_v<T, float>)
+    kernels::sgemm(m, N, out, W + c0 * ld_w, ld_w, 1, D, 1, ld_d, 0.0f, C, ldc, threads);
+  else
+    map(C, m, N, ldc).noalias() = cmap(W + c0 * ld_w, out, m, ld_w).transpose() * cmap(D, out, N, ld_d);
+}
+}  // namespace
+
+template <class T>
+void headed_input_grad(const HeadedNet& net, const T* params, HeadedWorkspace<T>& ws, const T* dY, ptrdiff_t ld_dy,
+                       std::span<const ptrdiff_t> seg, int row0, int rows, T* dX_rows, ptrdiff_t ld_dx) {
+  const ptrdiff_t N = seg.back();
+  const int out = net.out(), hid = net.hidden();
+  for (int h = 0; h < net.n_heads(); ++h) {
+    const ptrdiff_t n = seg[h + 1] - seg[h];
+    if (n == 0) continue;
+    const kernels::TensorView& Wv = net.heads[h].W[0];
+    gemm_wt(ws.dh.data() + seg[h] * ws.ld_h, ws.ld_h, params + Wv.offset, Wv.ld, out, 0, hid, dY + seg[h] * ld_dy,
+            ld_dy, n, ws.gemm_threads);
+  }
+  kernels::activation_backward(ws.dh.data(), ws.ld_h, ws.h(), ws.h_ld(), hid, N, net.activation());
+  // d loss / d (pre-activation of trunk layer l), from the top layer down to layer 0.
+  const auto& w = net.trunk.shape.widths;
+  const T* d = ws.dh.data();
+  ptrdiff_t ld_d = ws.ld_h;
+  int ping = 0;
+  for (int l = net.trunk.shape.n_layers() - 1; l >= 1; --l) {
+    const kernels::TensorView& Wv = net.trunk.W[l];
+    T* d_in = ws.dt[ping].data();
+    gemm_wt(d_in, ws.ld_t, params + Wv.offset, Wv.ld, w[l + 1], 0, w[l], d, ld_d, N, ws.gemm_threads);
+    kernels::activation_backward(d_in, ws.ld_t, ws.trunk.act(l - 1), ws.trunk.ld(l - 1), w[l], N, net.activation());
+    d = d_in;
+    ld_d = ws.ld_t;
+    ping ^= 1;
+  }
+  const kernels::TensorView& W0 = net.trunk.W[0];
+  gemm_wt(dX_rows, ld_dx, params + W0.offset, W0.ld, w[1], row0, rows, d, ld_d, N, ws.gemm_threads);
+}
+
 #define QMP_INSTANTIATE_HEADED(T)                                                                                    \
   template struct HeadedWorkspace<T>;                                                                                \
   template void headed_forward<T>(const HeadedNet&, const T*, HeadedWorkspace<T>&, const T*, ptrdiff_t,              \
                                   std::span<const ptrdiff_t>);                                                       \
   template void headed_backward<T>(const HeadedNet&, const T*, T*, HeadedWorkspace<T>&, const T*, ptrdiff_t,          \
-                                   const T*, ptrdiff_t, std::span<const ptrdiff_t>, T*, ptrdiff_t, T, bool);
+                                   const T*, ptrdiff_t, std::span<const ptrdiff_t>, T*, ptrdiff_t, T, bool);        \
+  template void headed_input_grad<T>(const HeadedNet&, const T*, HeadedWorkspace<T>&, const T*, ptrdiff_t,           \
+                                     std::span<const ptrdiff_t>, int, int, T*, ptrdiff_t);
 QMP_INSTANTIATE_HEADED(float)
 QMP_INSTANTIATE_HEADED(double)
 #undef QMP_INSTANTIATE_HEADED

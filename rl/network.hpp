@@ -52,7 +52,8 @@ struct HeadedWorkspace {
   kernels::MlpWorkspace<T> trunk;
   std::vector<T> y;   // (out x max_cols), ld_y
   std::vector<T> dh;  // (hidden x max_cols), ld_h: d loss / d H
-  ptrdiff_t ld_y = 0, ld_h = 0;
+  std::vector<T> dt[2];  // (max hidden width x max_cols), ld_t: input-gradient ping-pong
+  ptrdiff_t ld_y = 0, ld_h = 0, ld_t = 0;
   // Threads each product may split across when called outside a parallel region (a unit that
   // has the machine to itself). The kernels make results independent of it.
   void set_gemm_threads(int n) {
@@ -75,5 +76,12 @@ template <class T>
 void headed_backward(const HeadedNet& net, const T* params, T* grads, HeadedWorkspace<T>& ws, const T* X,
                      ptrdiff_t ld_x, const T* dY, ptrdiff_t ld_dy, std::span<const ptrdiff_t> seg, T* dX,
                      ptrdiff_t ld_dx, T beta, bool param_grads);
+
+// After headed_forward on the same X: dX_rows = d loss / dX for the input rows
+// [row0, row0 + rows) only, no parameter gradients (dQ/da for the actor loss: the critic's
+// state rows are never needed). dX_rows: (rows x N), ld ld_dx.
+template <class T>
+void headed_input_grad(const HeadedNet& net, const T* params, HeadedWorkspace<T>& ws, const T* dY, ptrdiff_t ld_dy,
+                       std::span<const ptrdiff_t> seg, int row0, int rows, T* dX_rows, ptrdiff_t ld_dx);
 
 }  // namespace qmp::rl

@@ -130,8 +130,8 @@ SacUnit<T>::SacUnit(const SacConfig& cfg, int unit_index) : index(unit_index), n
   s.dq2.assign(n, T(0));
   s.ld_sa = kernels::padded_ld(O + A);
   s.sa.assign(s.ld_sa * n, T(0));
-  s.d_sa1.assign(s.ld_sa * n, T(0));
-  s.d_sa2.assign(s.ld_sa * n, T(0));
+  s.d_sa1.assign(A * n, T(0));
+  s.d_sa2.assign(A * n, T(0));
   s.head_pi.assign(2 * A * n, T(0));
   s.d_head.assign(2 * A * n, T(0));
   s.d_act.assign(A * n, T(0));
@@ -261,13 +261,9 @@ void sac_update(SacUnit<T>& u, const SacConfig& cfg, std::span<SacMetrics> metri
     metrics[h].alpha = alpha[h];
   }
   // dQ/da through both critics (no parameter gradients), then through the tanh-Gaussian.
-  headed_backward(u.q1, u.critic_block.params(), static_cast<T*>(nullptr), ws_q1, s.sa.data(), s.ld_sa,
-                  s.dq1.data(), 1, seg, s.d_sa1.data(), s.ld_sa, T(0), false);
-  headed_backward(u.q2, u.critic_block.params(), static_cast<T*>(nullptr), ws_q2, s.sa.data(), s.ld_sa,
-                  s.dq2.data(), 1, seg, s.d_sa2.data(), s.ld_sa, T(0), false);
-  for (int j = 0; j < N; ++j)
-    for (int k = 0; k < A; ++k)
-      s.d_act[j * A + k] = s.d_sa1[j * s.ld_sa + O + k] + s.d_sa2[j * s.ld_sa + O + k];
+  headed_input_grad(u.q1, u.critic_block.params(), ws_q1, s.dq1.data(), 1, seg, O, A, s.d_sa1.data(), A);
+  headed_input_grad(u.q2, u.critic_block.params(), ws_q2, s.dq2.data(), 1, seg, O, A, s.d_sa2.data(), A);
+  for (size_t i = 0; i < s.d_act.size(); ++i) s.d_act[i] = s.d_sa1[i] + s.d_sa2[i];
   kernels::tanh_gaussian_backward(s.d_head.data(), 2 * A, s.head_pi.data(), 2 * A, s.eps_pi.data(), A,
                                   s.d_act.data(), A, s.d_logp.data(), A, N, tg);
   for (int h = 0; h < H; ++h) metrics[h].extra_actor_loss = extra ? extra->add_head_grad(u, h) : 0.0;
@@ -305,8 +301,8 @@ template void sac_update<double>(SacUnit<double>&, const SacConfig&, std::span<S
 
 double sac_update_flops(const SacConfig& cfg) {
   // Per sample: a forward is sum_l w_l w_{l+1} multiply-adds; a backward with parameter
-  // gradients does dW on every layer and dX on every layer but the first; a dX-only backward
-  // (dQ/da) does dX on every layer.
+  // gradients does dW on every layer and dX on every layer but the first; the dQ/da backward
+  // does dX on every layer, and only the action rows of the first.
   auto macs = [&](int in, int out) {
     double m = 0;
     int prev = in;
@@ -321,7 +317,8 @@ double sac_update_flops(const SacConfig& cfg) {
   const double c_first = double(cfg.obs_dim + cfg.act_dim) * cfg.hidden.front();
   const double target = ma + 2 * mc;                                  // pi(s'), Q'_1, Q'_2
   const double critic = 2 * mc + 2 * (2 * mc - c_first);              // forward + backward, x2
-  const double actor = ma + 2 * mc + 2 * mc + (2 * ma - a_first);     // pi(s), Q_k fwd, dQ/da, pi bwd
+  const double dq_da = mc - c_first + double(cfg.act_dim) * cfg.hidden.front();
+  const double actor = ma + 2 * mc + 2 * dq_da + (2 * ma - a_first);  // pi(s), Q_k fwd, dQ/da, pi bwd
   return 2.0 * (target + critic + actor) * cfg.unit_batch();
 }
 

@@ -96,7 +96,7 @@ struct SacScratch {
   std::vector<T> y;                   // (N) TD target
   std::vector<T> dq1, dq2;            // (N) d loss / d Q_k
   std::vector<T> sa;                  // (obs_dim + act_dim x N), ld ld_sa: critic input [s; a]
-  std::vector<T> d_sa1, d_sa2;        // (obs_dim + act_dim x N), ld ld_sa
+  std::vector<T> d_sa1, d_sa2;        // (act_dim x N): d actor_loss / d a through Q_1, Q_2
   std::vector<T> head_pi;             // (2 act_dim x N), ld 2 act_dim: actor output on s
   std::vector<T> d_head;              // (2 act_dim x N), ld 2 act_dim
   std::vector<T> d_act;               // (act_dim x N)

@@ -127,6 +127,45 @@ TEST(SacGradients, ReluMatchesFiniteDifferences) {
   check_gradients(c);
 }
 
+// The float update (packed SGEMM paths) agrees with the double one (checked above against
+// finite differences) on the same params, batch and noise.
+TEST(SacGradients, FloatMatchesDouble) {
+  for (NetVariant v : {NetVariant::kSeparate, NetVariant::kMultihead}) {
+    SacConfig cfg = tiny_config(v, 2);
+    cfg.hidden = {40, 24};  // wider than one micro-tile
+    cfg.batch_size = 19;
+    SacUnit<double> ud(cfg, 0);
+    prepare(ud);
+    SacUnit<float> uf(cfg, 0);
+    auto copy = [](auto& dst, const auto& src) {
+      for (size_t i = 0; i < src.size(); ++i) dst[i] = static_cast<std::decay_t<decltype(dst[0])>>(src[i]);
+    };
+    copy(uf.s.obs, ud.s.obs);
+    copy(uf.s.next_obs, ud.s.next_obs);
+    copy(uf.s.act, ud.s.act);
+    copy(uf.s.reward, ud.s.reward);
+    copy(uf.s.terminated, ud.s.terminated);
+    copy(uf.s.eps_next, ud.s.eps_next);
+    copy(uf.s.eps_pi, ud.s.eps_pi);
+    for (size_t i = 0; i < ud.target_block.size(); ++i) uf.target_block.params()[i] = float(ud.target_block.params()[i]);
+    for (int h = 0; h < ud.n_heads; ++h) uf.alpha_block.param(uf.log_alpha)[h] = float(ud.alpha_block.param(ud.log_alpha)[h]);
+    std::vector<SacMetrics> md(ud.n_heads), mf(uf.n_heads);
+    sac_update(ud, cfg, std::span(md));
+    sac_update(uf, cfg, std::span(mf));
+    auto max_rel = [](const double* a, const float* b, size_t n) {
+      double num = 0, den = 0;
+      for (size_t i = 0; i < n; ++i) {
+        num = std::max(num, std::abs(a[i] - double(b[i])));
+        den = std::max(den, std::abs(a[i]));
+      }
+      return num / den;
+    };
+    EXPECT_LT(max_rel(ud.critic_block.grads(), uf.critic_block.grads(), ud.critic_block.size()), 1e-4) << net_variant_name(v);
+    EXPECT_LT(max_rel(ud.actor_block.grads(), uf.actor_block.grads(), ud.actor_block.size()), 1e-4) << net_variant_name(v);
+    for (int h = 0; h < ud.n_heads; ++h) EXPECT_NEAR(md[h].actor_loss, mf[h].actor_loss, 1e-4 * (1 + std::abs(md[h].actor_loss)));
+  }
+}
+
 // All weights zero: every net outputs its head bias, so the update can be computed by hand.
 struct HandCase {
   SacConfig cfg;
@@ -323,8 +362,9 @@ TEST(SacFlops, CountsEveryProduct) {
   c.batch_size = 256;
   const double ma = 4 * 256 + 256 * 256 + 256 * 4, mc = 6 * 256 + 256 * 256 + 256;
   // forward counts: pi x2, Q x6 (target x2, critic x2, actor x2); backward: critics 2 x (2 MC - first),
-  // dQ/da 2 x MC, actor 2 MA - first.
-  const double expect = 2.0 * 256 * (2 * ma + 6 * mc + 2 * (2 * mc - 6 * 256) + 2 * mc + 2 * ma - 4 * 256);
+  // dQ/da 2 x (MC - first + action rows of the first), actor 2 MA - first.
+  const double expect =
+      2.0 * 256 * (2 * ma + 6 * mc + 2 * (2 * mc - 6 * 256) + 2 * (mc - 6 * 256 + 2 * 256) + 2 * ma - 4 * 256);
   EXPECT_DOUBLE_EQ(sac_update_flops(c), expect);
 }
 
