@@ -3,6 +3,7 @@
 //   BM_ArmPhysicsStep/N/threads   one physics step (dt 0.01) of N arms with random controls:
 //                                 actuation, ABA with implicit damping, semi-implicit Euler,
 //                                 limits, blow-up check. items = arm physics steps.
+//   BM_ArmPhysicsStepX4/N/threads 4 physics steps per call in one parallel region (frame skip).
 //   BM_ArmAba/N                   the lanes ABA alone, one thread. items = arm ABAs.
 //   BM_ReacherEnvStep/N/threads   one Multistage Reacher env step (frame skip 4, rewards,
 //                                 stage logic, obs, auto-reset). items = env steps.
@@ -43,6 +44,31 @@ void BM_ArmPhysicsStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
 }
 BENCHMARK(BM_ArmPhysicsStep)
+    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}})
+    ->ArgNames({"N", "threads"})
+    ->UseRealTime();
+
+// The same, 4 physics steps per call (the reacher's frame skip) in one parallel region.
+// items = arm physics steps (4 per arm per call).
+void BM_ArmPhysicsStepX4(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  bench::ThreadScope scope(threads);
+  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(kArmPath));
+  sim::articulated::BatchData d(engine, n);
+  constexpr int kBlocks = 16;
+  const size_t block = size_t(engine.model().nu) * d.n_pad;
+  std::vector<float> pool(block * kBlocks);
+  kernels::fill_uniform(pool.data(), pool.size(), -1.0f, 1.0f, 3, 91, 0);
+  int64_t k = 0;
+  for (int w = 0; w < 5; ++w) engine.step(d, true, threads, 4);
+  for (auto _ : state) {
+    std::copy_n(pool.data() + block * (k++ % kBlocks), block, d.ctrl_.data());
+    engine.step(d, true, threads, 4);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n * 4);
+}
+BENCHMARK(BM_ArmPhysicsStepX4)
     ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}})
     ->ArgNames({"N", "threads"})
     ->UseRealTime();

@@ -2,8 +2,9 @@
 // as our engine (sim/data/models/arm6.xml: 6 hinges, dt 0.01, Euler, limits on, no contacts since
 // every geom has contype = conaffinity = 0). Built only when libmujoco-dev is found.
 //
-//   BM_MujocoArmStep/N/threads   N arms, one mjData per thread; each instance's (qpos, qvel) is
-//                                swapped in, ctrl set, mj_step, state swapped out.
+//   BM_MujocoArmStep/N/threads/steps   N arms, one mjData per thread; each instance's (qpos, qvel)
+//                                is swapped in, ctrl set, mj_step `steps` times (4 = the frame
+//                                skip, one parallel region for all), state swapped out.
 //                                items = arm physics steps.
 #include <benchmark/benchmark.h>
 #include <mujoco/mujoco.h>
@@ -22,6 +23,7 @@ using namespace qmp;
 
 void BM_MujocoArmStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  const int steps = static_cast<int>(state.range(2));  // mj_step calls per instance per swap-in
   bench::ThreadScope scope(threads);
   const std::string path = std::string(QMP_DATA_DIR) + "/models/arm6.xml";
   char err[1000] = "";
@@ -44,7 +46,7 @@ void BM_MujocoArmStep(benchmark::State& state) {
         for (int j = 0; j < nq; ++j) d->qpos[j] = qpos[size_t(i) * nq + j];
         for (int j = 0; j < nv; ++j) d->qvel[j] = qvel[size_t(i) * nv + j];
         for (int j = 0; j < nu; ++j) d->ctrl[j] = a[size_t(i) * nu + j];
-        mj_step(m, d);
+        for (int s = 0; s < steps; ++s) mj_step(m, d);
         for (int j = 0; j < nq; ++j) qpos[size_t(i) * nq + j] = d->qpos[j];
         for (int j = 0; j < nv; ++j) qvel[size_t(i) * nv + j] = d->qvel[j];
       }
@@ -56,13 +58,13 @@ void BM_MujocoArmStep(benchmark::State& state) {
     step_all(k++);
     benchmark::ClobberMemory();
   }
-  state.SetItemsProcessed(state.iterations() * n);
+  state.SetItemsProcessed(state.iterations() * n * steps);
   for (mjData* d : data) mj_deleteData(d);
   mj_deleteModel(m);
 }
 BENCHMARK(BM_MujocoArmStep)
-    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}})
-    ->ArgNames({"N", "threads"})
+    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}, {1, 4}})
+    ->ArgNames({"N", "threads", "steps"})
     ->UseRealTime();
 
 }  // namespace

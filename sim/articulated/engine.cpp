@@ -119,11 +119,12 @@ void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
     if (!ok[l]) d.blown[off + l] = 1;
 }
 
-void Engine::step(BatchData& d, bool enforce_limits, int threads) const {
+void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
 #pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
-  for (int b = 0; b < nblock; ++b) block_step(d, b, enforce_limits);
+  for (int b = 0; b < nblock; ++b)
+    for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
 }
 
 void Engine::forward(BatchData& d, bool implicit_damping, int threads) const {

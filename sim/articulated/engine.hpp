@@ -73,8 +73,10 @@ class Engine {
   const kernels::ArticulatedModel& model() const { return model_; }
   const kernels::LanesModel& lanes_model() const { return lanes_; }
 
-  // One physics step of every instance (the stages above). threads: 0 = OpenMP default.
-  void step(BatchData& d, bool enforce_limits = true, int threads = 0) const;
+  // n_steps physics steps of every instance (the stages above). threads: 0 = OpenMP default.
+  // Lane blocks are independent, so each thread runs all n_steps on its blocks inside one
+  // parallel region (one fork/join per call, and a block stays in L1 across its steps).
+  void step(BatchData& d, bool enforce_limits = true, int threads = 0, int n_steps = 1) const;
   // qacc of the current state without stepping; implicit_damping=false gives the explicit
   // acceleration (M^-1 (qfrc - bias)), as mj_forward reports it.
   void forward(BatchData& d, bool implicit_damping, int threads = 0) const;

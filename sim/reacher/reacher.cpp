@@ -73,8 +73,8 @@ void ReacherEnv::physics_step(const float* actions) {
   // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad), clipped to [-1, 1].
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < nu; ++k) data_.ctrl_[k * np + i] = std::clamp(actions[size_t(i) * nu + k], -1.0f, 1.0f);
-  // Stage: physics, frame_skip steps with the action held.
-  for (int f = 0; f < cfg_.frame_skip; ++f) engine_->step(data_, /*enforce_limits=*/true, threads_);
+  // Stage: physics, frame_skip steps with the action held (one parallel region for all of them).
+  engine_->step(data_, /*enforce_limits=*/true, threads_, cfg_.frame_skip);
   // Stage: the hand.
   engine_->site_positions(data_, threads_);
   // Stage: rewards, stage logic, observations.
