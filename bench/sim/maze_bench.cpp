@@ -106,7 +106,7 @@ void sizes(benchmark::internal::Benchmark* b) {
 
 void designs(benchmark::internal::Benchmark* b) {
   for (int t : {1, 2})
-    for (int shard : {1, 16, 32, 64, 128, 256, 0}) b->Args({4096, t, shard});
+    for (int shard : {1, 10, 16, 32, 64, 128, 256, 0}) b->Args({4096, t, shard});
 }
 
 BENCHMARK(BM_MazeEnvStep)->Apply(sizes)->UseRealTime()->ArgNames({"N", "threads"});

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "kernels/rng.hpp"
@@ -13,6 +14,23 @@
 
 namespace qmp::sim {
 namespace {
+
+// The built-in file's text with one substring replaced (a variant of the built-in model).
+std::shared_ptr<const MazeModel> builtin_variant(const std::string& from, const std::string& to) {
+  std::string text;
+  std::FILE* f = std::fopen(builtin_maze_path().c_str(), "rb");
+  EXPECT_NE(f, nullptr);
+  if (!f) return nullptr;
+  char buf[4096];
+  size_t k;
+  while ((k = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, k);
+  std::fclose(f);
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at == std::string::npos) return nullptr;
+  text.replace(at, from.size(), to);
+  return std::make_shared<const MazeModel>(parse_maze_model(text, "variant.toml"));
+}
 
 std::unique_ptr<MazeEnv> make_env(int n_env, uint64_t seed, std::shared_ptr<const MazeModel> model = nullptr) {
   if (!model) model = builtin_maze_model();
@@ -229,6 +247,23 @@ TEST(MazeWalls, NoCrossingInAMillionFullForceSteps) {
   EXPECT_EQ(env->blowup_count(), 0);
 }
 
+TEST(MazeWalls, ContinuousCollisionKeepsDiscsOutOfWalls) {
+  auto model = builtin_variant("continuous_collision = false", "continuous_collision = true");
+  ASSERT_TRUE(model);
+  const int n = 200, steps = 500;
+  auto env = make_env(n, 12, model);
+  std::vector<float> a(2 * n);
+  kernels::RngStream rng(6, 1);
+  float worst = -1.0f;
+  for (int t = 0; t < steps; ++t) {
+    for (float& v : a) v = rng.uniform() < 0.5f ? -1.0f : 1.0f;
+    env->step(a.data());
+    for (int i = 0; i < n; ++i) worst = std::max(worst, penetration(*model, env->final_obs()[4 * i], env->final_obs()[4 * i + 1]));
+  }
+  std::printf("[maze] continuous collision: max penetration over %d full-force instance-steps: %.4f\n", n * steps, worst);
+  EXPECT_LT(worst, max_penetration(*model));
+}
+
 TEST(MazeWalls, OpenBorderLayoutIsStillEnclosed) {
   auto model = std::make_shared<const MazeModel>(parse_maze_model("layout = \"\"\"\nOOO\nO#O\n\"\"\"\n[[tasks]]\nstart = [0, 0]\ngoal = [1, 2]\n", "open.toml"));
   auto env = make_env(64, 2, model);
@@ -296,20 +331,8 @@ TEST(MazeExpert, SolvesAllTenTasksFromManySeeds) {
 }
 
 TEST(MazeExpert, SolvesWithTheD4rlFrameOffset) {
-  std::string text;
-  {
-    // The same file with frame_offset = 0.2 (D4RL's frame).
-    std::FILE* f = std::fopen(builtin_maze_path().c_str(), "rb");
-    ASSERT_NE(f, nullptr);
-    char buf[4096];
-    size_t k;
-    while ((k = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, k);
-    std::fclose(f);
-  }
-  const size_t at = text.find("frame_offset = 0.0");
-  ASSERT_NE(at, std::string::npos);
-  text.replace(at, 18, "frame_offset = 0.2");
-  auto model = std::make_shared<const MazeModel>(parse_maze_model(text, "offset.toml"));
+  auto model = builtin_variant("frame_offset = 0.0", "frame_offset = 0.2");
+  ASSERT_TRUE(model);
   EXPECT_FLOAT_EQ(model->frame_offset, 0.2f);
   auto env = make_env(200, 4, model);
   auto expert = make_maze_expert(*env);
