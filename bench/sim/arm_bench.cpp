@@ -3,7 +3,7 @@
 //   BM_ArmPhysicsStep/N/threads   one physics step (dt 0.01) of N arms with random controls:
 //                                 actuation, ABA with implicit damping, semi-implicit Euler,
 //                                 limits, blow-up check. items = arm physics steps.
-//   BM_ArmPhysicsStepX4/N/threads 4 physics steps per call in one parallel region (frame skip).
+//   BM_ArmPhysicsSteps/N/threads/steps  `steps` physics steps per call in one parallel region.
 //   BM_ArmAba/N                   the lanes ABA alone, one thread. items = arm ABAs.
 //   BM_ReacherEnvStep/N/threads   one Multistage Reacher env step (frame skip 4, rewards,
 //                                 stage logic, obs, auto-reset). items = env steps.
@@ -48,10 +48,12 @@ BENCHMARK(BM_ArmPhysicsStep)
     ->ArgNames({"N", "threads"})
     ->UseRealTime();
 
-// The same, 4 physics steps per call (the reacher's frame skip) in one parallel region.
-// items = arm physics steps (4 per arm per call).
-void BM_ArmPhysicsStepX4(benchmark::State& state) {
+// The same, `steps` physics steps per call in one parallel region (4 = the reacher's frame
+// skip; 25 amortises the fork/join, which dominates on a loaded 2-core machine).
+// items = arm physics steps (steps per arm per call).
+void BM_ArmPhysicsSteps(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  const int steps = static_cast<int>(state.range(2));
   bench::ThreadScope scope(threads);
   const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(kArmPath));
   sim::articulated::BatchData d(engine, n);
@@ -63,14 +65,16 @@ void BM_ArmPhysicsStepX4(benchmark::State& state) {
   for (int w = 0; w < 5; ++w) engine.step(d, true, threads, 4);
   for (auto _ : state) {
     std::copy_n(pool.data() + block * (k++ % kBlocks), block, d.ctrl_.data());
-    engine.step(d, true, threads, 4);
+    engine.step(d, true, threads, steps);
     benchmark::ClobberMemory();
   }
-  state.SetItemsProcessed(state.iterations() * n * 4);
+  state.SetItemsProcessed(state.iterations() * n * steps);
 }
-BENCHMARK(BM_ArmPhysicsStepX4)
-    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}})
-    ->ArgNames({"N", "threads"})
+BENCHMARK(BM_ArmPhysicsSteps)
+    ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}, {4}})
+    ->Args({4096, 1, 25})
+    ->Args({4096, 2, 25})
+    ->ArgNames({"N", "threads", "steps"})
     ->UseRealTime();
 
 void BM_ArmAba(benchmark::State& state) {

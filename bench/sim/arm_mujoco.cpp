@@ -64,6 +64,8 @@ void BM_MujocoArmStep(benchmark::State& state) {
 }
 BENCHMARK(BM_MujocoArmStep)
     ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}, {1, 4}})
+    ->Args({4096, 1, 25})
+    ->Args({4096, 2, 25})
     ->ArgNames({"N", "threads", "steps"})
     ->UseRealTime();
 

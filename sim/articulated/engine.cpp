@@ -122,7 +122,9 @@ void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
 void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
+  // Dynamic chunks: on a shared machine one thread is often descheduled, and the other should
+  // not wait for its fixed half. Blocks are independent, so results do not depend on the schedule.
+#pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b)
     for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
 }
