@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <random>
 
 #include "kernels/articulated/reference.hpp"
@@ -109,6 +112,35 @@ TEST(Reacher, ExpertCompletesAllStagesOfAllTasks) {
   for (int i = 0; i < n; ++i) {
     std::printf("task %d instance %d: %d stages in %d steps\n", env.task_ids()[i], i, stages[i], done_at[i]);
     EXPECT_EQ(stages[i], 3) << "instance " << i << " task " << env.task_ids()[i];
+  }
+}
+
+TEST(Reacher, BlowUpIsFlaggedCountedAndReset) {
+  // The arm under absurd gravity and without limits: still finite after one env step, but its
+  // kinetic energy is out of bounds, so every instance is flagged invalid, counted and reset.
+  std::ifstream in(std::string(QMP_DATA_DIR) + "/models/arm6.xml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string xml = ss.str();
+  const std::string from = "gravity=\"0 0 -9.81\"";
+  ASSERT_NE(xml.find(from), std::string::npos);
+  xml.replace(xml.find(from), from.size(), "gravity=\"3e6 0 -9.81\"");
+  const std::string lim = "limited=\"true\"";  // without limits: joint stops would absorb it
+  ASSERT_NE(xml.find(lim), std::string::npos);
+  xml.replace(xml.find(lim), lim.size(), "limited=\"false\"");
+  const std::string path = (std::filesystem::temp_directory_path() / "qmp_reacher_blowup.xml").string();
+  std::ofstream(path) << xml;
+  ReacherConfig cfg;
+  cfg.model_path = path;
+  ReacherEnv env(cfg, {0, 1, 2}, 3);
+  env.reset_all();
+  std::vector<float> a(18, 0.0f);
+  env.step(a.data());
+  EXPECT_EQ(env.blowup_count(), 3);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(env.invalid()[i]);
+    EXPECT_EQ(env.elapsed()[i], 0);  // reset
+    EXPECT_LE(std::abs(env.obs()[15 * i]), 0.01f);
   }
 }
 
