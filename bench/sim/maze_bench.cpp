@@ -2,7 +2,7 @@
 // the same bodies (so the cost of our batching reads as a ratio), and the world-layout designs.
 //
 //   BM_MazeEnvStep/N/threads        full env step (controls, Box2D, obs/reward, auto-reset)
-//   BM_Box2dBareStep/N/threads      the same worlds and discs: ApplyForceToCenter + Step only
+//   BM_Box2dBareStep/N/threads      the same worlds and discs: velocity clip, force, Step only
 //   BM_MazeDesign/N/threads/shard   full env step per world layout: shard = 1 (one world per
 //                                   instance), 16..256 (shards), 0 (one world per thread)
 //
@@ -11,6 +11,7 @@
 #include <box2d/box2d.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -23,9 +24,11 @@ namespace {
 
 using namespace qmp;
 
-// A pool of random full-range action blocks, cycled, so the timed loop draws no numbers.
+// A pool of random full-range action blocks, cycled, so the timed loop draws no numbers. One
+// block per step of an episode (600): a short cycle would push every disc the same way each
+// cycle (a net drift that pins it to a wall), which the env's fresh random actions never do.
 struct ActionPool {
-  static constexpr int kBlocks = 16;
+  static constexpr int kBlocks = 600;
   ActionPool(int n_env, uint64_t seed) : stride(static_cast<size_t>(sim::kMazeActDim) * n_env) {
     data.resize(stride * kBlocks);
     kernels::fill_uniform(data.data(), data.size(), -1.0f, 1.0f, seed, 77, 0);
@@ -64,8 +67,9 @@ void BM_MazeDesign(benchmark::State& state) {
   run_env(state, n, threads, shard);
 }
 
-// The floor: the same worlds, the same discs at the same starts, random forces, Step. Nothing
-// of ours (no clipping, no obs, no reward, no resets).
+// The floor: the same worlds, the same discs from the same starts, the velocity clip, random
+// forces, Step: what it takes to make Box2D run these trajectories. Nothing else of ours (no
+// action clipping, obs, reward, flags, final_obs or auto-reset bookkeeping).
 void BM_Box2dBareStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   bench::ThreadScope scope(threads);
@@ -75,20 +79,41 @@ void BM_Box2dBareStep(benchmark::State& state) {
   std::vector<std::unique_ptr<b2World>> worlds;
   std::vector<std::pair<int, int>> ranges = sim::maze_shard_ranges(n, sim::kMazeDefaultShardSize);
   for (const auto& [first, count] : ranges) worlds.push_back(sim::make_maze_world(*model, count, bodies));
-  for (int i = 0; i < n; ++i) {
-    const sim::MazeTask& t = model->tasks[i % model->n_task()];
-    bodies[i]->SetTransform(b2Vec2(static_cast<float>(t.start.row), static_cast<float>(t.start.col)), 0.0f);
-  }
+  // Like the env under random actions (which never reach a goal), every disc goes back to its
+  // task's start every 600 steps, so both step discs spread over the same part of the maze.
+  auto to_starts = [&] {
+    for (int i = 0; i < n; ++i) {
+      const sim::MazeTask& t = model->tasks[i % model->n_task()];
+      bodies[i]->SetTransform(b2Vec2(static_cast<float>(t.start.row), static_cast<float>(t.start.col)), 0.0f);
+      bodies[i]->SetLinearVelocity(b2Vec2(0.0f, 0.0f));
+    }
+  };
   ActionPool pool(n, 2);
   const int n_world = static_cast<int>(worlds.size());
+  const int team = std::min(threads, n_world);  // as the env: never more threads than worlds
+  const float vmax = p.max_velocity;
+  int64_t steps = 0;
   auto step_all = [&](const float* a) {
-#pragma omp parallel for schedule(static) num_threads(threads) if (threads > 1)
-    for (int s = 0; s < n_world; ++s) {
+    if (steps++ % p.max_episode_steps == 0) to_starts();
+    auto step_world = [&](int s) {
       const auto [first, count] = ranges[s];
-      for (int i = first; i < first + count; ++i)
+      for (int i = first; i < first + count; ++i) {
+        // The spec's velocity clip is part of the dynamics: without it the discs would move
+        // faster, hit walls more often and make a different (dearer) floor.
+        const b2Vec2 v = bodies[i]->GetLinearVelocity();
+        bodies[i]->SetLinearVelocity(b2Vec2(b2Clamp(v.x, -vmax, vmax), b2Clamp(v.y, -vmax, vmax)));
         bodies[i]->ApplyForceToCenter(b2Vec2(p.gear * a[2 * i], p.gear * a[2 * i + 1]), true);
+      }
       worlds[s]->Step(p.dt, p.velocity_iterations, p.position_iterations);
+    };
+    // As in the env: no OpenMP region at all on one thread (even an if(false) region costs
+    // about a microsecond in libgomp).
+    if (team <= 1) {
+      for (int s = 0; s < n_world; ++s) step_world(s);
+      return;
     }
+#pragma omp parallel for schedule(static) num_threads(team)
+    for (int s = 0; s < n_world; ++s) step_world(s);
   };
   for (int k = 0; k < 50; ++k) step_all(pool.block(k));
   int64_t k = 0;

@@ -79,37 +79,47 @@ void BM_MujocoMazeStep(benchmark::State& state) {
   // Per-instance state (qpos 2, qvel 2): starts of the 10 tasks in D4RL's qpos frame.
   const sim::MazeModel& maze = *sim::builtin_maze_model();
   std::vector<double> qpos(2 * static_cast<size_t>(n)), qvel(2 * static_cast<size_t>(n), 0.0);
-  for (int i = 0; i < n; ++i) {
-    const sim::MazeTask& t = maze.tasks[i % maze.n_task()];
-    qpos[2 * i] = t.start.row;
-    qpos[2 * i + 1] = t.start.col;
-  }
-  constexpr int kBlocks = 16;
+  // Back to the starts every 600 steps, as the env (and the bare Box2D bench) under random actions.
+  auto to_starts = [&] {
+    for (int i = 0; i < n; ++i) {
+      const sim::MazeTask& t = maze.tasks[i % maze.n_task()];
+      qpos[2 * i] = t.start.row;
+      qpos[2 * i + 1] = t.start.col;
+      qvel[2 * i] = qvel[2 * i + 1] = 0.0;
+    }
+  };
+  constexpr int kBlocks = 600;  // one per episode step, as in maze_bench.cpp (no net drift)
   std::vector<float> pool(2 * static_cast<size_t>(n) * kBlocks);
   kernels::fill_uniform(pool.data(), pool.size(), -1.0f, 1.0f, 2, 77, 0);
   auto step_all = [&](int64_t k) {
+    if (k % 600 == 0) to_starts();
     const float* a = pool.data() + 2 * static_cast<size_t>(n) * (k % kBlocks);
-#pragma omp parallel num_threads(threads) if (threads > 1)
+    auto step_one = [&](mjData* d, int i) {
+      d->qpos[0] = qpos[2 * i];
+      d->qpos[1] = qpos[2 * i + 1];
+      d->qvel[0] = std::clamp(qvel[2 * i], -5.0, 5.0);  // D4RL's clip_velocity()
+      d->qvel[1] = std::clamp(qvel[2 * i + 1], -5.0, 5.0);
+      d->ctrl[0] = a[2 * i];
+      d->ctrl[1] = a[2 * i + 1];
+      mj_step(m, d);
+      qpos[2 * i] = d->qpos[0];
+      qpos[2 * i + 1] = d->qpos[1];
+      qvel[2 * i] = d->qvel[0];
+      qvel[2 * i + 1] = d->qvel[1];
+    };
+    if (threads <= 1 || n == 1) {
+      for (int i = 0; i < n; ++i) step_one(data[0], i);
+      return;
+    }
+#pragma omp parallel num_threads(threads)
     {
       mjData* d = data[omp_get_thread_num()];
 #pragma omp for schedule(static)
-      for (int i = 0; i < n; ++i) {
-        d->qpos[0] = qpos[2 * i];
-        d->qpos[1] = qpos[2 * i + 1];
-        d->qvel[0] = std::clamp(qvel[2 * i], -5.0, 5.0);  // D4RL's clip_velocity()
-        d->qvel[1] = std::clamp(qvel[2 * i + 1], -5.0, 5.0);
-        d->ctrl[0] = a[2 * i];
-        d->ctrl[1] = a[2 * i + 1];
-        mj_step(m, d);
-        qpos[2 * i] = d->qpos[0];
-        qpos[2 * i + 1] = d->qpos[1];
-        qvel[2 * i] = d->qvel[0];
-        qvel[2 * i + 1] = d->qvel[1];
-      }
+      for (int i = 0; i < n; ++i) step_one(d, i);
     }
   };
   for (int k = 0; k < 50; ++k) step_all(k);
-  int64_t k = 0;
+  int64_t k = 50;
   for (auto _ : state) {
     step_all(k++);
     benchmark::ClobberMemory();
