@@ -474,7 +474,7 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
   // fewer units than threads, e.g. one shared network) run one at a time with their products
   // split across the threads. Either way a unit's arithmetic is the same, so results do not
   // depend on the thread count.
-  const int n_parallel = threads > 1 ? n - n % threads : n;
+  const int n_parallel = threads > 1 && cfg_.split_leftover_units ? n - n % threads : n;
   auto update_unit = [&](int u) {
     sac_update(*units_[u], cfg_, std::span(head_metrics_).subspan(static_cast<size_t>(u) * H, H), extra);
   };

@@ -52,6 +52,11 @@ struct SacConfig {
   float log_std_max = 2.0f;
   uint64_t seed = 0;
   int threads = 0;  // OpenMP threads for the per-unit updates; 0: the OpenMP default
+  // Units left over after whole rounds of one unit per thread (all units when there are fewer
+  // units than threads) split their products across the threads. That costs a fork/join per
+  // product, cheap on an idle machine and slow on an oversubscribed one; false runs them on
+  // one thread. Results are the same either way.
+  bool split_leftover_units = true;
 
   float resolved_target_entropy() const { return std::isnan(target_entropy) ? -float(act_dim) : target_entropy; }
   int n_units() const { return variant == NetVariant::kSeparate ? n_task : 1; }

@@ -299,6 +299,9 @@ TEST(SacDeterminism, BitIdenticalOnOneAndTwoThreads) {
     c.seed = 21;
     const uint64_t h1 = hash_after_updates(c, 1, 4), h2 = hash_after_updates(c, 2, 4);
     EXPECT_EQ(h1, h2) << net_variant_name(v);
+    c.split_leftover_units = false;  // leftover units on one thread instead of split products
+    EXPECT_EQ(h1, hash_after_updates(c, 2, 4)) << net_variant_name(v);
+    c.split_leftover_units = true;
     EXPECT_NE(h1, Sac(c).hash()) << net_variant_name(v) << ": the updates changed nothing";
   }
 }
