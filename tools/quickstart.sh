@@ -1,19 +1,21 @@
 #!/usr/bin/env bash
-# Set up (install what is missing), build the release preset, and run the main job on its
-# built-in default. Until the trainer lands this is: `qmp --help`, the scripted maze expert
-# against the random floor, and the kernel benchmark summary (ours beside libtorch, with the
-# machine's FMA peak measured in the same run).
+# Set up (install what is missing), build the release preset, and run the default experiment:
+# QMP against Separated on the 10-task maze (paper's Table 1 settings), 2 seeds each, 60k env
+# steps per run (about 10 minutes on 2 cores), then the table of final success and the plots.
+# (The scripted expert and the kernel benchmarks: `qmp eval --env maze --policy expert` and
+# build/release/bench/qmp_bench_kernels.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
 cmake --preset release >/dev/null
 cmake --build --preset release -j"$(nproc)"
-build/release/qmp --help
-echo
-for policy in expert random; do
-  build/release/qmp eval --env maze --policy "$policy" --episodes 10 --seed 0
-  echo
+out=runs/quickstart
+rm -rf "$out"
+for method in qmp separated; do
+  build/release/qmp train --env maze --method "$method" --seeds 0-1 --env-steps 60000 \
+    --set eval.interval=15000 --out "$out/$method"
 done
-build/release/bench/qmp_bench_kernels \
-  --benchmark_filter='FmaPeak|MlpForwardBackward/in:25/out:8/batch:256|MlpTrainStep/in:25|TorchMlpTrainStep/in:25' \
-  --benchmark_min_time=0.2
+echo
+build/release/qmp report "$out"
+echo
+tools/plot_runs.py "$out" --out "$out/plots"

@@ -80,6 +80,16 @@ std::string fmt_num(double v) {
   throw std::invalid_argument(source + ": " + key + ": " + what);
 }
 
+// A TOML basic string.
+std::string quoted(const std::string& v) {
+  std::string s = "\"";
+  for (char ch : v) {
+    if (ch == '"' || ch == '\\') s += '\\';
+    s += ch;
+  }
+  return s + "\"";
+}
+
 std::string range_text(const Field& f) {
   return "a value in [" + fmt_num(f.lo) + ", " + fmt_num(f.hi) + "]";
 }
@@ -172,13 +182,7 @@ std::string toml_value(const Field& f) {
       if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // keep it a TOML float
       return s;
     }
-    case Kind::kString: {
-      toml::table t{{"v", *static_cast<const std::string*>(f.ptr)}};
-      std::ostringstream os;
-      os << t;
-      const std::string s = os.str();
-      return s.substr(s.find('=') + 2);
-    }
+    case Kind::kString: return quoted(*static_cast<const std::string*>(f.ptr));
     case Kind::kIntList: {
       std::string s = "[";
       for (int v : *static_cast<const std::vector<int>*>(f.ptr)) s += (s.size() > 1 ? ", " : "") + std::to_string(v);
@@ -296,12 +300,7 @@ std::string TrainConfig::to_toml() const {
       out += "\n[" + sec + "]\n";
       section = sec;
       if (sec == "env")
-        for (const auto& [k, v] : env.options) {
-          toml::table t{{"v", v}};
-          std::ostringstream os;
-          os << t;
-          out += k + " = " + os.str().substr(os.str().find('=') + 2) + "\n";
-        }
+        for (const auto& [k, v] : env.options) out += k + " = " + quoted(v) + "\n";
     }
     out += f.key.substr(f.key.find('.') + 1) + " = " + toml_value(f) + "\n";
   }

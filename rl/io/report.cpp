@@ -39,8 +39,8 @@ std::string config_value(const std::string& toml, const std::string& section, co
     }
     if (cur != section || line.rfind(key + " =", 0) != 0) continue;
     std::string v = line.substr(line.find('=') + 1);
-    v.erase(0, v.find_first_not_of(" \""));
-    v.erase(v.find_last_not_of(" \"") + 1);
+    v.erase(0, v.find_first_not_of(" \"'"));
+    v.erase(v.find_last_not_of(" \"'") + 1);
     return v;
   }
   return "";
@@ -146,7 +146,7 @@ std::string format_table(const std::vector<MethodRow>& rows, bool md) {
     out += "| env | method | seeds | final success (mean) | 95% interval | env steps | wall (s, mean) |\n";
     out += "|---|---|---|---|---|---|---|\n";
   } else {
-    out += fmt::format("{:<8} {:<18} {:>5}  {:>8}  {:>17}  {:>10}  {:>9}\n", "env", "method", "seeds", "success",
+    out += fmt::format("{:<8} {:<18} {:<13}  {:>8}  {:>17}  {:>10}  {:>9}\n", "env", "method", "seeds", "success",
                        "95% interval", "env steps", "wall s");
   }
   for (const MethodRow& r : rows) {
@@ -158,7 +158,7 @@ std::string format_table(const std::vector<MethodRow>& rows, bool md) {
       out += fmt::format("| {} | {} | {} | {:.3f} | {} | {:.0f} | {:.0f} |\n", r.env, r.method, seeds, r.mean, iv,
                          r.min_env_steps, r.mean_wall_s);
     else
-      out += fmt::format("{:<8} {:<18} {:>5}  {:>8.3f}  {:>17}  {:>10.0f}  {:>9.0f}\n", r.env, r.method, seeds, r.mean,
+      out += fmt::format("{:<8} {:<18} {:<13}  {:>8.3f}  {:>17}  {:>10.0f}  {:>9.0f}\n", r.env, r.method, seeds, r.mean,
                          iv, r.min_env_steps, r.mean_wall_s);
   }
   return out;

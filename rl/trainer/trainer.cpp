@@ -479,8 +479,11 @@ TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool re
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no config.toml to resume from");
     TrainConfig saved;
     apply_toml_file(saved, path);
-    if (hooks.resume_env_steps > 0) saved.train.env_steps = hooks.resume_env_steps;
     saved.train.threads = cfg_in.train.threads;
+    if (hooks.resume_env_steps > 0 && hooks.resume_env_steps != saved.train.env_steps) {
+      saved.train.env_steps = hooks.resume_env_steps;  // extending (or shortening) the run
+      io::write_atomic(path, saved.to_toml());
+    }
     cfg = saved;
   }
   Trainer t(cfg, out_dir, hooks);
