@@ -46,7 +46,7 @@ std::string config_value(const std::string& toml, const std::string& section, co
   return "";
 }
 
-RunInfo read_run(const fs::path& dir) {
+RunInfo read_run(const fs::path& dir, long long at_steps) {
   RunInfo r;
   r.dir = dir.string();
   const fs::path summary = dir / "summary.json";
@@ -57,7 +57,7 @@ RunInfo read_run(const fs::path& dir) {
     const std::string s = config_value(cfg, "train", "seed");
     r.seed = s.empty() ? 0 : std::stoull(s);
   }
-  if (fs::exists(summary)) {
+  if (fs::exists(summary) && at_steps <= 0) {
     const auto j = nlohmann::json::parse(read_file(summary.string()));
     r.final_success = j.at("final_success_mean").get<double>();
     r.env_steps = j.at("env_steps").get<long long>();
@@ -71,8 +71,11 @@ RunInfo read_run(const fs::path& dir) {
   std::istringstream in(read_file((dir / "progress.csv").string()));
   std::string header, line, last;
   std::getline(in, header);
-  while (std::getline(in, line))
-    if (!line.empty()) last = line;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    if (at_steps > 0 && std::stoll(line.substr(0, line.find(','))) > at_steps) break;
+    last = line;
+  }
   if (last.empty()) return r;
   std::vector<std::string> h, v;
   std::string x;
@@ -83,25 +86,26 @@ RunInfo read_run(const fs::path& dir) {
     if (h[k] == "env_steps") r.env_steps = std::stoll(v[k]);
     if (h[k] == "wall_s") r.wall_s = std::stod(v[k]);
   }
+  r.finished = at_steps > 0 && r.env_steps == at_steps;
   return r;
 }
 
 }  // namespace
 
-std::vector<RunInfo> find_runs(const std::vector<std::string>& paths) {
+std::vector<RunInfo> find_runs(const std::vector<std::string>& paths, long long at_steps) {
   std::vector<RunInfo> out;
   for (const std::string& p : paths) {
     if (!fs::exists(p)) throw std::invalid_argument(p + ": no such directory");
     size_t before = out.size();
     if (fs::exists(fs::path(p) / "progress.csv")) {
-      out.push_back(read_run(p));
+      out.push_back(read_run(p, at_steps));
       continue;
     }
     std::vector<fs::path> dirs;
     for (const auto& e : fs::recursive_directory_iterator(p))
       if (e.is_regular_file() && e.path().filename() == "progress.csv") dirs.push_back(e.path().parent_path());
     std::sort(dirs.begin(), dirs.end());
-    for (const auto& d : dirs) out.push_back(read_run(d));
+    for (const auto& d : dirs) out.push_back(read_run(d, at_steps));
     if (out.size() == before) throw std::invalid_argument(p + ": holds no run (no progress.csv below it)");
   }
   return out;

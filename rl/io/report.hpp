@@ -18,8 +18,10 @@ struct RunInfo {
 };
 
 // Every run directory (one holding progress.csv) at or below each path. Throws naming a path
-// that does not exist or holds no run.
-std::vector<RunInfo> find_runs(const std::vector<std::string>& paths);
+// that does not exist or holds no run. at_steps > 0: each run's evaluation at that many env
+// steps (progress.csv row), instead of its final one; a run that has not reached it counts
+// with its last row and as unfinished.
+std::vector<RunInfo> find_runs(const std::vector<std::string>& paths, long long at_steps = 0);
 
 struct MethodRow {
   std::string env, method;
