@@ -9,6 +9,7 @@
 // (the float bounds are about 20x the largest errors seen, which are printed: float32 rounding
 // through 6-7 levels of recursion, grown over 100 steps).
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <mujoco/mujoco.h>
 
 #include <cstdio>
@@ -46,7 +47,9 @@ struct Case {
 };
 
 std::vector<Case> cases() {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "qmp_articulated_mj_test";
+  // One directory per process: ctest runs each test as its own process, in parallel.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::vector<Case> out{{"arm6", test::arm6_path(), 1e-11}};
   for (const test::NamedModel& nm : std::vector<test::NamedModel>{

@@ -2,6 +2,7 @@
 // the scripted expert completes all stages of all 5 tasks, and the env's layout, rewards and
 // determinism.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -128,7 +129,7 @@ TEST(Reacher, BlowUpIsFlaggedCountedAndReset) {
   const std::string lim = "limited=\"true\"";  // without limits: joint stops would absorb it
   ASSERT_NE(xml.find(lim), std::string::npos);
   xml.replace(xml.find(lim), lim.size(), "limited=\"false\"");
-  const std::string path = (std::filesystem::temp_directory_path() / "qmp_reacher_blowup.xml").string();
+  const std::string path = (std::filesystem::temp_directory_path() / ("qmp_reacher_blowup_" + std::to_string(::getpid()) + ".xml")).string();
   std::ofstream(path) << xml;
   ReacherConfig cfg;
   cfg.model_path = path;
