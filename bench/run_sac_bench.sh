@@ -11,6 +11,7 @@ REPS=${REPS:-5}
 PY_SECONDS=${PY_SECONDS:-1.5}
 BIN=$BUILD/bench/qmp_bench_rl
 mkdir -p "$OUT"
+if [ "${SUMMARY_ONLY:-0}" != 1 ]; then
 # PEERS.md: libtorch/PyTorch's best 2-thread setting is 2 torch threads with one OpenBLAS thread,
 # and per-iteration allocation is costly in this VM unless glibc keeps freed memory.
 BEST=(OPENBLAS_NUM_THREADS=1 GLIBC_TUNABLES=glibc.malloc.mmap_threshold=16777216:glibc.malloc.trim_threshold=1073741824)
@@ -39,6 +40,8 @@ for label in default best; do
   done
 done
 
+fi
+
 /usr/bin/python3 - "$OUT" <<'PY' | tee "$OUT/summary.md"
 import json, sys, os, re
 out = sys.argv[1]
@@ -59,7 +62,8 @@ ctx = load_gb(os.path.join(out, "qmp.json"), "qmp", "default")
 load_gb(os.path.join(out, "libtorch_default.json"), "libtorch", "default")
 load_gb(os.path.join(out, "libtorch_best.json"), "libtorch", "best")
 for label in ("default", "best"):
-    for line in open(os.path.join(out, f"pytorch_{label}.jsonl")):
+    path = os.path.join(out, f"pytorch_{label}.jsonl")
+    for line in (open(path) if os.path.exists(path) else []):
         r = json.loads(line)
         rows[("pytorch", label, r["shape"], r["tasks"], r["threads"])] = {"ups": r["task_updates_per_s_median"]}
 print(f"FMA peak measured in the qmp run: {float(ctx['fma_peak_1t_gflops']):.0f} GFLOP/s (1 thread), "
@@ -85,5 +89,6 @@ for shape in ("maze", "reacher", "manipulation"):
         if not q: continue
         lt = max(rows.get(("libtorch", s, shape, T, th), {}).get("ups", 0) for s in ("default", "best") for th in (1, 2))
         py = max(rows.get(("pytorch", s, shape, T, th), {}).get("ups", 0) for s in ("default", "best") for th in (1, 2))
-        print(f"| {shape} | {T} | {q['ups']:.0f} | {lt:.0f} | {q['ups']/lt:.1f} | {py:.0f} | {q['ups']/py:.1f} |")
+        ratio = lambda p: f"{q['ups']/p:.1f}" if p > 0 else "n/a"
+        print(f"| {shape} | {T} | {q['ups']:.0f} | {lt:.0f} | {ratio(lt)} | {py:.0f} | {ratio(py)} |")
 PY
