@@ -1,24 +1,22 @@
 #include "sim/registry.hpp"
 
-#include "sim/point/point.hpp"
-
-#include "sim/reacher/reacher.hpp"
+#include <stdexcept>
 
 #include "sim/maze/maze_env.hpp"
-
-#include <stdexcept>
+#include "sim/point/point.hpp"
+#include "sim/reacher/reacher.hpp"
 
 namespace qmp::sim {
 
-// Each family's registration function lives beside its env; add one line here per family.
-// (Declared here rather than in headers so that registry.cpp is the single list.)
+// Each family's registration function lives beside its env; this list is the one place that
+// names them all.
 
 const std::vector<EnvFamily>& env_families() {
   static const std::vector<EnvFamily> families = [] {
     std::vector<EnvFamily> f;
-    f.push_back(point_family());
-    f.push_back(reacher::reacher_family());
     f.push_back(maze_family());
+    f.push_back(reacher::reacher_family());
+    f.push_back(point_family());  // the small built-in task the learners are tested on
     return f;
   }();
   return families;
