@@ -1,5 +1,7 @@
 #include "rl/replay.hpp"
 
+#include "rl/io/run_dir.hpp"
+
 #include <cstring>
 #include <istream>
 #include <ostream>
@@ -59,16 +61,11 @@ template void ReplayBuffer::gather<double>(std::span<const uint32_t>, double*, p
 
 namespace {
 constexpr uint64_t kReplayMagic = 0x31594c5052504d51ull;  // "QMPRPLY1"
-template <class V>
-void put(std::ostream& os, const V& v) {
-  os.write(reinterpret_cast<const char*>(&v), sizeof(V));
-}
+using io::put;
+// Plain binary values, failing with this reader's name when the stream ends early.
 template <class V>
 V get(std::istream& is) {
-  V v{};
-  is.read(reinterpret_cast<char*>(&v), sizeof(V));
-  if (!is) throw std::runtime_error("ReplayBuffer::load: stream ended early");
-  return v;
+  return io::get<V>(is, "ReplayBuffer::load");
 }
 }  // namespace
 

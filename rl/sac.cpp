@@ -1,5 +1,7 @@
 #include "rl/sac.hpp"
 
+#include "rl/io/run_dir.hpp"
+
 #include <omp.h>
 
 #include <algorithm>
@@ -509,16 +511,11 @@ SacStageTimes Sac::stage_times() const {
 
 namespace {
 constexpr uint64_t kSacMagic = 0x31434153504d51ull;  // "QMPSAC1"
-template <class V>
-void put(std::ostream& os, const V& v) {
-  os.write(reinterpret_cast<const char*>(&v), sizeof(V));
-}
+using io::put;
+// Plain binary values, failing with this reader's name when the stream ends early.
 template <class V>
 V get(std::istream& is) {
-  V v{};
-  is.read(reinterpret_cast<char*>(&v), sizeof(V));
-  if (!is) throw std::runtime_error("Sac::load: stream ended early");
-  return v;
+  return io::get<V>(is, "Sac::load");
 }
 }  // namespace
 
