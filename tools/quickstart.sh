@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up (install what is missing), build the release preset, and run the default experiment:
 # QMP against Separated on the 10-task maze (paper's Table 1 settings), 2 seeds each, 60k env
-# steps per run (about 10 minutes on 2 cores), then the table of final success and the plots.
+# steps per run (measured: 62 s in all on 2 idle cores, build excluded; far too short for the
+# methods to separate: see docs/RESULTS.md), then the table of final success and the plots.
 # (The scripted expert and the kernel benchmarks: `qmp eval --env maze --policy expert` and
 # build/release/bench/qmp_bench_kernels.)
 set -euo pipefail
