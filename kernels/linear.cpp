@@ -23,33 +23,39 @@ void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b
 }
 
 template <class T>
+void linear_backward_input(T* dX, ptrdiff_t ld_dx, const T* W, ptrdiff_t ld_w, const T* dY, ptrdiff_t ld_dy,
+                           ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads) {
+  // dX = W^T dY (W read transposed).
+  if constexpr (std::is_same_v<T, float>) {
+    sgemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx, threads);
+  } else {
+    configure_eigen();
+    map(dX, in, B, ld_dx).noalias() = cmap(W, out, in, ld_w).transpose() * cmap(dY, out, B, ld_dy);
+  }
+}
+
+template <class T>
 void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
                      const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in, ptrdiff_t B,
                      T beta, int threads) {
   configure_eigen();
   auto dy = cmap(dY, out, B, ld_dy);
-  auto dw = map(dW, out, in, ld_dw);
-  Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> dbias(db, out);
+  // dW = beta dW + dY X^T (X read transposed).
   if constexpr (std::is_same_v<T, float>) {
-    // dW = dY X^T (X read transposed), dX = W^T dY (W read transposed).
     sgemm(out, in, B, dY, 1, ld_dy, X, ld_x, 1, beta, dW, ld_dw, threads);
-    if (beta == 0.0f) dbias.noalias() = dy.rowwise().sum();
-    else dbias = beta * dbias + dy.rowwise().sum();
-    if (dX) sgemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx, threads);
-    return;
-  }
-  if (beta == T(0)) {
-    dw.noalias() = dy * cmap(X, in, B, ld_x).transpose();
-    dbias.noalias() = dy.rowwise().sum();
   } else {
-    if (beta != T(1)) {
-      dw *= beta;
-      dbias *= beta;
+    auto dw = map(dW, out, in, ld_dw);
+    if (beta == T(0)) {
+      dw.noalias() = dy * cmap(X, in, B, ld_x).transpose();
+    } else {
+      if (beta != T(1)) dw *= beta;
+      dw.noalias() += dy * cmap(X, in, B, ld_x).transpose();
     }
-    dw.noalias() += dy * cmap(X, in, B, ld_x).transpose();
-    dbias.noalias() += dy.rowwise().sum();
   }
-  if (dX) map(dX, in, B, ld_dx).noalias() = cmap(W, out, in, ld_w).transpose() * dy;
+  Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> dbias(db, out);
+  if (beta == T(0)) dbias.noalias() = dy.rowwise().sum();
+  else dbias = beta * dbias + dy.rowwise().sum();
+  if (dX) linear_backward_input(dX, ld_dx, W, ld_w, dY, ld_dy, out, in, B, threads);
 }
 
 template <class T>
@@ -119,6 +125,8 @@ void linear_backward_ref(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, 
                                   ptrdiff_t, ptrdiff_t, int);                                                          \
   template void linear_backward<T>(T*, ptrdiff_t, T*, ptrdiff_t, T*, const T*, ptrdiff_t, const T*, ptrdiff_t,       \
                                    const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, T, int);                      \
+  template void linear_backward_input<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, ptrdiff_t, ptrdiff_t,         \
+                                         ptrdiff_t, ptrdiff_t, int);                                                   \
   template void activation_forward<T>(T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);                               \
   template void activation_backward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);         \
   template void linear_forward_ref<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,   \

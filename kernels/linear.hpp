@@ -25,6 +25,12 @@ void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, cons
                      const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in, ptrdiff_t B,
                      T beta, int threads = 1);
 
+// dX = W^T dY alone: the input gradient without the parameter gradients (e.g. the actor loss
+// through a critic). linear_backward uses it for its dX.
+template <class T>
+void linear_backward_input(T* dX, ptrdiff_t ld_dx, const T* W, ptrdiff_t ld_w, const T* dY, ptrdiff_t ld_dy,
+                           ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads = 1);
+
 // In place: A = f(A) on the (rows x B) block.
 template <class T>
 void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f);

@@ -5,10 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-#include <type_traits>
 
 #include "kernels/dense.hpp"
-#include "kernels/gemm.hpp"
 #include "kernels/rng.hpp"
 
 namespace qmp::kernels {
@@ -96,10 +94,7 @@ void backward_impl(const Mlp& net, const T* params, T* grads, MlpWorkspace<T>& w
         linear_backward(d_in, ld_d_in, dW, Wv.ld, db, d_out, ld_d, Wp, Wv.ld, in, ld_in, w[l + 1], w[l], B, beta,
                         ws.gemm_threads());
     } else if (d_in) {
-      if constexpr (std::is_same_v<T, float>)
-        sgemm(w[l], B, w[l + 1], Wp, Wv.ld, 1, d_out, 1, ld_d, 0.0f, d_in, ld_d_in, ws.gemm_threads());
-      else
-        map(d_in, w[l], B, ld_d_in).noalias() = cmap(Wp, w[l + 1], w[l], Wv.ld).transpose() * cmap(d_out, w[l + 1], B, ld_d);
+      linear_backward_input(d_in, ld_d_in, Wp, Wv.ld, d_out, ld_d, w[l + 1], w[l], B, ws.gemm_threads());
     }
     if (l > 0) {
       activation_backward(d_in, ld_d_in, in, ld_in, w[l], B, net.shape.hidden_activation);
