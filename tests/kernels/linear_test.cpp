@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "common/gradcheck.hpp"
+#include "common/random.hpp"
 #include "kernels/dense.hpp"
 #include "kernels/rng.hpp"
 
@@ -15,9 +16,7 @@ namespace {
 
 template <class T>
 std::vector<T> random_block(size_t n, uint64_t stream, float scale = 1.0f) {
-  std::vector<float> f(n);
-  fill_uniform(f.data(), n, -scale, scale, 123, stream, 0);
-  return std::vector<T>(f.begin(), f.end());
+  return qmp::testing::uniform_values<T>(n, 123, stream, scale);
 }
 
 float max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {

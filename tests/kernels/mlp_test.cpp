@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "common/gradcheck.hpp"
+#include "common/random.hpp"
 #include "kernels/dense.hpp"
 #include "kernels/rng.hpp"
 
@@ -16,9 +17,7 @@ namespace {
 
 template <class T>
 std::vector<T> random_vec(size_t n, uint64_t stream, float scale = 1.0f) {
-  std::vector<float> f(n);
-  fill_uniform(f.data(), n, -scale, scale, 77, stream, 0);
-  return std::vector<T>(f.begin(), f.end());
+  return qmp::testing::uniform_values<T>(n, 77, stream, scale);
 }
 
 // A network and its block, built in float and copied to double for gradient checks.
