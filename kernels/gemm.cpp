@@ -7,22 +7,22 @@
 #include <vector>
 
 #include "kernels/dense.hpp"
+#include "kernels/linear.hpp"
+#include "kernels/simd_math.hpp"
 
-#if defined(__AVX512F__)
-#include <immintrin.h>
-#endif
 
 namespace qmp::kernels {
 
 void sgemm_ref(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-               ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc) {
+               ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, GemmEpilogue epilogue) {
   for (ptrdiff_t j = 0; j < N; ++j)
     for (ptrdiff_t i = 0; i < M; ++i) {
-      double s = 0;
+      double s = epilogue.bias ? double(epilogue.bias[i]) : 0.0;
       for (ptrdiff_t k = 0; k < K; ++k) s += double(A[i * rs_a + k * cs_a]) * double(B[k * rs_b + j * cs_b]);
       float& c = C[i + j * ldc];
       c = beta == 0.0f ? float(s) : float(s + double(beta) * c);
     }
+  activation_forward_ref(C, ldc, M, N, epilogue.f);
 }
 
 namespace {
@@ -50,12 +50,19 @@ void eigen_product_b(const AOp& a, ptrdiff_t N, ptrdiff_t K, const float* B, ptr
 }
 
 void sgemm_eigen(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-                 ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc) {
+                 ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, GemmEpilogue epilogue) {
   configure_eigen();
+  if (epilogue.bias) {  // C = bias 1^T + beta C, then the product accumulates into it
+    const Eigen::Map<const Eigen::VectorXf> bias(epilogue.bias, M);
+    auto c = map(C, M, N, ldc);
+    for (ptrdiff_t j = 0; j < N; ++j) c.col(j) = beta == 0.0f ? bias : (bias + beta * c.col(j)).eval();
+    beta = 1.0f;
+  }
   using Stride = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
   if (rs_a == 1) eigen_product_b(cmap(A, M, K, cs_a), N, K, B, rs_b, cs_b, beta, C, M, ldc);
   else if (cs_a == 1) eigen_product_b(cmap(A, K, M, rs_a).transpose(), N, K, B, rs_b, cs_b, beta, C, M, ldc);
   else eigen_product_b(Eigen::Map<const Mat<float>, Eigen::Unaligned, Stride>(A, M, K, Stride(cs_a, rs_a)), N, K, B, rs_b, cs_b, beta, C, M, ldc);
+  activation_forward(C, ldc, M, N, epilogue.f);
 }
 }  // namespace
 
@@ -182,12 +189,21 @@ enum class BRead {
 // panel. Reading full tiles of B in place saves packing (a transpose of all of B) per product.
 // A is read from a packed panel (lda = kMR) or, when it is column-major with a full 32-row
 // panel, in place (lda = its leading dimension).
-template <BRead kRead>
+// The tile's epilogue: bias (the tile's rows, or null) and f (kIdentity until the last block
+// of depth).
+struct TileEpilogue {
+  const float* bias;
+  Activation f;
+};
+
+// kNC columns are computed (12, or 8 / 4 for a ragged last tile, which would otherwise spend
+// up to two thirds of its FMAs on padding: N = 256 is 21 whole tiles and 4 columns).
+template <BRead kRead, int kNC = kNR>
 inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, ptrdiff_t lda, const float* __restrict b,
-                         ptrdiff_t ldb, float* C, ptrdiff_t ldc, float beta, int rows, int cols) {
-  __m512 c0[kNR], c1[kNR];
+                         ptrdiff_t ldb, float* C, ptrdiff_t ldc, float beta, int rows, int cols, TileEpilogue epi) {
+  __m512 c0[kNC], c1[kNC];
 #pragma GCC unroll 12
-  for (int j = 0; j < kNR; ++j) {
+  for (int j = 0; j < kNC; ++j) {
     c0[j] = _mm512_setzero_ps();
     c1[j] = _mm512_setzero_ps();
   }
@@ -195,7 +211,7 @@ inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, ptrdiff_t lda,
     const __m512 a0 = _mm512_loadu_ps(a + k * lda);
     const __m512 a1 = _mm512_loadu_ps(a + k * lda + 16);
 #pragma GCC unroll 12
-    for (int j = 0; j < kNR; ++j) {
+    for (int j = 0; j < kNC; ++j) {
       const float bkj = kRead == BRead::kPacked ? b[k * kNR + j] : kRead == BRead::kColMajor ? b[k + j * ldb] : b[k * ldb + j];
       const __m512 bj = _mm512_set1_ps(bkj);
       c0[j] = _mm512_fmadd_ps(a0, bj, c0[j]);
@@ -205,8 +221,10 @@ inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, ptrdiff_t lda,
   const __mmask16 m0 = rows >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << rows) - 1);
   const __mmask16 m1 = rows >= 32 ? __mmask16(0xFFFF) : rows <= 16 ? __mmask16(0) : __mmask16((1u << (rows - 16)) - 1);
   const __m512 vb = _mm512_set1_ps(beta);
+  const __m512 bias0 = epi.bias ? _mm512_maskz_loadu_ps(m0, epi.bias) : _mm512_setzero_ps();
+  const __m512 bias1 = epi.bias ? _mm512_maskz_loadu_ps(m1, epi.bias + 16) : _mm512_setzero_ps();
 #pragma GCC unroll 12
-  for (int j = 0; j < kNR; ++j) {
+  for (int j = 0; j < kNC; ++j) {
     if (j >= cols) break;
     float* cj = C + j * ldc;
     __m512 r0 = c0[j], r1 = c1[j];
@@ -214,9 +232,29 @@ inline void micro_kernel(ptrdiff_t kc, const float* __restrict a, ptrdiff_t lda,
       r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cj), r0);
       r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cj + 16), r1);
     }
+    if (epi.bias) {
+      r0 = _mm512_add_ps(r0, bias0);
+      r1 = _mm512_add_ps(r1, bias1);
+    }
+    if (epi.f == Activation::kTanh) {
+      r0 = simd::tanh16(r0);
+      r1 = simd::tanh16(r1);
+    } else if (epi.f == Activation::kRelu) {
+      r0 = simd::relu16(r0);
+      r1 = simd::relu16(r1);
+    }
     _mm512_mask_storeu_ps(cj, m0, r0);
     _mm512_mask_storeu_ps(cj + 16, m1, r1);
   }
+}
+
+// One tile, with the narrowest kernel that covers its columns.
+template <BRead kRead>
+inline void tile(ptrdiff_t kc, const float* a, ptrdiff_t lda, const float* b, ptrdiff_t ldb, float* C, ptrdiff_t ldc,
+                 float beta, int rows, int cols, TileEpilogue epi) {
+  if (cols > 8) micro_kernel<kRead, 12>(kc, a, lda, b, ldb, C, ldc, beta, rows, cols, epi);
+  else if (cols > 4) micro_kernel<kRead, 8>(kc, a, lda, b, ldb, C, ldc, beta, rows, cols, epi);
+  else micro_kernel<kRead, 4>(kc, a, lda, b, ldb, C, ldc, beta, rows, cols, epi);
 }
 
 struct PackBuffers {
@@ -229,15 +267,24 @@ PackBuffers& thread_buffers() {
 
 // Columns [j0, j0 + n) of C on the calling thread.
 void sgemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a,
-                   ptrdiff_t cs_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc) {
+                   ptrdiff_t cs_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
+                   GemmEpilogue epilogue) {
   PackBuffers& buf = thread_buffers();
   const ptrdiff_t n_pad = round_up(n, kNR);
   const ptrdiff_t kc_max = std::min(K, kKC);
-  buf.b.resize(static_cast<size_t>(n_pad * kc_max));
-  buf.a.resize(static_cast<size_t>(round_up(std::min(M, kMC), kMR) * kc_max));
+  // Grow only: resizing a thread's buffers down and up again between products of different
+  // shapes re-zeroed them every time (a memset per product).
+  const auto grow = [](auto& v, ptrdiff_t size) {
+    if (v.size() < static_cast<size_t>(size)) v.resize(static_cast<size_t>(size));
+  };
+  grow(buf.b, n_pad * kc_max);
+  grow(buf.a, round_up(std::min(M, kMC), kMR) * kc_max);
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
     const ptrdiff_t kc = std::min(kKC, K - pc);
     const float beta_pc = pc == 0 ? beta : 1.0f;
+    // The bias joins in the first block of depth, the activation waits for the last.
+    const float* bias_pc = pc == 0 ? epilogue.bias : nullptr;
+    const Activation f_pc = pc + kc == K ? epilogue.f : Activation::kIdentity;
     // Full tiles of a column-major B are read in place; the ragged last tile (or a B in any
     // other layout) is packed, zero-padded to 12 columns.
     const bool direct_b = rs_b == 1 || cs_b == 1;
@@ -257,12 +304,13 @@ void sgemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const fl
           const float* ap = direct_a ? A + (ic + ir) + pc * cs_a : buf.a.data() + ir * kc;
           const ptrdiff_t lda = direct_a ? cs_a : kMR;
           const int rows = int(std::min<ptrdiff_t>(kMR, mc - ir));
+          const TileEpilogue epi{bias_pc ? bias_pc + ic + ir : nullptr, f_pc};
           if (jr >= n_direct)
-            micro_kernel<BRead::kPacked>(kc, ap, lda, buf.b.data() + (jr - n_direct) * kc, 0, c_tile + ir, ldc, beta_pc, rows, cols);
+            tile<BRead::kPacked>(kc, ap, lda, buf.b.data() + (jr - n_direct) * kc, 0, c_tile + ir, ldc, beta_pc, rows, cols, epi);
           else if (rs_b == 1)
-            micro_kernel<BRead::kColMajor>(kc, ap, lda, bd, cs_b, c_tile + ir, ldc, beta_pc, rows, cols);
+            tile<BRead::kColMajor>(kc, ap, lda, bd, cs_b, c_tile + ir, ldc, beta_pc, rows, cols, epi);
           else
-            micro_kernel<BRead::kRowMajor>(kc, ap, lda, bd, rs_b, c_tile + ir, ldc, beta_pc, rows, cols);
+            tile<BRead::kRowMajor>(kc, ap, lda, bd, rs_b, c_tile + ir, ldc, beta_pc, rows, cols, epi);
         }
       }
     }
@@ -272,17 +320,19 @@ void sgemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const fl
 }  // namespace
 
 void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads) {
+           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads, GemmEpilogue epilogue) {
   if (M <= 0 || N <= 0) return;
   if (K <= 0) {
     for (ptrdiff_t j = 0; j < N; ++j)
-      for (ptrdiff_t i = 0; i < M; ++i) C[i + j * ldc] = beta == 0.0f ? 0.0f : beta * C[i + j * ldc];
+      for (ptrdiff_t i = 0; i < M; ++i)
+        C[i + j * ldc] = (beta == 0.0f ? 0.0f : beta * C[i + j * ldc]) + (epilogue.bias ? epilogue.bias[i] : 0.0f);
+    activation_forward(C, ldc, M, N, epilogue.f);
     return;
   }
   // Below 16 rows most of a 32-row tile would be padding; Eigen's GEMV / half-packet paths win
   // there (measured: M = 1 is 9x faster, M = 8 1.3x; bench/kernels/gemm_bench.cpp).
   if (M < 16) {
-    sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+    sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
     return;
   }
   // Split whole micro-tile columns across threads; each tile's arithmetic is unchanged.
@@ -290,7 +340,7 @@ void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a
   const int nt = (threads > 1 && !omp_in_parallel() && tiles >= 2 && double(M) * N * K >= 1e6)
                      ? int(std::min<ptrdiff_t>(threads, tiles)) : 1;
   if (nt == 1) {
-    sgemm_columns(M, 0, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+    sgemm_columns(M, 0, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
     return;
   }
 #pragma omp parallel num_threads(nt)
@@ -298,7 +348,7 @@ void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a
     const int t = omp_get_thread_num();
     const ptrdiff_t t0 = tiles * t / nt, t1 = tiles * (t + 1) / nt;
     const ptrdiff_t j0 = t0 * kNR, j1 = std::min(N, t1 * kNR);
-    if (j1 > j0) sgemm_columns(M, j0, j1 - j0, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+    if (j1 > j0) sgemm_columns(M, j0, j1 - j0, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
   }
 }
 
@@ -307,9 +357,10 @@ void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a
 bool sgemm_is_native() { return false; }
 
 void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int /*threads*/) {
+           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int /*threads*/,
+           GemmEpilogue epilogue) {
   if (M <= 0 || N <= 0) return;
-  sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc);
+  sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
 }
 
 #endif

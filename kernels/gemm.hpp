@@ -13,17 +13,29 @@
 
 #include <cstddef>
 
+#include "kernels/activation.hpp"
+
 namespace qmp::kernels {
+
+// What the product does as it writes C: C = f(A B + beta C + bias 1^T), bias (M) added to every
+// column (null: none). The AVX-512 kernel applies it to each tile while the tile is still in
+// registers, which saves a bias pass and an activation pass over C; f is the same vector code
+// as activation_forward's, so the result is bit-identical to applying it afterwards.
+struct GemmEpilogue {
+  const float* bias = nullptr;
+  Activation f = Activation::kIdentity;
+};
 
 // beta = 0 overwrites C (never reads it, so C may hold garbage); beta = 1 accumulates.
 // `threads` > 1 splits the columns of C across that many OpenMP threads when called outside a
 // parallel region; inside one it always runs on the calling thread.
 void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads = 1);
+           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads = 1,
+           GemmEpilogue epilogue = {});
 
-// Plain triple loop (double accumulation): the reference twin.
+// Plain triple loop (double accumulation, std::tanh): the reference twin.
 void sgemm_ref(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-               ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc);
+               ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, GemmEpilogue epilogue = {});
 
 // True when sgemm uses the packed AVX-512 kernel (else Eigen).
 bool sgemm_is_native();

@@ -6,20 +6,24 @@
 #include "kernels/dense.hpp"
 #include "kernels/gemm.hpp"
 
+#include "kernels/simd_math.hpp"
+
 namespace qmp::kernels {
 
 template <class T>
 void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
-                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads) {
-  configure_eigen();
-  auto y = map(Y, out, B, ld_y);
-  // Bias first, then accumulate the product into it: one pass over Y instead of two.
-  const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> bias(b, out);
-  for (ptrdiff_t j = 0; j < B; ++j) y.col(j) = bias;
-  if constexpr (std::is_same_v<T, float>)
-    sgemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 1.0f, Y, ld_y, threads);
-  else
+                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads, Activation f) {
+  if constexpr (std::is_same_v<T, float>) {
+    sgemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 0.0f, Y, ld_y, threads, GemmEpilogue{b, f});
+  } else {
+    configure_eigen();
+    auto y = map(Y, out, B, ld_y);
+    // Bias first, then accumulate the product into it: one pass over Y instead of two.
+    const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> bias(b, out);
+    for (ptrdiff_t j = 0; j < B; ++j) y.col(j) = bias;
     y.noalias() += cmap(W, out, in, ld_w) * cmap(X, in, B, ld_x);
+    activation_forward(Y, ld_y, out, B, f);
+  }
 }
 
 template <class T>
@@ -58,18 +62,47 @@ void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, cons
   if (dX) linear_backward_input(dX, ld_dx, W, ld_w, dY, ld_dy, out, in, B, threads);
 }
 
+#if defined(__AVX512F__)
+namespace {
+void tanh_inplace(float* a, ptrdiff_t n) {
+  ptrdiff_t i = 0;
+  for (; i + 16 <= n; i += 16) _mm512_storeu_ps(a + i, simd::tanh16(_mm512_loadu_ps(a + i)));
+  if (i < n) {
+    const __mmask16 m = __mmask16((1u << (n - i)) - 1);
+    _mm512_mask_storeu_ps(a + i, m, simd::tanh16(_mm512_maskz_loadu_ps(m, a + i)));
+  }
+}
+}  // namespace
+#endif
+
 template <class T>
 void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f) {
   if (f == Activation::kIdentity) return;
   for (ptrdiff_t j = 0; j < B; ++j) {
     T* a = A + j * ld;
     if (f == Activation::kTanh) {
+#if defined(__AVX512F__)
+      if constexpr (std::is_same_v<T, float>) {
+        tanh_inplace(a, rows);
+        continue;
+      }
+#endif
       auto col = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>(a, rows);
-      col = col.tanh();  // Eigen's vectorised rational tanh for float
+      col = col.tanh();
     } else {
       for (ptrdiff_t i = 0; i < rows; ++i) a[i] = a[i] > T(0) ? a[i] : T(0);
     }
   }
+}
+
+template <class T>
+void activation_forward_ref(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f) {
+  if (f == Activation::kIdentity) return;
+  for (ptrdiff_t j = 0; j < B; ++j)
+    for (ptrdiff_t i = 0; i < rows; ++i) {
+      T& a = A[i + j * ld];
+      a = f == Activation::kTanh ? std::tanh(a) : (a > T(0) ? a : T(0));
+    }
 }
 
 template <class T>
@@ -122,12 +155,13 @@ void linear_backward_ref(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, 
 
 #define QMP_INSTANTIATE_LINEAR(T)                                                                                     \
   template void linear_forward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,       \
-                                  ptrdiff_t, ptrdiff_t, int);                                                          \
+                                  ptrdiff_t, ptrdiff_t, int, Activation);                                              \
   template void linear_backward<T>(T*, ptrdiff_t, T*, ptrdiff_t, T*, const T*, ptrdiff_t, const T*, ptrdiff_t,       \
                                    const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, ptrdiff_t, T, int);                      \
   template void linear_backward_input<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, ptrdiff_t, ptrdiff_t,         \
                                          ptrdiff_t, ptrdiff_t, int);                                                   \
   template void activation_forward<T>(T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);                               \
+  template void activation_forward_ref<T>(T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);                           \
   template void activation_backward<T>(T*, ptrdiff_t, const T*, ptrdiff_t, ptrdiff_t, ptrdiff_t, Activation);         \
   template void linear_forward_ref<T>(T*, ptrdiff_t, const T*, ptrdiff_t, const T*, const T*, ptrdiff_t, ptrdiff_t,   \
                                       ptrdiff_t, ptrdiff_t);                                                           \

@@ -7,16 +7,17 @@
 
 #include <cstddef>
 
+#include "kernels/activation.hpp"
+
 namespace qmp::kernels {
 
-enum class Activation { kIdentity, kTanh, kRelu };
-
-// Y = W X + b 1^T.   Y: (out x B) ld_y; W: (out x in) ld_w; X: (in x B) ld_x; b: (out)
+// Y = f(W X + b 1^T).   Y: (out x B) ld_y; W: (out x in) ld_w; X: (in x B) ld_x; b: (out)
 // `threads` > 1 lets the float product split its columns across threads (outside a parallel
-// region only; the result is bit-identical either way).
+// region only; the result is bit-identical either way). The bias and f are applied as the
+// product writes Y (the float GEMM's epilogue), equal to activation_forward afterwards.
 template <class T>
 void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
-                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads = 1);
+                    ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads = 1, Activation f = Activation::kIdentity);
 
 // dW = beta dW + dY X^T;  db = beta db + dY 1;  dX = W^T dY (skipped when dX is null).
 // beta = 0 overwrites, beta = 1 accumulates (a trunk shared by several heads).
@@ -31,7 +32,8 @@ template <class T>
 void linear_backward_input(T* dX, ptrdiff_t ld_dx, const T* W, ptrdiff_t ld_w, const T* dY, ptrdiff_t ld_dy,
                            ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads = 1);
 
-// In place: A = f(A) on the (rows x B) block.
+// In place: A = f(A) on the (rows x B) block. Float tanh on AVX-512 is qmp's own vector
+// kernel (at most 2 float ulp-of-1 from std::tanh, kernels/linear_test.cpp); otherwise Eigen's.
 template <class T>
 void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f);
 
@@ -48,5 +50,8 @@ template <class T>
 void linear_backward_ref(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, const T* dY, ptrdiff_t ld_dy,
                          const T* W, ptrdiff_t ld_w, const T* X, ptrdiff_t ld_x, ptrdiff_t out, ptrdiff_t in,
                          ptrdiff_t B, T beta);
+// std::tanh / max(0, x) element by element.
+template <class T>
+void activation_forward_ref(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f);
 
 }  // namespace qmp::kernels

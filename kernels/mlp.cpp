@@ -51,7 +51,8 @@ MlpWorkspace<T>::MlpWorkspace(const MlpShape& shape, ptrdiff_t max_batch) : max_
 namespace {
 
 template <class T, bool kRef>
-void forward_impl(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B) {
+void forward_impl(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B,
+                  Activation output_f) {
   if (B > ws.max_batch()) throw std::invalid_argument("mlp_forward: batch exceeds the workspace's max_batch");
   const auto& w = net.shape.widths;
   const T* in = X;
@@ -59,12 +60,14 @@ void forward_impl(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T*
   for (int l = 0; l < net.shape.n_layers(); ++l) {
     const TensorView& Wv = net.W[l];
     T* out = ws.act(l);
-    if constexpr (kRef)
+    const Activation f = l + 1 < net.shape.n_layers() ? net.shape.hidden_activation : output_f;
+    if constexpr (kRef) {
       linear_forward_ref(out, ws.ld(l), params + Wv.offset, Wv.ld, params + net.b[l].offset, in, ld_in, w[l + 1], w[l], B);
-    else
+      activation_forward_ref(out, ws.ld(l), w[l + 1], B, f);
+    } else {
       linear_forward(out, ws.ld(l), params + Wv.offset, Wv.ld, params + net.b[l].offset, in, ld_in, w[l + 1], w[l], B,
-                     ws.gemm_threads());
-    if (l + 1 < net.shape.n_layers()) activation_forward(out, ws.ld(l), w[l + 1], B, net.shape.hidden_activation);
+                     ws.gemm_threads(), f);
+    }
     in = out;
     ld_in = ws.ld(l);
   }
@@ -108,12 +111,13 @@ void backward_impl(const Mlp& net, const T* params, T* grads, MlpWorkspace<T>& w
 }  // namespace
 
 template <class T>
-void mlp_forward(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B) {
-  forward_impl<T, false>(net, params, ws, X, ld_x, B);
+void mlp_forward(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B,
+                 Activation output_f) {
+  forward_impl<T, false>(net, params, ws, X, ld_x, B, output_f);
 }
 template <class T>
 void mlp_forward_ref(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B) {
-  forward_impl<T, true>(net, params, ws, X, ld_x, B);
+  forward_impl<T, true>(net, params, ws, X, ld_x, B, Activation::kIdentity);
 }
 template <class T>
 void mlp_backward(const Mlp& net, const T* params, T* grads, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x,
@@ -164,7 +168,7 @@ void mlp_init_uniform(const Mlp& net, float* params, uint64_t seed, uint64_t str
 
 #define QMP_INSTANTIATE_MLP(T)                                                                                        \
   template class MlpWorkspace<T>;                                                                                     \
-  template void mlp_forward<T>(const Mlp&, const T*, MlpWorkspace<T>&, const T*, ptrdiff_t, ptrdiff_t);               \
+  template void mlp_forward<T>(const Mlp&, const T*, MlpWorkspace<T>&, const T*, ptrdiff_t, ptrdiff_t, Activation);   \
   template void mlp_forward_ref<T>(const Mlp&, const T*, MlpWorkspace<T>&, const T*, ptrdiff_t, ptrdiff_t);           \
   template void mlp_backward<T>(const Mlp&, const T*, T*, MlpWorkspace<T>&, const T*, ptrdiff_t, const T*, ptrdiff_t, \
                                 ptrdiff_t, T*, ptrdiff_t, T, bool);                                                   \

@@ -66,9 +66,12 @@ class MlpWorkspace {
   int gemm_threads_ = 1;
 };
 
-// Forward: ws.output() = mlp(X). X: (in x B) with leading dimension ld_x.
+// Forward: ws.output() = mlp(X). X: (in x B) with leading dimension ld_x. `output_f` is applied
+// to the output layer too (a trunk whose output feeds heads is itself a hidden layer); each
+// layer's activation is fused into its product.
 template <class T>
-void mlp_forward(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B);
+void mlp_forward(const Mlp& net, const T* params, MlpWorkspace<T>& ws, const T* X, ptrdiff_t ld_x, ptrdiff_t B,
+                 Activation output_f = Activation::kIdentity);
 
 // Backward after mlp_forward on the same X: grads = beta grads + d(loss)/d(params), given
 // dY = d(loss)/d(output) (out x B). When dX is non-null it receives d(loss)/dX (in x B).

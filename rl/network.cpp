@@ -65,9 +65,8 @@ template <class T>
 void headed_forward(const HeadedNet& net, const T* params, HeadedWorkspace<T>& ws, const T* X, ptrdiff_t ld_x,
                     std::span<const ptrdiff_t> seg) {
   const ptrdiff_t N = seg.back();
-  kernels::mlp_forward(net.trunk, params, ws.trunk, X, ld_x, N);
-  // mlp_forward leaves its last layer linear; the trunk's output is a hidden layer.
-  kernels::activation_forward(ws.trunk.output(), ws.h_ld(), net.hidden(), N, net.activation());
+  // The trunk's output is a hidden layer: activated too.
+  kernels::mlp_forward(net.trunk, params, ws.trunk, X, ld_x, N, net.activation());
   for (int h = 0; h < net.n_heads(); ++h) {
     const kernels::Mlp& head = net.heads[h];
     const ptrdiff_t n = seg[h + 1] - seg[h];

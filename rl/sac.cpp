@@ -139,10 +139,11 @@ SacUnit<T>::SacUnit(const SacConfig& cfg, int unit_index) : index(unit_index), n
   s.d_act.assign(A * n, T(0));
   s.d_logp.assign(n, T(0));
   s.alpha.assign(H, T(0));
-  s.ws_actor = HeadedWorkspace<T>(actor, N);
-  s.ws_q1 = HeadedWorkspace<T>(q1, N);
-  s.ws_q2 = HeadedWorkspace<T>(q2, N);
 }
+
+template <class T>
+SacWorkspace<T>::SacWorkspace(const SacUnit<T>& u)
+    : actor(u.actor, u.s.N()), q1(u.q1, u.s.N()), q2(u.q2, u.s.N()) {}
 
 template <class T>
 uint64_t SacUnit<T>::hash() const {
@@ -178,6 +179,13 @@ void adam(ParamBlock<T>& b, float lr) {
 
 template <class T>
 void sac_update(SacUnit<T>& u, const SacConfig& cfg, std::span<SacMetrics> metrics, ActorLossTerm<T>* extra) {
+  SacWorkspace<T> ws(u);
+  sac_update(u, ws, cfg, metrics, extra);
+}
+
+template <class T>
+void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::span<SacMetrics> metrics,
+                ActorLossTerm<T>* extra) {
   SacScratch<T>& s = u.s;
   const int O = cfg.obs_dim, A = cfg.act_dim, N = s.N(), H = u.n_heads;
   const std::span<const ptrdiff_t> seg(s.seg);
@@ -186,9 +194,9 @@ void sac_update(SacUnit<T>& u, const SacConfig& cfg, std::span<SacMetrics> metri
   const T* log_alpha = u.alpha_block.param(u.log_alpha);
   T* alpha = s.alpha.data();
   for (int h = 0; h < H; ++h) alpha[h] = std::exp(log_alpha[h]);
-  auto& ws_pi = s.ws_actor;
-  auto& ws_q1 = s.ws_q1;
-  auto& ws_q2 = s.ws_q2;
+  auto& ws_pi = ws.actor;
+  auto& ws_q1 = ws.q1;
+  auto& ws_q2 = ws.q2;
   const ptrdiff_t ldq = ws_q1.ld_y;  // Q values: row 0 of ws.y, one column per sample
   Stopwatch clock;
 
@@ -298,8 +306,14 @@ void sac_update(SacUnit<T>& u, const SacConfig& cfg, std::span<SacMetrics> metri
 
 template struct SacUnit<float>;
 template struct SacUnit<double>;
+template struct SacWorkspace<float>;
+template struct SacWorkspace<double>;
 template void sac_update<float>(SacUnit<float>&, const SacConfig&, std::span<SacMetrics>, ActorLossTerm<float>*);
 template void sac_update<double>(SacUnit<double>&, const SacConfig&, std::span<SacMetrics>, ActorLossTerm<double>*);
+template void sac_update<float>(SacUnit<float>&, SacWorkspace<float>&, const SacConfig&, std::span<SacMetrics>,
+                                ActorLossTerm<float>*);
+template void sac_update<double>(SacUnit<double>&, SacWorkspace<double>&, const SacConfig&, std::span<SacMetrics>,
+                                 ActorLossTerm<double>*);
 
 double sac_update_flops(const SacConfig& cfg) {
   // Per sample: a forward is sum_l w_l w_{l+1} multiply-adds; a backward with parameter
@@ -402,14 +416,6 @@ Sac::Sac(const SacConfig& cfg) : cfg_(cfg) {
   task_metrics_.resize(cfg_.n_task);
 }
 
-namespace {
-void set_unit_gemm_threads(SacUnit<float>& u, int threads) {
-  u.s.ws_actor.set_gemm_threads(threads);
-  u.s.ws_q1.set_gemm_threads(threads);
-  u.s.ws_q2.set_gemm_threads(threads);
-}
-}  // namespace
-
 void Sac::sample_unit(int ui, std::span<const ReplayBuffer> replay) {
   SacUnit<float>& u = *units_[ui];
   SacScratch<float>& s = u.s;
@@ -477,17 +483,19 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
   // split across the threads. Either way a unit's arithmetic is the same, so results do not
   // depend on the thread count.
   const int n_parallel = threads > 1 && cfg_.split_leftover_units ? n - n % threads : n;
-  auto update_unit = [&](int u) {
-    sac_update(*units_[u], cfg_, std::span(head_metrics_).subspan(static_cast<size_t>(u) * H, H), extra);
+  while (static_cast<int>(thread_ws_.size()) < std::min(threads, n)) thread_ws_.emplace_back(*units_[0]);
+  auto update_unit = [&](int u, SacWorkspace<float>& ws) {
+    sac_update(*units_[u], ws, cfg_, std::span(head_metrics_).subspan(static_cast<size_t>(u) * H, H), extra);
   };
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
   for (int u = 0; u < n_parallel; ++u) {
-    set_unit_gemm_threads(*units_[u], 1);
-    update_unit(u);
+    SacWorkspace<float>& ws = thread_ws_[omp_get_thread_num()];
+    ws.set_gemm_threads(1);
+    update_unit(u, ws);
   }
   for (int u = n_parallel; u < n; ++u) {
-    set_unit_gemm_threads(*units_[u], threads);
-    update_unit(u);
+    thread_ws_[0].set_gemm_threads(threads);
+    update_unit(u, thread_ws_[0]);
   }
   for (int t = 0; t < cfg_.n_task; ++t)
     task_metrics_[t] = head_metrics_[static_cast<size_t>(unit_of_task(t)) * H + head_of_task(t)];

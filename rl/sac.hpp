@@ -87,8 +87,9 @@ struct SacStageTimes {
   double total() const { return sample + target + critic + actor + alpha + polyak; }
 };
 
-// The batch and every intermediate of one unit's update (sizes fixed at construction, so an
-// update never allocates). Column j belongs to head h when seg[h] <= j < seg[h + 1].
+// The batch and the per-sample intermediates of one unit's update (sizes fixed at
+// construction, so an update never allocates). Column j belongs to head h when
+// seg[h] <= j < seg[h + 1].
 template <class T>
 struct SacScratch {
   std::vector<ptrdiff_t> seg;         // (n_heads + 1)
@@ -108,8 +109,26 @@ struct SacScratch {
   std::vector<T> d_logp;              // (N)
   std::vector<T> alpha;               // (n_heads) exp(log alpha) used by this update
   ptrdiff_t ld_sa = 0;
-  HeadedWorkspace<T> ws_actor, ws_q1, ws_q2;
   int N() const { return static_cast<int>(seg.back()); }
+};
+
+template <class T>
+struct SacUnit;
+
+// The networks' activations and backward scratch for one update: about 2.5 MB at 2 x 256 and
+// batch 256, so Sac keeps one per thread rather than one per unit. The units a thread updates
+// in turn then reuse memory that is still in its cache instead of streaming T copies (every
+// update writes it before reading it, so nothing carries over between units).
+template <class T>
+struct SacWorkspace {
+  SacWorkspace() = default;
+  explicit SacWorkspace(const SacUnit<T>& u);
+  HeadedWorkspace<T> actor, q1, q2;
+  void set_gemm_threads(int n) {
+    actor.set_gemm_threads(n);
+    q1.set_gemm_threads(n);
+    q2.set_gemm_threads(n);
+  }
 };
 
 template <class T>
@@ -135,6 +154,10 @@ class ActorLossTerm;
 // One SAC gradient step of one unit on the batch and noise already in u.s (the paper's update,
 // top to bottom): TD target, critic step, actor step, temperature step, Polyak. Writes one
 // SacMetrics per head. `extra` (may be null) adds terms to the actor loss.
+template <class T>
+void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::span<SacMetrics> metrics,
+                ActorLossTerm<T>* extra = nullptr);
+// The same with a workspace of its own (allocated per call: for tests and one-off updates).
 template <class T>
 void sac_update(SacUnit<T>& u, const SacConfig& cfg, std::span<SacMetrics> metrics, ActorLossTerm<T>* extra = nullptr);
 
@@ -215,6 +238,7 @@ class Sac {
 
   SacConfig cfg_;
   std::vector<std::unique_ptr<SacUnit<float>>> units_;
+  std::vector<SacWorkspace<float>> thread_ws_;  // (threads of the last update) see SacWorkspace
   std::vector<SacMetrics> head_metrics_;  // (n_units x n_heads)
   std::vector<SacMetrics> task_metrics_;  // (n_task)
 };

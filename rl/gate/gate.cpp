@@ -44,9 +44,7 @@ void critic_scores(const HeadedNet& net, const float* params, int h, const float
   const ptrdiff_t ld1 = tr.W[0].ld;
   const float* b1 = params + tr.b[0].offset;
   // Z_s = W_s S + b: once per state.
-  kernels::sgemm(h1, n, O, W1, 1, ld1, S, 1, O, 0.0f, zs.data(), h1);
-  for (int k = 0; k < n; ++k)
-    for (int r = 0; r < h1; ++r) zs[size_t(k) * h1 + r] += b1[r];
+  kernels::sgemm(h1, n, O, W1, 1, ld1, S, 1, O, 0.0f, zs.data(), h1, 1, kernels::GemmEpilogue{b1});
   // Z = W_a [a_0 | ... | a_{T-1}] for all T n candidates in one product, plus Z_s per block.
   float* Z = z[0].data();
   kernels::sgemm(h1, nc, A, W1 + O * ld1, 1, ld1, cand, 1, A, 0.0f, Z, h1);
@@ -62,8 +60,7 @@ void critic_scores(const HeadedNet& net, const float* params, int h, const float
     const int out = tr.shape.widths[l + 1];
     float* Y = z[1 - cur].data();
     kernels::linear_forward(Y, out, params + tr.W[l].offset, tr.W[l].ld, params + tr.b[l].offset, z[cur].data(), width,
-                            out, width, nc);
-    kernels::activation_forward(Y, out, out, nc, net.activation());
+                            out, width, nc, 1, net.activation());
     cur = 1 - cur;
     width = out;
   }

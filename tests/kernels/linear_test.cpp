@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <vector>
 
 #include "common/gradcheck.hpp"
@@ -80,6 +82,37 @@ TEST(Linear, LeavesPaddingUntouched) {
     for (int r = out; r < ld; ++r) EXPECT_EQ(Y[r + c * ld], -7.0f);
   for (int c = 0; c < in; ++c)
     for (int r = out; r < ld; ++r) EXPECT_EQ(dW[r + c * ld], -7.0f);
+}
+
+// The vector tanh against std::tanh: random data over [-12, 12] and [-1e-3, 1e-3], special
+// values, and a ragged block (rows not a multiple of 16, padded ld). Bound: 2.5e-7 absolute
+// (about 2 float ulps of 1) and 4 ulps relative below |y| = 0.5.
+TEST(Activation, TanhFastMatchesStdTanh) {
+  const int rows = 37, B = 300;
+  const ptrdiff_t ld = 48;
+  auto A = random_block<float>(ld * B, 21, 12.0f);
+  auto small = random_block<float>(ld * 40, 22, 1e-3f);
+  std::copy(small.begin(), small.end(), A.begin());
+  const float specials[] = {0.0f, -0.0f, 1e-30f, -1e-30f, 1e-40f, 0.34657359f, 0.5f, 9.0f, 10.0f, -10.5f, 88.0f,
+                            INFINITY, -INFINITY, 1e38f, -1e38f};
+  for (size_t i = 0; i < std::size(specials); ++i) A[ld * 50 + i] = specials[i];
+  auto R = A;
+  activation_forward(A.data(), ld, rows, B, Activation::kTanh);
+  activation_forward_ref(R.data(), ld, rows, B, Activation::kTanh);
+  for (int j = 0; j < B; ++j)
+    for (int i = 0; i < ld; ++i) {
+      const float y = A[i + j * ld], r = R[i + j * ld];
+      if (i >= rows) {
+        EXPECT_EQ(y, r) << "padding row " << i << " changed";  // R is untouched there too
+        continue;
+      }
+      EXPECT_LE(std::abs(y - r), 2.5e-7f) << "row " << i << " col " << j;
+      if (std::abs(r) < 0.5f) EXPECT_LE(std::abs(y - r), 4 * std::numeric_limits<float>::epsilon() * std::abs(r) + 1e-45f);
+      EXPECT_EQ(std::signbit(y), std::signbit(r)) << "row " << i << " col " << j;
+    }
+  float nan_col[3] = {NAN, 1.0f, -NAN};
+  activation_forward(nan_col, 3, 3, 1, Activation::kTanh);
+  EXPECT_TRUE(std::isnan(nan_col[0]) && std::isnan(nan_col[2])) << "NaN must propagate (blow-up detection)";
 }
 
 // The analytic backward (fast kernel, in double) against central differences of a scalar loss
