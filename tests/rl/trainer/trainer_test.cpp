@@ -72,39 +72,61 @@ std::vector<std::vector<std::string>> rows_of(const std::string& csv) {
   return rows;
 }
 
-TEST(Trainer, EveryMethodCompletesOnThePointTask) {
+// Every method runs `config(method)` to its end and writes a complete run directory with
+// `n_evals` evaluations; the mixture rows sum to 1; config.toml reads back to the config.
+template <class MakeConfig>
+void expect_every_method_completes(const std::string& tag, MakeConfig config, int n_task, size_t n_evals) {
   for (const MethodSpec& m : methods()) {
-    const std::string dir = tmp_dir("all_" + m.name);
+    const std::string dir = tmp_dir(tag + "_" + m.name);
     TrainHooks quiet;
     quiet.quiet = true;
-    const TrainResult r = train(small(m.name), dir, false, quiet);
-    EXPECT_TRUE(r.finished) << m.name;
-    EXPECT_EQ(r.env_steps, 1600) << m.name;
+    const TrainConfig cfg = config(m.name);
+    const TrainResult r = train(cfg, dir, false, quiet);
+    EXPECT_TRUE(r.finished) << tag << " " << m.name;
+    EXPECT_EQ(r.env_steps, cfg.train.env_steps) << tag << " " << m.name;
     for (const char* f : {"config.toml", "progress.csv", "summary.json", "checkpoint.bin"})
-      EXPECT_TRUE(fs::exists(dir + "/" + f)) << m.name << " " << f;
+      EXPECT_TRUE(fs::exists(dir + "/" + f)) << tag << " " << m.name << " " << f;
     const auto rows = rows_of(io::read_file(dir + "/progress.csv"));
-    ASSERT_EQ(rows.size(), 5u) << m.name;  // header + 4 evaluations
+    ASSERT_EQ(rows.size(), n_evals + 1) << tag << " " << m.name;  // header + evaluations
     const auto& h = rows[0];
-    for (const char* col : {"env_steps", "success_mean", "success_task0", "success_task3", "env_steps_per_s"})
-      EXPECT_NE(std::find(h.begin(), h.end(), col), h.end()) << m.name << " " << col;
+    const std::string last_task = "success_task" + std::to_string(n_task - 1);
+    for (const std::string col : {"env_steps", "success_mean", "success_task0", last_task.c_str(), "env_steps_per_s"})
+      EXPECT_NE(std::find(h.begin(), h.end(), col), h.end()) << tag << " " << m.name << " " << col;
     // Mixture methods: mix_i_j columns, every row of the matrix sums to 1.
     const bool has_mix = std::find(h.begin(), h.end(), "mix_0_0") != h.end();
-    EXPECT_EQ(has_mix, m.mixture()) << m.name;
+    EXPECT_EQ(has_mix, m.mixture()) << tag << " " << m.name;
     if (has_mix)
       for (size_t r = 1; r < rows.size(); ++r)
-        for (int i = 0; i < 4; ++i) {
+        for (int i = 0; i < n_task; ++i) {
           double s = 0;
-          for (int j = 0; j < 4; ++j) {
+          for (int j = 0; j < n_task; ++j) {
             const std::string col = "mix_" + std::to_string(i) + "_" + std::to_string(j);
             s += std::stod(rows[r][std::find(h.begin(), h.end(), col) - h.begin()]);
           }
-          EXPECT_NEAR(s, 1.0, 1e-12) << m.name << " row " << r << " task " << i;
+          EXPECT_NEAR(s, 1.0, 1e-12) << tag << " " << m.name << " row " << r << " task " << i;
         }
     // The resolved config reads back to the same config.
     TrainConfig back;
     apply_toml_file(back, dir + "/config.toml");
-    EXPECT_EQ(back.to_toml(), small(m.name).to_toml()) << m.name;
+    EXPECT_EQ(back.to_toml(), cfg.to_toml()) << tag << " " << m.name;
   }
+}
+
+TEST(Trainer, EveryMethodCompletesOnThePointTask) {
+  expect_every_method_completes("point", [](const std::string& m) { return small(m); }, 4, 4);
+}
+
+// `qmp train --env reacher` with every method (issue: the reacher works with every method of
+// the QMP issue): the real 6-DoF arm and its 5 tasks, tiny nets and budget.
+TEST(Trainer, EveryMethodCompletesOnTheReacher) {
+  auto reacher = [](const std::string& method) {
+    return resolve_config("reacher", method, "",
+                          {"env.n_per_task=2", "sac.hidden=[16, 16]", "sac.batch_size=16", "train.env_steps=2000",
+                           "train.min_buffer=40", "train.steps_per_update=20", "train.grad_steps=2",
+                           "eval.interval=1000", "eval.episodes=1", "train.checkpoint_every=1",
+                           "dnc.distill_steps=5"});
+  };
+  expect_every_method_completes("reacher", reacher, 5, 2);
 }
 
 TEST(Trainer, SameSeedSameProgressOnOneAndTwoThreads) {
