@@ -154,13 +154,18 @@ void BehaviourGate::propose(const float* obs) {
 }
 
 void BehaviourGate::score(const float* obs, std::span<const float* const> cand, float* scores) {
+  score_columns(obs, cand, groups_.cols, scores);
+}
+
+void BehaviourGate::score_columns(const float* obs, std::span<const float* const> cand,
+                                  const std::vector<std::vector<int>>& cols, float* scores) {
   if (static_cast<int>(cand.size()) != T_)
     throw std::invalid_argument("BehaviourGate::score: expected " + std::to_string(T_) + " candidate blocks");
   const int threads = static_cast<int>(scratch_.size());
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
   for (int i = 0; i < T_; ++i) {
     Scratch& s = *scratch_[omp_get_thread_num()];
-    const auto& c = groups_.cols[i];
+    const auto& c = cols[i];
     const int n = static_cast<int>(c.size());
     if (n == 0) continue;
     for (int k = 0; k < n; ++k) std::memcpy(s.S.data() + size_t(k) * O_, obs + size_t(c[k]) * O_, sizeof(float) * O_);
@@ -198,7 +203,15 @@ void BehaviourGate::act(const float* obs, bool mixture, float* actions) {
     std::vector<const float*> cand(T_);
     const float* base = cfg_.score_mean ? mean_.data() : prop_.data();
     for (int j = 0; j < T_; ++j) cand[j] = base + j * AN;
-    score(obs, cand, scores_.data());
+    // Only instances choosing this step are scored: with hold H that is about 1/H of them.
+    if (static_cast<int>(fresh.size()) == N_) {
+      score(obs, cand, scores_.data());
+    } else if (!fresh.empty()) {
+      fresh_cols_.resize(T_);
+      for (auto& c : fresh_cols_) c.clear();
+      for (int k : fresh) fresh_cols_[task_[k]].push_back(k);
+      score_columns(obs, cand, fresh_cols_, scores_.data());
+    }
     for (int k : fresh) choice_[k] = qswitch_argmax(scores_.data() + size_t(k) * T_, T_, task_[k]);
   } else {
     choose_random(fresh);

@@ -57,7 +57,8 @@ class BehaviourGate {
   void reset_holds();
 
   std::span<const int> choice() const { return choice_; }
-  // Scores of the last Q-switch step: scores()[k * T + j] = Q_{task(k)}(s_k, a_j).
+  // Scores of the last Q-switch step: scores()[k * T + j] = Q_{task(k)}(s_k, a_j), for the
+  // instances that chose at that step (with qswitch.hold > 1, held instances are not scored).
   std::span<const float> scores() const { return scores_; }
   const GateTimes& times() const { return times_; }
   kernels::RngStream& rng() { return rng_; }
@@ -70,6 +71,9 @@ class BehaviourGate {
 
  private:
   struct Scratch;
+  // score() for the instances cols[i] of each task i only.
+  void score_columns(const float* obs, std::span<const float* const> cand, const std::vector<std::vector<int>>& cols,
+                     float* scores);
   void act_own(const float* obs, float* actions);
   void propose(const float* obs);
   void choose_random(std::span<int> fresh);
@@ -85,6 +89,7 @@ class BehaviourGate {
   std::vector<float> scores_;              // (N x T)
   std::vector<float> uni_;                 // (N) uniform draws
   std::vector<int> choice_, hold_left_;    // (N)
+  std::vector<std::vector<int>> fresh_cols_;  // (T) this step's choosing instances per task
   std::vector<float> own_obs_, own_eps_, own_act_;  // gathered per-task blocks
   std::vector<std::unique_ptr<SacInference>> inf_;  // per thread
   std::vector<std::unique_ptr<Scratch>> scratch_;   // per thread
