@@ -105,8 +105,10 @@ inline S6 force_to_parent(const M3& E, const V3& r, const S6& f) {
   return {add(mul_t(E, f.a), cross(r, fl)), fl};
 }
 
-// Component k of the 6-vector (0..2 angular, 3..5 linear).
-inline L& comp(S6& s, int k) { return k < 3 ? (&s.a.x)[k] : (&s.l.x)[k - 3]; }
+// Component k of a 3-vector, and of the 6-vector (0..2 angular, 3..5 linear). Named members,
+// not (&v.x)[k]: indexing past a member is undefined behaviour even when the layout allows it.
+inline L& comp(V3& v, int k) { return k == 0 ? v.x : k == 1 ? v.y : v.z; }
+inline L& comp(S6& s, int k) { return k < 3 ? comp(s.a, k) : comp(s.l, k - 3); }
 // Column k of I (= I S for S = e_k).
 inline S6 column(const I6& I, int k) {
   S6 c;
