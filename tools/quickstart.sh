@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Set up (install what is missing), build the release preset, and run the default experiment:
-# QMP against Separated on the 10-task maze (paper's Table 1 settings), 2 seeds each, 60k env
-# steps per run (measured: 62 s in all on 2 idle cores, build excluded; far too short for the
-# methods to separate: see docs/RESULTS.md), then the table of final success and the plots.
+# QMP against Separated on the 10-task maze (paper's Table 1 settings), 2 seeds each (one per
+# core), 180k env steps per run, the budget of docs/RESULTS.md's maze table, then the table of
+# final success and the plots. About 10 minutes on 2 idle cores, build included (README).
 # (The scripted expert and the kernel benchmarks: `qmp eval --env maze --policy expert` and
 # build/release/bench/qmp_bench_kernels.)
 set -euo pipefail
@@ -13,8 +13,8 @@ cmake --build --preset release -j"$(nproc)"
 out=runs/quickstart
 rm -rf "$out"
 for method in qmp separated; do
-  build/release/qmp train --env maze --method "$method" --seeds 0-1 --env-steps 60000 \
-    --set eval.interval=15000 --out "$out/$method"
+  build/release/qmp train --env maze --method "$method" --seeds 0-1 --env-steps 180000 \
+    --set eval.interval=30000 --out "$out/$method"
 done
 echo
 build/release/qmp report "$out"
