@@ -57,6 +57,8 @@ class BehaviourGate {
   void reset_holds();
 
   std::span<const int> choice() const { return choice_; }
+  // The last step's sampled proposals: proposals()[(j * N + k) * A + a] = a_j for instance k.
+  std::span<const float> proposals() const { return prop_; }
   // Scores of the last Q-switch step: scores()[k * T + j] = Q_{task(k)}(s_k, a_j), for the
   // instances that chose at that step (with qswitch.hold > 1, held instances are not scored).
   std::span<const float> scores() const { return scores_; }

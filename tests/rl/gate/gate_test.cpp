@@ -211,5 +211,38 @@ TEST(RandomGates, HoldKeepsTheChoiceForHSteps) {
   EXPECT_GT(changed, 0);
 }
 
+// With a hold, only the instances choosing this step are scored: their scores and choices are
+// still those of the full reference, and the held instances keep their choice.
+TEST(QSwitchGate, HoldScoresOnlyTheChoosingInstancesAndTheyMatchTheReference) {
+  const int T = 4, N = 40, H = 3, A = 3;
+  Sac sac(small_config(T));
+  const auto tasks = sim::round_robin_tasks(N, T);
+  GateConfig gc;
+  gc.kind = GateKind::kQSwitch;
+  gc.hold = H;
+  BehaviourGate gate(sac, tasks, gc, 3);
+  const auto obs = random_block(size_t(5) * N, 3);
+  std::vector<float> act(size_t(A) * N);
+  gate.act(obs.data(), true, act.data());  // every instance chooses; holds run to step H
+  const std::vector<int> held(gate.choice().begin(), gate.choice().end());
+  std::vector<uint8_t> done(N, 0);
+  for (int k = 0; k < N; k += 2) done[k] = 1;  // even instances end their episode
+  gate.end_episodes(done);
+  gate.act(obs.data(), true, act.data());  // so only they choose afresh
+  std::vector<const float*> cand;
+  for (int j = 0; j < T; ++j) cand.push_back(gate.proposals().data() + size_t(j) * N * A);
+  std::vector<float> ref(size_t(N) * T);
+  qswitch_scores_ref(sac, tasks, obs.data(), cand, gc.score_min, ref.data());
+  for (int k = 0; k < N; ++k) {
+    if (k % 2 == 1) {
+      EXPECT_EQ(gate.choice()[k], held[k]) << "held instance " << k << " changed its choice";
+      continue;
+    }
+    for (int j = 0; j < T; ++j)
+      EXPECT_NEAR(gate.scores()[size_t(k) * T + j], ref[size_t(k) * T + j], 1e-5) << "instance " << k << " policy " << j;
+    EXPECT_EQ(gate.choice()[k], qswitch_argmax(ref.data() + size_t(k) * T, T, tasks[k])) << "instance " << k;
+  }
+}
+
 }  // namespace
 }  // namespace qmp::rl
