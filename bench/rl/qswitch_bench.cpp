@@ -26,7 +26,7 @@ struct Case {
   int n_task;
 };
 
-void BM_QSwitchStep(benchmark::State& state, Case cs, int N, int threads, bool score_min) {
+void BM_QSwitchStep(benchmark::State& state, Case cs, int N, int threads, bool score_min, int hold) {
   qmp::bench::ThreadScope scope(threads);
   qmp::sim::EnvOptions opt;
   if (std::string(cs.env) == "point") opt["tasks"] = std::to_string(cs.n_task);
@@ -43,6 +43,7 @@ void BM_QSwitchStep(benchmark::State& state, Case cs, int N, int threads, bool s
   qmp::rl::GateConfig gc;
   gc.kind = qmp::rl::GateKind::kQSwitch;
   gc.score_min = score_min;
+  gc.hold = hold;
   qmp::rl::BehaviourGate gate(sac, env->task_ids(), gc, 2);
   qmp::rl::BehaviourGate own(sac, env->task_ids(), qmp::rl::GateConfig{}, 2);
   std::vector<float> obs(size_t(c.obs_dim) * N), act(size_t(c.act_dim) * N);
@@ -81,9 +82,16 @@ const bool registered = [] {
                                         "/N:" + std::to_string(N) + "/threads:" + std::to_string(th) +
                                         (mn ? "/min" : "/q1"))
                                            .c_str(),
-                                       BM_QSwitchStep, cs, N, th, mn)
+                                       BM_QSwitchStep, cs, N, th, mn, 1)
               ->UseRealTime()
               ->Unit(benchmark::kMillisecond);
+  // qswitch.hold = 4: only the instances whose hold ran out are scored (here all of them
+  // every 4th step, since no episode ends in the loop).
+  for (int N : {1024, 4096})
+    benchmark::RegisterBenchmark(("qswitch_step/maze/T:10/N:" + std::to_string(N) + "/threads:2/min/hold:4").c_str(),
+                                 BM_QSwitchStep, Case{"maze", 10}, N, 2, true, 4)
+        ->UseRealTime()
+        ->Unit(benchmark::kMillisecond);
   return true;
 }();
 
