@@ -10,7 +10,6 @@
 #include "kernels/linear.hpp"
 #include "kernels/simd_math.hpp"
 
-
 namespace qmp::kernels {
 
 void sgemm_ref(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
@@ -185,10 +184,6 @@ enum class BRead {
   kRowMajor,   // b[k * ldb + j]: 12 contiguous floats per k (B is a transposed matrix)
 };
 
-// C[0:rows, 0:cols] = acc + beta C over one 32 x 12 tile of depth kc. A comes from a packed
-// panel. Reading full tiles of B in place saves packing (a transpose of all of B) per product.
-// A is read from a packed panel (lda = kMR) or, when it is column-major with a full 32-row
-// panel, in place (lda = its leading dimension).
 // The tile's epilogue: bias (the tile's rows, or null) and f (kIdentity until the last block
 // of depth).
 struct TileEpilogue {
@@ -196,6 +191,10 @@ struct TileEpilogue {
   Activation f;
 };
 
+// C[0:rows, 0:cols] = f(acc + beta C + bias) over one 32 x 12 tile of depth kc. A comes from a packed
+// panel. Reading full tiles of B in place saves packing (a transpose of all of B) per product.
+// A is read from a packed panel (lda = kMR) or, when it is column-major with a full 32-row
+// panel, in place (lda = its leading dimension).
 // kNC columns are computed (12, or 8 / 4 for a ragged last tile, which would otherwise spend
 // up to two thirds of its FMAs on padding: N = 256 is 21 whole tiles and 4 columns).
 template <BRead kRead, int kNC = kNR>
