@@ -180,16 +180,33 @@ TEST(RandomGates, DomainChoosesWithItsWeights) {
   for (int k = 0; k < T * T; ++k) EXPECT_NEAR(f[k], expect[k], 0.03) << "entry " << k;
 }
 
+// A gate of one kind holding its choices for H steps, over N instances of T tasks (round
+// robin) on random states, with its action buffer.
+struct HeldGate {
+  HeldGate(GateKind kind, int T, int N, int H, uint64_t seed, uint64_t obs_stream)
+      : sac(small_config(T)),
+        tasks(sim::round_robin_tasks(N, T)),
+        gate(sac, tasks, config(kind, H), seed),
+        obs(random_block(size_t(5) * N, obs_stream)),
+        act(size_t(3) * N) {}
+  static GateConfig config(GateKind kind, int H) {
+    GateConfig gc;
+    gc.kind = kind;
+    gc.hold = H;
+    return gc;
+  }
+  Sac sac;
+  std::vector<int> tasks;
+  BehaviourGate gate;
+  std::vector<float> obs, act;
+};
+
 TEST(RandomGates, HoldKeepsTheChoiceForHSteps) {
   const int T = 4, N = 64, H = 3;
-  Sac sac(small_config(T));
-  const auto tasks = sim::round_robin_tasks(N, T);
-  GateConfig gc;
-  gc.kind = GateKind::kUniform;
-  gc.hold = H;
-  BehaviourGate gate(sac, tasks, gc, 4);
-  const auto obs = random_block(size_t(5) * N, 2);
-  std::vector<float> act(size_t(3) * N);
+  HeldGate g(GateKind::kUniform, T, N, H, 4, 2);
+  BehaviourGate& gate = g.gate;
+  const auto& obs = g.obs;
+  auto& act = g.act;
   std::vector<int> first;
   int changed_inside = 0, changed_at_boundary = 0;
   for (int s = 0; s < 10; ++s) {  // step 9 chooses afresh, so a hold is running at the end
@@ -215,14 +232,11 @@ TEST(RandomGates, HoldKeepsTheChoiceForHSteps) {
 // still those of the full reference, and the held instances keep their choice.
 TEST(QSwitchGate, HoldScoresOnlyTheChoosingInstancesAndTheyMatchTheReference) {
   const int T = 4, N = 40, H = 3, A = 3;
-  Sac sac(small_config(T));
-  const auto tasks = sim::round_robin_tasks(N, T);
-  GateConfig gc;
-  gc.kind = GateKind::kQSwitch;
-  gc.hold = H;
-  BehaviourGate gate(sac, tasks, gc, 3);
-  const auto obs = random_block(size_t(5) * N, 3);
-  std::vector<float> act(size_t(A) * N);
+  HeldGate g(GateKind::kQSwitch, T, N, H, 3, 3);
+  BehaviourGate& gate = g.gate;
+  const auto& obs = g.obs;
+  const auto& tasks = g.tasks;
+  auto& act = g.act;
   gate.act(obs.data(), true, act.data());  // every instance chooses; holds run to step H
   const std::vector<int> held(gate.choice().begin(), gate.choice().end());
   std::vector<uint8_t> done(N, 0);
@@ -232,7 +246,7 @@ TEST(QSwitchGate, HoldScoresOnlyTheChoosingInstancesAndTheyMatchTheReference) {
   std::vector<const float*> cand;
   for (int j = 0; j < T; ++j) cand.push_back(gate.proposals().data() + size_t(j) * N * A);
   std::vector<float> ref(size_t(N) * T);
-  qswitch_scores_ref(sac, tasks, obs.data(), cand, gc.score_min, ref.data());
+  qswitch_scores_ref(g.sac, tasks, obs.data(), cand, gate.config().score_min, ref.data());
   for (int k = 0; k < N; ++k) {
     if (k % 2 == 1) {
       EXPECT_EQ(gate.choice()[k], held[k]) << "held instance " << k << " changed its choice";
