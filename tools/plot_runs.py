@@ -84,6 +84,23 @@ def aligned(runs, column):
     return steps, vals
 
 
+def label_success_axes(ax, ylabel, title, legend_size, ncol=1):
+    """Axes of a success-rate curve plot: env steps against a rate in [0, 1]."""
+    ax.set_xlabel("env steps (all tasks)")
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(title)
+    ax.legend(fontsize=legend_size, ncol=ncol)
+    ax.grid(alpha=0.3)
+
+
+def save(fig, path, written):
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    written.append(path)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+")
@@ -107,17 +124,8 @@ def main():
             hi = [min(1.0, s[0] + s[1]) for s in stats]
             (line,) = ax.plot(steps, m, label=f"{method} ({len(rs)} seeds)")
             ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
-        ax.set_xlabel("env steps (all tasks)")
-        ax.set_ylabel("success rate (mean over tasks)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_title(f"{env}: mean and 95% interval over seeds")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        path = os.path.join(out, f"curves_{env}.png")
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        label_success_axes(ax, "success rate (mean over tasks)", f"{env}: mean and 95% interval over seeds", 8)
+        save(fig, os.path.join(out, f"curves_{env}.png"), written)
     for (env, method), rs in sorted(groups.items()):
         header = rs[0]["rows"][0].keys()
         tasks = sorted(int(k[len("success_task"):]) for k in header if k.startswith("success_task"))
@@ -125,17 +133,8 @@ def main():
         for t in tasks:
             steps, vals = aligned(rs, f"success_task{t}")
             ax.plot(steps, [sum(v) / len(v) for v in vals], label=f"task {t}")
-        ax.set_xlabel("env steps (all tasks)")
-        ax.set_ylabel("success rate")
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_title(f"{env} / {method}: per task, mean over {len(rs)} seeds")
-        ax.legend(fontsize=7, ncol=2)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        path = os.path.join(out, f"tasks_{env}_{method}.png")
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        label_success_axes(ax, "success rate", f"{env} / {method}: per task, mean over {len(rs)} seeds", 7, ncol=2)
+        save(fig, os.path.join(out, f"tasks_{env}_{method}.png"), written)
         if "mix_0_0" in header:
             T = len(tasks)
             mat = [[0.0] * T for _ in range(T)]
@@ -159,11 +158,7 @@ def main():
             ax.set_yticks(range(T))
             ax.set_title(f"{env} / {method}: share of task i's data from pi_j", fontsize=9)
             fig.colorbar(im, ax=ax, fraction=0.046)
-            fig.tight_layout()
-            path = os.path.join(out, f"mixture_{env}_{method}.png")
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-            written.append(path)
+            save(fig, os.path.join(out, f"mixture_{env}_{method}.png"), written)
     for p in written:
         print(p)
 
