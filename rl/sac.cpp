@@ -142,8 +142,11 @@ SacUnit<T>::SacUnit(const SacConfig& cfg, int unit_index) : index(unit_index), n
 }
 
 template <class T>
-SacWorkspace<T>::SacWorkspace(const SacUnit<T>& u)
-    : actor(u.actor, u.s.N()), q1(u.q1, u.s.N()), q2(u.q2, u.s.N()) {}
+SacWorkspace<T>::SacWorkspace(const HeadedNet& actor_net, const HeadedNet& critic_net, ptrdiff_t max_cols)
+    : actor(actor_net, max_cols), q1(critic_net, max_cols), q2(critic_net, max_cols) {}
+
+template <class T>
+SacWorkspace<T>::SacWorkspace(const SacUnit<T>& u) : SacWorkspace(u.actor, u.q1, u.s.N()) {}
 
 template <class T>
 uint64_t SacUnit<T>::hash() const {
@@ -349,9 +352,7 @@ SacInference::SacInference(const SacConfig& c, int max_cols_)
   sa.assign(ld_sa * max_cols, 0.0f);
   head.assign(2 * c.act_dim * max_cols, 0.0f);
   logp.assign(max_cols, 0.0f);
-  ws_actor = HeadedWorkspace<float>(pi, max_cols);
-  ws_q1 = HeadedWorkspace<float>(q, max_cols);
-  ws_q2 = HeadedWorkspace<float>(q, max_cols);
+  ws = SacWorkspace<float>(pi, q, max_cols);
 }
 
 std::span<const ptrdiff_t> Sac::inference_seg(int task, int n, SacInference& inf) const {
@@ -370,10 +371,10 @@ std::span<const ptrdiff_t> Sac::inference_seg(int task, int n, SacInference& inf
 void Sac::actor_head(int task, const float* obs, ptrdiff_t ld_obs, int n, float* head, SacInference& inf) const {
   const auto seg = inference_seg(task, n, inf);
   const SacUnit<float>& u = unit(unit_of_task(task));
-  headed_forward(u.actor, u.actor_block.params(), inf.ws_actor, obs, ld_obs, seg);
+  headed_forward(u.actor, u.actor_block.params(), inf.ws.actor, obs, ld_obs, seg);
   const int A2 = 2 * cfg_.act_dim;
   for (int j = 0; j < n; ++j)
-    std::memcpy(head + ptrdiff_t(j) * A2, inf.ws_actor.y.data() + j * inf.ws_actor.ld_y, sizeof(float) * A2);
+    std::memcpy(head + ptrdiff_t(j) * A2, inf.ws.actor.y.data() + j * inf.ws.actor.ld_y, sizeof(float) * A2);
 }
 
 void Sac::act(int task, const float* obs, ptrdiff_t ld_obs, int n, const float* eps, float* action, ptrdiff_t ld_act,
@@ -398,12 +399,12 @@ void Sac::q_values(int task, const float* obs, ptrdiff_t ld_obs, const float* ac
     std::memcpy(inf.sa.data() + j * inf.ld_sa + O, action + j * ld_act, sizeof(float) * A);
   }
   if (q1) {
-    headed_forward(u.q1, u.critic_block.params(), inf.ws_q1, inf.sa.data(), inf.ld_sa, seg);
-    for (int j = 0; j < n; ++j) q1[j] = inf.ws_q1.y[j * inf.ws_q1.ld_y];
+    headed_forward(u.q1, u.critic_block.params(), inf.ws.q1, inf.sa.data(), inf.ld_sa, seg);
+    for (int j = 0; j < n; ++j) q1[j] = inf.ws.q1.y[j * inf.ws.q1.ld_y];
   }
   if (q2) {
-    headed_forward(u.q2, u.critic_block.params(), inf.ws_q2, inf.sa.data(), inf.ld_sa, seg);
-    for (int j = 0; j < n; ++j) q2[j] = inf.ws_q2.y[j * inf.ws_q2.ld_y];
+    headed_forward(u.q2, u.critic_block.params(), inf.ws.q2, inf.sa.data(), inf.ld_sa, seg);
+    for (int j = 0; j < n; ++j) q2[j] = inf.ws.q2.y[j * inf.ws.q2.ld_y];
   }
 }
 

@@ -122,7 +122,8 @@ struct SacUnit;
 template <class T>
 struct SacWorkspace {
   SacWorkspace() = default;
-  explicit SacWorkspace(const SacUnit<T>& u);
+  SacWorkspace(const HeadedNet& actor_net, const HeadedNet& critic_net, ptrdiff_t max_cols);
+  explicit SacWorkspace(const SacUnit<T>& u);  // for u's batch
   HeadedWorkspace<T> actor, q1, q2;
   void set_gemm_threads(int n) {
     actor.set_gemm_threads(n);
@@ -192,7 +193,7 @@ struct SacInference {
   std::vector<ptrdiff_t> seg;
   std::vector<float> sa, head, logp;
   ptrdiff_t ld_sa;
-  HeadedWorkspace<float> ws_actor, ws_q1, ws_q2;
+  SacWorkspace<float> ws;
 };
 
 // T tasks' SAC learners and their parallel update.
