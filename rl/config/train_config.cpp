@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -80,12 +81,22 @@ std::string fmt_num(double v) {
   throw std::invalid_argument(source + ": " + key + ": " + what);
 }
 
-// A TOML basic string.
+// A TOML basic string: quote and backslash escaped, and control characters (which a basic
+// string may not hold raw, tab aside) as \u00XX, so any value reads back as itself.
 std::string quoted(const std::string& v) {
   std::string s = "\"";
   for (char ch : v) {
-    if (ch == '"' || ch == '\\') s += '\\';
-    s += ch;
+    const auto u = static_cast<unsigned char>(ch);
+    if (ch == '"' || ch == '\\') {
+      s += '\\';
+      s += ch;
+    } else if ((u < 0x20 && ch != '\t') || u == 0x7f) {
+      char esc[8];
+      std::snprintf(esc, sizeof esc, "\\u%04X", unsigned(u));
+      s += esc;
+    } else {
+      s += ch;
+    }
   }
   return s + "\"";
 }

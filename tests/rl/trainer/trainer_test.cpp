@@ -163,6 +163,17 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
   }
 }
 
+// config.toml must read back as the config, whatever characters an env option holds.
+TEST(TrainConfig, TomlRoundTripKeepsEveryCharacterOfAStringOption) {
+  TrainConfig c = resolve_config("point", "qmp", "", {});
+  const std::string odd = "a \"quoted\" \\ back\tslash\nnew line\x01\x7f end";
+  c.env.options["note"] = odd;
+  TrainConfig back;
+  apply_toml(back, c.to_toml(), "round trip");
+  EXPECT_EQ(back.env.options.at("note"), odd);
+  EXPECT_EQ(back.to_toml(), c.to_toml());
+}
+
 TEST(TrainConfig, ErrorsNameTheKeyAndTheExpectation) {
   auto message = [](const std::vector<std::string>& sets) {
     try {
