@@ -1,6 +1,7 @@
 #include "rl/eval.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -42,61 +43,61 @@ void TaskActor::act(const float* obs, const float* eps, float* actions) {
   }
 }
 
-EvalResult evaluate(sim::BatchEnv& env, int episodes_per_task, const BatchActFn& act) {
-  if (episodes_per_task < 1)
-    throw std::invalid_argument("evaluate: episodes_per_task must be >= 1, got " + std::to_string(episodes_per_task));
+EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
   const int T = env.n_task(), n = env.n_env();
   const TaskColumns groups(env.task_ids(), T);
   for (int t = 0; t < T; ++t)
     if (groups.cols[t].empty()) throw std::invalid_argument("evaluate: the env has no instance of task " + std::to_string(t));
+  std::vector<double> ret(n, 0.0), ret_sq(T, 0.0);
+  std::vector<uint8_t> succ(n, 0), counted(n, 0);
+  std::vector<float> actions(static_cast<size_t>(env.act_dim()) * n);
   std::vector<TaskEval> res(T);
-  std::vector<double> ret(n, 0.0);
-  std::vector<uint8_t> succ(n, 0);
-  std::vector<int> len(n, 0);  // the env's own counter is already reset when we see `done`
-  std::vector<float> obs(static_cast<size_t>(env.obs_dim()) * n), actions(static_cast<size_t>(env.act_dim()) * n);
   env.reset_all();
-  int remaining = T;
-  // Each round of max_episode_steps ends at least one episode per instance.
-  const int64_t max_steps = int64_t(env.spec().max_episode_steps) * (episodes_per_task + 1);
-  for (int64_t k = 0; k < max_steps && remaining > 0; ++k) {
-    std::memcpy(obs.data(), env.obs(), sizeof(float) * obs.size());
-    act(obs.data(), actions.data());
+  int open = n;
+  // Every first episode has ended (at the latest by truncation) after max_episode_steps steps.
+  for (int k = 0; k < env.spec().max_episode_steps && open > 0; ++k) {
+    policy.act(env, actions.data());
     env.step(actions.data());
+    policy.observe_step(env);
     for (int i = 0; i < n; ++i) {
+      if (counted[i]) continue;  // its first episode is over; later ones do not count
       ret[i] += env.reward()[i];
       succ[i] |= env.success()[i];
-      ++len[i];
-      const bool done = env.terminated()[i] || env.truncated()[i] || env.invalid()[i];
-      if (!done) continue;
-      TaskEval& e = res[env.task_ids()[i]];
-      if (e.episodes < episodes_per_task) {
-        e.success_rate += succ[i];
-        e.mean_return += ret[i];
-        e.mean_length += len[i];
-        ++e.episodes;
-        if (e.episodes == episodes_per_task) --remaining;
-      }
-      ret[i] = 0;
-      succ[i] = 0;
-      len[i] = 0;
+      const bool blowup = env.invalid()[i] != 0;
+      if (!(env.terminated()[i] || env.truncated()[i] || blowup)) continue;
+      counted[i] = 1;
+      --open;
+      const int t = env.task_ids()[i];
+      TaskEval& e = res[t];
+      ++e.episodes;
+      e.successes += succ[i] && !blowup;
+      e.blowups += blowup;
+      e.mean_return += ret[i];
+      ret_sq[t] += ret[i] * ret[i];
+      e.mean_length += k + 1;
     }
   }
+  if (open > 0)
+    throw std::logic_error("evaluate: " + std::to_string(open) + " episodes of env '" + env.spec().name +
+                           "' did not end within max_episode_steps = " + std::to_string(env.spec().max_episode_steps));
   EvalResult out;
-  out.tasks = res;
-  for (TaskEval& e : out.tasks) {
-    if (e.episodes > 0) {
-      e.success_rate /= e.episodes;
-      e.mean_return /= e.episodes;
-      e.mean_length /= e.episodes;
-    }
+  out.tasks = std::move(res);
+  for (int t = 0; t < T; ++t) {
+    TaskEval& e = out.tasks[t];
+    const double m = e.episodes;
+    e.success_rate = e.successes / m;
+    e.mean_return /= m;
+    e.return_std = std::sqrt(std::max(0.0, ret_sq[t] / m - e.mean_return * e.mean_return));
+    e.mean_length /= m;
     out.mean_success += e.success_rate / T;
+    out.blowups += e.blowups;
   }
   return out;
 }
 
-EvalResult evaluate(sim::BatchEnv& env, int episodes_per_task, const Sac& sac) {
-  TaskActor actor(sac, env.task_ids());
-  return evaluate(env, episodes_per_task, [&](const float* obs, float* actions) { actor.act(obs, nullptr, actions); });
+EvalResult evaluate(sim::BatchEnv& env, const Sac& sac) {
+  DeterministicSacPolicy policy(sac, env.task_ids());
+  return evaluate(env, policy);
 }
 
 OwnPolicyCollector::OwnPolicyCollector(sim::BatchEnv& env, const Sac& sac, uint64_t seed)

@@ -1,7 +1,6 @@
 // Collection with each task's own policy, and evaluation of the deterministic policies.
 #pragma once
 
-#include <functional>
 #include <span>
 #include <vector>
 
@@ -9,6 +8,7 @@
 #include "rl/replay.hpp"
 #include "rl/sac.hpp"
 #include "sim/batch.hpp"
+#include "sim/registry.hpp"
 
 namespace qmp::rl {
 
@@ -35,22 +35,39 @@ class TaskActor {
 
 struct TaskEval {
   int episodes = 0;
-  double success_rate = 0;  // an episode succeeds if any of its steps reports success
+  int successes = 0;
+  int blowups = 0;          // episodes ended by a numerical blow-up (counted as failures)
+  double success_rate = 0;  // successes / episodes
   double mean_return = 0;
+  double return_std = 0;
   double mean_length = 0;
 };
 struct EvalResult {
   std::vector<TaskEval> tasks;  // (n_task)
   double mean_success = 0;      // average over tasks
+  int blowups = 0;
 };
 
-// Runs episodes_per_task episodes per task (METHODS.md: 10) with the policy given as
-// act(obs (obs_dim x n_env), actions (act_dim x n_env)). Resets the env first; an instance's
-// episodes count in the order they end, until its task has enough.
-using BatchActFn = std::function<void(const float* obs, float* actions)>;
-EvalResult evaluate(sim::BatchEnv& env, int episodes_per_task, const BatchActFn& act);
+// The one evaluator, for the trainer and `qmp eval`. Resets the env, then every instance runs
+// exactly one episode, from the reset to its first end (terminated, truncated or blow-up);
+// episodes begun by an auto-reset are not counted. So task t gets one episode per instance of
+// task t, and which episodes count does not depend on how long they take. (Counting episodes
+// in the order they end would let a fast-succeeding instance fill its task's quota before the
+// slow failures finish.) An episode succeeds if any of its steps reports success, Meta-World's
+// rule; a blow-up is a failure. Runs at most max_episode_steps batched steps.
+EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy);
 // The SAC policies pi_i, deterministic (tanh of the mean).
-EvalResult evaluate(sim::BatchEnv& env, int episodes_per_task, const Sac& sac);
+EvalResult evaluate(sim::BatchEnv& env, const Sac& sac);
+
+// The deterministic SAC policies as a batch policy: instance i acts with pi_{task(i)}.
+class DeterministicSacPolicy final : public sim::BatchPolicy {
+ public:
+  DeterministicSacPolicy(const Sac& sac, std::span<const int> task_of_instance) : actor_(sac, task_of_instance) {}
+  void act(const sim::BatchEnv& env, float* actions) override { actor_.act(env.obs(), nullptr, actions); }
+
+ private:
+  TaskActor actor_;
+};
 
 // Collects env steps with each task's own stochastic policy (or uniform random actions while
 // `random`), storing every valid transition in its task's buffer. Time-outs are stored with

@@ -261,7 +261,7 @@ class Trainer {
     const int E = cfg_.eval.episodes;
     auto env = family_.make(T_ * E, mix64(cfg_.train.seed ^ 0x5eed5eedull) + uint64_t(n_evals_), cfg_.env.options);
     env->set_threads(threads_);
-    const EvalResult ev = evaluate(*env, E, *sac_);
+    const EvalResult ev = evaluate(*env, *sac_);  // one episode per instance: E per task
     times_.eval += clock.lap();
     ++n_evals_;
     next_eval_ += cfg_.eval.interval;

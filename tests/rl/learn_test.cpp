@@ -1,10 +1,10 @@
 // SAC solves the built-in point task within a fixed budget; a random policy does not.
 //
 // Budget: 4 tasks (separate networks, 2 x 64 tanh, batch 128, lr 1e-3), 16 env instances
-// (4 per task), 300 random warm-up steps then 1500 steps with one gradient step per env step:
-// 7200 transitions and 1500 updates per task, on one thread (ctest runs two suites at once;
+// (4 per task), 300 random warm-up steps then 2500 steps with one gradient step per env step:
+// 11200 transitions and 2500 updates per task, on one thread (ctest runs two suites at once;
 // thread-count invariance is tested in sac_test.cpp).
-// Thresholds, over 10 deterministic episodes per task: SAC mean success >= 0.9; the uniform
+// Thresholds, over 10 deterministic episodes per task (one per eval instance): SAC mean success >= 0.9; the uniform
 // random policy <= 0.2.
 #include <gtest/gtest.h>
 
@@ -20,17 +20,18 @@
 namespace qmp::rl {
 namespace {
 
-// One budget for every build: about 4 s in Release on one thread, well under 2 minutes under
-// ASan + UBSan. (Seeds 1-4 and 7 all reach 1.00 at this budget; 0.9 leaves room for a kernel
-// change that alters rounding.)
-constexpr int kTrainSteps = 1500;
+// One budget for every build: about 2.5 s in Release on one thread, well under 2 minutes under
+// ASan + UBSan. With the one-episode-per-instance evaluator, seeds 1-4 and 7 all reach 1.00 at
+// 2500 steps (at 1500, seed 7 reaches 0.88: its task 3 succeeds from half the starts, which the
+// old order-of-ending evaluator hid); 0.9 leaves room for a kernel change that alters rounding.
+constexpr int kTrainSteps = 2500;
 
 TEST(SacLearns, SolvesPointReachingWhereRandomDoesNot) {
   const auto t0 = std::chrono::steady_clock::now();
   sim::PointModel model;  // 4 tasks, goals at radius 0.8, reach radius 0.1, 50 steps
   const int n_env = 16;
   sim::PointEnv env(model, sim::round_robin_tasks(n_env, model.n_task), 1);
-  sim::PointEnv eval_env(model, sim::round_robin_tasks(4 * model.n_task, model.n_task), 2);
+  sim::PointEnv eval_env(model, sim::round_robin_tasks(10 * model.n_task, model.n_task), 2);  // 10 episodes per task
 
   SacConfig c;
   c.obs_dim = 2;
@@ -44,7 +45,7 @@ TEST(SacLearns, SolvesPointReachingWhereRandomDoesNot) {
   Sac sac(c);
 
   auto random = sim::make_random_policy(3);
-  const EvalResult floor = evaluate(eval_env, 10, [&](const float*, float* a) { random->act(eval_env, a); });
+  const EvalResult floor = evaluate(eval_env, *random);
 
   std::vector<ReplayBuffer> replay;
   for (int t = 0; t < c.n_task; ++t) replay.emplace_back(2, 2, 100000);
@@ -55,7 +56,7 @@ TEST(SacLearns, SolvesPointReachingWhereRandomDoesNot) {
     collector.step(replay, false);
     sac.update(replay);
   }
-  const EvalResult res = evaluate(eval_env, 10, sac);
+  const EvalResult res = evaluate(eval_env, sac);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (int t = 0; t < c.n_task; ++t)
     std::printf("task %d: SAC success %.2f return %.2f length %.1f | random success %.2f return %.2f\n", t,
@@ -69,9 +70,9 @@ TEST(SacLearns, SolvesPointReachingWhereRandomDoesNot) {
 
 TEST(SacEval, ExpertSolvesAndEpisodeStatsAreConsistent) {
   sim::PointModel model;
-  sim::PointEnv env(model, sim::round_robin_tasks(8, model.n_task), 2);
+  sim::PointEnv env(model, sim::round_robin_tasks(10 * model.n_task, model.n_task), 2);
   auto expert = sim::find_env_family("point").make_expert(env);
-  const EvalResult r = evaluate(env, 10, [&](const float*, float* a) { expert->act(env, a); });
+  const EvalResult r = evaluate(env, *expert);
   EXPECT_DOUBLE_EQ(r.mean_success, 1.0);
   for (const TaskEval& e : r.tasks) {
     EXPECT_EQ(e.episodes, 10);

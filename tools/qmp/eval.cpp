@@ -2,9 +2,9 @@
 // per task and reports success rate, return and length per task and in total. Works for every
 // registered env family (sim::find_env_family).
 //
-// Each of the K x n_task instances runs exactly one episode (tasks round-robin, so K per task);
-// later auto-reset episodes are ignored. Episode success = the success flag on the episode's
-// final step (a terminal success); a numerical blow-up counts as a failure and is reported.
+// The episodes go through rl::evaluate, the trainer's evaluator: K x n_task instances (tasks
+// round-robin, so K per task), each running exactly one episode; an episode succeeds if any
+// of its steps reports success; a numerical blow-up counts as a failure and is reported.
 #include <nlohmann/json.hpp>
 
 #include <cerrno>
@@ -19,6 +19,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "rl/eval.hpp"
 #include "sim/registry.hpp"
 #include "tools/qmp/commands.hpp"
 
@@ -34,11 +35,6 @@ struct EvalOptions {
   uint64_t seed = 1;
   std::string json;
   int threads = 0;
-};
-
-struct TaskStats {
-  int episodes = 0, successes = 0, blowups = 0;
-  double return_sum = 0.0, return_sq = 0.0, length_sum = 0.0;
 };
 
 sim::EnvOptions parse_sets(const std::vector<std::string>& sets) {
@@ -75,15 +71,30 @@ void write_atomically(const std::string& path, const std::string& text) {
   }
 }
 
-nlohmann::json stats_json(const TaskStats& s) {
-  const double n = std::max(s.episodes, 1);
-  const double mean = s.return_sum / n;
-  return {{"episodes", s.episodes},
-          {"success_rate", s.successes / n},
-          {"return_mean", mean},
-          {"return_std", std::sqrt(std::max(0.0, s.return_sq / n - mean * mean))},
-          {"length_mean", s.length_sum / n},
-          {"blowups", s.blowups}};
+nlohmann::json stats_json(const rl::TaskEval& e) {
+  return {{"episodes", e.episodes},     {"successes", e.successes},     {"success_rate", e.success_rate},
+          {"return_mean", e.mean_return}, {"return_std", e.return_std}, {"length_mean", e.mean_length},
+          {"blowups", e.blowups}};
+}
+
+// All tasks' episodes pooled into one row.
+rl::TaskEval pooled(const std::vector<rl::TaskEval>& tasks) {
+  rl::TaskEval p;
+  double ret = 0, ret_sq = 0, len = 0;
+  for (const rl::TaskEval& e : tasks) {
+    p.episodes += e.episodes;
+    p.successes += e.successes;
+    p.blowups += e.blowups;
+    ret += e.mean_return * e.episodes;
+    ret_sq += (e.return_std * e.return_std + e.mean_return * e.mean_return) * e.episodes;
+    len += e.mean_length * e.episodes;
+  }
+  const double n = std::max(p.episodes, 1);
+  p.success_rate = p.successes / n;
+  p.mean_return = ret / n;
+  p.return_std = std::sqrt(std::max(0.0, ret_sq / n - p.mean_return * p.mean_return));
+  p.mean_length = len / n;
+  return p;
 }
 
 void run_eval(const EvalOptions& o) {
@@ -97,57 +108,22 @@ void run_eval(const EvalOptions& o) {
   const int n_env = static_cast<int>(n_env64);
   std::unique_ptr<sim::BatchEnv> env = family.make(n_env, o.seed, env_options);
   env->set_threads(o.threads);
-  env->reset_all();
   std::unique_ptr<sim::BatchPolicy> policy =
       o.policy == "expert" ? family.make_expert(*env)
                            : sim::make_random_policy(o.seed ^ 0xE7A1u);  // its own key, apart from the env's
 
   const auto t0 = std::chrono::steady_clock::now();
-  std::vector<float> actions(static_cast<size_t>(env->act_dim()) * n_env);
-  std::vector<double> ret(n_env, 0.0);
-  std::vector<uint8_t> done(n_env, 0);
-  std::vector<TaskStats> stats(n_task);
-  int open = n_env;
-  const int max_steps = env->spec().max_episode_steps;
-  for (int t = 0; t < max_steps && open > 0; ++t) {
-    policy->act(*env, actions.data());
-    env->step(actions.data());
-    policy->observe_step(*env);
-    for (int i = 0; i < n_env; ++i) {
-      if (done[i]) continue;
-      ret[i] += env->reward()[i];
-      if (env->terminated()[i] || env->truncated()[i] || env->invalid()[i]) {
-        done[i] = 1;
-        --open;
-        TaskStats& s = stats[env->task_ids()[i]];
-        ++s.episodes;
-        s.successes += env->success()[i] && !env->invalid()[i];
-        s.blowups += env->invalid()[i];
-        s.return_sum += ret[i];
-        s.return_sq += ret[i] * ret[i];
-        s.length_sum += t + 1;
-      }
-    }
-  }
+  const rl::EvalResult res = rl::evaluate(*env, *policy);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const rl::TaskEval total = pooled(res.tasks);
 
-  TaskStats total;
-  for (const TaskStats& s : stats) {
-    total.episodes += s.episodes;
-    total.successes += s.successes;
-    total.blowups += s.blowups;
-    total.return_sum += s.return_sum;
-    total.return_sq += s.return_sq;
-    total.length_sum += s.length_sum;
-  }
   std::printf("qmp eval: env %s, policy %s, %d episodes per task, seed %llu\n", o.env.c_str(), o.policy.c_str(), o.episodes,
               static_cast<unsigned long long>(o.seed));
   std::printf("%-6s %9s %8s %12s %12s\n", "task", "episodes", "success", "return", "length");
-  auto row = [](const std::string& name, const TaskStats& s) {
-    const double n = std::max(s.episodes, 1);
-    std::printf("%-6s %9d %8.3f %12.2f %12.1f\n", name.c_str(), s.episodes, s.successes / n, s.return_sum / n, s.length_sum / n);
+  auto row = [](const std::string& name, const rl::TaskEval& e) {
+    std::printf("%-6s %9d %8.3f %12.2f %12.1f\n", name.c_str(), e.episodes, e.success_rate, e.mean_return, e.mean_length);
   };
-  for (int k = 0; k < n_task; ++k) row(std::to_string(k), stats[k]);
+  for (int k = 0; k < n_task; ++k) row(std::to_string(k), res.tasks[k]);
   row("total", total);
   if (total.blowups > 0) std::printf("blow-ups (counted as failures): %d\n", total.blowups);
 
@@ -161,7 +137,7 @@ void run_eval(const EvalOptions& o) {
     j["seconds"] = seconds;
     j["tasks"] = nlohmann::json::array();
     for (int k = 0; k < n_task; ++k) {
-      nlohmann::json tj = stats_json(stats[k]);
+      nlohmann::json tj = stats_json(res.tasks[k]);
       tj["task"] = k;
       j["tasks"].push_back(tj);
     }

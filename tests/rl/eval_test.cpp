@@ -1,0 +1,203 @@
+// The evaluator against a case whose true answer is known: a coin-flip env in which every
+// episode succeeds with a known probability p, successes end early and failures run to the
+// time limit. The estimate must match p within its binomial interval. The loop the evaluator
+// replaced (episodes counted in the order they end) is kept here as a negative control: it
+// must fail the same check, which shows the check can fail.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <vector>
+
+#include "rl/eval.hpp"
+#include "sim/batch.hpp"
+#include "sim/registry.hpp"
+
+namespace qmp::rl {
+namespace {
+
+constexpr int kMaxSteps = 600;
+constexpr int kSuccessStep = 100;
+
+// Task t's episodes succeed with probability p[t], drawn once per episode at its reset.
+// A success is reported at step kSuccessStep. kTerminate ends the episode there; kFlash runs on
+// to the time limit and reports no more success (so only an any-step rule counts it); kBlowUp
+// turns the observation non-finite there instead (the base class flags and resets it).
+enum class Mode { kTerminate, kFlash, kBlowUp };
+class CoinFlipEnv final : public sim::BatchEnv {
+ public:
+  CoinFlipEnv(std::vector<double> p, int per_task, uint64_t seed, Mode mode = Mode::kTerminate)
+      : BatchEnv({"coinflip", 1, 1, static_cast<int>(p.size()), kMaxSteps},
+                 sim::round_robin_tasks(per_task * static_cast<int>(p.size()), static_cast<int>(p.size())), seed),
+        p_(std::move(p)),
+        mode_(mode),
+        will_succeed_(n_env(), 0),
+        step_(n_env(), 0) {}
+
+ protected:
+  void physics_step(const float*) override {
+    for (int i = 0; i < n_env(); ++i) {
+      ++step_[i];
+      const bool hit = will_succeed_[i] && step_[i] == kSuccessStep;
+      success_[i] = hit;
+      terminated_[i] = hit && mode_ == Mode::kTerminate;
+      reward_[i] = hit ? 1.0f : 0.0f;
+      obs_col(i)[0] = hit && mode_ == Mode::kBlowUp ? NAN : float(step_[i]) / kMaxSteps;
+    }
+  }
+  void reset_instances(std::span<const uint8_t> mask) override {
+    for (int i = 0; i < n_env(); ++i) {
+      if (!mask[i]) continue;
+      will_succeed_[i] = rng(i).uniform() < p_[task_[i]];
+      step_[i] = 0;
+      obs_col(i)[0] = 0.0f;
+    }
+  }
+
+ private:
+  std::vector<double> p_;
+  Mode mode_;
+  std::vector<uint8_t> will_succeed_;
+  std::vector<int> step_;
+};
+
+class ZeroPolicy final : public sim::BatchPolicy {
+ public:
+  void act(const sim::BatchEnv& env, float* actions) override {
+    std::memset(actions, 0, sizeof(float) * env.act_dim() * env.n_env());
+  }
+};
+
+// The loop rl::evaluate had until 2026-12-15: E instances per task, episodes counted in the
+// order they end until each task has E of them.
+EvalResult evaluate_in_order_of_ending(sim::BatchEnv& env, int episodes_per_task, sim::BatchPolicy& policy) {
+  const int T = env.n_task(), n = env.n_env();
+  std::vector<TaskEval> res(T);
+  std::vector<uint8_t> succ(n, 0);
+  std::vector<float> actions(static_cast<size_t>(env.act_dim()) * n);
+  env.reset_all();
+  int remaining = T;
+  const int64_t max_steps = int64_t(env.spec().max_episode_steps) * (episodes_per_task + 1);
+  for (int64_t k = 0; k < max_steps && remaining > 0; ++k) {
+    policy.act(env, actions.data());
+    env.step(actions.data());
+    for (int i = 0; i < n; ++i) {
+      succ[i] |= env.success()[i];
+      if (!(env.terminated()[i] || env.truncated()[i] || env.invalid()[i])) continue;
+      TaskEval& e = res[env.task_ids()[i]];
+      if (e.episodes < episodes_per_task) {
+        e.successes += succ[i];
+        if (++e.episodes == episodes_per_task) --remaining;
+      }
+      succ[i] = 0;
+    }
+  }
+  EvalResult out;
+  out.tasks = res;
+  for (TaskEval& e : out.tasks) e.success_rate = double(e.successes) / e.episodes;
+  return out;
+}
+
+struct Pooled {
+  std::vector<long> successes, episodes;
+};
+
+// Many evaluations of E episodes per task, each on a freshly seeded env, pooled per task.
+template <class EvalFn>
+Pooled pool(const std::vector<double>& p, int per_task, int evaluations, EvalFn eval_once) {
+  Pooled out{std::vector<long>(p.size(), 0), std::vector<long>(p.size(), 0)};
+  ZeroPolicy policy;
+  for (int k = 0; k < evaluations; ++k) {
+    CoinFlipEnv env(p, per_task, 1000 + uint64_t(k));
+    const EvalResult r = eval_once(env, policy);
+    for (size_t t = 0; t < p.size(); ++t) {
+      out.successes[t] += r.tasks[t].successes;
+      out.episodes[t] += r.tasks[t].episodes;
+    }
+  }
+  return out;
+}
+
+// Wilson score interval at z = 3.29 (99.9%): the evaluator is correct if p lies inside.
+bool binomial_interval_holds(long successes, long n, double p, double* lo, double* hi) {
+  const double z = 3.29, ph = double(successes) / n;
+  const double centre = (ph + z * z / (2 * n)) / (1 + z * z / n);
+  const double half = z / (1 + z * z / n) * std::sqrt(ph * (1 - ph) / n + z * z / (4.0 * n * n));
+  *lo = centre - half;
+  *hi = centre + half;
+  return *lo <= p && p <= *hi;
+}
+
+const std::vector<double> kP = {0.3, 0.05, 0.7};
+constexpr int kPerTask = 10;      // METHODS.md: 10 evaluation episodes per task
+constexpr int kEvaluations = 300;  // 3,000 episodes per task
+
+TEST(Evaluate, MatchesKnownSuccessProbabilityWhenSuccessesEndEarly) {
+  const Pooled r = pool(kP, kPerTask, kEvaluations, [](sim::BatchEnv& env, sim::BatchPolicy& pol) { return evaluate(env, pol); });
+  for (size_t t = 0; t < kP.size(); ++t) {
+    double lo, hi;
+    const bool ok = binomial_interval_holds(r.successes[t], r.episodes[t], kP[t], &lo, &hi);
+    std::printf("task %zu: p = %.2f, estimate %.4f, 99.9%% interval [%.4f, %.4f] over %ld episodes\n", t, kP[t],
+                double(r.successes[t]) / r.episodes[t], lo, hi, r.episodes[t]);
+    EXPECT_EQ(r.episodes[t], long(kPerTask) * kEvaluations);
+    EXPECT_TRUE(ok) << "task " << t;
+  }
+}
+
+TEST(Evaluate, OrderOfEndingLoopFailsTheSameCheck) {
+  const Pooled r = pool(kP, kPerTask, kEvaluations, [](sim::BatchEnv& env, sim::BatchPolicy& pol) {
+    return evaluate_in_order_of_ending(env, kPerTask, pol);
+  });
+  for (size_t t = 0; t < kP.size(); ++t) {
+    double lo, hi;
+    const bool ok = binomial_interval_holds(r.successes[t], r.episodes[t], kP[t], &lo, &hi);
+    std::printf("old loop, task %zu: p = %.2f, estimate %.4f, 99.9%% interval [%.4f, %.4f]\n", t, kP[t],
+                double(r.successes[t]) / r.episodes[t], lo, hi);
+    // With rare successes (p = 0.05) few instances ever refill the quota early, so the bias is
+    // within the noise; at p = 0.3 and 0.7 it is far outside.
+    if (kP[t] >= 0.3) {
+      EXPECT_FALSE(ok) << "task " << t << ": the old loop should over-count success";
+      EXPECT_GT(lo, kP[t]);
+    }
+  }
+}
+
+TEST(Evaluate, CountsEachInstanceOnceWithPerTaskCounts) {
+  ZeroPolicy policy;
+  CoinFlipEnv env({1.0, 0.0}, 7, 3);
+  const EvalResult r = evaluate(env, policy);
+  ASSERT_EQ(r.tasks.size(), 2u);
+  EXPECT_EQ(r.tasks[0].episodes, 7);
+  EXPECT_EQ(r.tasks[0].successes, 7);
+  EXPECT_DOUBLE_EQ(r.tasks[0].mean_length, kSuccessStep);
+  EXPECT_DOUBLE_EQ(r.tasks[0].mean_return, 1.0);
+  EXPECT_DOUBLE_EQ(r.tasks[0].return_std, 0.0);
+  EXPECT_EQ(r.tasks[1].episodes, 7);
+  EXPECT_EQ(r.tasks[1].successes, 0);
+  EXPECT_DOUBLE_EQ(r.tasks[1].mean_length, kMaxSteps);
+  EXPECT_DOUBLE_EQ(r.mean_success, 0.5);
+}
+
+TEST(Evaluate, SuccessAtAnyStepCounts) {
+  ZeroPolicy policy;
+  CoinFlipEnv env({1.0}, 5, 4, Mode::kFlash);
+  const EvalResult r = evaluate(env, policy);
+  EXPECT_EQ(r.tasks[0].episodes, 5);
+  EXPECT_DOUBLE_EQ(r.tasks[0].success_rate, 1.0);          // success at step 100, not at the last step
+  EXPECT_DOUBLE_EQ(r.tasks[0].mean_length, kMaxSteps);     // the episode ran to the limit
+}
+
+TEST(Evaluate, BlowUpIsACountedFailure) {
+  ZeroPolicy policy;
+  CoinFlipEnv env({1.0}, 6, 5, Mode::kBlowUp);
+  const EvalResult r = evaluate(env, policy);
+  EXPECT_EQ(r.tasks[0].episodes, 6);
+  EXPECT_EQ(r.tasks[0].successes, 0);
+  EXPECT_EQ(r.tasks[0].blowups, 6);
+  EXPECT_EQ(r.blowups, 6);
+  EXPECT_DOUBLE_EQ(r.tasks[0].mean_length, kSuccessStep);
+}
+
+}  // namespace
+}  // namespace qmp::rl
