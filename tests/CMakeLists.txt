@@ -31,3 +31,9 @@ if(QMP_HAVE_MUJOCO)
     gtest_discover_tests(qmp_test_mujoco DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   endif()
 endif()
+
+# The report's statistics against scipy/numpy, and the figures script on a synthetic report
+# (Debian's /usr/bin/python3 with python3-scipy and python3-matplotlib; tools/setup.sh).
+add_test(NAME ReportScipyCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_scipy_check.py $<TARGET_FILE:qmp>)
+add_test(NAME PlotReportSmoke COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/plot_report_smoke.py)
+set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300)

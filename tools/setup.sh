@@ -17,7 +17,8 @@ build_pkgs=(
   nlohmann-json3-dev   # summary.json, eval --json
   libfmt-dev
   libpugixml-dev       # MJCF models
-  python3-matplotlib   # tools/plot_runs.py (Debian's /usr/bin/python3)
+  python3-matplotlib   # tools/plot_report.py (Debian's /usr/bin/python3)
+  python3-scipy        # tests/tools/report_scipy_check.py checks qmp report against scipy
 )
 # References, not runtime dependencies: the build uses them only when found.
 # OpenBLAS: without it libtorch and numpy fall back to the reference netlib BLAS (libblas3),

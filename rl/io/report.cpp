@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -16,19 +17,12 @@
 namespace qmp::rl::io {
 
 namespace fs = std::filesystem;
-
-double t95(int dof) {
-  static const double q[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
-                             2.201,  2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
-                             2.080,  2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042};
-  if (dof < 1) return 0;
-  if (dof <= 30) return q[dof - 1];
-  return 1.960 + 2.4 / dof;  // close to the exact value above 30
-}
+using stats::Interval;
+using stats::Scores;
 
 namespace {
 
-// A TOML string value of `key` under `[section]` in config.toml (enough for env/method).
+// A TOML string value of `key` under `[section]` in config.toml (enough for env/method/seed).
 std::string config_value(const std::string& toml, const std::string& section, const std::string& key) {
   std::istringstream in(toml);
   std::string line, cur;
@@ -46,126 +40,457 @@ std::string config_value(const std::string& toml, const std::string& section, co
   return "";
 }
 
-RunInfo read_run(const fs::path& dir, long long at_steps) {
-  RunInfo r;
-  r.dir = dir.string();
-  const fs::path summary = dir / "summary.json";
-  if (fs::exists(dir / "config.toml")) {
-    const std::string cfg = read_file((dir / "config.toml").string());
-    r.env = config_value(cfg, "env", "name");
-    r.method = config_value(cfg, "train", "method");
-    const std::string s = config_value(cfg, "train", "seed");
-    r.seed = s.empty() ? 0 : std::stoull(s);
-  }
-  if (fs::exists(summary) && at_steps <= 0) {
-    const auto j = nlohmann::json::parse(read_file(summary.string()));
-    r.final_success = j.at("final_success_mean").get<double>();
-    r.env_steps = j.at("env_steps").get<long long>();
-    r.wall_s = j.at("wall_s").get<double>();
-    r.method = j.value("method", r.method);
-    r.env = j.value("env", r.env);
-    r.finished = true;
-    return r;
-  }
-  // Unfinished: the last row of progress.csv.
-  std::istringstream in(read_file((dir / "progress.csv").string()));
-  std::string header, line, last;
-  std::getline(in, header);
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    if (at_steps > 0 && std::stoll(line.substr(0, line.find(','))) > at_steps) break;
-    last = line;
-  }
-  if (last.empty()) return r;
-  std::vector<std::string> h, v;
+std::vector<std::string> split_csv_line(const std::string& line) {
+  std::vector<std::string> out;
   std::string x;
-  for (std::istringstream hs(header); std::getline(hs, x, ',');) h.push_back(x);
-  for (std::istringstream vs(last); std::getline(vs, x, ',');) v.push_back(x);
-  for (size_t k = 0; k < h.size() && k < v.size(); ++k) {
-    if (h[k] == "success_mean") r.final_success = std::stod(v[k]);
-    if (h[k] == "env_steps") r.env_steps = std::stoll(v[k]);
-    if (h[k] == "wall_s") r.wall_s = std::stod(v[k]);
+  for (std::istringstream in(line); std::getline(in, x, ',');) out.push_back(x);
+  if (!line.empty() && line.back() == ',') out.emplace_back();
+  return out;
+}
+
+double parse_number(const std::string& text, const std::string& file, int line, const std::string& column) {
+  try {
+    size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used == text.size()) return v;
+  } catch (const std::exception&) {
   }
-  r.finished = at_steps > 0 && r.env_steps == at_steps;
-  return r;
+  throw std::runtime_error(fmt::format("{}: line {}, column {}: expected a number, got '{}'", file, line, column, text));
 }
 
 }  // namespace
 
-std::vector<RunInfo> find_runs(const std::vector<std::string>& paths, long long at_steps) {
-  std::vector<RunInfo> out;
+RunCurve read_run(const std::string& dir_text) {
+  const fs::path dir(dir_text);
+  RunCurve r;
+  r.dir = dir_text;
+  const std::string config_path = (dir / "config.toml").string();
+  if (!fs::exists(config_path)) throw std::runtime_error(config_path + ": missing (every run directory has one)");
+  const std::string cfg = read_file(config_path);
+  r.env = config_value(cfg, "env", "name");
+  r.method = config_value(cfg, "train", "method");
+  if (r.env.empty() || r.method.empty())
+    throw std::runtime_error(config_path + ": expected [env] name and [train] method");
+  const std::string seed = config_value(cfg, "train", "seed");
+  try {
+    r.seed = seed.empty() ? 0 : std::stoull(seed);
+  } catch (const std::exception&) {
+    throw std::runtime_error(config_path + ": [train] seed: expected an integer, got '" + seed + "'");
+  }
+  r.finished = fs::exists(dir / "summary.json");
+
+  const std::string csv_path = (dir / "progress.csv").string();
+  std::istringstream in(read_file(csv_path));
+  std::string line;
+  if (!std::getline(in, line)) throw std::runtime_error(csv_path + ": empty (expected a header line)");
+  const std::vector<std::string> header = split_csv_line(line);
+  int col_steps = -1, col_wall = -1;
+  std::vector<int> col_success;
+  std::map<std::pair<int, int>, int> col_mix;
+  for (int k = 0; k < int(header.size()); ++k) {
+    const std::string& h = header[k];
+    int i = 0, j = 0;
+    if (h == "env_steps") col_steps = k;
+    else if (h == "wall_s") col_wall = k;
+    else if (h.rfind("success_task", 0) == 0) col_success.push_back(k);
+    else if (std::sscanf(h.c_str(), "mix_%d_%d", &i, &j) == 2) col_mix[{i, j}] = k;
+  }
+  r.n_task = int(col_success.size());
+  if (col_steps < 0 || r.n_task == 0)
+    throw std::runtime_error(csv_path + ": header lacks env_steps or success_task<t> columns");
+  const bool mixture = int(col_mix.size()) == r.n_task * r.n_task;
+  for (int row = 2; std::getline(in, line); ++row) {
+    if (line.empty()) continue;
+    const std::vector<std::string> v = split_csv_line(line);
+    if (v.size() != header.size())
+      throw std::runtime_error(fmt::format("{}: line {}: {} fields, the header has {}", csv_path, row, v.size(), header.size()));
+    r.steps.push_back(int64_t(parse_number(v[col_steps], csv_path, row, "env_steps")));
+    std::vector<double> s(r.n_task);
+    for (int t = 0; t < r.n_task; ++t) s[t] = parse_number(v[col_success[t]], csv_path, row, header[col_success[t]]);
+    r.success.push_back(std::move(s));
+    r.wall_s.push_back(col_wall >= 0 ? parse_number(v[col_wall], csv_path, row, "wall_s") : 0.0);
+    if (mixture) {
+      std::vector<double> m(size_t(r.n_task) * r.n_task);
+      for (const auto& [ij, k] : col_mix) m[size_t(ij.first) * r.n_task + ij.second] = parse_number(v[k], csv_path, row, header[k]);
+      r.mixture.push_back(std::move(m));
+    }
+    if (r.steps.size() > 1 && r.steps.back() <= r.steps[r.steps.size() - 2])
+      throw std::runtime_error(fmt::format("{}: line {}: env_steps {} does not increase", csv_path, row, r.steps.back()));
+  }
+  return r;
+}
+
+std::vector<RunCurve> find_runs(const std::vector<std::string>& paths) {
+  std::vector<RunCurve> out;
   for (const std::string& p : paths) {
     if (!fs::exists(p)) throw std::invalid_argument(p + ": no such directory");
-    size_t before = out.size();
     if (fs::exists(fs::path(p) / "progress.csv")) {
-      out.push_back(read_run(p, at_steps));
+      out.push_back(read_run(p));
       continue;
     }
     std::vector<fs::path> dirs;
     for (const auto& e : fs::recursive_directory_iterator(p))
       if (e.is_regular_file() && e.path().filename() == "progress.csv") dirs.push_back(e.path().parent_path());
+    if (dirs.empty()) throw std::invalid_argument(p + ": holds no run (no progress.csv below it)");
     std::sort(dirs.begin(), dirs.end());
-    for (const auto& d : dirs) out.push_back(read_run(d, at_steps));
-    if (out.size() == before) throw std::invalid_argument(p + ": holds no run (no progress.csv below it)");
+    for (const auto& d : dirs) out.push_back(read_run(d.string()));
   }
   return out;
 }
 
-std::vector<MethodRow> summarize(const std::vector<RunInfo>& runs) {
-  std::map<std::pair<std::string, std::string>, std::vector<const RunInfo*>> groups;
-  for (const RunInfo& r : runs) groups[{r.env, r.method}].push_back(&r);
-  std::vector<MethodRow> rows;
-  for (const auto& [key, rs] : groups) {
-    MethodRow m;
-    m.env = key.first;
-    m.method = key.second;
-    m.n = static_cast<int>(rs.size());
-    double s = 0, w = 0;
-    m.min_env_steps = 1e300;
-    for (const RunInfo* r : rs) {
-      s += r->final_success;
-      w += r->wall_s;
-      m.unfinished += r->finished ? 0 : 1;
-      m.min_env_steps = std::min(m.min_env_steps, double(r->env_steps));
-    }
-    m.mean = s / m.n;
-    m.mean_wall_s = w / m.n;
-    if (m.n > 1) {
-      double v = 0;
-      for (const RunInfo* r : rs) v += (r->final_success - m.mean) * (r->final_success - m.mean);
-      const double sd = std::sqrt(v / (m.n - 1));
-      m.half_width = t95(m.n - 1) * sd / std::sqrt(double(m.n));
-    }
-    rows.push_back(m);
-  }
-  std::sort(rows.begin(), rows.end(), [](const MethodRow& a, const MethodRow& b) {
-    return a.env != b.env ? a.env < b.env : a.mean > b.mean;
-  });
-  return rows;
+double normalised_auc(const std::vector<int64_t>& steps, const std::vector<double>& values) {
+  if (steps.empty() || steps.size() != values.size())
+    throw std::invalid_argument("normalised_auc: expected as many values as steps (at least one)");
+  if (steps.size() == 1) return values[0];
+  double area = 0;
+  for (size_t k = 1; k < steps.size(); ++k) area += 0.5 * (values[k] + values[k - 1]) * double(steps[k] - steps[k - 1]);
+  return area / double(steps.back() - steps.front());
 }
 
-std::string format_table(const std::vector<MethodRow>& rows, bool md) {
+namespace {
+
+// The row of `run` at env step `step` (it is known to exist).
+size_t row_at(const RunCurve& run, int64_t step) {
+  return size_t(std::lower_bound(run.steps.begin(), run.steps.end(), step) - run.steps.begin());
+}
+
+Scores scores_at(const std::vector<const RunCurve*>& runs, int64_t step, int n_task) {
+  Scores s(int(runs.size()), n_task);
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const std::vector<double>& row = runs[r]->success[row_at(*runs[r], step)];
+    for (int t = 0; t < n_task; ++t) s.at(int(r), t) = row[t];
+  }
+  return s;
+}
+
+Aggregates aggregates_of(const std::vector<Interval>& v) { return {v[0], v[1], v[2], v[3]}; }
+
+// IQM, mean, median, optimality gap, then each task's mean over runs.
+void point_statistics(const Scores& s, double* out) {
+  out[0] = stats::iqm(s);
+  out[1] = stats::mean(s);
+  out[2] = stats::median(s);
+  out[3] = stats::optimality_gap(s);
+  for (int t = 0; t < s.n_task; ++t) {
+    double m = 0;
+    for (int r = 0; r < s.n_run; ++r) m += s.at(r, t);
+    out[4 + t] = m / s.n_run;
+  }
+}
+
+MethodReport report_method(const std::string& method, std::vector<const RunCurve*> runs, const EnvReport& env,
+                           const ReportOptions& opt) {
+  MethodReport m;
+  m.method = method;
+  m.runs = std::move(runs);
+  const int T = env.n_task, K = int(env.steps.size());
+  const int n_point = 4 + T;
+  m.curve_iqm.resize(K);
+  m.curve_mean.resize(K);
+  m.task_curves.assign(T, std::vector<Interval>(K));
+  for (int k = 0; k < K; ++k) {
+    const Scores s = scores_at(m.runs, env.steps[k], T);
+    const std::vector<Interval> iv = stats::stratified_bootstrap(s, point_statistics, n_point, opt.bootstrap);
+    m.curve_iqm[k] = iv[0];
+    m.curve_mean[k] = iv[1];
+    for (int t = 0; t < T; ++t) m.task_curves[t][k] = iv[4 + t];
+    if (k == K - 1) {
+      m.final_point = aggregates_of(iv);
+      m.per_task_final.assign(iv.begin() + 4, iv.end());
+    }
+    if (!m.steps_to_threshold && iv[0].estimate >= opt.threshold) m.steps_to_threshold = env.steps[k];
+    if (!m.steps_to_threshold_lower && iv[0].lo >= opt.threshold) m.steps_to_threshold_lower = env.steps[k];
+  }
+
+  // Performance profile at the final point.
+  const Scores final_scores = scores_at(m.runs, env.at_steps, T);
+  const int P = std::max(2, opt.profile_points);
+  for (int p = 0; p < P; ++p) m.tau.push_back(double(p) / (P - 1));
+  m.profile = stats::stratified_bootstrap(
+      final_scores,
+      [&](const Scores& s, double* out) {
+        for (int p = 0; p < P; ++p) out[p] = stats::fraction_above(s, m.tau[p]);
+      },
+      P, opt.bootstrap);
+
+  // Area under each run's curve per task, then the same aggregates.
+  Scores auc(int(m.runs.size()), T);
+  std::vector<double> curve(K);
+  for (size_t r = 0; r < m.runs.size(); ++r)
+    for (int t = 0; t < T; ++t) {
+      for (int k = 0; k < K; ++k) curve[k] = m.runs[r]->success[row_at(*m.runs[r], env.steps[k])][t];
+      auc.at(int(r), t) = normalised_auc(env.steps, curve);
+    }
+  m.auc = aggregates_of(stats::stratified_bootstrap(auc, point_statistics, n_point, opt.bootstrap));
+
+  // Mixture: the mean over every evaluation interval up to at_steps and over runs.
+  bool all_mixture = true;
+  for (const RunCurve* r : m.runs) all_mixture &= !r->mixture.empty();
+  if (all_mixture) {
+    m.mixture.assign(size_t(T) * T, 0.0);
+    for (const RunCurve* r : m.runs) {
+      const size_t rows = row_at(*r, env.at_steps) + 1;
+      for (size_t k = 0; k < rows; ++k)
+        for (size_t e = 0; e < m.mixture.size(); ++e) m.mixture[e] += r->mixture[k][e] / double(rows * m.runs.size());
+    }
+  }
+  return m;
+}
+
+std::vector<std::pair<std::string, std::string>> default_pairs(const std::vector<MethodReport>& methods) {
+  std::vector<std::pair<std::string, std::string>> out;
+  auto it = std::find_if(methods.begin(), methods.end(), [](const MethodReport& m) { return m.method == "qmp"; });
+  const std::string x = it != methods.end() ? it->method : methods.front().method;
+  for (const MethodReport& m : methods)
+    if (m.method != x) out.emplace_back(x, m.method);
+  return out;
+}
+
+std::string steps_label(int64_t s) {
+  if (s >= 1000000 && s % 100000 == 0) return fmt::format("{:g}M", double(s) / 1e6);
+  if (s >= 1000 && s % 1000 == 0) return fmt::format("{}k", s / 1000);
+  return std::to_string(s);
+}
+
+}  // namespace
+
+std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const ReportOptions& opt) {
+  std::map<std::string, std::map<std::string, std::vector<const RunCurve*>>> groups;
+  for (const RunCurve& r : runs) {
+    if (r.steps.empty()) throw std::runtime_error(r.dir + "/progress.csv: no evaluation yet");
+    groups[r.env][r.method].push_back(&r);
+  }
+  std::vector<EnvReport> out;
+  for (auto& [env_name, by_method] : groups) {
+    EnvReport env;
+    env.env = env_name;
+    const RunCurve* first = by_method.begin()->second.front();
+    env.n_task = first->n_task;
+    // The evaluations every run has.
+    std::set<int64_t> common(first->steps.begin(), first->steps.end());
+    int64_t shortest = first->steps.back(), longest = shortest;
+    for (const auto& [method, rs] : by_method)
+      for (const RunCurve* r : rs) {
+        if (r->n_task != env.n_task)
+          throw std::runtime_error(fmt::format("{}: {} tasks, but {} has {} (both env {})", r->dir, r->n_task, first->dir,
+                                               env.n_task, env_name));
+        std::set<int64_t> keep;
+        for (int64_t s : r->steps)
+          if (common.count(s)) keep.insert(s);
+        common.swap(keep);
+        shortest = std::min(shortest, r->steps.back());
+        longest = std::max(longest, r->steps.back());
+        if (!r->finished) env.notes.push_back(r->dir + ": unfinished (no summary.json), last evaluation at " +
+                                              steps_label(r->steps.back()) + " env steps");
+      }
+    if (common.empty()) throw std::runtime_error("env " + env_name + ": its runs share no evaluation step");
+    env.at_steps = opt.at_steps > 0 ? opt.at_steps : *common.rbegin();
+    if (!common.count(env.at_steps)) {
+      std::string avail;
+      for (int64_t s : common) avail += (avail.empty() ? "" : ", ") + std::to_string(s);
+      throw std::invalid_argument(fmt::format("--at-steps {}: not an evaluation that every {} run has (common: {})",
+                                              opt.at_steps, env_name, avail));
+    }
+    for (int64_t s : common)
+      if (s <= env.at_steps) env.steps.push_back(s);
+    if (shortest < longest && opt.at_steps == 0)
+      env.notes.push_back(fmt::format("runs end between {} and {} env steps; the statistics use {}, the last evaluation all have",
+                                      steps_label(shortest), steps_label(longest), steps_label(env.at_steps)));
+    for (auto& [method, rs] : by_method) env.methods.push_back(report_method(method, rs, env, opt));
+
+    auto find = [&](const std::string& name) -> const MethodReport* {
+      for (const MethodReport& m : env.methods)
+        if (m.method == name) return &m;
+      return nullptr;
+    };
+    const auto pairs = opt.compare.empty() ? default_pairs(env.methods) : opt.compare;
+    for (const auto& [x, y] : pairs) {
+      const MethodReport *mx = find(x), *my = find(y);
+      if (!mx || !my) {
+        if (!opt.compare.empty() && groups.size() == 1)
+          throw std::invalid_argument(fmt::format("--compare {}:{}: env {} has no runs of method '{}'", x, y, env_name,
+                                                  mx ? y : x));
+        continue;  // with several envs a pair may exist in only some of them
+      }
+      env.improvements.push_back({x, y, stats::probability_of_improvement_interval(
+                                            scores_at(mx->runs, env.at_steps, env.n_task),
+                                            scores_at(my->runs, env.at_steps, env.n_task), opt.bootstrap)});
+    }
+    out.push_back(std::move(env));
+  }
+  return out;
+}
+
+// ---- output -------------------------------------------------------------------------------
+
+namespace {
+
+std::string iv(const Interval& i) { return fmt::format("{:.3f} [{:.3f}, {:.3f}]", i.estimate, i.lo, i.hi); }
+
+std::string seeds_text(const std::vector<const RunCurve*>& runs) {
+  std::vector<uint64_t> s;
+  for (const RunCurve* r : runs) s.push_back(r->seed);
+  std::sort(s.begin(), s.end());
   std::string out;
-  if (md) {
-    out += "| env | method | seeds | final success (mean) | 95% interval | env steps | wall (s, mean) |\n";
-    out += "|---|---|---|---|---|---|---|\n";
-  } else {
-    out += fmt::format("{:<8} {:<18} {:<13}  {:>8}  {:>17}  {:>10}  {:>9}\n", "env", "method", "seeds", "success",
-                       "95% interval", "env steps", "wall s");
-  }
-  for (const MethodRow& r : rows) {
-    const std::string seeds = std::to_string(r.n) + (r.unfinished ? fmt::format(" ({} running)", r.unfinished) : "");
-    const std::string iv = r.n > 1 ? fmt::format("[{:.3f}, {:.3f}]", std::max(0.0, r.mean - r.half_width),
-                                                 std::min(1.0, r.mean + r.half_width))
-                                   : "(1 seed)";
-    if (md)
-      out += fmt::format("| {} | {} | {} | {:.3f} | {} | {:.0f} | {:.0f} |\n", r.env, r.method, seeds, r.mean, iv,
-                         r.min_env_steps, r.mean_wall_s);
-    else
-      out += fmt::format("{:<8} {:<18} {:<13}  {:>8.3f}  {:>17}  {:>10.0f}  {:>9.0f}\n", r.env, r.method, seeds, r.mean,
-                         iv, r.min_env_steps, r.mean_wall_s);
+  for (size_t i = 0; i < s.size();) {
+    size_t j = i;
+    while (j + 1 < s.size() && s[j + 1] == s[j] + 1) ++j;
+    out += (out.empty() ? "" : ",") + (j > i ? fmt::format("{}-{}", s[i], s[j]) : std::to_string(s[i]));
+    i = j + 1;
   }
   return out;
+}
+
+}  // namespace
+
+std::string format_markdown(const std::vector<EnvReport>& reports, const ReportOptions& opt) {
+  std::string o;
+  const std::string ci = fmt::format("{:g}% stratified-bootstrap CI, {} replications", 100 * opt.bootstrap.confidence,
+                                     opt.bootstrap.reps);
+  for (const EnvReport& e : reports) {
+    o += fmt::format("## {}: success at {} env steps ({} tasks)\n\n", e.env, steps_label(e.at_steps), e.n_task);
+    o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}:\n\n",
+                     ci, steps_label(e.at_steps));
+    o += "| method | runs | IQM | mean | median | optimality gap | AUC (IQM) | AUC (mean) |\n";
+    o += "|---|---|---|---|---|---|---|---|\n";
+    for (const MethodReport& m : e.methods)
+      o += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", m.method, m.runs.size(), iv(m.final_point.iqm),
+                       iv(m.final_point.mean), iv(m.final_point.median), iv(m.final_point.optimality_gap), iv(m.auc.iqm),
+                       iv(m.auc.mean));
+    if (!e.improvements.empty()) {
+      o += fmt::format("\nProbability of improvement at {} (Mann-Whitney U over runs, averaged over tasks; {}):\n\n",
+                       steps_label(e.at_steps), ci);
+      o += "| X | Y | P(X > Y) |\n|---|---|---|\n";
+      for (const Improvement& p : e.improvements) o += fmt::format("| {} | {} | {} |\n", p.x, p.y, iv(p.p));
+    }
+    o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n| method |", steps_label(e.at_steps), ci);
+    for (int t = 0; t < e.n_task; ++t) o += fmt::format(" task {} |", t);
+    o += "\n|---|";
+    for (int t = 0; t < e.n_task; ++t) o += "---|";
+    o += "\n";
+    for (const MethodReport& m : e.methods) {
+      o += "| " + m.method + " |";
+      for (const Interval& x : m.per_task_final) o += " " + iv(x) + " |";
+      o += "\n";
+    }
+    o += fmt::format("\nSample efficiency: IQM at each evaluation ({}):\n\n| env steps |", ci);
+    for (const MethodReport& m : e.methods) o += " " + m.method + " |";
+    o += "\n|---|";
+    for (size_t k = 0; k < e.methods.size(); ++k) o += "---|";
+    o += "\n";
+    for (size_t k = 0; k < e.steps.size(); ++k) {
+      o += "| " + steps_label(e.steps[k]) + " |";
+      for (const MethodReport& m : e.methods) o += " " + iv(m.curve_iqm[k]) + " |";
+      o += "\n";
+    }
+    o += fmt::format("\nEnv steps until the IQM reaches {:g} (first evaluation; \"-\": not within {}):\n\n", opt.threshold,
+                     steps_label(e.at_steps));
+    o += "| method | IQM estimate | CI lower bound |\n|---|---|---|\n";
+    auto opt_steps = [](const std::optional<int64_t>& s) { return s ? steps_label(*s) : std::string("-"); };
+    for (const MethodReport& m : e.methods)
+      o += fmt::format("| {} | {} | {} |\n", m.method, opt_steps(m.steps_to_threshold), opt_steps(m.steps_to_threshold_lower));
+    o += "\nRuns:\n\n| method | runs | seeds | last evaluation (env steps) | wall s at the report point (mean) |\n";
+    o += "|---|---|---|---|---|\n";
+    for (const MethodReport& m : e.methods) {
+      int64_t lo = INT64_MAX, hi = 0;
+      double wall = 0;
+      for (const RunCurve* r : m.runs) {
+        lo = std::min(lo, r->steps.back());
+        hi = std::max(hi, r->steps.back());
+        wall += r->wall_s[row_at(*r, e.at_steps)] / double(m.runs.size());
+      }
+      o += fmt::format("| {} | {} | {} | {} | {:.0f} |\n", m.method, m.runs.size(), seeds_text(m.runs),
+                       lo == hi ? steps_label(lo) : steps_label(lo) + "-" + steps_label(hi), wall);
+    }
+    for (const std::string& n : e.notes) o += "\nNote: " + n + "\n";
+    o += "\n";
+  }
+  return o;
+}
+
+std::string format_csv(const std::vector<EnvReport>& reports) {
+  std::string o = "env,method,statistic,env_steps,tau,estimate,lo,hi\n";
+  auto row = [&](const std::string& env, const std::string& method, const std::string& stat, int64_t steps,
+                 const std::string& tau, const Interval& i) {
+    o += fmt::format("{},{},{},{},{},{},{},{}\n", env, method, stat, steps, tau, i.estimate, i.lo, i.hi);
+  };
+  for (const EnvReport& e : reports) {
+    for (const MethodReport& m : e.methods) {
+      const Aggregates* both[] = {&m.final_point, &m.auc};
+      const char* prefix[] = {"", "auc_"};
+      for (int a = 0; a < 2; ++a) {
+        row(e.env, m.method, std::string(prefix[a]) + "iqm", e.at_steps, "", both[a]->iqm);
+        row(e.env, m.method, std::string(prefix[a]) + "mean", e.at_steps, "", both[a]->mean);
+        row(e.env, m.method, std::string(prefix[a]) + "median", e.at_steps, "", both[a]->median);
+        row(e.env, m.method, std::string(prefix[a]) + "optimality_gap", e.at_steps, "", both[a]->optimality_gap);
+      }
+      for (size_t k = 0; k < e.steps.size(); ++k) {
+        row(e.env, m.method, "curve_iqm", e.steps[k], "", m.curve_iqm[k]);
+        row(e.env, m.method, "curve_mean", e.steps[k], "", m.curve_mean[k]);
+        for (int t = 0; t < e.n_task; ++t) row(e.env, m.method, fmt::format("task{}", t), e.steps[k], "", m.task_curves[t][k]);
+      }
+      for (size_t p = 0; p < m.tau.size(); ++p) row(e.env, m.method, "profile", e.at_steps, fmt::format("{:g}", m.tau[p]), m.profile[p]);
+    }
+    for (const Improvement& p : e.improvements) row(e.env, p.x + ">" + p.y, "probability_of_improvement", e.at_steps, "", p.p);
+  }
+  return o;
+}
+
+std::string format_json(const std::vector<EnvReport>& reports, const ReportOptions& opt) {
+  using nlohmann::json;
+  auto jv = [](const Interval& i) { return json{{"estimate", i.estimate}, {"lo", i.lo}, {"hi", i.hi}}; };
+  auto jlist = [&](const std::vector<Interval>& v) {
+    json a = json::array();
+    for (const Interval& i : v) a.push_back(jv(i));
+    return a;
+  };
+  auto jagg = [&](const Aggregates& a) {
+    return json{{"iqm", jv(a.iqm)}, {"mean", jv(a.mean)}, {"median", jv(a.median)}, {"optimality_gap", jv(a.optimality_gap)}};
+  };
+  auto jopt = [](const std::optional<int64_t>& s) { return s ? json(*s) : json(nullptr); };
+  json root{{"generator", "qmp report"},
+            {"confidence", opt.bootstrap.confidence},
+            {"reps", opt.bootstrap.reps},
+            {"seed", opt.bootstrap.seed},
+            {"threshold", opt.threshold},
+            {"envs", json::array()}};
+  for (const EnvReport& e : reports) {
+    json je{{"env", e.env}, {"n_task", e.n_task}, {"at_steps", e.at_steps}, {"steps", e.steps},
+            {"methods", json::array()}, {"improvement", json::array()}, {"notes", e.notes}};
+    for (const MethodReport& m : e.methods) {
+      json runs = json::array();
+      for (const RunCurve* r : m.runs)
+        runs.push_back({{"dir", r->dir}, {"seed", r->seed}, {"env_steps", r->steps.back()}, {"wall_s", r->wall_s.back()}});
+      json tasks = json::array();
+      for (const auto& c : m.task_curves) tasks.push_back(jlist(c));
+      json profile{{"tau", m.tau}, {"fraction", json::array()}, {"lo", json::array()}, {"hi", json::array()}};
+      for (const Interval& p : m.profile) {
+        profile["fraction"].push_back(p.estimate);
+        profile["lo"].push_back(p.lo);
+        profile["hi"].push_back(p.hi);
+      }
+      json mixture = nullptr;
+      if (!m.mixture.empty()) {
+        mixture = json::array();
+        for (int i = 0; i < e.n_task; ++i)
+          mixture.push_back(std::vector<double>(m.mixture.begin() + i * e.n_task, m.mixture.begin() + (i + 1) * e.n_task));
+      }
+      je["methods"].push_back({{"method", m.method},
+                               {"runs", runs},
+                               {"final", jagg(m.final_point)},
+                               {"auc", jagg(m.auc)},
+                               {"per_task_final", jlist(m.per_task_final)},
+                               {"curve", {{"iqm", jlist(m.curve_iqm)}, {"mean", jlist(m.curve_mean)}}},
+                               {"task_curves", tasks},
+                               {"steps_to_threshold", {{"iqm", jopt(m.steps_to_threshold)}, {"iqm_lower", jopt(m.steps_to_threshold_lower)}}},
+                               {"profile", profile},
+                               {"mixture", mixture}});
+    }
+    for (const Improvement& p : e.improvements)
+      je["improvement"].push_back({{"x", p.x}, {"y", p.y}, {"estimate", p.p.estimate}, {"lo", p.p.lo}, {"hi", p.p.hi}});
+    root["envs"].push_back(je);
+  }
+  return root.dump(1) + "\n";
 }
 
 }  // namespace qmp::rl::io

@@ -1,40 +1,89 @@
-// Reading run directories back: final success per run, grouped by (env, method), with the
-// mean and a 95% t-interval over seeds. `qmp report` prints it; tools/plot_runs.py draws the
-// curves from the same files.
+// Reading run directories back and summarising them with rliable's statistics
+// (rl/stats/rliable.hpp): `qmp report` prints these; tools/plot_report.py draws the figures from
+// the JSON. Runs are grouped by env, then by method; the score of a run on a task is its success
+// rate at one evaluation (progress.csv's success_task<t> columns).
 #pragma once
 
+#include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include "rl/stats/rliable.hpp"
 
 namespace qmp::rl::io {
 
-struct RunInfo {
+// One run directory, as written by `qmp train`.
+struct RunCurve {
   std::string dir, env, method;
-  unsigned long long seed = 0;
-  double final_success = 0;  // summary.json, or the last progress.csv row of an unfinished run
-  long long env_steps = 0;
-  double wall_s = 0;
-  bool finished = false;
+  uint64_t seed = 0;
+  int n_task = 0;
+  std::vector<int64_t> steps;                // env steps of each evaluation (progress.csv rows)
+  std::vector<std::vector<double>> success;  // (rows x n_task)
+  std::vector<double> wall_s;                // (rows) wall time at each evaluation
+  std::vector<std::vector<double>> mixture;  // (rows x n_task^2), empty unless a mixture method
+  bool finished = false;                     // summary.json exists
 };
 
-// Every run directory (one holding progress.csv) at or below each path. Throws naming a path
-// that does not exist or holds no run. at_steps > 0: each run's evaluation at that many env
-// steps (progress.csv row), instead of its final one; a run that has not reached it counts
-// with its last row and as unfinished.
-std::vector<RunInfo> find_runs(const std::vector<std::string>& paths, long long at_steps = 0);
+// Every run directory (one holding progress.csv) at or below each path, sorted by path.
+// Throws naming a path that does not exist or holds no run, or a file that is malformed.
+std::vector<RunCurve> find_runs(const std::vector<std::string>& paths);
+RunCurve read_run(const std::string& dir);
 
-struct MethodRow {
-  std::string env, method;
-  int n = 0, unfinished = 0;
-  double mean = 0, half_width = 0;  // 95% t-interval: mean +- half_width (0 for n = 1)
-  double min_env_steps = 0, mean_wall_s = 0;
+struct ReportOptions {
+  stats::BootstrapOptions bootstrap;
+  int64_t at_steps = 0;  // 0: the last evaluation every run of the env has
+  double threshold = 0.5;  // success level for "env steps to reach"
+  std::vector<std::pair<std::string, std::string>> compare;  // (x, y) pairs; empty: the default
+  int profile_points = 101;  // tau = 0, 1/(n-1), ..., 1
 };
-std::vector<MethodRow> summarize(const std::vector<RunInfo>& runs);
 
-// Two-sided 95% quantile of Student's t with dof degrees of freedom (dof >= 1).
-double t95(int dof);
+struct Aggregates {
+  stats::Interval iqm, mean, median, optimality_gap;
+};
 
-// The table as text (markdown when `markdown`).
-std::string format_table(const std::vector<MethodRow>& rows, bool markdown);
+struct MethodReport {
+  std::string method;
+  std::vector<const RunCurve*> runs;
+  Aggregates final_point;                          // at at_steps
+  Aggregates auc;                                  // of each run's normalised area under its curve
+  std::vector<stats::Interval> per_task_final;     // (n_task) mean over runs at at_steps
+  std::vector<stats::Interval> curve_iqm, curve_mean;  // (steps)
+  std::vector<std::vector<stats::Interval>> task_curves;  // (n_task x steps)
+  std::optional<int64_t> steps_to_threshold;        // first step whose IQM >= threshold
+  std::optional<int64_t> steps_to_threshold_lower;  // first step whose IQM CI lower bound >= threshold
+  std::vector<double> tau;                          // performance profile at at_steps
+  std::vector<stats::Interval> profile;             // (tau)
+  std::vector<double> mixture;                      // (n_task^2) mean over rows and runs, or empty
+};
+
+struct Improvement {
+  std::string x, y;
+  stats::Interval p;  // P(X > Y) at at_steps
+};
+
+struct EnvReport {
+  std::string env;
+  int n_task = 0;
+  int64_t at_steps = 0;
+  std::vector<int64_t> steps;  // evaluations every run of the env has, up to at_steps
+  std::vector<MethodReport> methods;
+  std::vector<Improvement> improvements;
+  std::vector<std::string> notes;  // e.g. runs that have not reached the last evaluation
+};
+
+// Groups the runs and computes every statistic. Throws on inconsistent inputs (an env whose runs
+// disagree on the task count, an at_steps that is not a common evaluation, an unknown method in
+// `compare`), naming what is wrong.
+std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const ReportOptions& opt);
+
+// Normalised area under one task's success curve over steps[0..k]: the trapezoid area divided
+// by (steps[k] - steps[0]); the value itself for a single evaluation.
+double normalised_auc(const std::vector<int64_t>& steps, const std::vector<double>& values);
+
+std::string format_markdown(const std::vector<EnvReport>& reports, const ReportOptions& opt);
+std::string format_csv(const std::vector<EnvReport>& reports);
+std::string format_json(const std::vector<EnvReport>& reports, const ReportOptions& opt);
 
 }  // namespace qmp::rl::io

@@ -1,29 +1,159 @@
-// qmp report's arithmetic: the t quantiles and the per-method mean and 95% interval.
+// qmp report's reading and grouping of run directories: synthetic runs with known curves, the
+// statistics taken at the right evaluation, the common-evaluation rule, the mixture average and
+// the errors for bad input. (The statistics themselves: tests/rl/stats/rliable_test.cpp.)
 #include <gtest/gtest.h>
 
-#include <cmath>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
 
 #include "rl/io/report.hpp"
 
 namespace qmp::rl::io {
 namespace {
 
-TEST(Report, TQuantilesAndIntervals) {
-  EXPECT_DOUBLE_EQ(t95(1), 12.706);
-  EXPECT_DOUBLE_EQ(t95(2), 4.303);
-  EXPECT_NEAR(t95(1000), 1.96, 0.01);
-  std::vector<RunInfo> runs;
-  for (double s : {0.2, 0.4, 0.6}) runs.push_back(RunInfo{"d", "maze", "qmp", 0, s, 100, 10, true});
-  runs.push_back(RunInfo{"d", "maze", "separated", 0, 0.5, 50, 5, false});
-  const auto rows = summarize(runs);
-  ASSERT_EQ(rows.size(), 2u);
-  EXPECT_EQ(rows[0].method, "separated");  // sorted by mean, best first
-  EXPECT_EQ(rows[0].unfinished, 1);
-  EXPECT_EQ(rows[0].half_width, 0.0);
-  EXPECT_NEAR(rows[1].mean, 0.4, 1e-12);
-  EXPECT_NEAR(rows[1].half_width, 4.303 * 0.2 / std::sqrt(3.0), 1e-12);  // sd 0.2 over 3 seeds
-  const std::string md = format_table(rows, true);
-  EXPECT_NE(md.find("| maze | qmp | 3 | 0.400 |"), std::string::npos) << md;
+namespace fs = std::filesystem;
+
+class ReportRuns : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() / ("qmp_report_test_" + std::to_string(::getpid()) + "_" +
+                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  // A run of 2 tasks evaluated at 10k, 20k, ...: task t's success at row k is rows[k][t].
+  std::string write_run(const std::string& method, int seed, const std::vector<std::vector<double>>& rows,
+                        bool mixture = false, bool finished = true) {
+    const fs::path d = root_ / method / ("seed" + std::to_string(seed));
+    fs::create_directories(d);
+    std::ofstream(d / "config.toml") << "[env]\nname = \"toy\"\n\n[train]\nmethod = \"" << method << "\"\nseed = " << seed
+                                     << "\n";
+    std::ofstream csv(d / "progress.csv");
+    csv << "env_steps,success_mean,success_task0,success_task1" << (mixture ? ",mix_0_0,mix_0_1,mix_1_0,mix_1_1" : "")
+        << ",wall_s\n";
+    for (size_t k = 0; k < rows.size(); ++k) {
+      csv << (k + 1) * 10000 << "," << (rows[k][0] + rows[k][1]) / 2 << "," << rows[k][0] << "," << rows[k][1];
+      if (mixture) csv << "," << (k == 0 ? "0.5,0.5,0.5,0.5" : "1,0,0.2,0.8");
+      csv << "," << 10.0 * (k + 1) << "\n";
+    }
+    if (finished) std::ofstream(d / "summary.json") << "{}\n";
+    return d.string();
+  }
+
+  ReportOptions quick() const {
+    ReportOptions o;
+    o.bootstrap.reps = 500;
+    return o;
+  }
+
+  fs::path root_;
+};
+
+TEST_F(ReportRuns, StatisticsAtTheLastCommonEvaluation) {
+  write_run("qmp", 0, {{0, 0}, {0.5, 0.2}, {1.0, 0.4}}, true);
+  write_run("qmp", 1, {{0, 0}, {0.3, 0.0}, {0.9, 0.6}}, true);
+  write_run("separated", 0, {{0, 0}, {0.1, 0.0}, {0.2, 0.1}});
+  write_run("separated", 1, {{0, 0}, {0.0, 0.1}});  // shorter: the common evaluations end at 20k
+  const std::vector<RunCurve> runs = find_runs({root_.string()});
+  ASSERT_EQ(runs.size(), 4u);
+  const std::vector<EnvReport> rep = build_report(runs, quick());
+  ASSERT_EQ(rep.size(), 1u);
+  const EnvReport& e = rep[0];
+  EXPECT_EQ(e.env, "toy");
+  EXPECT_EQ(e.n_task, 2);
+  EXPECT_EQ(e.at_steps, 20000);
+  EXPECT_EQ(e.steps, (std::vector<int64_t>{10000, 20000}));
+  ASSERT_EQ(e.methods.size(), 2u);
+  const MethodReport& q = e.methods[0];
+  EXPECT_EQ(q.method, "qmp");
+  // At 20k: qmp's scores {0.5, 0.2; 0.3, 0.0}: mean 0.25, IQM of {0, .2, .3, .5} = 0.25.
+  EXPECT_DOUBLE_EQ(q.final_point.mean.estimate, 0.25);
+  EXPECT_DOUBLE_EQ(q.final_point.iqm.estimate, 0.25);
+  EXPECT_DOUBLE_EQ(q.per_task_final[0].estimate, 0.4);
+  EXPECT_DOUBLE_EQ(q.per_task_final[1].estimate, 0.1);
+  EXPECT_LE(q.final_point.mean.lo, 0.25);
+  EXPECT_GE(q.final_point.mean.hi, 0.25);
+  // AUC over 10k..20k: the mean of the two evaluations per run and task.
+  EXPECT_DOUBLE_EQ(q.auc.mean.estimate, 0.125);
+  // Mixture: rows 0 and 1 (up to 20k) of both runs.
+  ASSERT_EQ(q.mixture.size(), 4u);
+  EXPECT_DOUBLE_EQ(q.mixture[0], 0.75);
+  EXPECT_DOUBLE_EQ(q.mixture[1], 0.25);
+  EXPECT_DOUBLE_EQ(q.mixture[2], 0.35);
+  EXPECT_TRUE(e.methods[1].mixture.empty());
+  // qmp against separated by default. Task 0: {.5, .3} vs {.1, 0}: 1; task 1: {.2, 0} vs {0, .1}: 2.5/4.
+  ASSERT_EQ(e.improvements.size(), 1u);
+  EXPECT_EQ(e.improvements[0].x, "qmp");
+  EXPECT_EQ(e.improvements[0].y, "separated");
+  EXPECT_DOUBLE_EQ(e.improvements[0].p.estimate, (1.0 + 2.5 / 4) / 2);
+  ASSERT_FALSE(e.notes.empty());
+  EXPECT_NE(e.notes.back().find("the statistics use 20k"), std::string::npos) << e.notes.back();
+  // The IQM first reaches 0.2 at 20k.
+  ReportOptions o = quick();
+  o.threshold = 0.2;
+  EXPECT_EQ(build_report(runs, o)[0].methods[0].steps_to_threshold, std::optional<int64_t>(20000));
+
+  const std::string md = format_markdown(rep, quick());
+  EXPECT_NE(md.find("## toy: success at 20k env steps (2 tasks)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| qmp | 2 | 0.250 ["), std::string::npos) << md;
+  EXPECT_NE(md.find("| qmp | separated | 0.81"), std::string::npos) << md;
+  const std::string csv = format_csv(rep);
+  EXPECT_NE(csv.find("toy,qmp,mean,20000,,0.25,"), std::string::npos) << csv;
+  const std::string json = format_json(rep, quick());
+  EXPECT_NE(json.find("\"at_steps\": 20000"), std::string::npos);
+}
+
+TEST_F(ReportRuns, AtStepsMustBeACommonEvaluation) {
+  write_run("qmp", 0, {{0, 0}, {0.5, 0.5}, {1, 1}});
+  write_run("separated", 0, {{0, 0}, {0.5, 0.5}, {1, 1}});
+  const auto runs = find_runs({root_.string()});
+  ReportOptions o = quick();
+  o.at_steps = 10000;
+  const auto rep = build_report(runs, o);
+  EXPECT_EQ(rep[0].at_steps, 10000);
+  EXPECT_EQ(rep[0].steps.size(), 1u);
+  o.at_steps = 15000;
+  try {
+    build_report(runs, o);
+    FAIL() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--at-steps 15000"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("10000, 20000, 30000"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(ReportRuns, BadInputIsNamed) {
+  EXPECT_THROW(find_runs({(root_ / "nowhere").string()}), std::invalid_argument);
+  fs::create_directories(root_ / "empty");
+  EXPECT_THROW(find_runs({(root_ / "empty").string()}), std::invalid_argument);
+  const std::string d = write_run("qmp", 0, {{0, 0}});
+  std::ofstream(d + "/progress.csv", std::ios::app) << "20000,0.5,zero,1,20\n";
+  try {
+    find_runs({d});
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3, column success_task0: expected a number, got 'zero'"), std::string::npos)
+        << e.what();
+  }
+  const std::string d2 = write_run("separated", 0, {{0, 0}});
+  std::ofstream(d2 + "/progress.csv", std::ios::app) << "20000,0.5\n";
+  EXPECT_THROW(find_runs({d2}), std::runtime_error);
+  ReportOptions o = quick();
+  fs::remove_all(root_);
+  write_run("qmp", 0, {{0, 0}});
+  o.compare = {{"qmp", "dnc"}};
+  EXPECT_THROW(build_report(find_runs({root_.string()}), o), std::invalid_argument);
+}
+
+TEST(ReportAuc, TrapezoidNormalisedBySpan) {
+  EXPECT_DOUBLE_EQ(normalised_auc({10, 20, 40}, {0, 1, 1}), (0.5 * 10 + 1 * 20) / 30.0);
+  EXPECT_DOUBLE_EQ(normalised_auc({10}, {0.3}), 0.3);
+  EXPECT_THROW(normalised_auc({10, 20}, {0.3}), std::invalid_argument);
 }
 
 }  // namespace

@@ -84,6 +84,19 @@ TEST(TrainCli, TrainsSeedsAndReports) {
   o = run("report " + out + "/nothing-here");
   EXPECT_NE(o.code, 0);
   EXPECT_EQ(lines(o.text), 1) << o.text;
+  o = run("report " + out + " --compare qmp:nope");
+  EXPECT_NE(o.code, 0);
+  EXPECT_NE(o.text.find("'nope'"), std::string::npos) << o.text;
+  EXPECT_EQ(lines(o.text), 1) << o.text;
+  o = run("report " + out + " --format csv --reps 200");
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_EQ(o.text.rfind("env,method,statistic,env_steps,tau,estimate,lo,hi\n", 0), 0u) << o.text;
+  // --plots: the JSON, the CSV, the page and the figures it links.
+  o = run("report " + out + " --reps 200 --plots " + out + "/plots");
+  ASSERT_EQ(o.code, 0) << o.text;
+  for (const char* f : {"README.md", "report.json", "report.csv", "curves_point.png", "tasks_point.png", "intervals_point.png",
+                        "profile_point.png", "improvement_point.png", "mixture_point_qmp.png"})
+    EXPECT_TRUE(fs::exists(out + "/plots/" + f)) << f << "\n" << o.text;
 }
 
 }  // namespace

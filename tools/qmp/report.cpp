@@ -1,32 +1,153 @@
-// `qmp report DIR...`: final success per method over the seeds found below the given
-// directories, with a 95% t-interval (rl/io/report.hpp). Unfinished runs count with their
-// last evaluation and are flagged.
+// `qmp report DIR...`: rliable's statistics over the runs found below the given directories
+// (rl/io/report.hpp): IQM, mean, median and optimality gap with stratified-bootstrap CIs, the
+// probability of improvement, per-task success, sample efficiency, AUC and performance
+// profiles. --plots OUT also writes report.json, report.csv and a README.md page, and draws
+// the figures with tools/plot_report.py (Debian's /usr/bin/python3 with matplotlib).
+#include <fmt/format.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cctype>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "rl/io/report.hpp"
+#include "rl/io/run_dir.hpp"
 #include "tools/qmp/commands.hpp"
 
 namespace qmp::cli {
 
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ReportCliOptions {
+  std::vector<std::string> dirs, compare;
+  std::string format = "md", plots;
+  rl::io::ReportOptions report;
+};
+
+std::pair<std::string, std::string> parse_pair(const std::string& s) {
+  const size_t colon = s.find(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == s.size() || s.find(':', colon + 1) != std::string::npos)
+    throw std::invalid_argument("--compare '" + s + "': expected X:Y, two method names, e.g. qmp:separated");
+  return {s.substr(0, colon), s.substr(colon + 1)};
+}
+
+// tools/plot_report.py: $QMP_PLOT_SCRIPT, else found upward from the executable (build tree or
+// checkout), else upward from the working directory.
+std::string plot_script() {
+  if (const char* p = std::getenv("QMP_PLOT_SCRIPT")) {
+    if (fs::is_regular_file(p)) return p;
+    throw std::runtime_error(std::string("QMP_PLOT_SCRIPT=") + p + ": no such file");
+  }
+  std::error_code ec;
+  std::vector<fs::path> starts;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) starts.push_back(exe.parent_path());
+  starts.push_back(fs::current_path(ec));
+  for (const fs::path& start : starts)
+    for (fs::path p = start; !p.empty() && p != p.root_path(); p = p.parent_path())
+      if (fs::is_regular_file(p / "tools" / "plot_report.py")) return (p / "tools" / "plot_report.py").string();
+  throw std::runtime_error("cannot find tools/plot_report.py (set QMP_PLOT_SCRIPT); the tables are written, the figures are not");
+}
+
+void run_plot_script(const std::string& json_path, const std::string& out_dir) {
+  const std::string script = plot_script();
+  const char* python = "/usr/bin/python3";  // Debian's: the one with python3-matplotlib
+  if (::access(python, X_OK) != 0) throw std::runtime_error("--plots: /usr/bin/python3 not found (tools/setup.sh installs it)");
+  std::fflush(stdout);
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error("--plots: fork failed");
+  if (pid == 0) {
+    ::dup2(2, 1);  // its file list goes to stderr, so stdout keeps only the report
+    std::vector<std::string> args = {python, script, json_path, "--out", out_dir};
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(python, argv.data());
+    std::perror("execv /usr/bin/python3");
+    ::_exit(127);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw std::runtime_error("--plots: " + script + " failed (its error is above); the tables are in " + out_dir);
+}
+
+// A name as tools/plot_report.py writes it into a file name: [A-Za-z0-9._-], others as '_'.
+std::string file_part(std::string s) {
+  for (char& c : s)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) c = '_';
+  return s;
+}
+
+// The page of --plots: the tables, then every figure of every env.
+std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const std::string& tables,
+                         const std::vector<std::string>& dirs) {
+  std::string o = "# qmp report\n\nRuns: ";
+  for (size_t i = 0; i < dirs.size(); ++i) o += (i ? ", " : "") + ("`" + dirs[i] + "`");
+  o += ". Files: `report.json` (everything below, and the performance profiles), `report.csv`.\n\n";
+  for (const rl::io::EnvReport& e : reports) {
+    const std::string env = file_part(e.env);
+    o += fmt::format("## Figures: {}\n\n", e.env);
+    o += fmt::format("IQM learning curves (95% CI bands):\n\n![](curves_{0}.png)\n\n", env);
+    o += fmt::format("Per-task success (mean over runs, 95% CI):\n\n![](tasks_{0}.png)\n\n", env);
+    o += fmt::format("Interval estimates at the report point:\n\n![](intervals_{0}.png)\n\n", env);
+    if (!e.improvements.empty()) o += fmt::format("Probability of improvement:\n\n![](improvement_{0}.png)\n\n", env);
+    o += fmt::format("Performance profiles:\n\n![](profile_{0}.png)\n\n", env);
+    for (const rl::io::MethodReport& m : e.methods)
+      if (!m.mixture.empty())
+        o += fmt::format("Mixture of {1} (row i: share of task i's data chosen from policy j), averaged over training and runs:\n\n"
+                         "![](mixture_{0}_{2}.png)\n\n", env, m.method, file_part(m.method));
+  }
+  return o + tables;
+}
+
+void run_report(const ReportCliOptions& o) {
+  rl::io::ReportOptions opt = o.report;
+  for (const std::string& c : o.compare) opt.compare.push_back(parse_pair(c));
+  const std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs);
+  const std::vector<rl::io::EnvReport> reports = rl::io::build_report(runs, opt);
+  const std::string md = rl::io::format_markdown(reports, opt);
+  if (o.format == "md") std::fputs(md.c_str(), stdout);
+  else if (o.format == "csv") std::fputs(rl::io::format_csv(reports).c_str(), stdout);
+  else std::fputs(rl::io::format_json(reports, opt).c_str(), stdout);
+  if (o.plots.empty()) return;
+  rl::io::make_dirs(o.plots);
+  const std::string json_path = o.plots + "/report.json";
+  rl::io::write_atomic(json_path, rl::io::format_json(reports, opt));
+  rl::io::write_atomic(o.plots + "/report.csv", rl::io::format_csv(reports));
+  rl::io::write_atomic(o.plots + "/README.md", figures_page(reports, md, o.dirs));
+  run_plot_script(json_path, o.plots);
+  std::fprintf(stderr, "qmp report: figures and tables in %s/README.md\n", o.plots.c_str());
+}
+
+}  // namespace
+
 void add_report_command(CLI::App& app) {
-  struct Opts {
-    std::vector<std::string> dirs;
-    bool markdown = false;
-    long long at_steps = 0;
-  };
-  auto o = std::make_shared<Opts>();
-  CLI::App* c = app.add_subcommand("report", "table of final success per method (mean, 95% interval over seeds)");
+  auto o = std::make_shared<ReportCliOptions>();
+  CLI::App* c = app.add_subcommand(
+      "report", "rliable statistics over runs: IQM, mean, median, optimality gap with bootstrap CIs, P(X > Y), curves");
   c->add_option("dirs", o->dirs, "run directories or directories holding runs")->required();
-  c->add_flag("--markdown", o->markdown, "print a markdown table");
-  c->add_option("--at-steps", o->at_steps, "use each run's evaluation at N env steps instead of its final one")
+  c->add_option("--format", o->format, "md (tables), csv (long form) or json (everything, for tools/plot_report.py)")
+      ->check(CLI::IsMember({"md", "csv", "json"}));
+  c->add_option("--at-steps", o->report.at_steps, "report at this evaluation (env steps) instead of the last common one")
       ->check(CLI::PositiveNumber);
-  c->callback([o] {
-    const auto runs = rl::io::find_runs(o->dirs, o->at_steps);
-    std::fputs(rl::io::format_table(rl::io::summarize(runs), o->markdown).c_str(), stdout);
-  });
+  c->add_option("--reps", o->report.bootstrap.reps, "bootstrap replications (default 50000)")->check(CLI::Range(100, 10000000));
+  c->add_option("--seed", o->report.bootstrap.seed, "seed of the bootstrap's counter-based generator (default 0)");
+  c->add_option("--confidence", o->report.bootstrap.confidence, "confidence level of the intervals (default 0.95)")
+      ->check(CLI::Range(0.5, 0.999));
+  c->add_option("--threshold", o->report.threshold, "success level for 'env steps until the IQM reaches' (default 0.5)")
+      ->check(CLI::Range(0.0, 1.0));
+  c->add_option("--compare", o->compare, "method pair X:Y for P(X > Y), repeatable (default: qmp against every other)");
+  c->add_option("--plots", o->plots, "also write report.json, report.csv, the figures and a README.md page into DIR");
+  c->callback([o] { run_report(*o); });
 }
 
 }  // namespace qmp::cli

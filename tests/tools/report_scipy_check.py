@@ -1,0 +1,141 @@
+#!/usr/bin/python3
+"""qmp report's statistics against independent computations with numpy and scipy.
+
+  tests/tools/report_scipy_check.py PATH/TO/qmp
+
+Writes synthetic run directories (2 methods with 7 and 9 runs, 4 tasks of very different
+difficulty, 5 evaluations, success rates in steps of 0.1 so that ties occur, as in real
+evaluations), runs `qmp report --format json` on them and checks:
+  - IQM against scipy.stats.trim_mean(scores, 0.25) over runs x tasks;
+  - mean, median (of the task means), optimality gap, per-task means, profile fractions,
+    and the normalised AUC (numpy trapezoid) against numpy;
+  - P(X > Y) against scipy.stats.mannwhitneyu's U / (n m), averaged over tasks;
+  - the stratified-bootstrap CI of the mean and the IQM against a numpy stratified bootstrap
+    with another generator (agreement within Monte Carlo error), and a plain bootstrap that
+    ignores the tasks, which must give a visibly wider interval here (so the stratification
+    is really there).
+Exits 0 when all hold, 1 naming the first that does not.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from scipy import stats
+
+STEPS = [10000, 20000, 30000, 40000, 50000]
+TASK_P = [0.95, 0.6, 0.3, 0.05]  # per-task success probability at the last evaluation
+EPISODES = 10
+
+
+def make_runs(root, method, n_runs, rng, shift):
+    runs = []
+    for seed in range(n_runs):
+        d = os.path.join(root, method, f"seed{seed}")
+        os.makedirs(d)
+        with open(os.path.join(d, "config.toml"), "w") as f:
+            f.write(f'[env]\nname = "toy"\n\n[train]\nmethod = "{method}"\nseed = {seed}\n')
+        rows = []
+        for k, _ in enumerate(STEPS):
+            frac = (k + 1) / len(STEPS)
+            p = np.clip(np.array(TASK_P) * frac + shift, 0, 1)
+            rows.append(rng.binomial(EPISODES, p) / EPISODES)
+        rows = np.array(rows)  # (steps x tasks)
+        header = ["env_steps", "success_mean"] + [f"success_task{t}" for t in range(len(TASK_P))] + ["wall_s"]
+        with open(os.path.join(d, "progress.csv"), "w") as f:
+            f.write(",".join(header) + "\n")
+            for k, s in enumerate(STEPS):
+                vals = [str(s), repr(float(rows[k].mean()))] + [repr(float(x)) for x in rows[k]] + [str(k + 1.0)]
+                f.write(",".join(vals) + "\n")
+        open(os.path.join(d, "summary.json"), "w").write("{}\n")
+        runs.append(rows)
+    return np.array(runs)  # (runs x steps x tasks)
+
+
+def stratified_bootstrap(scores, stat, reps, rng, stratified=True):
+    n_run, n_task = scores.shape
+    out = np.empty(reps)
+    for b in range(reps):
+        if stratified:
+            idx = rng.integers(0, n_run, size=(n_run, n_task))
+            sample = np.take_along_axis(scores, idx, axis=0)
+        else:  # runs x tasks pooled and resampled as one set, ignoring the tasks
+            flat = scores.reshape(-1)
+            sample = flat[rng.integers(0, flat.size, size=flat.size)].reshape(n_run, n_task)
+        out[b] = stat(sample)
+    return np.percentile(out, 2.5), np.percentile(out, 97.5)
+
+
+failures = []
+
+
+def check(name, ours, expected, tol=1e-9):
+    if not abs(ours - expected) <= tol:
+        failures.append(f"{name}: qmp report {ours!r}, expected {expected!r} (tolerance {tol})")
+
+
+def main():
+    qmp = sys.argv[1]
+    rng = np.random.default_rng(12345)
+    with tempfile.TemporaryDirectory() as root:
+        runs = {"qmp": make_runs(root, "qmp", 7, rng, 0.05), "separated": make_runs(root, "separated", 9, rng, 0.0)}
+        reps = 20000
+        out = subprocess.run([qmp, "report", root, "--format", "json", "--reps", str(reps)], capture_output=True, text=True)
+        if out.returncode != 0:
+            print("qmp report failed:", out.stderr)
+            return 1
+        report = json.loads(out.stdout)
+    env = report["envs"][0]
+    if env["steps"] != STEPS or env["at_steps"] != STEPS[-1]:
+        failures.append(f"steps {env['steps']} / at_steps {env['at_steps']}, expected {STEPS}")
+    methods = {m["method"]: m for m in env["methods"]}
+    iqm = lambda s: stats.trim_mean(s.reshape(-1), 0.25)  # noqa: E731
+    mean = lambda s: s.mean(axis=0).mean()  # noqa: E731
+    for name, r in runs.items():
+        m = methods[name]
+        final = r[:, -1, :]  # (runs x tasks)
+        check(f"{name} IQM", m["final"]["iqm"]["estimate"], iqm(final))
+        check(f"{name} mean", m["final"]["mean"]["estimate"], mean(final))
+        check(f"{name} median", m["final"]["median"]["estimate"], np.median(final.mean(axis=0)))
+        check(f"{name} optimality gap", m["final"]["optimality_gap"]["estimate"], 1 - np.minimum(final, 1).mean())
+        for t in range(len(TASK_P)):
+            check(f"{name} task {t}", m["per_task_final"][t]["estimate"], final[:, t].mean())
+        for k in range(len(STEPS)):
+            check(f"{name} IQM curve at {STEPS[k]}", m["curve"]["iqm"][k]["estimate"], iqm(r[:, k, :]))
+        trapz = getattr(np, "trapezoid", None) or np.trapz
+        auc = trapz(r, x=STEPS, axis=1) / (STEPS[-1] - STEPS[0])  # (runs x tasks)
+        check(f"{name} AUC mean", m["auc"]["mean"]["estimate"], mean(auc))
+        check(f"{name} AUC IQM", m["auc"]["iqm"]["estimate"], iqm(auc))
+        for tau_i in (0, 25, 50, 99):
+            tau = m["profile"]["tau"][tau_i]
+            check(f"{name} profile at {tau}", m["profile"]["fraction"][tau_i], (final > tau).mean())
+        # The bootstrap intervals against an independent stratified bootstrap.
+        for stat_name, fn in (("mean", mean), ("iqm", iqm)):
+            lo, hi = stratified_bootstrap(final, fn, 4000, np.random.default_rng(7))
+            check(f"{name} {stat_name} CI lower bound vs numpy", m["final"][stat_name]["lo"], lo, tol=0.025)
+            check(f"{name} {stat_name} CI upper bound vs numpy", m["final"][stat_name]["hi"], hi, tol=0.025)
+        plo, phi = stratified_bootstrap(final, mean, 4000, np.random.default_rng(8), stratified=False)
+        width, plain_width = m["final"]["mean"]["hi"] - m["final"]["mean"]["lo"], phi - plo
+        if not width < 0.8 * plain_width:
+            failures.append(f"{name}: stratified CI width {width:.3f} not clearly below the unstratified {plain_width:.3f}")
+    x, y = runs["qmp"][:, -1, :], runs["separated"][:, -1, :]
+    u = [stats.mannwhitneyu(x[:, t], y[:, t], alternative="two-sided").statistic / (len(x) * len(y)) for t in range(len(TASK_P))]
+    poi = [p for p in env["improvement"] if p["x"] == "qmp" and p["y"] == "separated"]
+    if len(poi) != 1:
+        failures.append(f"expected one qmp > separated comparison, got {env['improvement']}")
+    else:
+        check("P(qmp > separated)", poi[0]["estimate"], float(np.mean(u)))
+        if not poi[0]["lo"] <= poi[0]["estimate"] <= poi[0]["hi"]:
+            failures.append(f"P(X > Y) interval {poi[0]} does not hold its estimate")
+    if failures:
+        print("report_scipy_check: FAILED\n  " + "\n  ".join(failures))
+        return 1
+    print(f"report_scipy_check: OK (IQM, mean, median, optimality gap, per-task, AUC, profiles, P(X > Y) "
+          f"against scipy/numpy; CIs against a numpy stratified bootstrap)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
