@@ -296,7 +296,13 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
     if (shortest < longest && opt.at_steps == 0)
       env.notes.push_back(fmt::format("runs end between {} and {} env steps; the statistics use {}, the last evaluation all have",
                                       steps_label(shortest), steps_label(longest), steps_label(env.at_steps)));
-    for (auto& [method, rs] : by_method) env.methods.push_back(report_method(method, rs, env, opt));
+    for (auto& [method, rs] : by_method) {
+      if (rs.size() < 5)
+        env.notes.push_back(fmt::format("{}: {} run{}; bootstrap intervals over fewer than 5 runs are too narrow "
+                                        "(zero-width for one run), so read them as descriptive only",
+                                        method, rs.size(), rs.size() == 1 ? "" : "s"));
+      env.methods.push_back(report_method(method, rs, env, opt));
+    }
 
     auto find = [&](const std::string& name) -> const MethodReport* {
       for (const MethodReport& m : env.methods)

@@ -91,8 +91,13 @@ TEST_F(ReportRuns, StatisticsAtTheLastCommonEvaluation) {
   EXPECT_EQ(e.improvements[0].x, "qmp");
   EXPECT_EQ(e.improvements[0].y, "separated");
   EXPECT_DOUBLE_EQ(e.improvements[0].p.estimate, (1.0 + 2.5 / 4) / 2);
-  ASSERT_FALSE(e.notes.empty());
-  EXPECT_NE(e.notes.back().find("the statistics use 20k"), std::string::npos) << e.notes.back();
+  auto has_note = [&](const std::string& text) {
+    for (const std::string& n : e.notes)
+      if (n.find(text) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(has_note("the statistics use 20k"));
+  EXPECT_TRUE(has_note("qmp: 2 runs; bootstrap intervals over fewer than 5 runs are too narrow"));
   // The IQM first reaches 0.2 at 20k.
   ReportOptions o = quick();
   o.threshold = 0.2;
