@@ -366,8 +366,13 @@ std::string format_markdown(const std::vector<EnvReport>& reports, const ReportO
     if (!e.improvements.empty()) {
       o += fmt::format("\nProbability of improvement at {} (Mann-Whitney U over runs, averaged over tasks; {}):\n\n",
                        steps_label(e.at_steps), ci);
-      o += "| X | Y | P(X > Y) |\n|---|---|---|\n";
-      for (const Improvement& p : e.improvements) o += fmt::format("| {} | {} | {} |\n", p.x, p.y, iv(p.p));
+      o += "| X | Y | P(X > Y) | at this confidence |\n|---|---|---|---|\n";
+      for (const Improvement& p : e.improvements) {
+        const std::string verdict = p.p.lo > 0.5   ? p.x + " better (CI above 0.5)"
+                                    : p.p.hi < 0.5 ? p.y + " better (CI below 0.5)"
+                                                   : "no significant difference (CI holds 0.5)";
+        o += fmt::format("| {} | {} | {} | {} |\n", p.x, p.y, iv(p.p), verdict);
+      }
     }
     o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n| method |", steps_label(e.at_steps), ci);
     for (int t = 0; t < e.n_task; ++t) o += fmt::format(" task {} |", t);

@@ -107,6 +107,8 @@ TEST_F(ReportRuns, StatisticsAtTheLastCommonEvaluation) {
   EXPECT_NE(md.find("## toy: success at 20k env steps (2 tasks)"), std::string::npos) << md;
   EXPECT_NE(md.find("| qmp | 2 | 0.250 ["), std::string::npos) << md;
   EXPECT_NE(md.find("| qmp | separated | 0.81"), std::string::npos) << md;
+  EXPECT_NE(md.find(e.improvements[0].p.lo > 0.5 ? "qmp better (CI above 0.5)" : "no significant difference"), std::string::npos)
+      << md;
   const std::string csv = format_csv(rep);
   EXPECT_NE(csv.find("toy,qmp,mean,20000,,0.25,"), std::string::npos) << csv;
   const std::string json = format_json(rep, quick());
