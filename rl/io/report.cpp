@@ -349,70 +349,114 @@ std::string seeds_text(const std::vector<const RunCurve*>& runs) {
 
 }  // namespace
 
+namespace {
+
+// A markdown table: the header, its rule, then one line per row.
+class MdTable {
+ public:
+  explicit MdTable(const std::vector<std::string>& header) {
+    row(header);
+    text_ += "|";
+    for (size_t k = 0; k < header.size(); ++k) text_ += "---|";
+    text_ += "\n";
+  }
+  MdTable& row(const std::vector<std::string>& cells) {
+    text_ += "|";
+    for (const std::string& c : cells) text_ += " " + c + " |";
+    text_ += "\n";
+    return *this;
+  }
+  const std::string& text() const { return text_; }
+
+ private:
+  std::string text_;
+};
+
+std::string aggregates_table(const EnvReport& e) {
+  MdTable t({"method", "runs", "IQM", "mean", "median", "optimality gap", "AUC (IQM)", "AUC (mean)"});
+  for (const MethodReport& m : e.methods)
+    t.row({m.method, std::to_string(m.runs.size()), iv(m.final_point.iqm), iv(m.final_point.mean), iv(m.final_point.median),
+           iv(m.final_point.optimality_gap), iv(m.auc.iqm), iv(m.auc.mean)});
+  return t.text();
+}
+
+std::string improvement_table(const EnvReport& e) {
+  MdTable t({"X", "Y", "P(X > Y)", "at this confidence"});
+  for (const Improvement& p : e.improvements) {
+    const std::string verdict = p.p.lo > 0.5   ? p.x + " better (CI above 0.5)"
+                                : p.p.hi < 0.5 ? p.y + " better (CI below 0.5)"
+                                               : "no significant difference (CI holds 0.5)";
+    t.row({p.x, p.y, iv(p.p), verdict});
+  }
+  return t.text();
+}
+
+std::string per_task_table(const EnvReport& e) {
+  std::vector<std::string> header = {"method"};
+  for (int k = 0; k < e.n_task; ++k) header.push_back(fmt::format("task {}", k));
+  MdTable t(header);
+  for (const MethodReport& m : e.methods) {
+    std::vector<std::string> cells = {m.method};
+    for (const Interval& x : m.per_task_final) cells.push_back(iv(x));
+    t.row(cells);
+  }
+  return t.text();
+}
+
+std::string efficiency_table(const EnvReport& e) {
+  std::vector<std::string> header = {"env steps"};
+  for (const MethodReport& m : e.methods) header.push_back(m.method);
+  MdTable t(header);
+  for (size_t k = 0; k < e.steps.size(); ++k) {
+    std::vector<std::string> cells = {steps_label(e.steps[k])};
+    for (const MethodReport& m : e.methods) cells.push_back(iv(m.curve_iqm[k]));
+    t.row(cells);
+  }
+  return t.text();
+}
+
+std::string threshold_table(const EnvReport& e) {
+  auto label = [](const std::optional<int64_t>& s) { return s ? steps_label(*s) : std::string("-"); };
+  MdTable t({"method", "IQM estimate", "CI lower bound"});
+  for (const MethodReport& m : e.methods) t.row({m.method, label(m.steps_to_threshold), label(m.steps_to_threshold_lower)});
+  return t.text();
+}
+
+std::string runs_table(const EnvReport& e) {
+  MdTable t({"method", "runs", "seeds", "last evaluation (env steps)", "wall s at the report point (mean)"});
+  for (const MethodReport& m : e.methods) {
+    int64_t lo = INT64_MAX, hi = 0;
+    double wall = 0;
+    for (const RunCurve* r : m.runs) {
+      lo = std::min(lo, r->steps.back());
+      hi = std::max(hi, r->steps.back());
+      wall += r->wall_s[row_at(*r, e.at_steps)] / double(m.runs.size());
+    }
+    t.row({m.method, std::to_string(m.runs.size()), seeds_text(m.runs),
+           lo == hi ? steps_label(lo) : steps_label(lo) + "-" + steps_label(hi), fmt::format("{:.0f}", wall)});
+  }
+  return t.text();
+}
+
+}  // namespace
+
 std::string format_markdown(const std::vector<EnvReport>& reports, const ReportOptions& opt) {
-  std::string o;
   const std::string ci = fmt::format("{:g}% stratified-bootstrap CI, {} replications", 100 * opt.bootstrap.confidence,
                                      opt.bootstrap.reps);
+  std::string o;
   for (const EnvReport& e : reports) {
-    o += fmt::format("## {}: success at {} env steps ({} tasks)\n\n", e.env, steps_label(e.at_steps), e.n_task);
+    const std::string at = steps_label(e.at_steps);
+    o += fmt::format("## {}: success at {} env steps ({} tasks)\n\n", e.env, at, e.n_task);
     o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}:\n\n",
-                     ci, steps_label(e.at_steps));
-    o += "| method | runs | IQM | mean | median | optimality gap | AUC (IQM) | AUC (mean) |\n";
-    o += "|---|---|---|---|---|---|---|---|\n";
-    for (const MethodReport& m : e.methods)
-      o += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", m.method, m.runs.size(), iv(m.final_point.iqm),
-                       iv(m.final_point.mean), iv(m.final_point.median), iv(m.final_point.optimality_gap), iv(m.auc.iqm),
-                       iv(m.auc.mean));
-    if (!e.improvements.empty()) {
-      o += fmt::format("\nProbability of improvement at {} (Mann-Whitney U over runs, averaged over tasks; {}):\n\n",
-                       steps_label(e.at_steps), ci);
-      o += "| X | Y | P(X > Y) | at this confidence |\n|---|---|---|---|\n";
-      for (const Improvement& p : e.improvements) {
-        const std::string verdict = p.p.lo > 0.5   ? p.x + " better (CI above 0.5)"
-                                    : p.p.hi < 0.5 ? p.y + " better (CI below 0.5)"
-                                                   : "no significant difference (CI holds 0.5)";
-        o += fmt::format("| {} | {} | {} | {} |\n", p.x, p.y, iv(p.p), verdict);
-      }
-    }
-    o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n| method |", steps_label(e.at_steps), ci);
-    for (int t = 0; t < e.n_task; ++t) o += fmt::format(" task {} |", t);
-    o += "\n|---|";
-    for (int t = 0; t < e.n_task; ++t) o += "---|";
-    o += "\n";
-    for (const MethodReport& m : e.methods) {
-      o += "| " + m.method + " |";
-      for (const Interval& x : m.per_task_final) o += " " + iv(x) + " |";
-      o += "\n";
-    }
-    o += fmt::format("\nSample efficiency: IQM at each evaluation ({}):\n\n| env steps |", ci);
-    for (const MethodReport& m : e.methods) o += " " + m.method + " |";
-    o += "\n|---|";
-    for (size_t k = 0; k < e.methods.size(); ++k) o += "---|";
-    o += "\n";
-    for (size_t k = 0; k < e.steps.size(); ++k) {
-      o += "| " + steps_label(e.steps[k]) + " |";
-      for (const MethodReport& m : e.methods) o += " " + iv(m.curve_iqm[k]) + " |";
-      o += "\n";
-    }
+                     ci, at) + aggregates_table(e);
+    if (!e.improvements.empty())
+      o += fmt::format("\nProbability of improvement at {} (Mann-Whitney U over runs, averaged over tasks; {}):\n\n", at,
+                       ci) + improvement_table(e);
+    o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n", at, ci) + per_task_table(e);
+    o += fmt::format("\nSample efficiency: IQM at each evaluation ({}):\n\n", ci) + efficiency_table(e);
     o += fmt::format("\nEnv steps until the IQM reaches {:g} (first evaluation; \"-\": not within {}):\n\n", opt.threshold,
-                     steps_label(e.at_steps));
-    o += "| method | IQM estimate | CI lower bound |\n|---|---|---|\n";
-    auto opt_steps = [](const std::optional<int64_t>& s) { return s ? steps_label(*s) : std::string("-"); };
-    for (const MethodReport& m : e.methods)
-      o += fmt::format("| {} | {} | {} |\n", m.method, opt_steps(m.steps_to_threshold), opt_steps(m.steps_to_threshold_lower));
-    o += "\nRuns:\n\n| method | runs | seeds | last evaluation (env steps) | wall s at the report point (mean) |\n";
-    o += "|---|---|---|---|---|\n";
-    for (const MethodReport& m : e.methods) {
-      int64_t lo = INT64_MAX, hi = 0;
-      double wall = 0;
-      for (const RunCurve* r : m.runs) {
-        lo = std::min(lo, r->steps.back());
-        hi = std::max(hi, r->steps.back());
-        wall += r->wall_s[row_at(*r, e.at_steps)] / double(m.runs.size());
-      }
-      o += fmt::format("| {} | {} | {} | {} | {:.0f} |\n", m.method, m.runs.size(), seeds_text(m.runs),
-                       lo == hi ? steps_label(lo) : steps_label(lo) + "-" + steps_label(hi), wall);
-    }
+                     at) + threshold_table(e);
+    o += "\nRuns:\n\n" + runs_table(e);
     for (const std::string& n : e.notes) o += "\nNote: " + n + "\n";
     o += "\n";
   }
