@@ -9,7 +9,8 @@ Writes into DIR (created if missing), for every env of the report:
   mixture_<env>_<method>.png   heatmap "share of task i's data chosen from policy j" (Figure 5),
                                for each method whose mixture is not null
   profile_<env>.png            performance profile: fraction of runs with score > tau
-  improvement_<env>.png        probability of improvement P(X > Y) (skipped if there is none)
+  improvement_<env>.png        probability of improvement P(X > Y) of the final success and of
+                               the AUC (skipped if there is none)
   intervals_<env>.png          Median / IQM / Mean / Optimality gap interval estimates
 
 The whole report is checked before anything is written; a malformed report exits 1 with
@@ -102,7 +103,8 @@ class Method:
 class Improvement:
     x: str
     y: str
-    iv: tuple
+    iv: tuple              # P(X > Y) of the success at the report point
+    auc_iv: tuple = None   # P(X > Y) of the area under the curve, when the report has it
 
 
 @dataclass
@@ -174,7 +176,8 @@ def read_env(e, k):
     improvement = []
     for j, d in enumerate(as_list(field(e, "improvement", where), f"{where}.improvement")):
         w = f"{where}.improvement[{j}]"
-        improvement.append(Improvement(str(field(d, "x", w)), str(field(d, "y", w)), interval(d, w)))
+        auc = interval(d["auc"], f"{w}.auc") if "auc" in d else None
+        improvement.append(Improvement(str(field(d, "x", w)), str(field(d, "y", w)), interval(d, w), auc))
     return Env(name=name, n_task=n_task, at_steps=number(field(e, "at_steps", where), f"{where}.at_steps"),
                steps=steps, methods=methods, improvement=improvement)
 
@@ -354,15 +357,19 @@ def plot_profile(env, conf):
 
 
 def plot_improvement(env, conf):
-    n = len(env.improvement)
     colors = {m.name: m.color for m in env.methods}
-    fig, ax = plt.subplots(figsize=(7, 1.5 + 0.55 * n), constrained_layout=True)
+    rows = []  # (label, interval, colour): the success row of each pair, then its AUC row
+    for d in env.improvement:
+        rows.append((f"P({d.x} > {d.y}), success", d.iv, colors.get(d.x, "grey")))
+        if d.auc_iv is not None:
+            rows.append((f"P({d.x} > {d.y}), AUC", d.auc_iv, colors.get(d.x, "grey")))
+    n = len(rows)
+    fig, ax = plt.subplots(figsize=(7.5, 1.5 + 0.55 * n), constrained_layout=True)
     y = np.arange(n)
-    interval_rows(ax, y, [d.iv for d in env.improvement],
-                  [colors.get(d.x, "grey") for d in env.improvement], lw=10)
+    interval_rows(ax, y, [r[1] for r in rows], [r[2] for r in rows], lw=10)
     ax.axvline(0.5, color="grey", linestyle="--", linewidth=1)
     ax.set_yticks(y)
-    ax.set_yticklabels([f"P({d.x} > {d.y})" for d in env.improvement])
+    ax.set_yticklabels([r[0] for r in rows])
     ax.set_ylim(n - 0.5, -0.5)
     ax.set_xlim(0, 1)
     ax.set_xlabel("probability of improvement")

@@ -222,6 +222,7 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
       auc.at(int(r), t) = normalised_auc(env.steps, curve);
     }
   m.auc = aggregates_of(stats::stratified_bootstrap(auc, point_statistics, n_point, opt.bootstrap));
+  m.auc_scores = std::move(auc);
 
   // Mixture: the mean over every evaluation interval up to at_steps and over runs.
   bool all_mixture = true;
@@ -318,9 +319,11 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
                                                   mx ? y : x));
         continue;  // with several envs a pair may exist in only some of them
       }
-      env.improvements.push_back({x, y, stats::probability_of_improvement_interval(
-                                            scores_at(mx->runs, env.at_steps, env.n_task),
-                                            scores_at(my->runs, env.at_steps, env.n_task), opt.bootstrap)});
+      env.improvements.push_back(
+          {x, y,
+           stats::probability_of_improvement_interval(scores_at(mx->runs, env.at_steps, env.n_task),
+                                                      scores_at(my->runs, env.at_steps, env.n_task), opt.bootstrap),
+           stats::probability_of_improvement_interval(mx->auc_scores, my->auc_scores, opt.bootstrap)});
     }
     out.push_back(std::move(env));
   }
@@ -381,13 +384,13 @@ std::string aggregates_table(const EnvReport& e) {
 }
 
 std::string improvement_table(const EnvReport& e) {
-  MdTable t({"X", "Y", "P(X > Y)", "at this confidence"});
-  for (const Improvement& p : e.improvements) {
-    const std::string verdict = p.p.lo > 0.5   ? p.x + " better (CI above 0.5)"
-                                : p.p.hi < 0.5 ? p.y + " better (CI below 0.5)"
-                                               : "no significant difference (CI holds 0.5)";
-    t.row({p.x, p.y, iv(p.p), verdict});
-  }
+  auto verdict = [](const Improvement& p, const Interval& i) {
+    return i.lo > 0.5 ? p.x + " better (CI above 0.5)"
+           : i.hi < 0.5 ? p.y + " better (CI below 0.5)"
+                        : std::string("no significant difference (CI holds 0.5)");
+  };
+  MdTable t({"X", "Y", "P(X > Y), success", "at this confidence", "P(X > Y), AUC", "at this confidence"});
+  for (const Improvement& p : e.improvements) t.row({p.x, p.y, iv(p.p), verdict(p, p.p), iv(p.p_auc), verdict(p, p.p_auc)});
   return t.text();
 }
 
@@ -450,8 +453,8 @@ std::string format_markdown(const std::vector<EnvReport>& reports, const ReportO
     o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}:\n\n",
                      ci, at) + aggregates_table(e);
     if (!e.improvements.empty())
-      o += fmt::format("\nProbability of improvement at {} (Mann-Whitney U over runs, averaged over tasks; {}):\n\n", at,
-                       ci) + improvement_table(e);
+      o += fmt::format("\nProbability of improvement, of the success at {} and of the AUC (Mann-Whitney U over runs, "
+                       "averaged over tasks; {}):\n\n", at, ci) + improvement_table(e);
     o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n", at, ci) + per_task_table(e);
     o += fmt::format("\nSample efficiency: IQM at each evaluation ({}):\n\n", ci) + efficiency_table(e);
     o += fmt::format("\nEnv steps until the IQM reaches {:g} (first evaluation; \"-\": not within {}):\n\n", opt.threshold,
@@ -486,7 +489,10 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
       }
       for (size_t p = 0; p < m.tau.size(); ++p) row(e.env, m.method, "profile", e.at_steps, fmt::format("{:g}", m.tau[p]), m.profile[p]);
     }
-    for (const Improvement& p : e.improvements) row(e.env, p.x + ">" + p.y, "probability_of_improvement", e.at_steps, "", p.p);
+    for (const Improvement& p : e.improvements) {
+      row(e.env, p.x + ">" + p.y, "probability_of_improvement", e.at_steps, "", p.p);
+      row(e.env, p.x + ">" + p.y, "auc_probability_of_improvement", e.at_steps, "", p.p_auc);
+    }
   }
   return o;
 }
@@ -542,7 +548,8 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
                                {"mixture", mixture}});
     }
     for (const Improvement& p : e.improvements)
-      je["improvement"].push_back({{"x", p.x}, {"y", p.y}, {"estimate", p.p.estimate}, {"lo", p.p.lo}, {"hi", p.p.hi}});
+      je["improvement"].push_back({{"x", p.x}, {"y", p.y}, {"estimate", p.p.estimate}, {"lo", p.p.lo}, {"hi", p.p.hi},
+                                   {"auc", jv(p.p_auc)}});
     root["envs"].push_back(je);
   }
   return root.dump(1) + "\n";

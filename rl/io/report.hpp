@@ -48,6 +48,7 @@ struct MethodReport {
   std::vector<const RunCurve*> runs;
   Aggregates final_point;                          // at at_steps
   Aggregates auc;                                  // of each run's normalised area under its curve
+  stats::Scores auc_scores;                        // (runs x tasks) those areas
   std::vector<stats::Interval> per_task_final;     // (n_task) mean over runs at at_steps
   std::vector<stats::Interval> curve_iqm, curve_mean;  // (steps)
   std::vector<std::vector<stats::Interval>> task_curves;  // (n_task x steps)
@@ -60,7 +61,8 @@ struct MethodReport {
 
 struct Improvement {
   std::string x, y;
-  stats::Interval p;  // P(X > Y) at at_steps
+  stats::Interval p;      // P(X > Y) of the success at at_steps
+  stats::Interval p_auc;  // P(X > Y) of the area under the curve up to at_steps
 };
 
 struct EnvReport {

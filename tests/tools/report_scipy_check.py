@@ -30,6 +30,12 @@ TASK_P = [0.95, 0.6, 0.3, 0.05]  # per-task success probability at the last eval
 EPISODES = 10
 
 
+def normalised_auc(r):
+    """Trapezoid area under each run's curve per task over the span: r is (runs x steps x tasks)."""
+    trapz = getattr(np, "trapezoid", None) or np.trapz
+    return trapz(r, x=STEPS, axis=1) / (STEPS[-1] - STEPS[0])
+
+
 def make_runs(root, method, n_runs, rng, shift):
     runs = []
     for seed in range(n_runs):
@@ -104,8 +110,7 @@ def main():
             check(f"{name} task {t}", m["per_task_final"][t]["estimate"], final[:, t].mean())
         for k in range(len(STEPS)):
             check(f"{name} IQM curve at {STEPS[k]}", m["curve"]["iqm"][k]["estimate"], iqm(r[:, k, :]))
-        trapz = getattr(np, "trapezoid", None) or np.trapz
-        auc = trapz(r, x=STEPS, axis=1) / (STEPS[-1] - STEPS[0])  # (runs x tasks)
+        auc = normalised_auc(r)  # (runs x tasks)
         check(f"{name} AUC mean", m["auc"]["mean"]["estimate"], mean(auc))
         check(f"{name} AUC IQM", m["auc"]["iqm"]["estimate"], iqm(auc))
         for tau_i in (0, 25, 50, 99):
@@ -120,15 +125,20 @@ def main():
         width, plain_width = m["final"]["mean"]["hi"] - m["final"]["mean"]["lo"], phi - plo
         if not width < 0.8 * plain_width:
             failures.append(f"{name}: stratified CI width {width:.3f} not clearly below the unstratified {plain_width:.3f}")
-    x, y = runs["qmp"][:, -1, :], runs["separated"][:, -1, :]
-    u = [stats.mannwhitneyu(x[:, t], y[:, t], alternative="two-sided").statistic / (len(x) * len(y)) for t in range(len(TASK_P))]
-    poi = [p for p in env["improvement"] if p["x"] == "qmp" and p["y"] == "separated"]
-    if len(poi) != 1:
+
+    def poi(x, y):
+        return float(np.mean([stats.mannwhitneyu(x[:, t], y[:, t], alternative="two-sided").statistic / (len(x) * len(y))
+                              for t in range(x.shape[1])]))
+    auc = {k: normalised_auc(r) for k, r in runs.items()}
+    found = [p for p in env["improvement"] if p["x"] == "qmp" and p["y"] == "separated"]
+    if len(found) != 1:
         failures.append(f"expected one qmp > separated comparison, got {env['improvement']}")
     else:
-        check("P(qmp > separated)", poi[0]["estimate"], float(np.mean(u)))
-        if not poi[0]["lo"] <= poi[0]["estimate"] <= poi[0]["hi"]:
-            failures.append(f"P(X > Y) interval {poi[0]} does not hold its estimate")
+        entry = found[0]
+        check("P(qmp > separated)", entry["estimate"], poi(runs["qmp"][:, -1, :], runs["separated"][:, -1, :]))
+        check("P(qmp > separated) of the AUC", entry["auc"]["estimate"], poi(auc["qmp"], auc["separated"]))
+        if not entry["lo"] <= entry["estimate"] <= entry["hi"]:
+            failures.append(f"P(X > Y) interval {entry} does not hold its estimate")
     if failures:
         print("report_scipy_check: FAILED\n  " + "\n  ".join(failures))
         return 1

@@ -91,6 +91,8 @@ TEST_F(ReportRuns, StatisticsAtTheLastCommonEvaluation) {
   EXPECT_EQ(e.improvements[0].x, "qmp");
   EXPECT_EQ(e.improvements[0].y, "separated");
   EXPECT_DOUBLE_EQ(e.improvements[0].p.estimate, (1.0 + 2.5 / 4) / 2);
+  // AUC: qmp {.25, .1; .15, 0} against separated {.05, 0; 0, .05}: task 0: 1; task 1: (2 + .5) / 4.
+  EXPECT_DOUBLE_EQ(e.improvements[0].p_auc.estimate, (1.0 + 2.5 / 4) / 2);
   auto has_note = [&](const std::string& text) {
     for (const std::string& n : e.notes)
       if (n.find(text) != std::string::npos) return true;
