@@ -1,22 +1,38 @@
 #!/usr/bin/env bash
 # Set up (install what is missing), build the release preset, and run the default experiment:
-# QMP against Separated on the 10-task maze (paper's Table 1 settings), 2 seeds each (one per
-# core), 180k env steps per run, the budget of docs/RESULTS.md's maze table, then the table of
-# final success and the plots. About 10 minutes on 2 idle cores, build included (README).
-# (The scripted expert and the kernel benchmarks: `qmp eval --env maze --policy expert` and
+# QMP against Separated on the Multistage Reacher with the authors' released-code settings
+# (--preset authors), seed 0 of each side by side (one per core), 400k env steps per run. Then
+# the rliable statistics and figures of these two runs, and of the 10-seed result committed in
+# docs/runs/reacher10 (docs/RESULTS.md, 500k env steps), whose seed-0 runs these two are the
+# first 400k env steps of.
+# About 12 minutes on 2 idle cores, build included (README).
+# (The scripted experts: `qmp eval --env reacher --policy expert`; the kernel benchmarks:
 # build/release/bench/qmp_bench_kernels.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
 cmake --preset release >/dev/null
 cmake --build --preset release -j"$(nproc)"
+qmp=build/release/qmp
 out=runs/quickstart
 rm -rf "$out"
-for method in qmp separated; do
-  build/release/qmp train --env maze --method "$method" --seeds 0-1 --env-steps 180000 \
-    --set eval.interval=30000 --out "$out/$method"
-done
+mkdir -p "$out"
+# The docs' 10-seed runs were made with these settings, so on the same kernels these runs
+# reproduce the first 400k env steps of their seed 0 (another CPU's kernels round differently,
+# and then the runs may differ).
+common=(--env reacher --preset authors --env-steps 400000 --set eval.interval=25000
+        --set train.checkpoint_every=4 --threads 1)
+"$qmp" train --method separated --seed 0 "${common[@]}" --plain --out "$out/separated/seed0" \
+  > "$out/separated.log" 2>&1 &
+separated=$!
+"$qmp" train --method qmp --seed 0 "${common[@]}" --out "$out/qmp/seed0"
+wait "$separated" || { echo "quickstart: the Separated run failed; see $out/separated.log" >&2; exit 1; }
+tail -n 1 "$out/separated.log"
 echo
-build/release/qmp report "$out"
+echo "== This machine's two runs (one seed each: the intervals below are descriptive only) =="
+"$qmp" report "$out/qmp" "$out/separated" --plots "$out/report"
 echo
-tools/plot_runs.py "$out" --out "$out/plots"
+echo "== The committed 10-seed result (docs/RESULTS.md) =="
+"$qmp" report docs/runs/reacher10 --plots "$out/report10"
+echo
+echo "quickstart: figures and tables in $out/report/README.md and $out/report10/README.md"
