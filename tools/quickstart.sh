@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
 cmake --preset release >/dev/null
-cmake --build --preset release -j"$(nproc)"
+cmake --build --preset release -j"$(nproc)" --target qmp  # only the CLI; tools/test.sh builds the rest
 qmp=build/release/qmp
 out=runs/quickstart
 rm -rf "$out"
