@@ -384,7 +384,13 @@ std::string aggregates_table(const EnvReport& e) {
 }
 
 std::string improvement_table(const EnvReport& e) {
-  auto verdict = [](const Improvement& p, const Interval& i) {
+  auto runs_of = [&](const std::string& method) {
+    for (const MethodReport& m : e.methods)
+      if (m.method == method) return m.runs.size();
+    return size_t(0);
+  };
+  auto verdict = [&](const Improvement& p, const Interval& i) {
+    if (std::min(runs_of(p.x), runs_of(p.y)) < 5) return std::string("not judged: fewer than 5 runs");
     return i.lo > 0.5 ? p.x + " better (CI above 0.5)"
            : i.hi < 0.5 ? p.y + " better (CI below 0.5)"
                         : std::string("no significant difference (CI holds 0.5)");

@@ -109,12 +109,20 @@ TEST_F(ReportRuns, StatisticsAtTheLastCommonEvaluation) {
   EXPECT_NE(md.find("## toy: success at 20k env steps (2 tasks)"), std::string::npos) << md;
   EXPECT_NE(md.find("| qmp | 2 | 0.250 ["), std::string::npos) << md;
   EXPECT_NE(md.find("| qmp | separated | 0.81"), std::string::npos) << md;
-  EXPECT_NE(md.find(e.improvements[0].p.lo > 0.5 ? "qmp better (CI above 0.5)" : "no significant difference"), std::string::npos)
-      << md;
+  EXPECT_NE(md.find("| not judged: fewer than 5 runs |"), std::string::npos) << md;  // 2 runs per method here
   const std::string csv = format_csv(rep);
   EXPECT_NE(csv.find("toy,qmp,mean,20000,,0.25,"), std::string::npos) << csv;
   const std::string json = format_json(rep, quick());
   EXPECT_NE(json.find("\"at_steps\": 20000"), std::string::npos);
+}
+
+TEST_F(ReportRuns, VerdictOnTheProbabilityOfImprovementNeedsFiveRuns) {
+  for (int seed = 0; seed < 5; ++seed) {
+    write_run("qmp", seed, {{0.8 + 0.02 * seed, 0.9}});
+    write_run("separated", seed, {{0.1 * seed, 0.2}});
+  }
+  const std::string md = format_markdown(build_report(find_runs({root_.string()}), quick()), quick());
+  EXPECT_NE(md.find("| qmp | separated | 1.000 [1.000, 1.000] | qmp better (CI above 0.5) |"), std::string::npos) << md;
 }
 
 TEST_F(ReportRuns, AtStepsMustBeACommonEvaluation) {
