@@ -3,7 +3,7 @@
 # QMP against Separated on the Multistage Reacher with the authors' released-code settings
 # (--preset authors), seed 0 of each side by side (one per core), 400k env steps per run. Then
 # the rliable statistics and figures of these two runs, and of the 10-seed result committed in
-# docs/runs/reacher10 (docs/RESULTS.md, 500k env steps), whose seed-0 runs these two are the
+# docs/runs/reacher10 (docs/RESULTS.md, 600k env steps), whose seed-0 runs these two are the
 # first 400k env steps of.
 # About 12 minutes on 2 idle cores, build included (README).
 # (The scripted experts: `qmp eval --env reacher --policy expert`; the kernel benchmarks:
