@@ -12,6 +12,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "rl/io/run_dir.hpp"
+
 namespace qmp::rl {
 
 namespace {
@@ -381,13 +383,7 @@ std::string preset_dir() {
     if (fs::is_directory(d)) return d;
     throw std::invalid_argument(std::string("QMP_PRESET_DIR=") + d + ": not a directory");
   }
-  std::error_code ec;
-  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec)
-    for (fs::path p = exe.parent_path(); !p.empty() && p != p.root_path(); p = p.parent_path())
-      if (fs::is_directory(p / "rl" / "presets")) return (p / "rl" / "presets").string();
-  for (fs::path p = fs::current_path(ec); !ec && !p.empty() && p != p.root_path(); p = p.parent_path())
-    if (fs::is_directory(p / "rl" / "presets")) return (p / "rl" / "presets").string();
+  if (std::string found = io::find_upward("rl/presets", /*want_dir=*/true); !found.empty()) return found;
 #ifdef QMP_SOURCE_DIR
   if (fs::is_directory(fs::path(QMP_SOURCE_DIR) / "rl" / "presets")) return QMP_SOURCE_DIR "/rl/presets";
 #endif

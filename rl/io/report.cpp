@@ -171,11 +171,8 @@ void point_statistics(const Scores& s, double* out) {
   out[1] = stats::mean(s);
   out[2] = stats::median(s);
   out[3] = stats::optimality_gap(s);
-  for (int t = 0; t < s.n_task; ++t) {
-    double m = 0;
-    for (int r = 0; r < s.n_run; ++r) m += s.at(r, t);
-    out[4 + t] = m / s.n_run;
-  }
+  const std::vector<double> per_task = stats::task_means(s);
+  std::copy(per_task.begin(), per_task.end(), out + 4);
 }
 
 MethodReport report_method(const std::string& method, std::vector<const RunCurve*> runs, const EnvReport& env,
@@ -194,7 +191,8 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
     m.curve_iqm[k] = iv[0];
     m.curve_mean[k] = iv[1];
     for (int t = 0; t < T; ++t) m.task_curves[t][k] = iv[4 + t];
-    if (k == K - 1) {
+    if (k == K - 1) {  // steps end at at_steps
+      m.final_scores = s;
       m.final_point = aggregates_of(iv);
       m.per_task_final.assign(iv.begin() + 4, iv.end());
     }
@@ -203,11 +201,10 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
   }
 
   // Performance profile at the final point.
-  const Scores final_scores = scores_at(m.runs, env.at_steps, T);
   const int P = std::max(2, opt.profile_points);
   for (int p = 0; p < P; ++p) m.tau.push_back(double(p) / (P - 1));
   m.profile = stats::stratified_bootstrap(
-      final_scores,
+      m.final_scores,
       [&](const Scores& s, double* out) {
         for (int p = 0; p < P; ++p) out[p] = stats::fraction_above(s, m.tau[p]);
       },
@@ -298,10 +295,10 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
       env.notes.push_back(fmt::format("runs end between {} and {} env steps; the statistics use {}, the last evaluation all have",
                                       steps_label(shortest), steps_label(longest), steps_label(env.at_steps)));
     for (auto& [method, rs] : by_method) {
-      if (rs.size() < 5)
-        env.notes.push_back(fmt::format("{}: {} run{}; bootstrap intervals over fewer than 5 runs are too narrow "
+      if (rs.size() < kMinRunsToJudge)
+        env.notes.push_back(fmt::format("{}: {} run{}; bootstrap intervals over fewer than {} runs are too narrow "
                                         "(zero-width for one run), so read them as descriptive only",
-                                        method, rs.size(), rs.size() == 1 ? "" : "s"));
+                                        method, rs.size(), rs.size() == 1 ? "" : "s", kMinRunsToJudge));
       env.methods.push_back(report_method(method, rs, env, opt));
     }
 
@@ -321,8 +318,7 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
       }
       env.improvements.push_back(
           {x, y,
-           stats::probability_of_improvement_interval(scores_at(mx->runs, env.at_steps, env.n_task),
-                                                      scores_at(my->runs, env.at_steps, env.n_task), opt.bootstrap),
+           stats::probability_of_improvement_interval(mx->final_scores, my->final_scores, opt.bootstrap),
            stats::probability_of_improvement_interval(mx->auc_scores, my->auc_scores, opt.bootstrap)});
     }
     out.push_back(std::move(env));
@@ -390,7 +386,8 @@ std::string improvement_table(const EnvReport& e) {
     return size_t(0);
   };
   auto verdict = [&](const Improvement& p, const Interval& i) {
-    if (std::min(runs_of(p.x), runs_of(p.y)) < 5) return std::string("not judged: fewer than 5 runs");
+    if (std::min(runs_of(p.x), runs_of(p.y)) < kMinRunsToJudge)
+      return fmt::format("not judged: fewer than {} runs", kMinRunsToJudge);
     return i.lo > 0.5 ? p.x + " better (CI above 0.5)"
            : i.hi < 0.5 ? p.y + " better (CI below 0.5)"
                         : std::string("no significant difference (CI holds 0.5)");

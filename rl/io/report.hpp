@@ -31,6 +31,10 @@ struct RunCurve {
 std::vector<RunCurve> find_runs(const std::vector<std::string>& paths);
 RunCurve read_run(const std::string& dir);
 
+// Below this many runs per method, percentile-bootstrap intervals are too narrow to judge by:
+// the report notes it, and gives no significance verdict.
+constexpr size_t kMinRunsToJudge = 5;
+
 struct ReportOptions {
   stats::BootstrapOptions bootstrap;
   int64_t at_steps = 0;  // 0: the last evaluation every run of the env has
@@ -49,6 +53,7 @@ struct MethodReport {
   Aggregates final_point;                          // at at_steps
   Aggregates auc;                                  // of each run's normalised area under its curve
   stats::Scores auc_scores;                        // (runs x tasks) those areas
+  stats::Scores final_scores;                      // (runs x tasks) success at at_steps
   std::vector<stats::Interval> per_task_final;     // (n_task) mean over runs at at_steps
   std::vector<stats::Interval> curve_iqm, curve_mean;  // (steps)
   std::vector<std::vector<stats::Interval>> task_curves;  // (n_task x steps)

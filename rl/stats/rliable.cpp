@@ -21,15 +21,16 @@ void require_nonempty(const Scores& s, const char* what) {
                                 std::to_string(s.v.size()) + " values");
 }
 
+}  // namespace
+
 std::vector<double> task_means(const Scores& s) {
+  require_nonempty(s, "task_means");
   std::vector<double> m(s.n_task, 0.0);
   for (int r = 0; r < s.n_run; ++r)
     for (int t = 0; t < s.n_task; ++t) m[t] += s.at(r, t);
   for (double& x : m) x /= s.n_run;
   return m;
 }
-
-}  // namespace
 
 double mean(const Scores& s) {
   require_nonempty(s, "mean");

@@ -28,6 +28,8 @@ struct Scores {
 
 // ---- point estimates --------------------------------------------------------------------
 
+// Each task's mean over runs: (n_task).
+std::vector<double> task_means(const Scores& s);
 // Mean over tasks of each task's mean over runs.
 double mean(const Scores& s);
 // Median over tasks of each task's mean over runs (rliable's aggregate_median).

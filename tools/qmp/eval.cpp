@@ -7,19 +7,16 @@
 // of its steps reports success; a numerical blow-up counts as a failure and is reported.
 #include <nlohmann/json.hpp>
 
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
-#include <fstream>
 #include <memory>
 #include <stdexcept>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 #include "rl/eval.hpp"
+#include "rl/io/run_dir.hpp"
 #include "sim/registry.hpp"
 #include "tools/qmp/commands.hpp"
 
@@ -49,26 +46,6 @@ sim::EnvOptions parse_sets(const std::vector<std::string>& sets) {
     out[key.substr(4)] = s.substr(eq + 1);
   }
   return out;
-}
-
-// Writes `text` to `path` atomically: a temporary file beside it, then rename.
-void write_atomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("--json " + path + ": cannot create " + tmp + ": " + std::strerror(errno));
-    out << text;
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      throw std::runtime_error("--json " + path + ": write failed");
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string err = std::strerror(errno);
-    std::remove(tmp.c_str());
-    throw std::runtime_error("--json " + path + ": cannot rename into place: " + err);
-  }
 }
 
 nlohmann::json stats_json(const rl::TaskEval& e) {
@@ -142,7 +119,11 @@ void run_eval(const EvalOptions& o) {
       j["tasks"].push_back(tj);
     }
     j["total"] = stats_json(total);
-    write_atomically(o.json, j.dump(2) + "\n");
+    try {
+      rl::io::write_atomic(o.json, j.dump(2) + "\n");
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(std::string("--json ") + e.what());  // it names the path; say which flag
+    }
   }
 }
 

@@ -46,14 +46,7 @@ std::string plot_script() {
     if (fs::is_regular_file(p)) return p;
     throw std::runtime_error(std::string("QMP_PLOT_SCRIPT=") + p + ": no such file");
   }
-  std::error_code ec;
-  std::vector<fs::path> starts;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) starts.push_back(exe.parent_path());
-  starts.push_back(fs::current_path(ec));
-  for (const fs::path& start : starts)
-    for (fs::path p = start; !p.empty() && p != p.root_path(); p = p.parent_path())
-      if (fs::is_regular_file(p / "tools" / "plot_report.py")) return (p / "tools" / "plot_report.py").string();
+  if (std::string found = rl::io::find_upward("tools/plot_report.py", /*want_dir=*/false); !found.empty()) return found;
   throw std::runtime_error("cannot find tools/plot_report.py (set QMP_PLOT_SCRIPT); the tables are written, the figures are not");
 }
 
