@@ -3,10 +3,10 @@
 #include <cmath>
 #include <type_traits>
 
+#include "kernels/cpu.hpp"
 #include "kernels/dense.hpp"
-#include "kernels/gemm.hpp"
-
-#include "kernels/simd_math.hpp"
+#include "kernels/gemm_backend.hpp"
+#include "kernels/gemm_kernels.hpp"
 
 namespace qmp::kernels {
 
@@ -14,7 +14,7 @@ template <class T>
 void linear_forward(T* Y, ptrdiff_t ld_y, const T* W, ptrdiff_t ld_w, const T* b, const T* X, ptrdiff_t ld_x,
                     ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads, Activation f) {
   if constexpr (std::is_same_v<T, float>) {
-    sgemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 0.0f, Y, ld_y, threads, GemmEpilogue{b, f});
+    gemm(out, B, in, W, 1, ld_w, X, 1, ld_x, 0.0f, Y, ld_y, threads, GemmEpilogue{b, f});
   } else {
     configure_eigen();
     auto y = map(Y, out, B, ld_y);
@@ -31,7 +31,7 @@ void linear_backward_input(T* dX, ptrdiff_t ld_dx, const T* W, ptrdiff_t ld_w, c
                            ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads) {
   // dX = W^T dY (W read transposed).
   if constexpr (std::is_same_v<T, float>) {
-    sgemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx, threads);
+    gemm(in, B, out, W, ld_w, 1, dY, 1, ld_dy, 0.0f, dX, ld_dx, threads);
   } else {
     configure_eigen();
     map(dX, in, B, ld_dx).noalias() = cmap(W, out, in, ld_w).transpose() * cmap(dY, out, B, ld_dy);
@@ -46,7 +46,7 @@ void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, cons
   auto dy = cmap(dY, out, B, ld_dy);
   // dW = beta dW + dY X^T (X read transposed).
   if constexpr (std::is_same_v<T, float>) {
-    sgemm(out, in, B, dY, 1, ld_dy, X, ld_x, 1, beta, dW, ld_dw, threads);
+    gemm(out, in, B, dY, 1, ld_dy, X, ld_x, 1, beta, dW, ld_dw, threads);
   } else {
     auto dw = map(dW, out, in, ld_dw);
     if (beta == T(0)) {
@@ -62,18 +62,6 @@ void linear_backward(T* dX, ptrdiff_t ld_dx, T* dW, ptrdiff_t ld_dw, T* db, cons
   if (dX) linear_backward_input(dX, ld_dx, W, ld_w, dY, ld_dy, out, in, B, threads);
 }
 
-#if defined(__AVX512F__)
-namespace {
-void tanh_inplace(float* a, ptrdiff_t n) {
-  ptrdiff_t i = 0;
-  for (; i + 16 <= n; i += 16) _mm512_storeu_ps(a + i, simd::tanh16(_mm512_loadu_ps(a + i)));
-  if (i < n) {
-    const __mmask16 m = __mmask16((1u << (n - i)) - 1);
-    _mm512_mask_storeu_ps(a + i, m, simd::tanh16(_mm512_maskz_loadu_ps(m, a + i)));
-  }
-}
-}  // namespace
-#endif
 
 template <class T>
 void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f) {
@@ -81,12 +69,12 @@ void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activat
   for (ptrdiff_t j = 0; j < B; ++j) {
     T* a = A + j * ld;
     if (f == Activation::kTanh) {
-#if defined(__AVX512F__)
       if constexpr (std::is_same_v<T, float>) {
-        tanh_inplace(a, rows);
-        continue;
+        if (cpu_info().avx512) {  // the GEMM epilogue's vector tanh, so fused == unfused
+          detail::tanh_avx512(a, rows);
+          continue;
+        }
       }
-#endif
       auto col = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>(a, rows);
       col = col.tanh();
     } else {

@@ -8,9 +8,13 @@
 #include <map>
 #include <mutex>
 
+#include "kernels/cpu.hpp"
+#include "kernels/gemm_kernels.hpp"
+
 namespace qmp::kernels {
 
 const char* simd_isa_name() {
+  if (cpu_info().avx512) return "avx512f";  // the product kernels' ISA is chosen at run time
 #if defined(__AVX512F__)
   return "avx512f";
 #elif defined(__AVX2__) && defined(__FMA__)
@@ -23,6 +27,7 @@ const char* simd_isa_name() {
 }
 
 int simd_float_lanes() {
+  if (cpu_info().avx512) return 16;
 #if defined(__AVX512F__)
   return 16;
 #elif defined(__AVX__)
@@ -82,13 +87,18 @@ double fma_loop(long iters, float& sink) {
 }  // namespace
 
 double measure_fma_peak_gflops(int threads, double seconds) {
+  // The AVX-512 loop lives in a file built with AVX-512 flags, so a portable build measures it too.
+  return measure_loop_peak_gflops(cpu_info().avx512 ? detail::fp32_fma_loop : fma_loop, threads, seconds);
+}
+
+double measure_loop_peak_gflops(double (*loop)(long, float&), int threads, double seconds) {
   threads = std::max(1, threads);
   // Calibrate the iteration count on one thread, then run all threads together.
   long iters = 1 << 16;
   float sink = 0;
   for (;;) {
     auto t0 = std::chrono::steady_clock::now();
-    fma_loop(iters, sink);
+    loop(iters, sink);
     double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (dt > seconds * 0.25 || iters > (1L << 40)) {
       iters = static_cast<long>(iters * (seconds / std::max(dt, 1e-9)));
@@ -101,7 +111,7 @@ double measure_fma_peak_gflops(int threads, double seconds) {
 #pragma omp parallel num_threads(threads) reduction(+ : flops)
   {
     float local = 0;
-    flops += fma_loop(iters, local);
+    flops += loop(iters, local);
     if (local == 12345.678f) sink += local;  // keep the result alive
   }
   double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

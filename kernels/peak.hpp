@@ -11,6 +11,9 @@ int simd_float_lanes();
 // OpenMP threads for about `seconds` and returns the achieved GFLOP/s (an FMA counts as 2).
 double measure_fma_peak_gflops(int threads, double seconds = 0.2);
 
+// The same measurement for any register-only loop: loop(iters, sink) returns the flops it did.
+double measure_loop_peak_gflops(double (*loop)(long iters, float& sink), int threads, double seconds = 0.2);
+
 // Best-of-a-few measurement, cached per thread count for the life of the process.
 double fma_peak_gflops(int threads);
 

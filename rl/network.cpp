@@ -5,7 +5,7 @@
 #include <type_traits>
 
 #include "kernels/dense.hpp"
-#include "kernels/gemm.hpp"
+#include "kernels/gemm_backend.hpp"
 #include "kernels/linear.hpp"
 
 namespace qmp::rl {
@@ -77,6 +77,18 @@ void headed_forward(const HeadedNet& net, const T* params, HeadedWorkspace<T>& w
   }
 }
 
+namespace {
+// C (m x N) = W[:, c0 : c0 + m]^T D;  W (out x in) ld_w, D (out x N) ld_d.
+template <class T>
+void gemm_wt(T* C, ptrdiff_t ldc, const T* W, ptrdiff_t ld_w, ptrdiff_t out, ptrdiff_t c0, ptrdiff_t m, const T* D,
+             ptrdiff_t ld_d, ptrdiff_t N, int threads) {
+  if constexpr (std::is_same_v<T, float>)
+    kernels::gemm(m, N, out, W + c0 * ld_w, ld_w, 1, D, 1, ld_d, 0.0f, C, ldc, threads);
+  else
+    map(C, m, N, ldc).noalias() = cmap(W + c0 * ld_w, out, m, ld_w).transpose() * cmap(D, out, N, ld_d);
+}
+}  // namespace
+
 template <class T>
 void headed_backward(const HeadedNet& net, const T* params, T* grads, HeadedWorkspace<T>& ws, const T* X,
                      ptrdiff_t ld_x, const T* dY, ptrdiff_t ld_dy, std::span<const ptrdiff_t> seg, T* dX,
@@ -95,7 +107,7 @@ void headed_backward(const HeadedNet& net, const T* params, T* grads, HeadedWork
                                ld_dy, W, head.W[0].ld, ws.h() + seg[h] * ws.h_ld(), ws.h_ld(), out, hid, n, beta,
                                ws.gemm_threads);
     } else if (n > 0) {
-      map(dH, hid, n, ws.ld_h).noalias() = cmap(W, out, hid, head.W[0].ld).transpose() * cmap(dy, out, n, ld_dy);
+      gemm_wt(dH, ws.ld_h, W, head.W[0].ld, out, 0, hid, dy, ld_dy, n, ws.gemm_threads);
     }
   }
   kernels::activation_backward(ws.dh.data(), ws.ld_h, ws.h(), ws.h_ld(), hid, N, net.activation());
@@ -103,17 +115,6 @@ void headed_backward(const HeadedNet& net, const T* params, T* grads, HeadedWork
                         param_grads);
 }
 
-namespace {
-// C (m x N) = W[:, c0 : c0 + m]^T D;  W (out x in) ld_w, D (out x N) ld_d.
-template <class T>
-void gemm_wt(T* C, ptrdiff_t ldc, const T* W, ptrdiff_t ld_w, ptrdiff_t out, ptrdiff_t c0, ptrdiff_t m, const T* D,
-             ptrdiff_t ld_d, ptrdiff_t N, int threads) {
-  if constexpr (std::is_same_v<T, float>)
-    kernels::sgemm(m, N, out, W + c0 * ld_w, ld_w, 1, D, 1, ld_d, 0.0f, C, ldc, threads);
-  else
-    map(C, m, N, ldc).noalias() = cmap(W + c0 * ld_w, out, m, ld_w).transpose() * cmap(D, out, N, ld_d);
-}
-}  // namespace
 
 template <class T>
 void headed_input_grad(const HeadedNet& net, const T* params, HeadedWorkspace<T>& ws, const T* dY, ptrdiff_t ld_dy,

@@ -118,3 +118,56 @@ void BM_SgemmLarge(benchmark::State& state) {
 BENCHMARK(BM_SgemmLarge)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime();
 
 }  // namespace
+
+#include "kernels/cpu.hpp"
+#include "kernels/gemm_backend.hpp"
+
+namespace {
+
+// Every backend this CPU runs, on the three product forms of a layer at the learner's shapes:
+// form 0: C = A B (forward: M = out, N = batch, K = in), 1: C = A B^T (dW: M = out, N = in,
+// K = batch), 2: C = A^T B (dX: M = in, N = batch, K = out). One thread (the learner runs one
+// network per thread). `peak_pct` is against this run's FP32 FMA peak, so a bf16 figure above
+// 100 is possible; `bf16_peak_pct` is against the backend's own instruction peak.
+// args: backend (0 fp32, 1 bf16-avx512, 2 bf16-amx), form, width (out = in), batch
+void BM_GemmBackend(benchmark::State& state) {
+  const auto all = qmp::kernels::gemm_backends();
+  const auto& st = all.at(size_t(state.range(0)));
+  if (!st.available) {
+    state.SkipWithError(("skipped: " + st.why_not).c_str());
+    return;
+  }
+  const qmp::kernels::GemmBackend& be = *st.backend;
+  const int form = int(state.range(1)), w = int(state.range(2)), batch = int(state.range(3));
+  const int M = w, N = form == 1 ? w : batch, K = form == 1 ? batch : w;
+  const int ld = int(qmp::kernels::padded_ld(std::max(w, batch)));
+  Operands op(ld, ld, ld, ld);
+  const ptrdiff_t rs_a = form == 2 ? ld : 1, cs_a = form == 2 ? 1 : ld;
+  const ptrdiff_t rs_b = form == 1 ? ld : 1, cs_b = form == 1 ? 1 : ld;
+  for (auto _ : state) {
+    be.gemm(M, N, K, op.a.data(), rs_a, cs_a, op.b.data(), rs_b, cs_b, 0.0f, op.c.data(), ld, 1, {});
+    benchmark::DoNotOptimize(op.c.data());
+  }
+  qmp::bench::report_flops(state, 2.0 * M * N * K, 1);
+  state.SetLabel(be.name);
+}
+BENCHMARK(BM_GemmBackend)
+    ->ArgNames({"backend", "form", "width", "batch"})
+    ->ArgsProduct({{0, 1, 2}, {0, 1, 2}, {256}, {256, 32}});
+
+// The instruction peaks `qmp info` prints: FP32 FMA, vdpbf16ps, AMX tdpbf16ps; 1 thread.
+void BM_BackendPeak(benchmark::State& state) {
+  const auto all = qmp::kernels::gemm_backends();
+  const auto& st = all.at(size_t(state.range(0)));
+  if (!st.available) {
+    state.SkipWithError(("skipped: " + st.why_not).c_str());
+    return;
+  }
+  double g = 0;
+  for (auto _ : state) g = st.backend->peak_gflops(1, 0.05);
+  state.counters["GFLOP/s"] = g;
+  state.SetLabel(st.backend->unit);
+}
+BENCHMARK(BM_BackendPeak)->ArgName("backend")->DenseRange(0, 2)->Iterations(3);
+
+}  // namespace

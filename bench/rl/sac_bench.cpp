@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "common/peak.hpp"
+#include "kernels/gemm_backend.hpp"
 #include "kernels/rng.hpp"
 #include "rl/replay.hpp"
 #include "rl/sac.hpp"
@@ -32,7 +33,9 @@ std::vector<qmp::rl::ReplayBuffer> random_replay(const qmp::rl::SacConfig& c, in
   return rb;
 }
 
-void BM_SacUpdate(benchmark::State& state, SacShape shape, int n_task, int threads) {
+void BM_SacUpdate(benchmark::State& state, SacShape shape, int n_task, int threads,
+                  const qmp::kernels::GemmBackend* backend) {
+  const qmp::kernels::ScopedGemmBackend use(*backend);
   qmp::rl::SacConfig c;
   c.obs_dim = shape.obs_dim;
   c.act_dim = shape.act_dim;
@@ -58,16 +61,22 @@ void BM_SacUpdate(benchmark::State& state, SacShape shape, int n_task, int threa
   }
 }
 
+// sac_update/qmp/... is the FP32 backend; sac_update/qmp-<backend>/... each other backend this
+// CPU runs (the ones it cannot are not registered; `qmp info` says why).
 const bool registered = [] {
-  for (const SacShape& s : qmp::bench::kSacShapes)
-    for (int T : qmp::bench::kSacTasks)
-      for (int th : qmp::bench::kSacThreads)
-        benchmark::RegisterBenchmark(
-            ("sac_update/qmp/" + std::string(s.name) + "/T:" + std::to_string(T) + "/threads:" + std::to_string(th))
-                .c_str(),
-            BM_SacUpdate, s, T, th)
-            ->UseRealTime()
-            ->Unit(benchmark::kMillisecond);
+  for (const qmp::kernels::BackendStatus& b : qmp::kernels::gemm_backends()) {
+    if (!b.available) continue;
+    const std::string impl = std::string(b.backend->name) == "fp32" ? "qmp" : "qmp-" + std::string(b.backend->name);
+    for (const SacShape& s : qmp::bench::kSacShapes)
+      for (int T : qmp::bench::kSacTasks)
+        for (int th : qmp::bench::kSacThreads)
+          benchmark::RegisterBenchmark(("sac_update/" + impl + "/" + std::string(s.name) + "/T:" + std::to_string(T) +
+                                        "/threads:" + std::to_string(th))
+                                           .c_str(),
+                                       BM_SacUpdate, s, T, th, b.backend)
+              ->UseRealTime()
+              ->Unit(benchmark::kMillisecond);
+  }
   return true;
 }();
 

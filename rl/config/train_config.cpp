@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "kernels/gemm_backend.hpp"
 #include "rl/io/run_dir.hpp"
 
 namespace qmp::rl {
@@ -28,6 +29,12 @@ struct Field {
   double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
   std::vector<std::string> choices;  // kString: accepted values (empty: any)
 };
+
+std::vector<std::string> backend_choices() {
+  std::vector<std::string> names = {"auto"};
+  for (const kernels::BackendStatus& b : kernels::gemm_backends()) names.push_back(b.backend->name);
+  return names;
+}
 
 std::vector<Field> fields(TrainConfig& c) {
   const double inf = std::numeric_limits<double>::infinity();
@@ -52,6 +59,8 @@ std::vector<Field> fields(TrainConfig& c) {
       {"sac.gamma", Kind::kDouble, &c.sac.gamma, 0, 1},
       {"sac.polyak_keep", Kind::kDouble, &c.sac.polyak_keep, 0, 1},
       {"sac.init_log_alpha", Kind::kDouble, &c.sac.init_log_alpha, -20, 20},
+      {"sac.precision", Kind::kString, &c.sac.precision, 0, 0, {"auto", "fp32", "bf16"}},
+      {"sac.backend", Kind::kString, &c.sac.backend, 0, 0, backend_choices()},
       {"eval.interval", Kind::kInt64, &c.eval.interval, 1, 1e13},
       {"eval.episodes", Kind::kInt, &c.eval.episodes, 1, 100000},
       {"qswitch.score", Kind::kString, &c.qswitch.score, 0, 0, {"sampled", "mean"}},

@@ -41,7 +41,17 @@ struct SacSection {
   double gamma = 0.99;
   double polyak_keep = 0.995;
   double init_log_alpha = 0.0;
+  // Precision of the network products (kernels/gemm_backend.hpp): fp32 | bf16 | auto (see
+  // kAutoPrecision), and the backend that computes them: auto (the fastest of that precision on
+  // this CPU) or a backend name. A run's config.toml records the resolved pair, e.g. bf16 /
+  // bf16-avx512, and resuming on another backend is refused unless asked for.
+  std::string precision = "auto";
+  std::string backend = "auto";
 };
+
+// What sac.precision = "auto" means: the precision whose learning has been shown equal to FP32
+// (docs/RESULTS.md, "bf16 against fp32").
+inline constexpr const char* kAutoPrecision = "fp32";
 
 struct EvalSection {
   int64_t interval = 20000;  // env steps (total over tasks) between evaluations

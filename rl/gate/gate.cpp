@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "kernels/gemm.hpp"
+#include "kernels/gemm_backend.hpp"
 #include "kernels/linear.hpp"
 #include "kernels/tanh_gaussian.hpp"
 #include "rl/timer.hpp"
@@ -44,10 +44,10 @@ void critic_scores(const HeadedNet& net, const float* params, int h, const float
   const ptrdiff_t ld1 = tr.W[0].ld;
   const float* b1 = params + tr.b[0].offset;
   // Z_s = W_s S + b: once per state.
-  kernels::sgemm(h1, n, O, W1, 1, ld1, S, 1, O, 0.0f, zs.data(), h1, 1, kernels::GemmEpilogue{b1});
+  kernels::gemm(h1, n, O, W1, 1, ld1, S, 1, O, 0.0f, zs.data(), h1, 1, kernels::GemmEpilogue{b1});
   // Z = W_a [a_0 | ... | a_{T-1}] for all T n candidates in one product, plus Z_s per block.
   float* Z = z[0].data();
-  kernels::sgemm(h1, nc, A, W1 + O * ld1, 1, ld1, cand, 1, A, 0.0f, Z, h1);
+  kernels::gemm(h1, nc, A, W1 + O * ld1, 1, ld1, cand, 1, A, 0.0f, Z, h1);
   for (int j = 0; j < T; ++j)
     for (int k = 0; k < n; ++k) {
       float* col = Z + (size_t(j) * n + k) * h1;

@@ -120,6 +120,19 @@ RunCurve read_run(const std::string& dir_text) {
   return r;
 }
 
+void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key) {
+  const size_t dot = dotted_key.find('.');
+  if (dot == std::string::npos || dot == 0 || dot + 1 == dotted_key.size())
+    throw std::invalid_argument("--group-by '" + dotted_key + "': expected SECTION.KEY, e.g. sac.precision");
+  const std::string section = dotted_key.substr(0, dot), key = dotted_key.substr(dot + 1);
+  for (RunCurve& r : runs) {
+    const std::string path = (fs::path(r.dir) / "config.toml").string();
+    const std::string v = config_value(read_file(path), section, key);
+    if (v.empty()) throw std::runtime_error(path + ": no " + dotted_key + " to group by (--group-by)");
+    r.method += "/" + v;
+  }
+}
+
 std::vector<RunCurve> find_runs(const std::vector<std::string>& paths) {
   std::vector<RunCurve> out;
   for (const std::string& p : paths) {

@@ -31,6 +31,11 @@ struct RunCurve {
 std::vector<RunCurve> find_runs(const std::vector<std::string>& paths);
 RunCurve read_run(const std::string& dir);
 
+// Splits each method's runs by a config value: method becomes "<method>/<value>", e.g.
+// "qmp/bf16" for key "sac.precision", so that runs of one method trained differently compare
+// like methods. Throws naming the run's config.toml when it lacks the key.
+void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key);
+
 // Below this many runs per method, percentile-bootstrap intervals are too narrow to judge by:
 // the report notes it, and gives no significance verdict.
 constexpr size_t kMinRunsToJudge = 5;

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <sstream>
@@ -50,7 +51,8 @@ TrainConfig resolve_config(const std::string& env, const std::string& method, co
 
 namespace {
 
-constexpr uint64_t kCheckpointMagic = 0x3154504b43504d51ull;  // "QMPCKPT1"
+constexpr uint64_t kCheckpointMagicV1 = 0x3154504b43504d51ull;  // "QMPCKPT1": FP32 only, no backend
+constexpr uint64_t kCheckpointMagic = 0x3254504b43504d51ull;    // "QMPCKPT2": + the GEMM backend
 
 uint64_t mix64(uint64_t x) {
   x += 0x9e3779b97f4a7c15ull;
@@ -373,6 +375,7 @@ class Trainer {
     std::ostringstream os(std::ios::binary);
     io::put(os, kCheckpointMagic);
     io::put_string(os, cfg_.to_toml());
+    io::put_string(os, kernels::active_gemm_backend().name);
     for (int64_t v : {env_steps_, iteration_, grad_steps_, steps_since_update_, next_eval_, int64_t(n_evals_),
                       int64_t(segment_), int64_t(n_distill_), steps_at_last_eval_, blowups_})
       io::put(os, v);
@@ -389,8 +392,15 @@ class Trainer {
     const std::string path = dir_ + "/checkpoint.bin";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no checkpoint to resume from");
     std::istringstream is(io::read_file(path), std::ios::binary);
-    if (io::get<uint64_t>(is, path.c_str()) != kCheckpointMagic) throw std::runtime_error(path + ": not a qmp checkpoint");
+    const uint64_t magic = io::get<uint64_t>(is, path.c_str());
+    if (magic != kCheckpointMagic && magic != kCheckpointMagicV1) throw std::runtime_error(path + ": not a qmp checkpoint");
     io::get_string(is, path.c_str());  // the config it was written with (config.toml is the same)
+    const std::string backend = magic == kCheckpointMagicV1 ? "fp32" : io::get_string(is, path.c_str());
+    // train() chose the active backend from config.toml; the checkpoint must agree with it.
+    if (backend != kernels::active_gemm_backend().name && !hooks_.allow_backend_change)
+      throw std::runtime_error(path + ": written by GEMM backend '" + backend + "' but config.toml and this run use '" +
+                               kernels::active_gemm_backend().name +
+                               "'; pass --allow-backend-change to continue anyway (results then differ)");
     int64_t* fields[] = {&env_steps_, &iteration_, &grad_steps_, &steps_since_update_, &next_eval_};
     for (int64_t* f : fields) *f = io::get<int64_t>(is, path.c_str());
     n_evals_ = int(io::get<int64_t>(is, path.c_str()));
@@ -472,6 +482,45 @@ class Trainer {
 
 }  // namespace
 
+const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std::string& recorded, bool allow_change,
+                                               const std::string& run_dir) {
+  using kernels::Precision;
+  const auto precision_of = [](const std::string& p) { return p == "bf16" ? Precision::kBf16 : Precision::kFp32; };
+  if (recorded.empty()) {
+    // precision auto with a named backend: the backend's own precision.
+    const Precision want = sac.precision != "auto" ? precision_of(sac.precision)
+                           : sac.backend != "auto" ? kernels::backend_precision(sac.backend)
+                                                   : precision_of(kAutoPrecision);
+    return kernels::resolve_gemm_backend(want, sac.backend);
+  }
+  // Resuming: the run's own backend, unless QMP_GEMM_BACKEND names another.
+  const Precision want = kernels::backend_precision(recorded);
+  const char* env = std::getenv("QMP_GEMM_BACKEND");
+  const std::string asked = env && *env ? env : recorded;
+  const kernels::GemmBackend* here = nullptr;
+  std::string why;
+  try {
+    here = &kernels::gemm_backend(asked);
+  } catch (const std::invalid_argument& e) {
+    why = e.what();
+  }
+  if (here && recorded == here->name) return *here;
+  const std::string head = run_dir + ": this run was trained on GEMM backend '" + recorded + "'";
+  if (!allow_change) {
+    throw std::runtime_error(head + (here ? std::string(" but QMP_GEMM_BACKEND asks for '") + here->name + "'"
+                                          : "; " + why) +
+                             ". Resuming on another backend changes the results from here on; pass "
+                             "--allow-backend-change to do it anyway");
+  }
+  if (here) return *here;
+  // Allowed: the best backend of the run's precision here, else FP32.
+  try {
+    return kernels::best_gemm_backend(want);
+  } catch (const std::invalid_argument&) {
+    return kernels::gemm_backend("fp32");
+  }
+}
+
 TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
   TrainConfig cfg = cfg_in;
   if (resume) {
@@ -486,6 +535,20 @@ TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool re
     }
     cfg = saved;
   }
+  // A config.toml from before backends existed (sac.backend never resolved) was trained in FP32.
+  const std::string recorded = !resume ? "" : cfg.sac.backend == "auto" ? "fp32" : cfg.sac.backend;
+  const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded, hooks.allow_backend_change, out_dir);
+  const bool changed = resume && recorded != backend.name;
+  cfg.sac.precision = kernels::precision_name(backend.precision);
+  cfg.sac.backend = backend.name;
+  // config.toml records what runs (a pre-backend run's gets its fp32 written in).
+  if (resume && io::read_file(out_dir + "/config.toml") != cfg.to_toml()) io::write_atomic(out_dir + "/config.toml", cfg.to_toml());
+  if (changed) {
+    if (!hooks.quiet)
+      fmt::print(stderr, "qmp: note: {} continues on GEMM backend {} (trained so far on {})\n", out_dir, backend.name,
+                 recorded);
+  }
+  kernels::set_active_gemm_backend(backend);
   Trainer t(cfg, out_dir, hooks);
   if (!resume) t.init_next_eval();
   return t.run(resume);

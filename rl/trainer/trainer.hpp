@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "kernels/gemm_backend.hpp"
 #include "rl/config/train_config.hpp"
 
 namespace qmp::rl {
@@ -44,7 +45,17 @@ struct TrainHooks {
   bool quiet = false;       // no progress output
   bool force_plain = false; // plain log lines even on a terminal
   int64_t resume_env_steps = 0;  // with resume: a new total (0: keep the run's own)
+  // With resume: continue on this machine's backend when the run's own (sac.backend in its
+  // config.toml and checkpoint) cannot run here or QMP_GEMM_BACKEND asks for another. The rest
+  // of the run then differs from an uninterrupted one; without this, such a resume is refused.
+  bool allow_backend_change = false;
 };
+
+// The GEMM backend a run uses (kernels/gemm_backend.hpp) from sac.precision and sac.backend;
+// on resume, `recorded` is the run's own backend name ("" for a fresh run) and a different
+// choice is refused unless `allow_change`. Errors name both backends.
+const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std::string& recorded, bool allow_change,
+                                               const std::string& run_dir);
 
 // Trains with cfg into out_dir (created). resume: continue from out_dir/checkpoint.bin, with
 // out_dir/config.toml as the config (cfg is then only used for train.threads).

@@ -28,7 +28,7 @@ namespace fs = std::filesystem;
 
 struct ReportCliOptions {
   std::vector<std::string> dirs, compare;
-  std::string format = "md", plots;
+  std::string format = "md", plots, group_by;
   rl::io::ReportOptions report;
 };
 
@@ -105,7 +105,8 @@ std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const st
 void run_report(const ReportCliOptions& o) {
   rl::io::ReportOptions opt = o.report;
   for (const std::string& c : o.compare) opt.compare.push_back(parse_pair(c));
-  const std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs);
+  std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs);
+  if (!o.group_by.empty()) rl::io::group_runs_by(runs, o.group_by);
   const std::vector<rl::io::EnvReport> reports = rl::io::build_report(runs, opt);
   const std::string md = rl::io::format_markdown(reports, opt);
   if (o.format == "md") std::fputs(md.c_str(), stdout);
@@ -139,6 +140,8 @@ void add_report_command(CLI::App& app) {
   c->add_option("--threshold", o->report.threshold, "success level for 'env steps until the IQM reaches' (default 0.5)")
       ->check(CLI::Range(0.0, 1.0));
   c->add_option("--compare", o->compare, "method pair X:Y for P(X > Y), repeatable (default: qmp against every other)");
+  c->add_option("--group-by", o->group_by,
+                 "split each method's runs by a config value, e.g. sac.precision: methods become qmp/fp32, qmp/bf16");
   c->add_option("--plots", o->plots, "also write report.json, report.csv, the figures and a README.md page into DIR");
   c->callback([o] { run_report(*o); });
 }

@@ -29,7 +29,7 @@ struct TrainOptions {
   int64_t env_steps = 0;
   int threads = 0;
   std::vector<std::string> sets;
-  bool resume = false, quiet = false, plain = false;
+  bool resume = false, quiet = false, plain = false, allow_backend_change = false;
 };
 
 std::pair<uint64_t, uint64_t> parse_range(const std::string& s) {
@@ -109,6 +109,7 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
   rl::TrainHooks hooks;
   hooks.quiet = o.quiet;
   hooks.force_plain = o.plain;
+  hooks.allow_backend_change = o.allow_backend_change;
   rl::TrainConfig cfg;
   if (o.resume) {
     cfg.train.threads = o.threads;
@@ -144,6 +145,8 @@ void add_train_command(CLI::App& app) {
   c->add_option("--preset", o->preset, "preset name (e.g. authors -> rl/presets/<env>-authors.toml) or a TOML path");
   c->add_option("--out", o->out, "run directory")->required();
   c->add_flag("--resume", o->resume, "continue the run in --out from its last checkpoint");
+  c->add_flag("--allow-backend-change", o->allow_backend_change,
+              "with --resume: continue on this machine's GEMM backend even if the run was trained on another");
   c->add_flag("--quiet", o->quiet, "no progress output");
   c->add_flag("--plain", o->plain, "plain log lines even on a terminal");
   c->callback([o, c] {
@@ -155,6 +158,7 @@ void add_train_command(CLI::App& app) {
     if (o->env_steps > 0) base.insert(base.end(), {"--env-steps", std::to_string(o->env_steps)});
     for (const auto& s : o->sets) base.insert(base.end(), {"--set", s});
     if (o->resume) base.push_back("--resume");
+    if (o->allow_backend_change) base.push_back("--allow-backend-change");
     if (o->quiet) base.push_back("--quiet");
     (void)c;
     run(*o, base);

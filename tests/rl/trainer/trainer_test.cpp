@@ -7,11 +7,14 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "kernels/gemm_backend.hpp"
 #include "rl/config/train_config.hpp"
 #include "rl/io/run_dir.hpp"
 #include "rl/methods/method.hpp"
@@ -105,10 +108,14 @@ void expect_every_method_completes(const std::string& tag, MakeConfig config, in
           }
           EXPECT_NEAR(s, 1.0, 1e-12) << tag << " " << m.name << " row " << r << " task " << i;
         }
-    // The resolved config reads back to the same config.
-    TrainConfig back;
+    // The resolved config reads back to the same config, with sac.precision and sac.backend
+    // resolved to what ran.
+    TrainConfig back, expected = cfg;
     apply_toml_file(back, dir + "/config.toml");
-    EXPECT_EQ(back.to_toml(), cfg.to_toml()) << tag << " " << m.name;
+    const kernels::GemmBackend& ran = choose_run_backend(cfg.sac, "", false, dir);
+    expected.sac.precision = kernels::precision_name(ran.precision);
+    expected.sac.backend = ran.name;
+    EXPECT_EQ(back.to_toml(), expected.to_toml()) << tag << " " << m.name;
   }
 }
 
@@ -161,6 +168,79 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
     // (progress.csv holds every evaluation's success, returns, losses and alpha, each a function
     // of the networks' weights bit for bit.)
   }
+}
+
+// Every bf16 backend this CPU runs: bit-identical on 1 and 2 threads, and really in bf16 (its
+// progress differs from FP32's). Backends the CPU lacks are skipped, and the skip says so.
+TEST(Trainer, Bf16BackendsSameProgressOnOneAndTwoThreads) {
+  int ran = 0;
+  for (const kernels::BackendStatus& st : kernels::gemm_backends()) {
+    if (st.backend->precision != kernels::Precision::kBf16) continue;
+    if (!st.available) {
+      std::printf("backend %s skipped: %s\n", st.backend->name, st.why_not.c_str());
+      continue;
+    }
+    ++ran;
+    TrainHooks quiet;
+    quiet.quiet = true;
+    const std::string name = st.backend->name;
+    const std::vector<std::string> net = {"sac.hidden=[48, 48]", "sac.precision=bf16", "sac.backend=" + name};
+    const std::string a = tmp_dir("bf1_" + name), b = tmp_dir("bf2_" + name), c = tmp_dir("fp_" + name);
+    auto with = [&](std::vector<std::string> extra) {
+      extra.insert(extra.end(), net.begin(), net.end());
+      return small("qmp", extra);
+    };
+    train(with({"train.threads=1"}), a, false, quiet);
+    EXPECT_STREQ(kernels::active_gemm_backend().name, name.c_str());
+    train(with({"train.threads=2"}), b, false, quiet);
+    train(small("qmp", {"sac.hidden=[48, 48]", "sac.precision=fp32", "train.threads=2"}), c, false, quiet);
+    const std::string pa = without_timing(io::read_file(a + "/progress.csv"));
+    EXPECT_EQ(pa, without_timing(io::read_file(b + "/progress.csv"))) << name;
+    EXPECT_NE(pa, without_timing(io::read_file(c + "/progress.csv"))) << name << " gave FP32's results";
+    TrainConfig back;
+    apply_toml_file(back, a + "/config.toml");
+    EXPECT_EQ(back.sac.precision, "bf16");
+    EXPECT_EQ(back.sac.backend, name);
+  }
+  kernels::set_active_gemm_backend(kernels::gemm_backend("fp32"));
+  if (ran == 0) GTEST_SKIP() << "no bf16 backend on this CPU";
+}
+
+// A run trained on one backend is not silently continued on another: the error names both,
+// and --allow-backend-change (hooks.allow_backend_change) continues and records the change.
+TEST(Trainer, ResumeOnAnotherBackendIsRefusedUnlessAllowed) {
+  const kernels::GemmBackend* bf16 = nullptr;
+  try {
+    bf16 = &kernels::best_gemm_backend(kernels::Precision::kBf16);
+  } catch (const std::invalid_argument& e) {
+    GTEST_SKIP() << e.what();
+  }
+  TrainHooks stop;
+  stop.quiet = true;
+  stop.stop_after_checkpoint = [](int64_t steps) { return steps >= 800; };
+  const std::string dir = tmp_dir("backend_change");
+  train(small("qmp", {"sac.hidden=[32, 32]", "sac.precision=bf16"}), dir, false, stop);
+  TrainHooks quiet;
+  quiet.quiet = true;
+  ::setenv("QMP_GEMM_BACKEND", "fp32", 1);
+  try {
+    train(TrainConfig{}, dir, true, quiet);
+    ADD_FAILURE() << "resumed on another backend without being asked to";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(std::string("trained on GEMM backend '") + bf16->name + "'"), std::string::npos) << what;
+    EXPECT_NE(what.find("asks for 'fp32'"), std::string::npos) << what;
+    EXPECT_NE(what.find("--allow-backend-change"), std::string::npos) << what;
+  }
+  quiet.allow_backend_change = true;
+  const TrainResult rest = train(TrainConfig{}, dir, true, quiet);
+  ::unsetenv("QMP_GEMM_BACKEND");
+  EXPECT_TRUE(rest.finished);
+  TrainConfig back;
+  apply_toml_file(back, dir + "/config.toml");
+  EXPECT_EQ(back.sac.backend, "fp32");
+  EXPECT_EQ(back.sac.precision, "fp32");
+  kernels::set_active_gemm_backend(kernels::gemm_backend("fp32"));
 }
 
 // config.toml must read back as the config, whatever characters an env option holds.

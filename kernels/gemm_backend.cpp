@@ -1,0 +1,133 @@
+#include "kernels/gemm_backend.hpp"
+
+#include <atomic>
+#include <cstdlib>
+#include <stdexcept>
+
+#include "kernels/cpu.hpp"
+#include "kernels/gemm_kernels.hpp"
+#include "kernels/peak.hpp"
+
+namespace qmp::kernels {
+
+const char* precision_name(Precision p) { return p == Precision::kBf16 ? "bf16" : "fp32"; }
+
+namespace {
+
+// Shapes a bf16 kernel does not suit go to FP32 (see kBf16MinDepth); K <= 0 is sgemm's too.
+bool bf16_suits(ptrdiff_t M, ptrdiff_t K) { return K >= kBf16MinDepth && M >= 16; }
+
+void bf16_avx512_or_fp32(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
+                         const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
+                         int threads, GemmEpilogue epilogue) {
+  if (M <= 0 || N <= 0) return;
+  if (!bf16_suits(M, K)) return sgemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+  detail::gemm_bf16_avx512(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+}
+
+void bf16_amx_or_fp32(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
+                      const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
+                      GemmEpilogue epilogue) {
+  if (M <= 0 || N <= 0) return;
+  if (!bf16_suits(M, K)) return sgemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+  detail::gemm_bf16_amx(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+}
+
+double fp32_peak(int threads, double seconds) { return measure_fma_peak_gflops(threads, seconds); }
+double bf16_peak(int threads, double seconds) {
+  return measure_loop_peak_gflops(detail::bf16_dot_loop, threads, seconds);
+}
+double amx_peak(int threads, double seconds) {
+  if (!amx_permitted()) return 0.0;
+  return measure_loop_peak_gflops(detail::amx_tile_loop, threads, seconds);
+}
+
+const GemmBackend kFp32{"fp32", Precision::kFp32, sgemm, "FP32 FMA (vfmadd, widest vectors)", fp32_peak};
+const GemmBackend kBf16Avx512{"bf16-avx512", Precision::kBf16, bf16_avx512_or_fp32,
+                              "AVX512-BF16 dot product (vdpbf16ps zmm)", bf16_peak};
+const GemmBackend kBf16Amx{"bf16-amx", Precision::kBf16, bf16_amx_or_fp32,
+                           "AMX tile (tdpbf16ps, 4 16x16 accumulators)", amx_peak};
+
+// The AMX kernel has only been compiled, not run: no AMX machine was at hand when it was written
+// (issue 10). Until it has passed tests/kernels/gemm_backend_test.cpp on one, it is offered only
+// when asked for with QMP_ENABLE_UNVERIFIED_AMX=1, so that no result silently rests on it.
+bool amx_opted_in() {
+  const char* v = std::getenv("QMP_ENABLE_UNVERIFIED_AMX");
+  return v && std::string_view(v) == "1";
+}
+
+BackendStatus status(const GemmBackend& b) {
+  const CpuInfo& cpu = cpu_info();
+  if (&b == &kFp32) return {&b, true, ""};
+  if (&b == &kBf16Avx512) {
+    if (cpu.avx512_bf16) return {&b, true, ""};
+    return {&b, false, cpu.avx512 ? "the CPU has AVX-512 but no AVX512_BF16" : "the CPU (or OS) has no AVX-512"};
+  }
+  std::string why;
+  if (!amx_permitted(&why)) return {&b, false, why};
+  if (!amx_opted_in())
+    return {&b, false, "not yet verified on AMX hardware; set QMP_ENABLE_UNVERIFIED_AMX=1 to try it"};
+  return {&b, true, ""};
+}
+
+std::atomic<const GemmBackend*> g_active{&kFp32};
+
+}  // namespace
+
+std::vector<BackendStatus> gemm_backends() { return {status(kFp32), status(kBf16Avx512), status(kBf16Amx)}; }
+
+const GemmBackend& gemm_backend(std::string_view name) {
+  std::string names, usable;
+  for (const BackendStatus& s : gemm_backends()) {
+    names += std::string(names.empty() ? "" : ", ") + s.backend->name;
+    if (s.available) usable += std::string(usable.empty() ? "" : ", ") + s.backend->name;
+  }
+  for (const BackendStatus& s : gemm_backends()) {
+    if (name != s.backend->name) continue;
+    if (s.available) return *s.backend;
+    throw std::invalid_argument("GEMM backend '" + std::string(name) + "' cannot run here: " + s.why_not +
+                                " (this machine runs: " + usable + ")");
+  }
+  throw std::invalid_argument("unknown GEMM backend '" + std::string(name) + "': expected auto or one of " + names);
+}
+
+Precision backend_precision(std::string_view name) {
+  for (const BackendStatus& s : gemm_backends())
+    if (name == s.backend->name) return s.backend->precision;
+  return gemm_backend(name).precision;  // throws, naming the backends there are
+}
+
+const GemmBackend& best_gemm_backend(Precision p) {
+  if (p == Precision::kFp32) return kFp32;
+  for (const GemmBackend* b : {&kBf16Amx, &kBf16Avx512})
+    if (status(*b).available) return *b;
+  throw std::invalid_argument(std::string("precision bf16 needs AVX512_BF16 or AMX, and this CPU (") +
+                              cpu_info().model + ") has neither; use fp32");
+}
+
+const GemmBackend& resolve_gemm_backend(Precision p, std::string_view name) {
+  const char* env = std::getenv("QMP_GEMM_BACKEND");
+  if (env && *env) name = env;
+  if (name.empty() || name == "auto") return best_gemm_backend(p);
+  const GemmBackend& b = gemm_backend(name);
+  if (b.precision != p)
+    throw std::invalid_argument("GEMM backend '" + std::string(b.name) + "'" + (env && *env ? " (QMP_GEMM_BACKEND)" : "") +
+                                " computes in " + precision_name(b.precision) + " but the precision asked for is " +
+                                precision_name(p));
+  return b;
+}
+
+const GemmBackend& active_gemm_backend() { return *g_active.load(std::memory_order_acquire); }
+void set_active_gemm_backend(const GemmBackend& b) { g_active.store(&b, std::memory_order_release); }
+
+void gemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
+          ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads, GemmEpilogue epilogue) {
+  active_gemm_backend().gemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+}
+
+void round_to_bf16(const float* x, float* y, ptrdiff_t n) {
+  if (!cpu_info().avx512_bf16) throw std::logic_error("round_to_bf16 needs an AVX512_BF16 CPU");
+  detail::round_to_bf16_avx512(x, y, n);
+}
+
+}  // namespace qmp::kernels
