@@ -20,6 +20,9 @@ GB=(--benchmark_repetitions="$REPS" --benchmark_report_aggregates_only=true --be
 echo "== qmp (default environment)"
 "$BIN" --benchmark_filter='sac_update/qmp/' "${GB[@]}" --benchmark_out="$OUT/qmp.json" \
   --benchmark_context=settings=default >/dev/null
+echo "== qmp, every bf16 backend this CPU runs (sac_update/qmp-<backend>/...)"
+"$BIN" --benchmark_filter='sac_update/qmp-' "${GB[@]}" --benchmark_out="$OUT/qmp_bf16.json" \
+  --benchmark_context=settings=default >/dev/null
 echo "== libtorch, default settings"
 "$BIN" --benchmark_filter='sac_update/libtorch/' "${GB[@]}" --benchmark_out="$OUT/libtorch_default.json" \
   --benchmark_context=settings=default >/dev/null
@@ -35,6 +38,10 @@ for label in default best; do
         if [ "$label" = best ]; then pre=(env "${BEST[@]}"); else pre=(env); fi
         "${pre[@]}" /usr/bin/python3 bench/peers/sac_pytorch.py --shape $shape --tasks $T --threads $th \
           --seconds "$PY_SECONDS" --repetitions 3 --label $label >>"$OUT/pytorch_$label.jsonl"
+        if [ "$label" = best ]; then  # bf16 autocast, at the best settings only
+          "${pre[@]}" /usr/bin/python3 bench/peers/sac_pytorch.py --shape $shape --tasks $T --threads $th \
+            --seconds "$PY_SECONDS" --repetitions 3 --label best --autocast bf16 >>"$OUT/pytorch_bf16.jsonl"
+        fi
       done
     done
   done
@@ -52,16 +59,18 @@ def load_gb(path, impl, settings):
     for b in d["benchmarks"]:
         if b.get("aggregate_name") != "median":
             continue
-        m = re.match(r"sac_update/(\w+)/(\w+)/T:(\d+)/threads:(\d+)", b["run_name"])
-        _, shape, T, th = m.groups()
-        rows[(impl, settings, shape, int(T), int(th))] = {
+        m = re.match(r"sac_update/([\w-]+)/(\w+)/T:(\d+)/threads:(\d+)", b["run_name"])
+        name, shape, T, th = m.groups()
+        rows[(impl if impl != "qmp-bf16" else name, settings, shape, int(T), int(th))] = {
             "ups": b["task_updates_per_s"], "gflops": b.get("GFLOP", 0),
             "pct": b.get("peak_pct", 0)}
     return ctx
 ctx = load_gb(os.path.join(out, "qmp.json"), "qmp", "default")
+if os.path.exists(os.path.join(out, "qmp_bf16.json")):
+    load_gb(os.path.join(out, "qmp_bf16.json"), "qmp-bf16", "default")
 load_gb(os.path.join(out, "libtorch_default.json"), "libtorch", "default")
 load_gb(os.path.join(out, "libtorch_best.json"), "libtorch", "best")
-for label in ("default", "best"):
+for label in ("default", "best", "bf16"):
     path = os.path.join(out, f"pytorch_{label}.jsonl")
     for line in (open(path) if os.path.exists(path) else []):
         r = json.loads(line)
@@ -91,4 +100,18 @@ for shape in ("maze", "reacher", "manipulation"):
         py = max(rows.get(("pytorch", s, shape, T, th), {}).get("ups", 0) for s in ("default", "best") for th in (1, 2))
         ratio = lambda p: f"{q['ups']/p:.1f}" if p > 0 else "n/a"
         print(f"| {shape} | {T} | {q['ups']:.0f} | {lt:.0f} | {ratio(lt)} | {py:.0f} | {ratio(py)} |")
+bf16 = sorted({k[0] for k in rows if k[0].startswith("qmp-")})
+for be in bf16:
+    print(f"\nbf16 products ({be[4:]}) against qmp FP32 and PyTorch with bf16 autocast (best settings), same run:\n")
+    print("| shape | T | thr | qmp fp32 | qmp bf16 | x qmp fp32 | bf16 % of FP32 peak | PyTorch fp32 best | PyTorch bf16 autocast | x PyTorch bf16 |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for shape in ("maze", "reacher", "manipulation"):
+        for T in (1, 5, 10):
+            for th in (1, 2):
+                q, b = rows.get(("qmp", "default", shape, T, th)), rows.get((be, "default", shape, T, th))
+                if not q or not b: continue
+                p32 = rows.get(("pytorch", "best", shape, T, th), {}).get("ups", float("nan"))
+                p16 = rows.get(("pytorch", "bf16", shape, T, th), {}).get("ups", float("nan"))
+                print(f"| {shape} | {T} | {th} | {q['ups']:.0f} | {b['ups']:.0f} | {b['ups']/q['ups']:.2f} | {b['pct']:.0f} | "
+                      f"{p32:.0f} | {p16:.0f} | {b['ups']/p16:.1f} |")
 PY

@@ -10,6 +10,7 @@ Settings (OPENBLAS_NUM_THREADS, GLIBC_TUNABLES) come from the environment; bench
 runs it at the defaults and at PEERS.md's best settings. Prints one JSON line per measurement.
 """
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -106,23 +107,31 @@ def main():
     ap.add_argument("--seconds", type=float, default=2.0, help="time per repetition")
     ap.add_argument("--repetitions", type=int, default=3)
     ap.add_argument("--label", default="")
+    ap.add_argument("--autocast", choices=["none", "bf16"], default="none",
+                    help="bf16: the whole update under torch.autocast('cpu', dtype=torch.bfloat16)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     obs_dim, act_dim, batch = SHAPES[args.shape]
     tasks = [SacTask(obs_dim, act_dim, batch) for _ in range(args.tasks)]
+    ctx = (lambda: torch.autocast("cpu", dtype=torch.bfloat16)) if args.autocast == "bf16" else contextlib.nullcontext
+
+    def step(t):
+        with ctx():
+            t.update()
+
     for t in tasks:  # warm-up
-        t.update()
+        step(t)
     rates = []
     for _ in range(args.repetitions):
         n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < args.seconds:
             for t in tasks:
-                t.update()
+                step(t)
             n += 1
         rates.append(n * args.tasks / (time.perf_counter() - t0))
     print(json.dumps({"impl": "pytorch", "shape": args.shape, "tasks": args.tasks, "threads": args.threads,
-                      "label": args.label, "task_updates_per_s_median": statistics.median(rates),
+                      "label": args.label, "autocast": args.autocast, "task_updates_per_s_median": statistics.median(rates),
                       "task_updates_per_s": rates, "torch": torch.__version__,
                       "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", ""),
                       "GLIBC_TUNABLES": os.environ.get("GLIBC_TUNABLES", "")}), flush=True)

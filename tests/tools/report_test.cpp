@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -165,6 +166,37 @@ TEST_F(ReportRuns, BadInputIsNamed) {
   write_run("qmp", 0, {{0, 0}});
   o.compare = {{"qmp", "dnc"}};
   EXPECT_THROW(build_report(find_runs({root_.string()}), o), std::invalid_argument);
+}
+
+// --group-by: one method trained two ways becomes two groups named by the config value, and a
+// run lacking the key is an error naming its config.toml.
+TEST_F(ReportRuns, GroupByAConfigValueSplitsAMethod) {
+  for (int seed = 0; seed < 2; ++seed)
+    for (const char* precision : {"fp32", "bf16"}) {
+      const std::string d = write_run(std::string("qmp_") + precision, seed, {{0.1, 0.2}, {0.5 + 0.1 * seed, 0.6}});
+      std::ofstream(d + "/config.toml") << "[env]\nname = \"toy\"\n\n[train]\nmethod = \"qmp\"\nseed = " << seed
+                                        << "\n\n[sac]\nprecision = \"" << precision << "\"\n";
+    }
+  std::vector<RunCurve> runs = find_runs({root_.string()});
+  group_runs_by(runs, "sac.precision");
+  ReportOptions o = quick();
+  o.compare = {{"qmp/bf16", "qmp/fp32"}};
+  const auto reports = build_report(runs, o);
+  ASSERT_EQ(reports.size(), 1u);
+  std::vector<std::string> names;
+  for (const auto& m : reports[0].methods) names.push_back(m.method);
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"qmp/bf16", "qmp/fp32"}));
+  for (const auto& m : reports[0].methods) EXPECT_EQ(m.runs.size(), 2u) << m.method;
+  write_run("separated", 0, {{0, 0}, {0, 0}});  // its config.toml has no [sac] precision
+  runs = find_runs({root_.string()});
+  try {
+    group_runs_by(runs, "sac.precision");
+    FAIL() << "no throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("separated/seed0/config.toml: no sac.precision"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(group_runs_by(runs, "precision"), std::invalid_argument);
 }
 
 TEST(ReportAuc, TrapezoidNormalisedBySpan) {
