@@ -104,38 +104,26 @@ inline void store_block(float* C, ptrdiff_t ldc, float beta, int rows, int cols,
   }
 }
 
-struct PackBuffers {
-  std::vector<uint16_t, Eigen::aligned_allocator<uint16_t>> a;
-  std::vector<uint32_t, Eigen::aligned_allocator<uint32_t>> bt;
-};
-PackBuffers& thread_buffers() {
-  thread_local PackBuffers buf;
-  return buf;
-}
-
 void gemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
                   const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                   GemmEpilogue epilogue) {
   configure_tiles();
-  PackBuffers& buf = thread_buffers();
+  auto& buf = thread_pack_buffers<uint16_t, uint32_t>();
   const ptrdiff_t kp_max = round_up((std::min(K, kKC) + 1) / 2, kTilePairs);
-  const auto grow = [](auto& v, ptrdiff_t size) {
-    if (v.size() < static_cast<size_t>(size)) v.resize(static_cast<size_t>(size));
-  };
-  grow(buf.bt, round_up(n, kNR) * kp_max);
+  grow(buf.b, round_up(n, kNR) * kp_max);
   grow(buf.a, round_up(std::min(M, kMC), kMR) * kp_max * 2);
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
     const ptrdiff_t kc = std::min(kKC, K - pc), kp_pad = round_up((kc + 1) / 2, kTilePairs);
     const float beta_pc = pc == 0 ? beta : 1.0f;
     const float* bias_pc = pc == 0 ? epilogue.bias : nullptr;
     const Activation f_pc = pc + kc == K ? epilogue.f : Activation::kIdentity;
-    pack_bt(buf.bt.data(), B, rs_b, cs_b, pc, kc, j0, n, kp_pad);
+    pack_bt(buf.b.data(), B, rs_b, cs_b, pc, kc, j0, n, kp_pad);
     for (ptrdiff_t ic = 0; ic < M; ic += kMC) {
       const ptrdiff_t mc = std::min(kMC, M - ic);
       pack_a_bf16(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc, kp_pad);
       for (ptrdiff_t jr = 0; jr < n; jr += kNR) {
         const int cols = int(std::min<ptrdiff_t>(kNR, n - jr));
-        const uint32_t* bt0 = buf.bt.data() + jr * kp_pad;
+        const uint32_t* bt0 = buf.b.data() + jr * kp_pad;
         const uint32_t* bt1 = bt0 + 16 * kp_pad;
         for (ptrdiff_t ir = 0; ir < mc; ir += kMR) {
           const int rows = int(std::min<ptrdiff_t>(kMR, mc - ir));
@@ -169,20 +157,9 @@ namespace detail {
 void gemm_bf16_amx(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
                    const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
                    GemmEpilogue epilogue) {
-  const ptrdiff_t blocks = (N + kNR - 1) / kNR;
-  const int nt = (threads > 1 && !omp_in_parallel() && blocks >= 2 && double(M) * N * K >= 1e6)
-                     ? int(std::min<ptrdiff_t>(threads, blocks)) : 1;
-  if (nt == 1) {
-    gemm_columns(M, 0, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
-    return;
-  }
-#pragma omp parallel num_threads(nt)
-  {
-    const int t = omp_get_thread_num();
-    const ptrdiff_t b0 = blocks * t / nt, b1 = blocks * (t + 1) / nt;
-    const ptrdiff_t j0 = b0 * kNR, j1 = std::min(N, b1 * kNR);
-    if (j1 > j0) gemm_columns(M, j0, j1 - j0, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
-  }
+  for_column_tiles(M, N, K, kNR, threads, [&](ptrdiff_t j0, ptrdiff_t n) {
+    gemm_columns(M, j0, n, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
+  });
 }
 
 // Four independent accumulators (tiles 0-3) over the same two operand tiles: each tdpbf16ps

@@ -131,26 +131,13 @@ inline void tile(ptrdiff_t kc, const float* a, ptrdiff_t lda, const float* b, pt
   else micro_kernel<kRead, 4>(kc, a, lda, b, ldb, C, ldc, beta, rows, cols, epi);
 }
 
-struct PackBuffers {
-  std::vector<float, Eigen::aligned_allocator<float>> a, b;
-};
-PackBuffers& thread_buffers() {
-  thread_local PackBuffers buf;
-  return buf;
-}
-
 // Columns [j0, j0 + n) of C on the calling thread.
 void sgemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a,
                    ptrdiff_t cs_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                    GemmEpilogue epilogue) {
-  PackBuffers& buf = thread_buffers();
+  auto& buf = thread_pack_buffers<float, float>();
   const ptrdiff_t n_pad = round_up(n, kNR);
   const ptrdiff_t kc_max = std::min(K, kKC);
-  // Grow only: resizing a thread's buffers down and up again between products of different
-  // shapes re-zeroed them every time (a memset per product).
-  const auto grow = [](auto& v, ptrdiff_t size) {
-    if (v.size() < static_cast<size_t>(size)) v.resize(static_cast<size_t>(size));
-  };
   grow(buf.b, n_pad * kc_max);
   grow(buf.a, round_up(std::min(M, kMC), kMR) * kc_max);
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
@@ -198,21 +185,9 @@ namespace detail {
 void sgemm_avx512(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
                   const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
                   GemmEpilogue epilogue) {
-  // Split whole micro-tile columns across threads; each tile's arithmetic is unchanged.
-  const ptrdiff_t tiles = (N + kNR - 1) / kNR;
-  const int nt = (threads > 1 && !omp_in_parallel() && tiles >= 2 && double(M) * N * K >= 1e6)
-                     ? int(std::min<ptrdiff_t>(threads, tiles)) : 1;
-  if (nt == 1) {
-    sgemm_columns(M, 0, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
-    return;
-  }
-#pragma omp parallel num_threads(nt)
-  {
-    const int t = omp_get_thread_num();
-    const ptrdiff_t t0 = tiles * t / nt, t1 = tiles * (t + 1) / nt;
-    const ptrdiff_t j0 = t0 * kNR, j1 = std::min(N, t1 * kNR);
-    if (j1 > j0) sgemm_columns(M, j0, j1 - j0, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
-  }
+  for_column_tiles(M, N, K, kNR, threads, [&](ptrdiff_t j0, ptrdiff_t n) {
+    sgemm_columns(M, j0, n, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
+  });
 }
 
 void tanh_avx512(float* a, ptrdiff_t n) {

@@ -109,24 +109,12 @@ inline void tile(ptrdiff_t kp, const uint16_t* a, const uint32_t* b, float* C, p
   else micro_kernel<4>(kp, a, b, C, ldc, beta, rows, cols, epi);
 }
 
-struct PackBuffers {
-  std::vector<uint16_t, Eigen::aligned_allocator<uint16_t>> a;
-  std::vector<uint32_t, Eigen::aligned_allocator<uint32_t>> b;
-};
-PackBuffers& thread_buffers() {
-  thread_local PackBuffers buf;
-  return buf;
-}
-
 // Columns [j0, j0 + n) of C on the calling thread.
 void gemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
                   const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                   GemmEpilogue epilogue) {
-  PackBuffers& buf = thread_buffers();
+  auto& buf = thread_pack_buffers<uint16_t, uint32_t>();
   const ptrdiff_t kp_max = (std::min(K, kKC) + 1) / 2;
-  const auto grow = [](auto& v, ptrdiff_t size) {
-    if (v.size() < static_cast<size_t>(size)) v.resize(static_cast<size_t>(size));
-  };
   grow(buf.b, round_up(n, kNR) * kp_max);
   grow(buf.a, round_up(std::min(M, kMC), kMR) * kp_max * 2);
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
@@ -158,20 +146,9 @@ namespace detail {
 void gemm_bf16_avx512(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
                       const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                       int threads, GemmEpilogue epilogue) {
-  const ptrdiff_t tiles = (N + kNR - 1) / kNR;
-  const int nt = (threads > 1 && !omp_in_parallel() && tiles >= 2 && double(M) * N * K >= 1e6)
-                     ? int(std::min<ptrdiff_t>(threads, tiles)) : 1;
-  if (nt == 1) {
-    gemm_columns(M, 0, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
-    return;
-  }
-#pragma omp parallel num_threads(nt)
-  {
-    const int t = omp_get_thread_num();
-    const ptrdiff_t t0 = tiles * t / nt, t1 = tiles * (t + 1) / nt;
-    const ptrdiff_t j0 = t0 * kNR, j1 = std::min(N, t1 * kNR);
-    if (j1 > j0) gemm_columns(M, j0, j1 - j0, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
-  }
+  for_column_tiles(M, N, K, kNR, threads, [&](ptrdiff_t j0, ptrdiff_t n) {
+    gemm_columns(M, j0, n, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
+  });
 }
 
 // 12 independent vdpbf16ps chains: each is 16 lanes x 2 products x 2 flops.

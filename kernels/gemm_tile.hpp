@@ -9,6 +9,12 @@
 #endif
 
 #include <immintrin.h>
+#include <omp.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cstddef>
+#include <vector>
 
 #include "kernels/activation.hpp"
 #include "kernels/simd_math.hpp"
@@ -102,6 +108,47 @@ template <int kNC>
     _mm512_mask_storeu_ps(cj, m0, r0);
     _mm512_mask_storeu_ps(cj + 16, m1, r1);
   }
+}
+
+// Runs columns(j0, n) over the columns [0, N) of C: on the calling thread, or split in whole
+// tiles of tile_n columns across up to `threads` OpenMP threads when called outside a parallel
+// region and the product is big enough to pay for the fork (M N K >= 1e6). A tile's arithmetic
+// does not depend on which thread computes it, so neither does the result.
+template <class Columns>
+void for_column_tiles(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, ptrdiff_t tile_n, int threads, Columns&& columns) {
+  const ptrdiff_t tiles = (N + tile_n - 1) / tile_n;
+  const int nt = (threads > 1 && !omp_in_parallel() && tiles >= 2 && double(M) * N * K >= 1e6)
+                     ? int(std::min<ptrdiff_t>(threads, tiles)) : 1;
+  if (nt == 1) {
+    columns(ptrdiff_t(0), N);
+    return;
+  }
+#pragma omp parallel num_threads(nt)
+  {
+    const int t = omp_get_thread_num();
+    const ptrdiff_t t0 = tiles * t / nt, t1 = tiles * (t + 1) / nt;
+    const ptrdiff_t j0 = t0 * tile_n, j1 = std::min(N, t1 * tile_n);
+    if (j1 > j0) columns(j0, j1 - j0);
+  }
+}
+
+// A thread's packed panels of A and B, element types per kernel; one set per thread per file.
+template <class TA, class TB>
+struct PackBuffers {
+  std::vector<TA, Eigen::aligned_allocator<TA>> a;
+  std::vector<TB, Eigen::aligned_allocator<TB>> b;
+};
+template <class TA, class TB>
+PackBuffers<TA, TB>& thread_pack_buffers() {
+  thread_local PackBuffers<TA, TB> buf;
+  return buf;
+}
+
+// Grows a thread's pack buffer, never shrinks it: resizing down and up between products of
+// different shapes re-zeroed it every time (a memset per product).
+template <class V>
+void grow(V& v, ptrdiff_t size) {
+  if (v.size() < static_cast<size_t>(size)) v.resize(static_cast<size_t>(size));
 }
 
 }  // namespace
