@@ -1,8 +1,9 @@
 // The network-product seam. Every product of a network (the layers forward and backward, the
 // Q-switch's critic scores) goes through kernels::gemm, which runs the process's active backend:
-// a name, the precision of the product's inputs, and the kernel. The backend is chosen once per
-// process (the trainer does it from sac.precision / sac.backend, or QMP_GEMM_BACKEND overrides),
-// from what cpu_info() reports, never from compile-time macros.
+// a name, the precision of the product's inputs, and the kernel. The backend is chosen from what
+// cpu_info() reports, never from compile-time macros: rl::train sets it for the length of a run
+// from sac.precision / sac.backend (QMP_GEMM_BACKEND overrides both) and restores the previous
+// one after; everything else runs on fp32 unless it sets one (ScopedGemmBackend).
 //
 //   fp32         FP32 everywhere: the packed AVX-512 kernel, or Eigen without AVX-512
 //   bf16-avx512  inputs rounded to bf16, fp32 accumulation, vdpbf16ps (AVX512_BF16)

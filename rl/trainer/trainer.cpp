@@ -548,7 +548,7 @@ TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool re
       fmt::print(stderr, "qmp: note: {} continues on GEMM backend {} (trained so far on {})\n", out_dir, backend.name,
                  recorded);
   }
-  kernels::set_active_gemm_backend(backend);
+  const kernels::ScopedGemmBackend use_backend(backend);  // for this run only; the caller's is restored
   Trainer t(cfg, out_dir, hooks);
   if (!resume) t.init_next_eval();
   return t.run(resume);

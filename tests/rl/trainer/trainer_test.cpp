@@ -191,7 +191,7 @@ TEST(Trainer, Bf16BackendsSameProgressOnOneAndTwoThreads) {
       return small("qmp", extra);
     };
     train(with({"train.threads=1"}), a, false, quiet);
-    EXPECT_STREQ(kernels::active_gemm_backend().name, name.c_str());
+    EXPECT_STREQ(kernels::active_gemm_backend().name, "fp32") << "train() must restore the caller's backend";
     train(with({"train.threads=2"}), b, false, quiet);
     train(small("qmp", {"sac.hidden=[48, 48]", "sac.precision=fp32", "train.threads=2"}), c, false, quiet);
     const std::string pa = without_timing(io::read_file(a + "/progress.csv"));
@@ -202,7 +202,6 @@ TEST(Trainer, Bf16BackendsSameProgressOnOneAndTwoThreads) {
     EXPECT_EQ(back.sac.precision, "bf16");
     EXPECT_EQ(back.sac.backend, name);
   }
-  kernels::set_active_gemm_backend(kernels::gemm_backend("fp32"));
   if (ran == 0) GTEST_SKIP() << "no bf16 backend on this CPU";
 }
 
@@ -240,7 +239,6 @@ TEST(Trainer, ResumeOnAnotherBackendIsRefusedUnlessAllowed) {
   apply_toml_file(back, dir + "/config.toml");
   EXPECT_EQ(back.sac.backend, "fp32");
   EXPECT_EQ(back.sac.precision, "fp32");
-  kernels::set_active_gemm_backend(kernels::gemm_backend("fp32"));
 }
 
 // config.toml must read back as the config, whatever characters an env option holds.
