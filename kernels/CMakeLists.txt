@@ -15,6 +15,8 @@ endif()
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp PROPERTIES COMPILE_OPTIONS "${QMP_AVX512_FLAGS}")
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_bf16.cpp PROPERTIES
                             COMPILE_OPTIONS "${QMP_AVX512_FLAGS};-mavx512bf16")
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_amx_emulated.cpp PROPERTIES
+                            COMPILE_OPTIONS "${QMP_AVX512_FLAGS};-mavx512bf16")
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_amx.cpp PROPERTIES
                             COMPILE_OPTIONS "${QMP_AVX512_FLAGS};-mavx512bf16;-mamx-tile;-mamx-bf16")
 

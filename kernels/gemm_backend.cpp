@@ -48,9 +48,11 @@ const GemmBackend kBf16Avx512{"bf16-avx512", Precision::kBf16, bf16_avx512_or_fp
 const GemmBackend kBf16Amx{"bf16-amx", Precision::kBf16, bf16_amx_or_fp32,
                            "AMX tile (tdpbf16ps, 4 16x16 accumulators)", amx_peak};
 
-// The AMX kernel has only been compiled, not run: no AMX machine was at hand when it was written
-// (issue 10). Until it has passed tests/kernels/gemm_backend_test.cpp on one, it is offered only
-// when asked for with QMP_ENABLE_UNVERIFIED_AMX=1, so that no result silently rests on it.
+// The AMX backend has not yet run on AMX hardware: no AMX machine was at hand when it was
+// written (issue 10). Its driver (packing, blocking, epilogue) is tested on emulated tiles
+// (GemmBackends.AmxDriverOnEmulatedTilesWithinTheBf16Bound); the four tile operations are not.
+// Until the backend tests pass on an AMX machine, it is offered only when asked for with
+// QMP_ENABLE_UNVERIFIED_AMX=1, so that no result silently rests on it.
 bool amx_opted_in() {
   const char* v = std::getenv("QMP_ENABLE_UNVERIFIED_AMX");
   return v && std::string_view(v) == "1";

@@ -31,5 +31,10 @@ void gemm_bf16_amx(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdif
                    const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
                    GemmEpilogue epilogue);
 double amx_tile_loop(long iters, float& sink);
+// The AMX driver on scalar-emulated tiles (gemm_amx_emulated.cpp): needs only AVX512_BF16.
+// For tests of the driver's layout and blocking on CPUs without AMX; slow.
+void gemm_bf16_amx_emulated(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
+                            const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
+                            int threads, GemmEpilogue epilogue);
 
 }  // namespace qmp::kernels::detail

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "kernels/cpu.hpp"
+#include "kernels/gemm_kernels.hpp"
 #include "kernels/linear.hpp"
 #include "kernels/rng.hpp"
 
@@ -90,9 +91,10 @@ Operand make_operand(int rows, int cols, int layout, uint64_t stream) {
   return o;
 }
 
-TEST_P(BackendVsRef, WithinTheBf16Bound) {
-  const auto& [name, c] = GetParam();
-  REQUIRE_BACKEND(backend, name);
+// Runs `gemm` on case c and checks every element against the double-precision reference:
+// within 2^-8 sum_k |a_ik b_kj| (plus fp32 rounding) when the product is bf16, and, tighter, equal
+// up to fp32 rounding to the exact product of the RNE-rounded inputs.
+void expect_within_bound(const std::string& name, GemmFn gemm_fn, bool bf16_backend, const Case& c) {
   const Operand A = make_operand(c.M, c.K, c.a_layout, 1), B = make_operand(c.K, c.N, c.b_layout, 2);
   const ptrdiff_t ldc = c.M + 7;
   std::vector<float> C(size_t(ldc) * std::max(c.N, 1)), bias(c.M);
@@ -100,16 +102,15 @@ TEST_P(BackendVsRef, WithinTheBf16Bound) {
   fill_uniform(bias.data(), bias.size(), -1, 1, 7, 4, 0);
   const std::vector<float> C0 = C;
   const GemmEpilogue epi{c.bias ? bias.data() : nullptr, c.f};
-  backend->gemm(c.M, c.N, c.K, A.buf.data(), A.rs, A.cs, B.buf.data(), B.rs, B.cs, c.beta, C.data(), ldc, 2, epi);
+  gemm_fn(c.M, c.N, c.K, A.buf.data(), A.rs, A.cs, B.buf.data(), B.rs, B.cs, c.beta, C.data(), ldc, 2, epi);
 
   // Does this shape go through bf16? (Small K or M stay FP32; see kBf16MinDepth.)
-  const bool bf16 = backend->precision == Precision::kBf16 && c.K >= kBf16MinDepth && c.M >= 16;
-  float worst_ratio = 0;
+  const bool bf16 = bf16_backend && c.K >= kBf16MinDepth && c.M >= 16;
   for (int j = 0; j < c.N; ++j)
     for (ptrdiff_t i = 0; i < ldc; ++i) {
       const float got = C[i + j * ldc];
       if (i >= c.M) {
-        ASSERT_EQ(got, C0[i + j * ldc]) << "wrote padding row " << i;
+        ASSERT_EQ(got, C0[i + j * ldc]) << name << " wrote padding row " << i;
         continue;
       }
       // Pre-activation reference in double, the magnitude sum, and the bf16-rounded twin.
@@ -133,15 +134,16 @@ TEST_P(BackendVsRef, WithinTheBf16Bound) {
       // for qmp's vector tanh.
       const double fp32_round = (c.K + 4) * std::ldexp(mag, -24) + (c.f == Activation::kTanh ? 2.4e-7 : 0.0);
       const double bound = (bf16 ? std::ldexp(mag, -8) : 0.0) + fp32_round;
-      const double err = std::abs(double(got) - f(s));
-      ASSERT_LE(err, bound) << name << " at (" << i << ", " << j << ")";
-      if (bf16) {
-        // Tighter: the kernel is the exact product of the RNE-rounded inputs, up to fp32 sums.
-        ASSERT_LE(std::abs(double(got) - f(s_rounded)), fp32_round) << "not RNE-rounded inputs at " << i << ", " << j;
-      }
-      worst_ratio = std::max(worst_ratio, float(err / std::max(bound, 1e-30)));
+      ASSERT_LE(std::abs(double(got) - f(s)), bound) << name << " at (" << i << ", " << j << ")";
+      if (bf16)  // tighter: the exact product of the RNE-rounded inputs, up to fp32 sums
+        ASSERT_LE(std::abs(double(got) - f(s_rounded)), fp32_round) << name << " not RNE inputs at " << i << ", " << j;
     }
-  RecordProperty("worst_error_over_bound", std::to_string(worst_ratio));
+}
+
+TEST_P(BackendVsRef, WithinTheBf16Bound) {
+  const auto& [name, c] = GetParam();
+  REQUIRE_BACKEND(backend, name);
+  expect_within_bound(name, backend->gemm, backend->precision == Precision::kBf16, c);
 }
 
 const Case kCases[] = {
@@ -178,6 +180,21 @@ INSTANTIATE_TEST_SUITE_P(All, BackendVsRef,
                                   std::to_string(c.M) + "x" + std::to_string(c.N) + "x" + std::to_string(c.K) + "_" +
                                   std::to_string(c.a_layout) + std::to_string(c.b_layout);
                          });
+
+// The AMX driver (packing, blocking, epilogue) on scalar-emulated tiles: runs wherever
+// AVX512_BF16 does, so the layout of bf16-amx is tested even on CPUs without AMX. (Small-K and
+// small-M shapes go to FP32 before any backend kernel; the driver gets every shape here.)
+TEST(GemmBackends, AmxDriverOnEmulatedTilesWithinTheBf16Bound) {
+  if (!cpu_info().avx512_bf16) GTEST_SKIP() << "the emulation packs with AVX512_BF16, absent on " << cpu_info().model;
+  for (const Case& c : kCases) {
+    if (c.K < kBf16MinDepth || c.M < 16) continue;  // the backend never sends these to the driver
+    expect_within_bound("amx-emulated", detail::gemm_bf16_amx_emulated, true, c);
+    if (HasFatalFailure()) return;
+  }
+  // Row-major B with columns across two 16-column transposes, and K over one depth block.
+  expect_within_bound("amx-emulated", detail::gemm_bf16_amx_emulated, true,
+                      Case{70, 45, 700, 1, 1, 1.0f, Activation::kRelu, true});
+}
 
 class BackendThreads : public ::testing::TestWithParam<const char*> {};
 
