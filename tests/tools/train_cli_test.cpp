@@ -51,6 +51,10 @@ TEST(TrainCli, ErrorsAreOneLineNamingTheProblem) {
       {"train --env point --method qmpx --out " + out, "unknown method 'qmpx'"},
       {"train --env mars --method qmp --out " + out, "mars"},
       {"train --env point --method qmp --out " + out + " --set env.colour=red", "colour"},
+      {"train --env point --method qmp --out " + out + " --set sac.precision=fp16", "sac.precision"},
+      {"train --env point --method qmp --out " + out + " --set sac.backend=bf17", "sac.backend"},
+      {"train --env point --method qmp --out " + out + " --set sac.precision=bf16 --set sac.backend=fp32",
+       "the precision asked for is bf16"},
   };
   for (const Case& c : cases) {
     const Out o = run(c.args);
