@@ -486,17 +486,25 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
                                                const std::string& run_dir) {
   using kernels::Precision;
   const auto precision_of = [](const std::string& p) { return p == "bf16" ? Precision::kBf16 : Precision::kFp32; };
+  const char* env = std::getenv("QMP_GEMM_BACKEND");
+  const bool env_set = env && *env;
   if (recorded.empty()) {
-    // precision auto with a named backend: the backend's own precision.
-    const Precision want = sac.precision != "auto" ? precision_of(sac.precision)
-                           : sac.backend != "auto" ? kernels::backend_precision(sac.backend)
-                                                   : precision_of(kAutoPrecision);
-    return kernels::resolve_gemm_backend(want, sac.backend);
+    if (sac.precision != "auto") return kernels::resolve_gemm_backend(precision_of(sac.precision), sac.backend);
+    // precision auto: a named backend (QMP_GEMM_BACKEND first) brings its own precision;
+    // otherwise kAutoPrecision where this CPU has it, else FP32.
+    if (env_set) return kernels::gemm_backend(env);
+    if (sac.backend != "auto") return kernels::gemm_backend(sac.backend);
+    if (precision_of(kAutoPrecision) == Precision::kBf16) {
+      try {
+        return kernels::best_gemm_backend(Precision::kBf16);
+      } catch (const std::invalid_argument&) {
+      }
+    }
+    return kernels::best_gemm_backend(Precision::kFp32);
   }
   // Resuming: the run's own backend, unless QMP_GEMM_BACKEND names another.
   const Precision want = kernels::backend_precision(recorded);
-  const char* env = std::getenv("QMP_GEMM_BACKEND");
-  const std::string asked = env && *env ? env : recorded;
+  const std::string asked = env_set ? env : recorded;
   const kernels::GemmBackend* here = nullptr;
   std::string why;
   try {

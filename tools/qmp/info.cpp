@@ -1,6 +1,7 @@
 #include <omp.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -8,6 +9,7 @@
 #include "kernels/gemm_backend.hpp"
 #include "kernels/peak.hpp"
 #include "rl/config/train_config.hpp"
+#include "rl/trainer/trainer.hpp"
 #include "tools/qmp/commands.hpp"
 
 namespace qmp::cli {
@@ -35,14 +37,12 @@ void add_info_command(CLI::App& app) {
     // What `qmp train` picks with sac.precision = auto (and QMP_GEMM_BACKEND, when set).
     std::string chosen;
     try {
-      chosen = kernels::resolve_gemm_backend(std::string(rl::kAutoPrecision) == "bf16" ? kernels::Precision::kBf16
-                                                                                      : kernels::Precision::kFp32,
-                                             "auto")
-                   .name;
+      chosen = rl::choose_run_backend(rl::SacSection{}, "", false, "").name;
     } catch (const std::exception& e) {
       chosen = std::string("none (") + e.what() + ")";
     }
-    std::printf("GEMM backend for sac.precision = auto (%s): %s\n", rl::kAutoPrecision, chosen.c_str());
+    std::printf("GEMM backend for sac.precision = auto (%s where the CPU has it%s): %s\n", rl::kAutoPrecision,
+                std::getenv("QMP_GEMM_BACKEND") ? "; QMP_GEMM_BACKEND set" : "", chosen.c_str());
     const int max_t = omp_get_max_threads();
     std::vector<int> counts;
     if (opt->threads > 0) counts = {opt->threads};
