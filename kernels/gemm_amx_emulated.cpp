@@ -29,10 +29,10 @@ struct EmulatedTiles {
   // (one pair per n) at 128 bytes.
   void dp(float (&c)[16][16], const uint32_t* at, ptrdiff_t at_stride, const uint16_t* bt) {
     for (int m = 0; m < 16; ++m) {
-      const auto* a_row = reinterpret_cast<const uint16_t*>(reinterpret_cast<const char*>(at) + m * at_stride);
+      const uint32_t* a_row = at + m * (at_stride / 4);  // a word: the pair (low = even k, high = odd k)
       for (int p = 0; p < 16; ++p) {
         const uint16_t* b_row = bt + p * 64;  // 128 bytes per pair row
-        const float a0 = bf16_to_float(a_row[2 * p]), a1 = bf16_to_float(a_row[2 * p + 1]);
+        const float a0 = bf16_to_float(uint16_t(a_row[p] & 0xFFFFu)), a1 = bf16_to_float(uint16_t(a_row[p] >> 16));
         for (int n = 0; n < 16; ++n) c[m][n] += a0 * bf16_to_float(b_row[2 * n]) + a1 * bf16_to_float(b_row[2 * n + 1]);
       }
     }
