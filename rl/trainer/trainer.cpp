@@ -145,6 +145,11 @@ class Trainer {
       io::write_atomic(dir_ + "/progress.csv", csv_);
     }
     const int64_t total = cfg_.train.env_steps;
+    if (!hooks_.quiet)
+      std::printf("%s %s seed %llu: %s, %d instances, %d thread%s, GEMM backend %s (%s)\n", cfg_.env.name.c_str(),
+                  cfg_.train.method.c_str(), static_cast<unsigned long long>(cfg_.train.seed),
+                  resume ? "resuming" : "starting", n_env_, threads_, threads_ == 1 ? "" : "s",
+                  kernels::active_gemm_backend().name, kernels::precision_name(kernels::active_gemm_backend().precision));
     session_clock_ = std::chrono::steady_clock::now();
     session_steps0_ = env_steps_;
     TrainResult res;
