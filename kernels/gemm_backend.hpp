@@ -11,8 +11,11 @@
 //
 // A bf16 backend rounds only the two inputs of a product; C, bias, beta C and the activation
 // are fp32, and so is everything outside the products (losses, Adam, Polyak, the tanh-Gaussian
-// head). Products whose depth K is below kBf16MinDepth, or with fewer than 16 rows, stay FP32:
-// there the packing costs more than the bf16 arithmetic saves (bench/kernels/gemm_bench.cpp).
+// head). Products whose depth K is below kBf16MinDepth stay FP32: the input layers of a few
+// observations, so that observations enter the networks unrounded. Speed does not decide it:
+// such a layer's cost is its fused activation (BM_SmallDepth in bench/kernels/gemm_bench.cpp: at
+// K = 4, 24 us of 25 at batch 256), and bf16 is as fast there. Products with fewer than 16 rows
+// (output layers) stay on FP32's Eigen path, which is faster for them than a padded 32-row tile.
 //
 // Determinism: each backend gives bit-identical results for any thread count. Different
 // backends give different (bf16: less precise) results.

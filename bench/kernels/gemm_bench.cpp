@@ -171,3 +171,32 @@ void BM_BackendPeak(benchmark::State& state) {
 BENCHMARK(BM_BackendPeak)->ArgName("backend")->DenseRange(0, 2)->Iterations(3);
 
 }  // namespace
+
+#include "kernels/gemm_kernels.hpp"
+
+namespace {
+
+// The depth below which bf16 does not pay (kernels::kBf16MinDepth): the bf16 kernel called
+// directly (below the threshold the backend would hand the product to FP32) against FP32, on a
+// layer's forward at batch 256 with its tanh epilogue, K = the input width.
+// args: kernel (0 fp32, 1 bf16-avx512 directly), K
+void BM_SmallDepth(benchmark::State& state) {
+  if (state.range(0) == 1 && !qmp::kernels::cpu_info().avx512_bf16) {
+    state.SkipWithError("skipped: no AVX512_BF16");
+    return;
+  }
+  const int M = 256, N = 256, K = int(state.range(1)), ld = 272;
+  Operands op(ld, ld, ld, ld);
+  std::vector<float> bias(M, 0.1f);
+  const qmp::kernels::GemmEpilogue epi{bias.data(), qmp::kernels::Activation::kTanh};
+  for (auto _ : state) {
+    if (state.range(0) == 0) qmp::kernels::sgemm(M, N, K, op.a.data(), 1, ld, op.b.data(), 1, ld, 0.0f, op.c.data(), ld, 1, epi);
+    else qmp::kernels::detail::gemm_bf16_avx512(M, N, K, op.a.data(), 1, ld, op.b.data(), 1, ld, 0.0f, op.c.data(), ld, 1, epi);
+    benchmark::DoNotOptimize(op.c.data());
+  }
+  qmp::bench::report_flops(state, 2.0 * M * N * K, 1);
+  state.SetLabel(state.range(0) == 0 ? "fp32" : "bf16-avx512 (direct)");
+}
+BENCHMARK(BM_SmallDepth)->ArgNames({"kernel", "K"})->ArgsProduct({{0, 1}, {4, 6, 8, 12, 16, 25, 32, 64}});
+
+}  // namespace
