@@ -107,11 +107,20 @@ const GemmBackend& best_gemm_backend(Precision p) {
                               cpu_info().model + ") has neither; use fp32");
 }
 
+const GemmBackend& env_gemm_backend() {
+  const char* env = std::getenv("QMP_GEMM_BACKEND");
+  try {
+    return gemm_backend(env ? env : "");
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("QMP_GEMM_BACKEND=") + (env ? env : "") + ": " + e.what());
+  }
+}
+
 const GemmBackend& resolve_gemm_backend(Precision p, std::string_view name) {
   const char* env = std::getenv("QMP_GEMM_BACKEND");
   if (env && *env) name = env;
   if (name.empty() || name == "auto") return best_gemm_backend(p);
-  const GemmBackend& b = gemm_backend(name);
+  const GemmBackend& b = env && *env ? env_gemm_backend() : gemm_backend(name);
   if (b.precision != p)
     throw std::invalid_argument("GEMM backend '" + std::string(b.name) + "'" + (env && *env ? " (QMP_GEMM_BACKEND)" : "") +
                                 " computes in " + precision_name(b.precision) + " but the precision asked for is " +

@@ -73,6 +73,10 @@ const GemmBackend& best_gemm_backend(Precision p);
 // A backend whose precision differs from `p` is an error naming both.
 const GemmBackend& resolve_gemm_backend(Precision p, std::string_view name);
 
+// The backend QMP_GEMM_BACKEND names; throws std::invalid_argument naming the variable when it
+// is unset, unknown or cannot run here.
+const GemmBackend& env_gemm_backend();
+
 // The process-wide active backend (fp32 until set).
 const GemmBackend& active_gemm_backend();
 void set_active_gemm_backend(const GemmBackend& b);

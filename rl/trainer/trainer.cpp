@@ -497,7 +497,7 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
     if (sac.precision != "auto") return kernels::resolve_gemm_backend(precision_of(sac.precision), sac.backend);
     // precision auto: a named backend (QMP_GEMM_BACKEND first) brings its own precision;
     // otherwise kAutoPrecision where this CPU has it, else FP32.
-    if (env_set) return kernels::gemm_backend(env);
+    if (env_set) return kernels::env_gemm_backend();
     if (sac.backend != "auto") return kernels::gemm_backend(sac.backend);
     if (precision_of(kAutoPrecision) == Precision::kBf16) {
       try {
@@ -513,7 +513,7 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
   const kernels::GemmBackend* here = nullptr;
   std::string why;
   try {
-    here = &kernels::gemm_backend(asked);
+    here = env_set ? &kernels::env_gemm_backend() : &kernels::gemm_backend(asked);
   } catch (const std::invalid_argument& e) {
     why = e.what();
   }
