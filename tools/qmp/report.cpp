@@ -109,14 +109,16 @@ void run_report(const ReportCliOptions& o) {
   if (!o.group_by.empty()) rl::io::group_runs_by(runs, o.group_by);
   const std::vector<rl::io::EnvReport> reports = rl::io::build_report(runs, opt);
   const std::string md = rl::io::format_markdown(reports, opt);
-  if (o.format == "md") std::fputs(md.c_str(), stdout);
-  else if (o.format == "csv") std::fputs(rl::io::format_csv(reports).c_str(), stdout);
-  else std::fputs(rl::io::format_json(reports, opt).c_str(), stdout);
-  if (o.plots.empty()) return;
+  const bool plots = !o.plots.empty();
+  // Each format once, for stdout and the plot directory alike.
+  const std::string csv = o.format == "csv" || plots ? rl::io::format_csv(reports) : "";
+  const std::string json = o.format == "json" || plots ? rl::io::format_json(reports, opt) : "";
+  std::fputs((o.format == "md" ? md : o.format == "csv" ? csv : json).c_str(), stdout);
+  if (!plots) return;
   rl::io::make_dirs(o.plots);
   const std::string json_path = o.plots + "/report.json";
-  rl::io::write_atomic(json_path, rl::io::format_json(reports, opt));
-  rl::io::write_atomic(o.plots + "/report.csv", rl::io::format_csv(reports));
+  rl::io::write_atomic(json_path, json);
+  rl::io::write_atomic(o.plots + "/report.csv", csv);
   rl::io::write_atomic(o.plots + "/README.md", figures_page(reports, md, o.dirs));
   run_plot_script(json_path, o.plots);
   std::fprintf(stderr, "qmp report: figures and tables in %s/README.md\n", o.plots.c_str());
