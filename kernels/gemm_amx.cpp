@@ -12,6 +12,7 @@
 // Compiled with -mamx-tile -mamx-bf16 -mavx512bf16; run only after amx_permitted().
 #include <immintrin.h>
 
+#include <cstddef>
 #include <cstdint>
 
 #include "kernels/gemm_amx_driver.hpp"
@@ -27,6 +28,8 @@ struct alignas(64) TileConfig {
   uint16_t colsb[16] = {};
   uint8_t rows[16] = {};
 };
+static_assert(sizeof(TileConfig) == 64 && offsetof(TileConfig, colsb) == 16 && offsetof(TileConfig, rows) == 48,
+              "ldtilecfg's 64-byte layout");
 
 // Every tile 16 rows x 64 bytes: accumulators 0-3 (16 x 16 fp32), B^T halves 4-5 (16 columns x
 // 16 pairs), A halves 6-7 (16 pairs x 16 rows x 2 bf16).
@@ -41,6 +44,9 @@ void configure_tiles() {
 
 struct AmxTiles {
   void configure() { configure_tiles(); }
+  // Released after each product, so that an idle thread's 8 KiB of tile state is not saved on
+  // every context switch.
+  void release() { _tile_release(); }
   void zero() {
     _tile_zero(0);
     _tile_zero(1);
@@ -95,6 +101,7 @@ double amx_tile_loop(long iters, float& sink) {
   }
   alignas(64) float out[16 * 16];
   _tile_stored(0, out, 64);
+  _tile_release();
   sink = out[0];
   return 4.0 * 2.0 * 16 * 16 * 32 * static_cast<double>(iters);
 }

@@ -12,7 +12,7 @@
 // 1 = (columns 0-15, rows 16-31), 2 = (16-31, 0-15), 3 = (16-31, 16-31). Depth is padded to
 // whole 16-pair tiles with zeros. Threads split whole 32-column blocks.
 //
-// A Tiles type provides: configure(); zero(); step(bt0, bt1, bt_stride_bytes, a) for one
+// A Tiles type provides: configure(); release() (after the product); zero(); step(bt0, bt1, bt_stride_bytes, a) for one
 // 16-pair slice (bt0/bt1: the two 16-column halves of B^T, a: the 32-row A panel at that
 // slice); store(acc) into float acc[4][16][16] ([accumulator][column j][row i]).
 #pragma once
@@ -145,6 +145,7 @@ void gemm_columns(Tiles& tiles, ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_
       }
     }
   }
+  tiles.release();
 }
 
 template <class Tiles>

@@ -24,6 +24,7 @@ float bf16_to_float(uint16_t h) {
 struct EmulatedTiles {
   float acc[4][16][16];  // [accumulator][m = column j][n = row i]
   void configure() {}
+  void release() {}
   void zero() { std::memset(acc, 0, sizeof acc); }
   // One tdpbf16ps: At rows m of 16 words (pairs) at `at_stride` bytes, Bt rows p of 16 words
   // (one pair per n) at 128 bytes.

@@ -65,10 +65,13 @@ BackendStatus status(const GemmBackend& b) {
     if (cpu.avx512_bf16) return {&b, true, ""};
     return {&b, false, cpu.avx512 ? "the CPU has AVX-512 but no AVX512_BF16" : "the CPU (or OS) has no AVX-512"};
   }
-  std::string why;
-  if (!amx_permitted(&why)) return {&b, false, why};
+  // Opt-in first: asking the kernel for the tile state enlarges every thread's signal frame.
+  if (!cpu.amx_bf16_cpu) return {&b, false, "the CPU (or the OS's XCR0) has no AMX-TILE + AMX-BF16"};
+  if (!cpu.avx512_bf16) return {&b, false, "the CPU has AMX but no AVX512_BF16, which the packing uses"};
   if (!amx_opted_in())
     return {&b, false, "not yet verified on AMX hardware; set QMP_ENABLE_UNVERIFIED_AMX=1 to try it"};
+  std::string why;
+  if (!amx_permitted(&why)) return {&b, false, why};
   return {&b, true, ""};
 }
 
@@ -107,8 +110,13 @@ const GemmBackend& best_gemm_backend(Precision p) {
                               cpu_info().model + ") has neither; use fp32");
 }
 
-const GemmBackend& env_gemm_backend() {
+const char* env_backend_name() {
   const char* env = std::getenv("QMP_GEMM_BACKEND");
+  return env && *env && std::string_view(env) != "auto" ? env : nullptr;
+}
+
+const GemmBackend& env_gemm_backend() {
+  const char* env = env_backend_name();
   try {
     return gemm_backend(env ? env : "");
   } catch (const std::invalid_argument& e) {
@@ -117,12 +125,12 @@ const GemmBackend& env_gemm_backend() {
 }
 
 const GemmBackend& resolve_gemm_backend(Precision p, std::string_view name) {
-  const char* env = std::getenv("QMP_GEMM_BACKEND");
-  if (env && *env) name = env;
+  const char* env = env_backend_name();
+  if (env) name = env;
   if (name.empty() || name == "auto") return best_gemm_backend(p);
-  const GemmBackend& b = env && *env ? env_gemm_backend() : gemm_backend(name);
+  const GemmBackend& b = env ? env_gemm_backend() : gemm_backend(name);
   if (b.precision != p)
-    throw std::invalid_argument("GEMM backend '" + std::string(b.name) + "'" + (env && *env ? " (QMP_GEMM_BACKEND)" : "") +
+    throw std::invalid_argument("GEMM backend '" + std::string(b.name) + "'" + (env ? " (QMP_GEMM_BACKEND)" : "") +
                                 " computes in " + precision_name(b.precision) + " but the precision asked for is " +
                                 precision_name(p));
   return b;

@@ -73,6 +73,8 @@ const GemmBackend& best_gemm_backend(Precision p);
 // A backend whose precision differs from `p` is an error naming both.
 const GemmBackend& resolve_gemm_backend(Precision p, std::string_view name);
 
+// QMP_GEMM_BACKEND: the name it holds, or null when it is unset, empty or "auto".
+const char* env_backend_name();
 // The backend QMP_GEMM_BACKEND names; throws std::invalid_argument naming the variable when it
 // is unset, unknown or cannot run here.
 const GemmBackend& env_gemm_backend();

@@ -125,8 +125,9 @@ void for_column_tiles(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, ptrdiff_t tile_n, i
   }
 #pragma omp parallel num_threads(nt)
   {
-    const int t = omp_get_thread_num();
-    const ptrdiff_t t0 = tiles * t / nt, t1 = tiles * (t + 1) / nt;
+    // Split by the threads OpenMP started (OMP_DYNAMIC or a thread limit may give fewer).
+    const int t = omp_get_thread_num(), team = omp_get_num_threads();
+    const ptrdiff_t t0 = tiles * t / team, t1 = tiles * (t + 1) / team;
     const ptrdiff_t j0 = t0 * tile_n, j1 = std::min(N, t1 * tile_n);
     if (j1 > j0) columns(j0, j1 - j0);
   }

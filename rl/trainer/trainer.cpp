@@ -135,10 +135,15 @@ class Trainer {
     tty_ = !hooks_.force_plain && ::isatty(STDOUT_FILENO);
   }
 
+  void record_config_after_load(std::string toml) { record_after_load_ = std::move(toml); }
+
   TrainResult run(bool resume) {
     io::make_dirs(dir_);
     if (resume) {
       load_checkpoint();
+      const std::string config_path = dir_ + "/config.toml";
+      if (!record_after_load_.empty() && io::read_file(config_path) != record_after_load_)
+        io::write_atomic(config_path, record_after_load_);
     } else {
       io::write_atomic(dir_ + "/config.toml", cfg_.to_toml());
       csv_ = header() + "\n";
@@ -463,6 +468,7 @@ class Trainer {
   std::unique_ptr<sim::BatchEnv> env_;
   std::vector<float> obs_, act_;
   std::vector<uint8_t> done_;
+  std::string record_after_load_;  // config.toml's text once a resume's checkpoint has loaded
   // Counters (all in the checkpoint).
   int64_t env_steps_ = 0, iteration_ = 0, grad_steps_ = 0, steps_since_update_ = 0, next_eval_ = 0;
   int64_t steps_at_last_eval_ = 0, blowups_ = 0;
@@ -491,8 +497,8 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
                                                const std::string& run_dir) {
   using kernels::Precision;
   const auto precision_of = [](const std::string& p) { return p == "bf16" ? Precision::kBf16 : Precision::kFp32; };
-  const char* env = std::getenv("QMP_GEMM_BACKEND");
-  const bool env_set = env && *env;
+  const char* env = kernels::env_backend_name();
+  const bool env_set = env != nullptr;
   if (recorded.empty()) {
     if (sac.precision != "auto") return kernels::resolve_gemm_backend(precision_of(sac.precision), sac.backend);
     // precision auto: a named backend (QMP_GEMM_BACKEND first) brings its own precision;
@@ -536,26 +542,25 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
 
 TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
   TrainConfig cfg = cfg_in;
+  TrainConfig recorded_cfg;  // with resume: what config.toml holds once the checkpoint has loaded
   if (resume) {
     const std::string path = out_dir + "/config.toml";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no config.toml to resume from");
     TrainConfig saved;
     apply_toml_file(saved, path);
+    if (hooks.resume_env_steps > 0) saved.train.env_steps = hooks.resume_env_steps;  // extending (or shortening)
+    recorded_cfg = saved;  // keeps the run's own train.threads: this session's may differ
     saved.train.threads = cfg_in.train.threads;
-    if (hooks.resume_env_steps > 0 && hooks.resume_env_steps != saved.train.env_steps) {
-      saved.train.env_steps = hooks.resume_env_steps;  // extending (or shortening) the run
-      io::write_atomic(path, saved.to_toml());
-    }
     cfg = saved;
   }
   // A config.toml from before backends existed (sac.backend never resolved) was trained in FP32.
   const std::string recorded = !resume ? "" : cfg.sac.backend == "auto" ? "fp32" : cfg.sac.backend;
   const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded, hooks.allow_backend_change, out_dir);
   const bool changed = resume && recorded != backend.name;
-  cfg.sac.precision = kernels::precision_name(backend.precision);
-  cfg.sac.backend = backend.name;
-  // config.toml records what runs (a pre-backend run's gets its fp32 written in).
-  if (resume && io::read_file(out_dir + "/config.toml") != cfg.to_toml()) io::write_atomic(out_dir + "/config.toml", cfg.to_toml());
+  for (TrainConfig* c : {&cfg, &recorded_cfg}) {
+    c->sac.precision = kernels::precision_name(backend.precision);
+    c->sac.backend = backend.name;
+  }
   if (changed) {
     if (!hooks.quiet)
       fmt::print(stderr, "qmp: note: {} continues on GEMM backend {} (trained so far on {})\n", out_dir, backend.name,
@@ -564,6 +569,9 @@ TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool re
   const kernels::ScopedGemmBackend use_backend(backend);  // for this run only; the caller's is restored
   Trainer t(cfg, out_dir, hooks);
   if (!resume) t.init_next_eval();
+  // On resume, config.toml is brought up to date (a new budget, the backend; a pre-backend
+  // run's fp32 written in) only after the checkpoint has loaded.
+  if (resume) t.record_config_after_load(recorded_cfg.to_toml());
   return t.run(resume);
 }
 

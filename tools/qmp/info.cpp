@@ -42,7 +42,7 @@ void add_info_command(CLI::App& app) {
       chosen = std::string("none (") + e.what() + ")";
     }
     std::printf("GEMM backend for sac.precision = auto (%s where the CPU has it%s): %s\n", rl::kAutoPrecision,
-                std::getenv("QMP_GEMM_BACKEND") ? "; QMP_GEMM_BACKEND set" : "", chosen.c_str());
+                kernels::env_backend_name() ? "; QMP_GEMM_BACKEND set" : "", chosen.c_str());
     const int max_t = omp_get_max_threads();
     std::vector<int> counts;
     if (opt->threads > 0) counts = {opt->threads};

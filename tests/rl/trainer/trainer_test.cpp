@@ -231,14 +231,21 @@ TEST(Trainer, ResumeOnAnotherBackendIsRefusedUnlessAllowed) {
     EXPECT_NE(what.find("asks for 'fp32'"), std::string::npos) << what;
     EXPECT_NE(what.find("--allow-backend-change"), std::string::npos) << what;
   }
+  // The refused resume left config.toml as it was.
+  TrainConfig before;
+  apply_toml_file(before, dir + "/config.toml");
+  EXPECT_EQ(before.sac.backend, bf16->name);
   quiet.allow_backend_change = true;
-  const TrainResult rest = train(TrainConfig{}, dir, true, quiet);
+  TrainConfig this_session;
+  this_session.train.threads = 2;  // the session's threads are not the run's record
+  const TrainResult rest = train(this_session, dir, true, quiet);
   ::unsetenv("QMP_GEMM_BACKEND");
   EXPECT_TRUE(rest.finished);
   TrainConfig back;
   apply_toml_file(back, dir + "/config.toml");
   EXPECT_EQ(back.sac.backend, "fp32");
   EXPECT_EQ(back.sac.precision, "fp32");
+  EXPECT_EQ(back.train.threads, before.train.threads);
 }
 
 // config.toml must read back as the config, whatever characters an env option holds.
