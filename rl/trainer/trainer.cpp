@@ -144,6 +144,17 @@ class Trainer {
       const std::string config_path = dir_ + "/config.toml";
       if (!record_after_load_.empty() && io::read_file(config_path) != record_after_load_)
         io::write_atomic(config_path, record_after_load_);
+      // A finished run resumed without a larger budget: nothing to do, and its summary.json
+      // (the last evaluation's results, which this session has not seen) stays as it is.
+      if (env_steps_ >= cfg_.train.env_steps && io::file_exists(dir_ + "/summary.json")) {
+        TrainResult done;
+        done.finished = true;
+        done.env_steps = env_steps_;
+        done.wall_s = wall_s();
+        done.evaluations = n_evals_;
+        if (!hooks_.quiet) std::printf("%s: already at its budget of %lld env steps\n", dir_.c_str(), (long long)env_steps_);
+        return done;
+      }
     } else {
       io::write_atomic(dir_ + "/config.toml", cfg_.to_toml());
       csv_ = header() + "\n";

@@ -165,6 +165,10 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
     EXPECT_TRUE(rest.finished);
     EXPECT_EQ(without_timing(io::read_file(full + "/progress.csv")), without_timing(io::read_file(cut + "/progress.csv")))
         << method;
+    // Resuming the finished run again changes nothing: its summary keeps the last results.
+    const std::string summary = io::read_file(cut + "/summary.json");
+    EXPECT_TRUE(train(TrainConfig{}, cut, true, quiet).finished);
+    EXPECT_EQ(io::read_file(cut + "/summary.json"), summary) << method;
     // (progress.csv holds every evaluation's success, returns, losses and alpha, each a function
     // of the networks' weights bit for bit.)
   }
