@@ -49,9 +49,10 @@ struct SacSection {
   std::string backend = "auto";
 };
 
-// What sac.precision = "auto" means: the precision whose learning has been shown equal to FP32
-// (docs/RESULTS.md, "bf16 against fp32").
-inline constexpr const char* kAutoPrecision = "fp32";
+// What sac.precision = "auto" means where the CPU has it (else fp32): bf16, whose learning
+// matched FP32's on the point task and the Reacher, every interval overlapping (docs/RESULTS.md,
+// "bf16 against FP32").
+inline constexpr const char* kAutoPrecision = "bf16";
 
 struct EvalSection {
   int64_t interval = 20000;  // env steps (total over tasks) between evaluations
