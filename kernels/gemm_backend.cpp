@@ -17,20 +17,14 @@ namespace {
 // Shapes a bf16 kernel does not suit go to FP32 (see kBf16MinDepth); K <= 0 is sgemm's too.
 bool bf16_suits(ptrdiff_t M, ptrdiff_t K) { return K >= kBf16MinDepth && M >= 16; }
 
-void bf16_avx512_or_fp32(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
-                         const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
-                         int threads, GemmEpilogue epilogue) {
+// A bf16 kernel for the shapes it suits, sgemm for the rest (and for M, N or K <= 0).
+template <GemmFn kBf16Kernel>
+void bf16_or_fp32(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
+                  ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
+                  GemmEpilogue epilogue) {
   if (M <= 0 || N <= 0) return;
   if (!bf16_suits(M, K)) return sgemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
-  detail::gemm_bf16_avx512(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
-}
-
-void bf16_amx_or_fp32(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
-                      const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
-                      GemmEpilogue epilogue) {
-  if (M <= 0 || N <= 0) return;
-  if (!bf16_suits(M, K)) return sgemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
-  detail::gemm_bf16_amx(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+  kBf16Kernel(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
 }
 
 double fp32_peak(int threads, double seconds) { return measure_fma_peak_gflops(threads, seconds); }
@@ -43,9 +37,9 @@ double amx_peak(int threads, double seconds) {
 }
 
 const GemmBackend kFp32{"fp32", Precision::kFp32, sgemm, "FP32 FMA (vfmadd, widest vectors)", fp32_peak};
-const GemmBackend kBf16Avx512{"bf16-avx512", Precision::kBf16, bf16_avx512_or_fp32,
+const GemmBackend kBf16Avx512{"bf16-avx512", Precision::kBf16, bf16_or_fp32<detail::gemm_bf16_avx512>,
                               "AVX512-BF16 dot product (vdpbf16ps zmm)", bf16_peak};
-const GemmBackend kBf16Amx{"bf16-amx", Precision::kBf16, bf16_amx_or_fp32,
+const GemmBackend kBf16Amx{"bf16-amx", Precision::kBf16, bf16_or_fp32<detail::gemm_bf16_amx>,
                            "AMX tile (tdpbf16ps, 4 16x16 accumulators)", amx_peak};
 
 // The AMX backend has not yet run on AMX hardware: no AMX machine was at hand when it was
@@ -82,18 +76,19 @@ std::atomic<const GemmBackend*> g_active{&kFp32};
 std::vector<BackendStatus> gemm_backends() { return {status(kFp32), status(kBf16Avx512), status(kBf16Amx)}; }
 
 const GemmBackend& gemm_backend(std::string_view name) {
+  const std::vector<BackendStatus> all = gemm_backends();
+  const BackendStatus* match = nullptr;
   std::string names, usable;
-  for (const BackendStatus& s : gemm_backends()) {
+  for (const BackendStatus& s : all) {
+    if (name == s.backend->name) match = &s;
     names += std::string(names.empty() ? "" : ", ") + s.backend->name;
     if (s.available) usable += std::string(usable.empty() ? "" : ", ") + s.backend->name;
   }
-  for (const BackendStatus& s : gemm_backends()) {
-    if (name != s.backend->name) continue;
-    if (s.available) return *s.backend;
-    throw std::invalid_argument("GEMM backend '" + std::string(name) + "' cannot run here: " + s.why_not +
+  if (!match) throw std::invalid_argument("unknown GEMM backend '" + std::string(name) + "': expected auto or one of " + names);
+  if (!match->available)
+    throw std::invalid_argument("GEMM backend '" + std::string(name) + "' cannot run here: " + match->why_not +
                                 " (this machine runs: " + usable + ")");
-  }
-  throw std::invalid_argument("unknown GEMM backend '" + std::string(name) + "': expected auto or one of " + names);
+  return *match->backend;
 }
 
 Precision backend_precision(std::string_view name) {

@@ -43,18 +43,8 @@ void pack_b(uint32_t* __restrict dst, const float* B, ptrdiff_t rs_b, ptrdiff_t 
       // Column-major B (X in the forward, dY in dX): a column's pairs are contiguous; 12
       // columns x 16 pairs are converted and transposed, then 12 words stored per pair.
       for (ptrdiff_t p0 = 0; p0 < kp; p0 += 16) {
-        const ptrdiff_t kleft = kc - 2 * p0;
         __m512 r[16];
-        for (int c = 0; c < 16; ++c) {
-          if (c < cols) {
-            const float* x = b + c * cs_b + 2 * p0;
-            r[c] = _mm512_castsi512_ps(
-                cvt32(_mm512_maskz_loadu_ps(first(kleft), x), _mm512_maskz_loadu_ps(first(kleft - 16), x + 16)));
-          } else {
-            r[c] = _mm512_setzero_ps();
-          }
-        }
-        transpose_16x16_regs(r);
+        pair_words_transposed(r, b + 2 * p0, cs_b, cols, kc - 2 * p0);
         const ptrdiff_t np = std::min<ptrdiff_t>(16, kp - p0);
         for (ptrdiff_t q = 0; q < np; ++q) _mm512_mask_storeu_ps(panel + (p0 + q) * kNR, 0x0FFF, r[q]);
       }

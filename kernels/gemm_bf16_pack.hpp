@@ -31,6 +31,22 @@ namespace {
 
 inline __mmask16 first(ptrdiff_t n) { return n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? 0 : __mmask16((1u << n) - 1); }
 
+// Lines l < live of up to 16 (line l: the floats x0[l * stride + 0 .. 31], of which the first
+// kleft are in the depth block), converted to bf16 pair words and transposed: r[q] then holds
+// pair q of lines 0-15, zeros past `live` or past the block.
+[[gnu::always_inline]] inline void pair_words_transposed(__m512 r[16], const float* x0, ptrdiff_t stride, int live, ptrdiff_t kleft) {
+  for (int l = 0; l < 16; ++l) {
+    if (l < live) {
+      const float* x = x0 + l * stride;
+      r[l] = _mm512_castsi512_ps(
+          cvt32(_mm512_maskz_loadu_ps(first(kleft), x), _mm512_maskz_loadu_ps(first(kleft - 16), x + 16)));
+    } else {
+      r[l] = _mm512_setzero_ps();
+    }
+  }
+  transpose_16x16_regs(r);
+}
+
 // Packs rows [i0, i0 + mc) x depth [k0, k0 + kc) of A into 32-row panels of k pairs:
 // panel[p * 64 + 2 r + e] = A(r, k0 + 2p + e), so a zmm load is 16 rows' pairs (vdpbf16ps' A)
 // and 16 consecutive pairs at a 128-byte stride are an AMX B tile. Ragged rows, the odd last k
@@ -61,19 +77,8 @@ inline void pack_a_bf16(uint16_t* __restrict dst, const float* A, ptrdiff_t rs_a
       // are converted as rows and transposed as 32-bit elements.
       for (int h = 0; h < 2; ++h) {
         for (ptrdiff_t p0 = 0; p0 < kp; p0 += 16) {
-          const ptrdiff_t kleft = kc - 2 * p0;
           __m512 r[16];
-          for (int i = 0; i < 16; ++i) {
-            const int row = 16 * h + i;
-            if (row < rows) {
-              const float* x = a + row * rs_a + 2 * p0;
-              r[i] = _mm512_castsi512_ps(
-                  cvt32(_mm512_maskz_loadu_ps(first(kleft), x), _mm512_maskz_loadu_ps(first(kleft - 16), x + 16)));
-            } else {
-              r[i] = _mm512_setzero_ps();
-            }
-          }
-          transpose_16x16_regs(r);
+          pair_words_transposed(r, a + 16 * h * rs_a + 2 * p0, rs_a, rows - 16 * h, kc - 2 * p0);
           const ptrdiff_t np = std::min<ptrdiff_t>(16, kp - p0);
           for (ptrdiff_t q = 0; q < np; ++q) _mm512_storeu_ps(panel + (p0 + q) * 64 + 32 * h, r[q]);
         }

@@ -13,11 +13,11 @@
 
 namespace qmp::kernels {
 
+// AVX-512 is found at run time (its kernels carry their own flags); below it, what the build
+// was compiled for.
 const char* simd_isa_name() {
-  if (cpu_info().avx512) return "avx512f";  // the product kernels' ISA is chosen at run time
-#if defined(__AVX512F__)
-  return "avx512f";
-#elif defined(__AVX2__) && defined(__FMA__)
+  if (cpu_info().avx512) return "avx512f";
+#if defined(__AVX2__) && defined(__FMA__)
   return "avx2+fma";
 #elif defined(__AVX__)
   return "avx";
@@ -28,9 +28,7 @@ const char* simd_isa_name() {
 
 int simd_float_lanes() {
   if (cpu_info().avx512) return 16;
-#if defined(__AVX512F__)
-  return 16;
-#elif defined(__AVX__)
+#if defined(__AVX__)
   return 8;
 #else
   return 4;
@@ -39,15 +37,11 @@ int simd_float_lanes() {
 
 namespace {
 
+// The loop for CPUs without AVX-512 (with it, detail::fp32_fma_loop runs instead).
 // 12 independent chains hide the FMA latency (4 cycles) on 2 ports with room to spare.
 constexpr int kChains = 12;
 
-#if defined(__AVX512F__)
-using Vec = __m512;
-inline Vec vset(float x) { return _mm512_set1_ps(x); }
-inline Vec vfma(Vec a, Vec b, Vec c) { return _mm512_fmadd_ps(a, b, c); }
-inline float vsum(Vec a) { return _mm512_reduce_add_ps(a); }
-#elif defined(__AVX2__) && defined(__FMA__)
+#if defined(__AVX2__) && defined(__FMA__)
 using Vec = __m256;
 inline Vec vset(float x) { return _mm256_set1_ps(x); }
 inline Vec vfma(Vec a, Vec b, Vec c) { return _mm256_fmadd_ps(a, b, c); }

@@ -7,8 +7,11 @@
 #include <vector>
 
 #include "common/peak.hpp"
+#include "kernels/cpu.hpp"
 #include "kernels/dense.hpp"
 #include "kernels/gemm.hpp"
+#include "kernels/gemm_backend.hpp"
+#include "kernels/gemm_kernels.hpp"
 #include "kernels/rng.hpp"
 
 namespace {
@@ -119,25 +122,27 @@ BENCHMARK(BM_SgemmLarge)->ArgName("threads")->Arg(1)->Arg(2)->UseRealTime();
 
 }  // namespace
 
-#include "kernels/cpu.hpp"
-#include "kernels/gemm_backend.hpp"
-
 namespace {
+
+// The backend of benchmark argument 0 (its index in gemm_backends()), or null after marking the
+// benchmark skipped with the reason this CPU cannot run it.
+const qmp::kernels::GemmBackend* backend_or_skip(benchmark::State& state) {
+  const auto all = qmp::kernels::gemm_backends();
+  const auto& st = all.at(size_t(state.range(0)));
+  if (!st.available) state.SkipWithError(("skipped: " + st.why_not).c_str());
+  return st.available ? st.backend : nullptr;
+}
 
 // Every backend this CPU runs, on the three product forms of a layer at the learner's shapes:
 // form 0: C = A B (forward: M = out, N = batch, K = in), 1: C = A B^T (dW: M = out, N = in,
 // K = batch), 2: C = A^T B (dX: M = in, N = batch, K = out). One thread (the learner runs one
 // network per thread). `peak_pct` is against this run's FP32 FMA peak, so a bf16 figure above
-// 100 is possible; `bf16_peak_pct` is against the backend's own instruction peak.
+// 100 is possible (BM_BackendPeak gives each backend's own instruction peak).
 // args: backend (0 fp32, 1 bf16-avx512, 2 bf16-amx), form, width (out = in), batch
 void BM_GemmBackend(benchmark::State& state) {
-  const auto all = qmp::kernels::gemm_backends();
-  const auto& st = all.at(size_t(state.range(0)));
-  if (!st.available) {
-    state.SkipWithError(("skipped: " + st.why_not).c_str());
-    return;
-  }
-  const qmp::kernels::GemmBackend& be = *st.backend;
+  const qmp::kernels::GemmBackend* backend = backend_or_skip(state);
+  if (!backend) return;
+  const qmp::kernels::GemmBackend& be = *backend;
   const int form = int(state.range(1)), w = int(state.range(2)), batch = int(state.range(3));
   const int M = w, N = form == 1 ? w : batch, K = form == 1 ? batch : w;
   const int ld = int(qmp::kernels::padded_ld(std::max(w, batch)));
@@ -157,22 +162,16 @@ BENCHMARK(BM_GemmBackend)
 
 // The instruction peaks `qmp info` prints: FP32 FMA, vdpbf16ps, AMX tdpbf16ps; 1 thread.
 void BM_BackendPeak(benchmark::State& state) {
-  const auto all = qmp::kernels::gemm_backends();
-  const auto& st = all.at(size_t(state.range(0)));
-  if (!st.available) {
-    state.SkipWithError(("skipped: " + st.why_not).c_str());
-    return;
-  }
+  const qmp::kernels::GemmBackend* backend = backend_or_skip(state);
+  if (!backend) return;
   double g = 0;
-  for (auto _ : state) g = st.backend->peak_gflops(1, 0.05);
+  for (auto _ : state) g = backend->peak_gflops(1, 0.05);
   state.counters["GFLOP/s"] = g;
-  state.SetLabel(st.backend->unit);
+  state.SetLabel(backend->unit);
 }
 BENCHMARK(BM_BackendPeak)->ArgName("backend")->DenseRange(0, 2)->Iterations(3);
 
 }  // namespace
-
-#include "kernels/gemm_kernels.hpp"
 
 namespace {
 

@@ -66,7 +66,8 @@ RunCurve read_run(const std::string& dir_text) {
   r.dir = dir_text;
   const std::string config_path = (dir / "config.toml").string();
   if (!fs::exists(config_path)) throw std::runtime_error(config_path + ": missing (every run directory has one)");
-  const std::string cfg = read_file(config_path);
+  r.config_toml = read_file(config_path);
+  const std::string& cfg = r.config_toml;
   r.env = config_value(cfg, "env", "name");
   r.method = config_value(cfg, "train", "method");
   if (r.env.empty() || r.method.empty())
@@ -126,9 +127,9 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key) {
     throw std::invalid_argument("--group-by '" + dotted_key + "': expected SECTION.KEY, e.g. sac.precision");
   const std::string section = dotted_key.substr(0, dot), key = dotted_key.substr(dot + 1);
   for (RunCurve& r : runs) {
-    const std::string path = (fs::path(r.dir) / "config.toml").string();
-    const std::string v = config_value(read_file(path), section, key);
-    if (v.empty()) throw std::runtime_error(path + ": no " + dotted_key + " to group by (--group-by)");
+    const std::string v = config_value(r.config_toml, section, key);
+    if (v.empty())
+      throw std::runtime_error((fs::path(r.dir) / "config.toml").string() + ": no " + dotted_key + " to group by (--group-by)");
     r.method += "/" + v;
   }
 }

@@ -24,6 +24,7 @@ struct RunCurve {
   std::vector<double> wall_s;                // (rows) wall time at each evaluation
   std::vector<std::vector<double>> mixture;  // (rows x n_task^2), empty unless a mixture method
   bool finished = false;                     // summary.json exists
+  std::string config_toml;                   // its config.toml, as read (for group_runs_by)
 };
 
 // Every run directory (one holding progress.csv) at or below each path, sorted by path.

@@ -508,8 +508,7 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
                                                const std::string& run_dir) {
   using kernels::Precision;
   const auto precision_of = [](const std::string& p) { return p == "bf16" ? Precision::kBf16 : Precision::kFp32; };
-  const char* env = kernels::env_backend_name();
-  const bool env_set = env != nullptr;
+  const bool env_set = kernels::env_backend_name() != nullptr;
   if (recorded.empty()) {
     if (sac.precision != "auto") return kernels::resolve_gemm_backend(precision_of(sac.precision), sac.backend);
     // precision auto: a named backend (QMP_GEMM_BACKEND first) brings its own precision;
@@ -526,11 +525,10 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
   }
   // Resuming: the run's own backend, unless QMP_GEMM_BACKEND names another.
   const Precision want = kernels::backend_precision(recorded);
-  const std::string asked = env_set ? env : recorded;
   const kernels::GemmBackend* here = nullptr;
   std::string why;
   try {
-    here = env_set ? &kernels::env_gemm_backend() : &kernels::gemm_backend(asked);
+    here = env_set ? &kernels::env_gemm_backend() : &kernels::gemm_backend(recorded);
   } catch (const std::invalid_argument& e) {
     why = e.what();
   }
@@ -567,16 +565,13 @@ TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool re
   // A config.toml from before backends existed (sac.backend never resolved) was trained in FP32.
   const std::string recorded = !resume ? "" : cfg.sac.backend == "auto" ? "fp32" : cfg.sac.backend;
   const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded, hooks.allow_backend_change, out_dir);
-  const bool changed = resume && recorded != backend.name;
   for (TrainConfig* c : {&cfg, &recorded_cfg}) {
     c->sac.precision = kernels::precision_name(backend.precision);
     c->sac.backend = backend.name;
   }
-  if (changed) {
-    if (!hooks.quiet)
-      fmt::print(stderr, "qmp: note: {} continues on GEMM backend {} (trained so far on {})\n", out_dir, backend.name,
-                 recorded);
-  }
+  if (resume && recorded != backend.name && !hooks.quiet)
+    fmt::print(stderr, "qmp: note: {} continues on GEMM backend {} (trained so far on {})\n", out_dir, backend.name,
+               recorded);
   const kernels::ScopedGemmBackend use_backend(backend);  // for this run only; the caller's is restored
   Trainer t(cfg, out_dir, hooks);
   if (!resume) t.init_next_eval();
