@@ -14,6 +14,7 @@
 
 #include "kernels/gemm_backend.hpp"
 #include "rl/io/run_dir.hpp"
+#include "sim/io/text_file.hpp"
 
 namespace qmp::rl {
 
@@ -342,11 +343,13 @@ void apply_toml(TrainConfig& cfg, const std::string& text, const std::string& so
 }
 
 void apply_toml_file(TrainConfig& cfg, const std::string& path, const std::string& method) {
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument(path + ": cannot open config file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  apply_toml(cfg, ss.str(), path, method);
+  std::string text;
+  try {
+    text = sim::io::read_text_file(path, sim::io::kMaxConfigBytes, "config file");
+  } catch (const sim::io::InputFileError& e) {
+    throw std::invalid_argument(e.what());
+  }
+  apply_toml(cfg, text, path, method);
 }
 
 void apply_set(TrainConfig& cfg, const std::string& kv) {

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "sim/io/text_file.hpp"
+
 #ifndef QMP_DATA_DIR
 #define QMP_DATA_DIR "sim/data"
 #endif
@@ -276,12 +278,13 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
 }
 
 MazeModel load_maze_model(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw MazeFileError(path + ": cannot open maze file (expected a TOML file with layout and [[tasks]])");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw MazeFileError(path + ": read error");
-  return parse_maze_model(ss.str(), path);
+  std::string text;
+  try {
+    text = io::read_text_file(path, io::kMaxConfigBytes, "maze file (a TOML file with layout and [[tasks]])");
+  } catch (const io::InputFileError& e) {
+    throw MazeFileError(e.what());
+  }
+  return parse_maze_model(text, path);
 }
 
 std::string builtin_maze_path() { return std::string(QMP_DATA_DIR) + "/maze/large_maze.toml"; }

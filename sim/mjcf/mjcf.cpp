@@ -11,6 +11,8 @@
 
 #include <pugixml.hpp>
 
+#include "sim/io/text_file.hpp"
+
 namespace qmp::sim::mjcf {
 
 using kernels::ArticulatedModel;
@@ -527,11 +529,13 @@ ArticulatedModel load_mjcf_string(const std::string& xml, const std::string& sou
 }
 
 ArticulatedModel load_mjcf_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw MjcfError(path + ": cannot open file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return Loader(ss.str(), path).load();
+  std::string xml;
+  try {
+    xml = io::read_text_file(path, io::kMaxModelBytes, "MJCF model");
+  } catch (const io::InputFileError& e) {
+    throw MjcfError(e.what());
+  }
+  return Loader(xml, path).load();
 }
 
 }  // namespace qmp::sim::mjcf
