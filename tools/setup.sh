@@ -17,6 +17,7 @@ build_pkgs=(
   nlohmann-json3-dev   # summary.json, eval --json
   libfmt-dev
   libpugixml-dev       # MJCF models
+  libxxhash-dev        # checkpoint checksums
   python3-matplotlib   # tools/plot_report.py (Debian's /usr/bin/python3)
   python3-scipy        # tests/tools/report_scipy_check.py checks qmp report against scipy
 )

@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -328,6 +329,25 @@ std::string TrainConfig::to_toml() const {
     out += f.key.substr(f.key.find('.') + 1) + " = " + toml_value(f) + "\n";
   }
   return out;
+}
+
+ConfigDifference first_difference(const TrainConfig& a, const TrainConfig& b, const std::vector<std::string>& ignored) {
+  TrainConfig ca = a, cb = b;
+  const std::vector<Field> fa = fields(ca), fb = fields(cb);
+  auto is_ignored = [&](const std::string& key) { return std::find(ignored.begin(), ignored.end(), key) != ignored.end(); };
+  for (size_t k = 0; k < fa.size(); ++k) {
+    if (is_ignored(fa[k].key)) continue;
+    const std::string va = toml_value(fa[k]), vb = toml_value(fb[k]);
+    if (va != vb) return {fa[k].key, va, vb};
+  }
+  for (const auto* opts : {&a.env.options, &b.env.options})
+    for (const auto& [k, v] : *opts) {
+      const auto ia = a.env.options.find(k), ib = b.env.options.find(k);
+      const std::string va = ia == a.env.options.end() ? "(unset)" : quoted(ia->second);
+      const std::string vb = ib == b.env.options.end() ? "(unset)" : quoted(ib->second);
+      if (va != vb && !is_ignored("env." + k)) return {"env." + k, va, vb};
+    }
+  return {};
 }
 
 void apply_toml(TrainConfig& cfg, const std::string& text, const std::string& source, const std::string& method) {

@@ -90,6 +90,13 @@ struct TrainConfig {
   static std::vector<std::string> keys();
 };
 
+// Where two configs differ: the first field (dotted key) and its value in each, as TOML.
+struct ConfigDifference {
+  std::string key, first, second;
+};
+// The first difference outside the `ignored` keys, or an empty key when they agree.
+ConfigDifference first_difference(const TrainConfig& a, const TrainConfig& b, const std::vector<std::string>& ignored);
+
 // Applies a TOML document (a preset or a config.toml). `source` names it in errors. When
 // `method` is non-empty, the document's [method.<method>] table is applied after the rest;
 // other [method.*] tables are skipped.

@@ -105,9 +105,17 @@ RunCurve read_run(const std::string& dir_text) {
     const std::vector<std::string> v = split_csv_line(line);
     if (v.size() != header.size())
       throw std::runtime_error(fmt::format("{}: line {}: {} fields, the header has {}", csv_path, row, v.size(), header.size()));
-    r.steps.push_back(int64_t(parse_number(v[col_steps], csv_path, row, "env_steps")));
+    const double steps = parse_number(v[col_steps], csv_path, row, "env_steps");
+    if (!(steps >= 0 && steps < 9.2e18 && steps == std::floor(steps)))
+      throw std::runtime_error(fmt::format("{}: line {}, column env_steps: expected a whole number of steps, got {}",
+                                           csv_path, row, v[col_steps]));
+    r.steps.push_back(int64_t(steps));
     std::vector<double> s(r.n_task);
     for (int t = 0; t < r.n_task; ++t) s[t] = parse_number(v[col_success[t]], csv_path, row, header[col_success[t]]);
+    for (int t = 0; t < r.n_task; ++t)
+      if (!(s[t] >= 0.0 && s[t] <= 1.0))
+        throw std::runtime_error(fmt::format("{}: line {}, column {}: a success rate must be in [0, 1], got {}", csv_path,
+                                             row, header[col_success[t]], v[col_success[t]]));
     r.success.push_back(std::move(s));
     r.wall_s.push_back(col_wall >= 0 ? parse_number(v[col_wall], csv_path, row, "wall_s") : 0.0);
     if (mixture) {
@@ -134,12 +142,25 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key) {
   }
 }
 
-std::vector<RunCurve> find_runs(const std::vector<std::string>& paths) {
+std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes) {
   std::vector<RunCurve> out;
+  std::set<fs::path> seen;
+  auto add = [&](const fs::path& dir) {
+    if (!seen.insert(fs::weakly_canonical(dir)).second) {
+      if (notes) notes->push_back(dir.string() + ": named more than once; counted once");
+      return;
+    }
+    RunCurve r = read_run(dir.string());
+    if (r.steps.empty()) {
+      if (notes) notes->push_back(dir.string() + ": no evaluation yet; left out");
+      return;
+    }
+    out.push_back(std::move(r));
+  };
   for (const std::string& p : paths) {
     if (!fs::exists(p)) throw std::invalid_argument(p + ": no such directory");
     if (fs::exists(fs::path(p) / "progress.csv")) {
-      out.push_back(read_run(p));
+      add(p);
       continue;
     }
     std::vector<fs::path> dirs;
@@ -147,8 +168,9 @@ std::vector<RunCurve> find_runs(const std::vector<std::string>& paths) {
       if (e.is_regular_file() && e.path().filename() == "progress.csv") dirs.push_back(e.path().parent_path());
     if (dirs.empty()) throw std::invalid_argument(p + ": holds no run (no progress.csv below it)");
     std::sort(dirs.begin(), dirs.end());
-    for (const auto& d : dirs) out.push_back(read_run(d.string()));
+    for (const auto& d : dirs) add(d);
   }
+  if (out.empty()) throw std::invalid_argument("no run with an evaluation found (every run found was left out)");
   return out;
 }
 

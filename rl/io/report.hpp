@@ -27,9 +27,11 @@ struct RunCurve {
   std::string config_toml;                   // its config.toml, as read (for group_runs_by)
 };
 
-// Every run directory (one holding progress.csv) at or below each path, sorted by path.
+// Every run directory (one holding progress.csv) at or below each path, sorted by path, each
+// once however often the paths name it. A run with no evaluation yet (a header-only
+// progress.csv) is left out, and named in `notes` when given, as is a repeated run.
 // Throws naming a path that does not exist or holds no run, or a file that is malformed.
-std::vector<RunCurve> find_runs(const std::vector<std::string>& paths);
+std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes = nullptr);
 RunCurve read_run(const std::string& dir);
 
 // Splits each method's runs by a config value: method becomes "<method>/<value>", e.g.

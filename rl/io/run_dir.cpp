@@ -13,6 +13,15 @@
 namespace qmp::rl::io {
 
 void write_atomic(const std::string& path, const std::string& bytes) {
+  namespace fs = std::filesystem;
+  if (path.empty()) throw std::runtime_error("output path is empty");
+  // The rename would replace a device node, a FIFO or a symlink with a regular file.
+  std::error_code ec;
+  const fs::file_status st = fs::symlink_status(path, ec);
+  if (!ec && fs::exists(st) && !fs::is_regular_file(st))
+    throw std::runtime_error(path + ": exists and is not a regular file (" +
+                             (fs::is_symlink(st) ? "a symlink" : fs::is_directory(st) ? "a directory" : "a device, FIFO or socket") +
+                             "); refusing to replace it");
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -18,7 +18,9 @@
 
 #include "rl/eval.hpp"
 #include "rl/gate/gate.hpp"
+#include "rl/io/checkpoint.hpp"
 #include "rl/io/run_dir.hpp"
+#include "rl/io/run_lock.hpp"
 #include "rl/methods/dnc.hpp"
 #include "rl/methods/method.hpp"
 #include "rl/replay.hpp"
@@ -45,14 +47,21 @@ TrainConfig resolve_config(const std::string& env, const std::string& method, co
   cfg.env.name = env;
   cfg.train.method = method;
   for (const std::string& s : sets) apply_set(cfg, s);
+  // --env and --method name the run; a --set (or preset) saying otherwise is a mistake.
+  if (cfg.env.name != env)
+    throw std::invalid_argument("--set env.name=" + cfg.env.name + " contradicts --env " + env + " (use --env)");
+  if (cfg.train.method != method)
+    throw std::invalid_argument("--set train.method=" + cfg.train.method + " contradicts --method " + method +
+                                " (use --method)");
   cfg.validate();
   return cfg;
 }
 
 namespace {
 
-constexpr uint64_t kCheckpointMagicV1 = 0x3154504b43504d51ull;  // "QMPCKPT1": FP32 only, no backend
-constexpr uint64_t kCheckpointMagic = 0x3254504b43504d51ull;    // "QMPCKPT2": + the GEMM backend
+// Fields a resume may change: the budget (--env-steps), the threads (results do not depend on
+// them) and the backend (checked on its own, with --allow-backend-change).
+const std::vector<std::string> kResumeMayChange = {"train.env_steps", "train.threads", "sac.backend", "sac.precision"};
 
 uint64_t mix64(uint64_t x) {
   x += 0x9e3779b97f4a7c15ull;
@@ -135,15 +144,16 @@ class Trainer {
     tty_ = !hooks_.force_plain && ::isatty(STDOUT_FILENO);
   }
 
-  void record_config_after_load(std::string toml) { record_after_load_ = std::move(toml); }
+  // The config.toml to write: on resume once the checkpoint has loaded, else at the start.
+  void record_config(std::string toml) { config_record_ = std::move(toml); }
 
   TrainResult run(bool resume) {
     io::make_dirs(dir_);
     if (resume) {
       load_checkpoint();
       const std::string config_path = dir_ + "/config.toml";
-      if (!record_after_load_.empty() && io::read_file(config_path) != record_after_load_)
-        io::write_atomic(config_path, record_after_load_);
+      if (!config_record_.empty() && io::read_file(config_path) != config_record_)
+        io::write_atomic(config_path, config_record_);
       // A finished run resumed without a larger budget: nothing to do, and its summary.json
       // (the last evaluation's results, which this session has not seen) stays as it is.
       if (env_steps_ >= cfg_.train.env_steps && io::file_exists(dir_ + "/summary.json")) {
@@ -156,7 +166,7 @@ class Trainer {
         return done;
       }
     } else {
-      io::write_atomic(dir_ + "/config.toml", cfg_.to_toml());
+      io::write_atomic(dir_ + "/config.toml", config_record_.empty() ? cfg_.to_toml() : config_record_);
       csv_ = header() + "\n";
       io::write_atomic(dir_ + "/progress.csv", csv_);
     }
@@ -394,7 +404,6 @@ class Trainer {
 
   void save_checkpoint() {
     std::ostringstream os(std::ios::binary);
-    io::put(os, kCheckpointMagic);
     io::put_string(os, cfg_.to_toml());
     io::put_string(os, kernels::active_gemm_backend().name);
     for (int64_t v : {env_steps_, iteration_, grad_steps_, steps_since_update_, next_eval_, int64_t(n_evals_),
@@ -406,17 +415,16 @@ class Trainer {
     sac_->save(os);
     for (const ReplayBuffer& rb : replay_) rb.save(os);
     io::put_string(os, csv_);
-    io::write_atomic(dir_ + "/checkpoint.bin", os.str());
+    io::write_atomic(dir_ + "/checkpoint.bin", io::seal_checkpoint(os.str()));
   }
 
   void load_checkpoint() {
     const std::string path = dir_ + "/checkpoint.bin";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no checkpoint to resume from");
-    std::istringstream is(io::read_file(path), std::ios::binary);
-    const uint64_t magic = io::get<uint64_t>(is, path.c_str());
-    if (magic != kCheckpointMagic && magic != kCheckpointMagicV1) throw std::runtime_error(path + ": not a qmp checkpoint");
-    io::get_string(is, path.c_str());  // the config it was written with (config.toml is the same)
-    const std::string backend = magic == kCheckpointMagicV1 ? "fp32" : io::get_string(is, path.c_str());
+    const io::CheckpointPayload checkpoint = io::open_checkpoint(io::read_file(path), path);
+    std::istringstream is(checkpoint.payload, std::ios::binary);
+    check_stored_config(io::get_string(is, path.c_str()), path);
+    const std::string backend = checkpoint.version == 1 ? "fp32" : io::get_string(is, path.c_str());
     // train() chose the active backend from config.toml; the checkpoint must agree with it.
     if (backend != kernels::active_gemm_backend().name && !hooks_.allow_backend_change)
       throw std::runtime_error(path + ": written by GEMM backend '" + backend + "' but config.toml and this run use '" +
@@ -436,6 +444,18 @@ class Trainer {
     for (ReplayBuffer& rb : replay_) rb.load(is);
     csv_ = io::get_string(is, path.c_str());
     io::write_atomic(dir_ + "/progress.csv", csv_);
+  }
+
+  // A checkpoint holds the config it was written with; config.toml must still say the same, so
+  // an edited, cut or swapped file (or a checkpoint copied from another run) is refused.
+  void check_stored_config(const std::string& stored_toml, const std::string& path) const {
+    TrainConfig stored;
+    apply_toml(stored, stored_toml, path + " (its stored config)");
+    const ConfigDifference d = first_difference(cfg_, stored, kResumeMayChange);
+    if (d.key.empty()) return;
+    throw std::runtime_error(dir_ + "/config.toml: " + d.key + " is " + d.first + " but " + path + " was written with " +
+                             d.second + "; a run's config cannot change on resume (restore config.toml, or start a " +
+                             "new run; --env-steps extends the budget)");
   }
 
   // ---- output ----------------------------------------------------------------------------
@@ -479,7 +499,7 @@ class Trainer {
   std::unique_ptr<sim::BatchEnv> env_;
   std::vector<float> obs_, act_;
   std::vector<uint8_t> done_;
-  std::string record_after_load_;  // config.toml's text once a resume's checkpoint has loaded
+  std::string config_record_;  // config.toml's text, when it differs from cfg_ (see record_config)
   // Counters (all in the checkpoint).
   int64_t env_steps_ = 0, iteration_ = 0, grad_steps_ = 0, steps_since_update_ = 0, next_eval_ = 0;
   int64_t steps_at_last_eval_ = 0, blowups_ = 0;
@@ -550,6 +570,27 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
 }
 
 TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
+  io::make_dirs(out_dir);
+  const io::RunLock lock(out_dir);  // held until the run returns or throws
+  auto note = [&](const std::string& text) {
+    if (!hooks.quiet) fmt::print(stderr, "qmp: note: {}: {}\n", out_dir, text);
+  };
+  if (!lock.taken_over_from().empty())
+    note("took over the lock left by a process that is gone (" + lock.taken_over_from() + ")");
+  if (const int n = io::remove_stale_temporaries(out_dir); n > 0)
+    note("removed " + std::to_string(n) + " temporary file(s) left by an interrupted write");
+  if (!resume && io::file_exists(out_dir + "/progress.csv"))
+    throw std::invalid_argument("--out " + out_dir + ": already holds a run (use --resume to continue it, or another --out)");
+  // Killed before its first checkpoint: there is nothing to continue, so the run starts over
+  // from its config.toml, which gives the same run (the same seed gives the same results).
+  bool restart = false;
+  if (resume && !io::file_exists(out_dir + "/checkpoint.bin") && io::file_exists(out_dir + "/config.toml")) {
+    if (io::file_exists(out_dir + "/summary.json"))
+      throw std::runtime_error(out_dir + ": finished without a checkpoint (train.checkpoint_every = 0), so it cannot be "
+                               "continued or extended");
+    restart = true;
+    note("no checkpoint yet (stopped before its first one); starting the run again from its config.toml");
+  }
   TrainConfig cfg = cfg_in;
   TrainConfig recorded_cfg;  // with resume: what config.toml holds once the checkpoint has loaded
   if (resume) {
@@ -574,11 +615,11 @@ TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool re
                recorded);
   const kernels::ScopedGemmBackend use_backend(backend);  // for this run only; the caller's is restored
   Trainer t(cfg, out_dir, hooks);
-  if (!resume) t.init_next_eval();
+  if (!resume || restart) t.init_next_eval();
   // On resume, config.toml is brought up to date (a new budget, the backend; a pre-backend
   // run's fp32 written in) only after the checkpoint has loaded.
-  if (resume) t.record_config_after_load(recorded_cfg.to_toml());
-  return t.run(resume);
+  if (resume) t.record_config(recorded_cfg.to_toml());
+  return t.run(resume && !restart);
 }
 
 }  // namespace qmp::rl

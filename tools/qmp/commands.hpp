@@ -3,7 +3,39 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
 namespace qmp::cli {
+
+// CLI11's Range lets NaN through (every comparison with NaN is false); check this first.
+inline CLI::Validator finite_number() {
+  return CLI::Validator(
+      [](std::string& s) {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        return end != s.c_str() && *end == '\0' && std::isfinite(v) ? std::string() : "expected a finite number";
+      },
+      "FINITE");
+}
+
+// A seed is a plain decimal in [0, 2^64): CLI11 would read "-1" as 2^64 - 1 and "" as 0.
+inline bool is_seed_text(const std::string& s) {
+  const bool digits = !s.empty() && s.size() <= 20 && s.find_first_not_of("0123456789") == std::string::npos;
+  return digits && (s.size() < 20 || s <= "18446744073709551615");
+}
+inline CLI::Validator seed_number() {
+  return CLI::Validator(
+      [](std::string& s) { return is_seed_text(s) ? std::string() : "expected a seed, a whole number in [0, 2^64)"; },
+      "SEED");
+}
+
+// An output path must name something.
+inline CLI::Validator non_empty() {
+  return CLI::Validator([](std::string& s) { return s.empty() ? std::string("expected a non-empty path") : std::string(); },
+                        "PATH");
+}
 
 // `qmp info`: build configuration, CPU features, threads, and the measured FMA peak.
 void add_info_command(CLI::App& app);

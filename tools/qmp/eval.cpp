@@ -137,8 +137,10 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::IsMember({"expert", "random"}));
   cmd->add_option("--set", opt->sets, "Env option KEY=VALUE, e.g. env.maze=PATH (repeatable)");
   cmd->add_option("--episodes", opt->episodes, "Episodes per task")->check(CLI::Range(1, 1000000));
-  cmd->add_option("--seed", opt->seed, "Seed for the env's reset noise and the random policy");
-  cmd->add_option("--json", opt->json, "Also write the results as JSON to FILE (atomically)");
+  cmd->add_option("--seed", opt->seed, "Seed for the env's reset noise and the random policy")
+      ->check(seed_number());
+  cmd->add_option("--json", opt->json, "Also write the results as JSON to FILE (atomically)")
+      ->check(non_empty());
   cmd->add_option("--threads", opt->threads, "Threads for the env step (0: the OpenMP default)")->check(CLI::Range(0, 1024));
   cmd->callback([opt] { run_eval(*opt); });
 }

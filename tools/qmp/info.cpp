@@ -25,7 +25,7 @@ void add_info_command(CLI::App& app) {
   auto opt = std::make_shared<InfoOptions>();
   CLI::App* cmd = app.add_subcommand("info", "Print the CPU, its vector ISA, the GEMM backends (available, chosen, each one's measured peak)");
   cmd->add_option("--threads", opt->threads, "Threads for the peak measurement (0: 1 and all cores)")->check(CLI::Range(0, 1024));
-  cmd->add_option("--seconds", opt->seconds, "Seconds per peak measurement")->check(CLI::Range(0.01, 60.0));
+  cmd->add_option("--seconds", opt->seconds, "Seconds per peak measurement")->check(finite_number())->check(CLI::Range(0.01, 60.0));
   cmd->callback([opt] {
     const kernels::CpuInfo& cpu = kernels::cpu_info();
     std::printf("qmp %s\n", QMP_VERSION_STRING);

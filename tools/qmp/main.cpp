@@ -4,6 +4,30 @@
 
 #include "tools/qmp/commands.hpp"
 
+namespace {
+
+// An error is one line: control characters echoed from the input (a newline in a --set value,
+// a layout, a path) are shown escaped, so logs and scripts see one line per error.
+std::string one_line(const std::string& s) {
+  std::string out;
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '\n') out += "\\n";
+    else if (c == '\r') out += "\\r";
+    else if (c == '\t') out += "\\t";
+    else if (c < 0x20 || c == 0x7f) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    } else {
+      out += ch;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"qmp: GPU-free batched simulation and learning for multi-task RL (Q-switch Mixture of Policies)"};
   app.name("qmp");
@@ -12,7 +36,7 @@ int main(int argc, char** argv) {
   // One line, naming what was wrong, then a non-zero exit (CLI11's exit codes).
   app.failure_message([](const CLI::App* failed, const CLI::Error& e) {
     std::string where = failed && failed->get_parent() ? "qmp " + failed->get_name() : "qmp";
-    return where + ": error: " + e.what() + " (see '" + where + " --help')\n";
+    return where + ": error: " + one_line(e.what()) + " (see '" + where + " --help')\n";
   });
 
   qmp::cli::add_info_command(app);
@@ -29,8 +53,8 @@ int main(int argc, char** argv) {
       known += (known.empty() ? "" : ", ") + sub->get_name();
     }
     if (!found) {
-      std::fprintf(stderr, "qmp: error: unknown command '%s' (expected one of: %s; see 'qmp --help')\n", argv[1],
-                   known.c_str());
+      std::fprintf(stderr, "qmp: error: unknown command '%s' (expected one of: %s; see 'qmp --help')\n",
+                   one_line(argv[1]).c_str(), known.c_str());
       return 2;
     }
   }
@@ -40,7 +64,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "qmp: error: %s\n", e.what());
+    std::fprintf(stderr, "qmp: error: %s\n", one_line(e.what()).c_str());
     return 1;
   }
   return 0;

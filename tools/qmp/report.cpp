@@ -105,7 +105,9 @@ std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const st
 void run_report(const ReportCliOptions& o) {
   rl::io::ReportOptions opt = o.report;
   for (const std::string& c : o.compare) opt.compare.push_back(parse_pair(c));
-  std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs);
+  std::vector<std::string> notes;
+  std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs, &notes);
+  for (const std::string& n : notes) std::fprintf(stderr, "qmp report: note: %s\n", n.c_str());
   if (!o.group_by.empty()) rl::io::group_runs_by(runs, o.group_by);
   const std::vector<rl::io::EnvReport> reports = rl::io::build_report(runs, opt);
   const std::string md = rl::io::format_markdown(reports, opt);
@@ -136,15 +138,19 @@ void add_report_command(CLI::App& app) {
   c->add_option("--at-steps", o->report.at_steps, "report at this evaluation (env steps) instead of the last common one")
       ->check(CLI::PositiveNumber);
   c->add_option("--reps", o->report.bootstrap.reps, "bootstrap replications (default 50000)")->check(CLI::Range(100, 10000000));
-  c->add_option("--seed", o->report.bootstrap.seed, "seed of the bootstrap's counter-based generator (default 0)");
+  c->add_option("--seed", o->report.bootstrap.seed, "seed of the bootstrap's counter-based generator (default 0)")
+      ->check(seed_number());
   c->add_option("--confidence", o->report.bootstrap.confidence, "confidence level of the intervals (default 0.95)")
+      ->check(finite_number())
       ->check(CLI::Range(0.5, 0.999));
   c->add_option("--threshold", o->report.threshold, "success level for 'env steps until the IQM reaches' (default 0.5)")
+      ->check(finite_number())
       ->check(CLI::Range(0.0, 1.0));
   c->add_option("--compare", o->compare, "method pair X:Y for P(X > Y), repeatable (default: qmp against every other)");
   c->add_option("--group-by", o->group_by,
                  "split each method's runs by a config value, e.g. sac.precision: methods become qmp/fp32, qmp/bf16");
-  c->add_option("--plots", o->plots, "also write report.json, report.csv, the figures and a README.md page into DIR");
+  c->add_option("--plots", o->plots, "also write report.json, report.csv, the figures and a README.md page into DIR")
+      ->check(non_empty());
   c->callback([o] { run_report(*o); });
 }
 

@@ -34,17 +34,33 @@ struct TrainOptions {
 
 std::pair<uint64_t, uint64_t> parse_range(const std::string& s) {
   const size_t dash = s.find('-');
-  try {
-    if (dash == std::string::npos) {
-      const uint64_t v = std::stoull(s);
-      return {v, v};
-    }
-    const uint64_t a = std::stoull(s.substr(0, dash)), b = std::stoull(s.substr(dash + 1));
-    if (b < a) throw std::invalid_argument("");
-    return {a, b};
-  } catch (const std::exception&) {
-    throw std::invalid_argument("--seeds '" + s + "': expected A-B with A <= B, e.g. 0-4");
-  }
+  const std::string a = s.substr(0, dash), b = dash == std::string::npos ? a : s.substr(dash + 1);
+  if (!is_seed_text(a) || !is_seed_text(b) || std::stoull(b) < std::stoull(a))
+    throw std::invalid_argument("--seeds '" + s + "': expected A-B, two seeds with A <= B, e.g. 0-4 (or one seed)");
+  return {std::stoull(a), std::stoull(b)};
+}
+
+// What --resume takes: the run's config.toml is the config, so flags that would change it are
+// refused rather than silently ignored.
+void check_resume_flags(const TrainOptions& o) {
+  std::vector<std::string> refused;
+  if (!o.env.empty()) refused.push_back("--env");
+  if (!o.method.empty()) refused.push_back("--method");
+  if (o.seed_given) refused.push_back("--seed");
+  if (!o.preset.empty()) refused.push_back("--preset");
+  if (!o.sets.empty()) refused.push_back("--set");
+  if (refused.empty()) return;
+  std::string names;
+  for (const std::string& r : refused) names += (names.empty() ? "" : ", ") + r;
+  throw std::invalid_argument("--resume continues the run with its own config.toml, so " + names +
+                              " cannot change it (with --resume: --env-steps to extend, --threads, "
+                              "--allow-backend-change, --quiet, --plain)");
+}
+
+bool sets_key(const std::vector<std::string>& sets, const std::string& key) {
+  for (const std::string& s : sets)
+    if (s.rfind(key + "=", 0) == 0) return true;
+  return false;
 }
 
 // Runs one child `qmp train ...` per seed, at most `jobs` at a time; each child's output goes
@@ -99,6 +115,9 @@ int run_seeds(const TrainOptions& o, const std::vector<std::string>& base_args) 
 }
 
 void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
+  if (o.resume) check_resume_flags(o);
+  if (o.seed_given && sets_key(o.sets, "train.seed"))
+    throw std::invalid_argument("--seed and --set train.seed: give one of them");
   if (!o.seeds.empty()) {
     if (o.seed_given) throw std::invalid_argument("--seed and --seeds: give one of them");
     if (!o.resume) rl::resolve_config(o.env, o.method, o.preset, o.sets);  // config errors before any child starts
@@ -118,12 +137,10 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
     if (o.env.empty()) throw std::invalid_argument("--env is required (maze, reacher or point)");
     if (o.method.empty()) throw std::invalid_argument("--method is required");
     std::vector<std::string> sets = o.sets;
-    sets.push_back("train.seed=" + std::to_string(o.seed));
+    if (o.seed_given) sets.push_back("train.seed=" + std::to_string(o.seed));
     if (o.env_steps > 0) sets.push_back("train.env_steps=" + std::to_string(o.env_steps));
     if (o.threads > 0) sets.push_back("train.threads=" + std::to_string(o.threads));
     cfg = rl::resolve_config(o.env, o.method, o.preset, sets);
-    if (rl::io::file_exists(o.out + "/progress.csv"))
-      throw std::invalid_argument("--out " + o.out + ": already holds a run (use --resume to continue it, or another --out)");
   }
   rl::train(cfg, o.out, o.resume, hooks);
 }
@@ -136,14 +153,14 @@ void add_train_command(CLI::App& app) {
   c->add_option("--env", o->env, "env family: maze, reacher, point");
   c->add_option("--method", o->method,
                 "separated, shared, shared-multihead, dnc, dnc-reg, qmp, qmp-uniform, qmp-domain, qmp-multihead");
-  c->add_option("--seed", o->seed, "seed")->each([o](const std::string&) { o->seed_given = true; });
+  c->add_option("--seed", o->seed, "seed (default 0, or the preset's train.seed)")->check(seed_number())->each([o](const std::string&) { o->seed_given = true; });
   c->add_option("--seeds", o->seeds, "seed range A-B: one child run per seed, on the available cores");
   c->add_option("--env-steps", o->env_steps, "total env steps over all tasks (default: the preset's)")
       ->check(CLI::PositiveNumber);
   c->add_option("--threads", o->threads, "threads (with --seeds: runs at a time)")->check(CLI::NonNegativeNumber);
   c->add_option("--set", o->sets, "override a config field, KEY=VALUE (e.g. sac.batch_size=64); repeatable");
   c->add_option("--preset", o->preset, "preset name (e.g. authors -> rl/presets/<env>-authors.toml) or a TOML path");
-  c->add_option("--out", o->out, "run directory")->required();
+  c->add_option("--out", o->out, "run directory")->required()->check(non_empty());
   c->add_flag("--resume", o->resume, "continue the run in --out from its last checkpoint");
   c->add_flag("--allow-backend-change", o->allow_backend_change,
               "with --resume: continue on this machine's GEMM backend even if the run was trained on another");

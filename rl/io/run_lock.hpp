@@ -1,0 +1,30 @@
+// One process at a time per run directory. The lock is an flock on DIR/train.lock, which the
+// kernel drops when its holder dies (even by kill -9); the file names the holder, so a refusal
+// can say who holds it, and a lock left by a dead process is taken over and reported.
+#pragma once
+
+#include <string>
+
+namespace qmp::rl::io {
+
+class RunLock {
+ public:
+  // Takes the lock on `dir` (which must exist), or throws naming the process that holds it.
+  explicit RunLock(const std::string& dir);
+  ~RunLock();
+  RunLock(const RunLock&) = delete;
+  RunLock& operator=(const RunLock&) = delete;
+
+  // Non-empty when the lock was left by a process that is gone: what that process was.
+  const std::string& taken_over_from() const { return taken_over_from_; }
+
+ private:
+  int fd_ = -1;
+  std::string path_, taken_over_from_;
+};
+
+// Removes the temporaries (NAME.tmp.PID) that write_atomic leaves when its process is killed
+// mid-write. Call only while holding the directory's RunLock. Returns how many were removed.
+int remove_stale_temporaries(const std::string& dir);
+
+}  // namespace qmp::rl::io
