@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <xxhash.h>
 
+#include <cctype>
 #include <cstring>
 #include <stdexcept>
 
@@ -10,18 +11,29 @@ namespace qmp::rl::io {
 
 namespace {
 
-// "QMPCKPT" followed by the version digit, read as a little-endian uint64.
-constexpr uint64_t kMagicStem = 0x0054504b43504d51ull;
-constexpr uint64_t magic_of(int version) { return kMagicStem | (uint64_t('0' + version) << 56); }
+// Versions 1 and 2 began "QMPCKPT1" / "QMPCKPT2". Later ones begin "QMPCKv" and two version
+// digits: several bits from the legacy magics, so no single flipped bit turns a checksummed
+// file into a legacy one, which would be read unverified.
+constexpr char kLegacyMagic[] = "QMPCKPT";
+constexpr char kMagicStem[] = "QMPCKv";
+constexpr size_t kMagicBytes = 8;
+
+std::string magic_of(int version) {
+  return std::string(kMagicStem) + char('0' + version / 10) + char('0' + version % 10);
+}
 
 struct Envelope {
-  uint64_t magic, payload_bytes, checksum;
+  char magic[kMagicBytes];
+  uint64_t payload_bytes, checksum;
 };
 
 }  // namespace
 
 std::string seal_checkpoint(const std::string& payload) {
-  const Envelope e{magic_of(kCheckpointVersion), payload.size(), XXH3_64bits(payload.data(), payload.size())};
+  Envelope e{};
+  std::memcpy(e.magic, magic_of(kCheckpointVersion).data(), kMagicBytes);
+  e.payload_bytes = payload.size();
+  e.checksum = XXH3_64bits(payload.data(), payload.size());
   std::string out(sizeof e, '\0');
   std::memcpy(out.data(), &e, sizeof e);
   out += payload;
@@ -29,19 +41,20 @@ std::string seal_checkpoint(const std::string& payload) {
 }
 
 CheckpointPayload open_checkpoint(const std::string& bytes, const std::string& path) {
-  uint64_t magic = 0;
-  if (bytes.size() >= sizeof magic) std::memcpy(&magic, bytes.data(), sizeof magic);
-  if ((magic & 0x00ffffffffffffffull) != kMagicStem) throw std::runtime_error(path + ": not a qmp checkpoint");
-  const int version = int(magic >> 56) - '0';
+  const std::string magic = bytes.substr(0, kMagicBytes);
   CheckpointPayload out;
-  out.version = version;
-  if (version == 1 || version == 2) {
-    out.payload = bytes.substr(sizeof magic);
+  if (magic == std::string(kLegacyMagic) + "1" || magic == std::string(kLegacyMagic) + "2") {
+    out.version = magic.back() - '0';
+    out.payload = bytes.substr(kMagicBytes);
     return out;
   }
-  if (version != kCheckpointVersion)
+  const bool digits = magic.size() == kMagicBytes && std::isdigit(static_cast<unsigned char>(magic[6])) &&
+                      std::isdigit(static_cast<unsigned char>(magic[7]));
+  if (magic.rfind(kMagicStem, 0) != 0 || !digits) throw std::runtime_error(path + ": not a qmp checkpoint");
+  out.version = (magic[6] - '0') * 10 + (magic[7] - '0');
+  if (out.version != kCheckpointVersion)
     throw std::runtime_error(fmt::format("{}: checkpoint format version {}, this qmp reads versions 1 to {}", path,
-                                         char(magic >> 56), kCheckpointVersion));
+                                         out.version, kCheckpointVersion));
   Envelope e{};
   if (bytes.size() < sizeof e) throw std::runtime_error(path + ": checkpoint cut short (no complete header)");
   std::memcpy(&e, bytes.data(), sizeof e);

@@ -12,7 +12,7 @@
 
 namespace qmp::rl::io {
 
-void write_atomic(const std::string& path, const std::string& bytes) {
+void check_output_path(const std::string& path) {
   namespace fs = std::filesystem;
   if (path.empty()) throw std::runtime_error("output path is empty");
   // The rename would replace a device node, a FIFO or a symlink with a regular file.
@@ -22,6 +22,10 @@ void write_atomic(const std::string& path, const std::string& bytes) {
     throw std::runtime_error(path + ": exists and is not a regular file (" +
                              (fs::is_symlink(st) ? "a symlink" : fs::is_directory(st) ? "a directory" : "a device, FIFO or socket") +
                              "); refusing to replace it");
+}
+
+void write_atomic(const std::string& path, const std::string& bytes) {
+  check_output_path(path);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -12,6 +12,9 @@ namespace qmp::rl::io {
 
 // Writes `bytes` to `path` via path.tmp.<pid> + rename. Throws naming the path.
 void write_atomic(const std::string& path, const std::string& bytes);
+// Throws unless write_atomic may write `path`: it is not empty, and nothing but a regular file
+// sits there (the rename would replace a device, a FIFO or a symlink). For checking early.
+void check_output_path(const std::string& path);
 // The whole file; throws naming the path if it cannot be read.
 std::string read_file(const std::string& path);
 bool file_exists(const std::string& path);

@@ -75,6 +75,13 @@ rl::TaskEval pooled(const std::vector<rl::TaskEval>& tasks) {
 }
 
 void run_eval(const EvalOptions& o) {
+  if (!o.json.empty()) {
+    try {
+      rl::io::check_output_path(o.json);  // before the episodes, not after
+    } catch (const std::exception& e) {
+      throw std::runtime_error(std::string("--json ") + e.what());
+    }
+  }
   const sim::EnvOptions env_options = parse_sets(o.sets);
   const sim::EnvFamily& family = sim::find_env_family(o.env);
   const int n_task = family.make(1, o.seed, env_options)->n_task();

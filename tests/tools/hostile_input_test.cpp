@@ -1,0 +1,239 @@
+// Issue 15's reproducers, from the outside: each bad input is a one-line error that names what
+// was wrong, and damaged or contested run directories are refused rather than trained on.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "rl/io/run_lock.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Out {
+  int code = 0;
+  std::string text;  // stdout + stderr
+};
+
+Out run(const std::string& args) {
+  const std::string cmd = std::string(QMP_BINARY_DIR) + "/qmp " + args + " 2>&1";
+  Out o;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) o.text.append(buf.data(), n);
+  o.code = ::pclose(p);
+  return o;
+}
+
+int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void spit(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+
+class HostileInput : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists(std::string(QMP_BINARY_DIR) + "/qmp")) GTEST_SKIP() << "qmp not built";
+    root_ = fs::temp_directory_path() / ("qmp_hostile_" + std::to_string(::getpid()));
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  std::string path(const std::string& name) const { return (root_ / name).string(); }
+
+  // A tiny point run: 3 evaluations, a checkpoint after each.
+  static std::string tiny(const std::string& seed = "0") {
+    return " --env point --method qmp --seed " + seed + " --env-steps 1200 --set sac.hidden=[16,16]" +
+           " --set sac.batch_size=16 --set train.min_buffer=32 --set train.steps_per_update=8" +
+           " --set train.grad_steps=1 --set eval.interval=400 --set eval.episodes=2 --quiet";
+  }
+  // Trains `name` to the end; returns its directory.
+  std::string trained(const std::string& name, const std::string& seed = "0") {
+    const std::string d = path(name);
+    const Out o = run("train --out " + d + tiny(seed));
+    EXPECT_EQ(o.code, 0) << o.text;
+    return d;
+  }
+  // The deterministic part of progress.csv: every column before the timings.
+  static std::string deterministic_columns(const std::string& csv) {
+    std::istringstream in(csv);
+    std::string line, out;
+    size_t keep = std::string::npos;
+    while (std::getline(in, line)) {
+      if (keep == std::string::npos) {
+        const size_t at = line.find(",env_steps_per_s");
+        keep = std::count(line.begin(), line.begin() + std::ptrdiff_t(at), ',');
+      }
+      std::istringstream cells(line);
+      std::string cell;
+      for (size_t k = 0; k <= keep && std::getline(cells, cell, ','); ++k) out += cell + ",";
+      out += "\n";
+    }
+    return out;
+  }
+
+  fs::path root_;
+};
+
+void expect_one_line_error(const std::string& args, const std::string& must_contain) {
+  const Out o = run(args);
+  EXPECT_NE(o.code, 0) << args;
+  EXPECT_EQ(lines(o.text), 1) << args << "\n" << o.text;
+  EXPECT_NE(o.text.find(must_contain), std::string::npos) << args << "\n" << o.text;
+}
+
+TEST_F(HostileInput, BadValuesAreOneLineErrors) {
+  const std::string out = " --out " + path("never");
+  const std::string point = "train --env point --method qmp" + out;
+  fs::create_directories(path("a-dir"));
+  struct Case {
+    std::string args, must_contain;
+  } cases[] = {
+      {"info --seconds nan", "--seconds"},
+      {"info --seconds inf", "--seconds"},
+      {point + " --seed -1", "--seed"},
+      {point + " --seed ''", "--seed"},
+      {point + " --seed 18446744073709551616", "--seed"},
+      {"train --env point --method qmp --seeds 1-2-3" + out, "--seeds '1-2-3'"},
+      {"train --env point --method qmp --seeds 3-1" + out, "--seeds '3-1'"},
+      {"train --env point --method qmp --seeds -" + out, "--seeds '-'"},
+      {point + " --preset " + path("a-dir") + "/", "is a directory"},
+      {point + " --preset /dev/zero", "/dev/zero: not a regular file"},
+      {"train --env maze --method qmp --set env.maze=/dev/zero" + out, "/dev/zero: not a regular file"},
+      {point + " --set env.name=maze", "contradicts --env point"},
+      {point + " --set train.method=separated", "contradicts --method qmp"},
+      {point + " --seed 3 --set train.seed=5", "--seed and --set train.seed"},
+      {point + " --set \"$(printf 'sac.precision=a\\nb')\"", "sac.precision"},  // a newline echoed back
+      {"train --env point --method qmp --out ''", "--out"},
+      {"eval --env point --episodes 1 --json ''", "--json"},
+      {"eval --env point --episodes 1 --seed -3", "--seed"},
+      {"report " + path("a-dir") + " --confidence nan", "--confidence"},
+      {"report " + path("a-dir") + " --threshold nan", "--threshold"},
+      {"train --resume --out " + path("a-dir") + " --set sac.lr=1", "--resume continues the run"},
+      {"train --resume --out " + path("a-dir") + " --env point --seed 2", "--env, --seed cannot change it"},
+  };
+  for (const Case& c : cases) expect_one_line_error(c.args, c.must_contain);
+}
+
+TEST_F(HostileInput, OutputsNeverReplaceANonRegularFile) {
+  const std::string fifo = path("fifo"), link = path("link");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  fs::create_symlink(path("target.json"), link);
+  expect_one_line_error("eval --env point --episodes 1 --json " + fifo, "not a regular file (a device, FIFO or socket)");
+  expect_one_line_error("eval --env point --episodes 1 --json " + link, "not a regular file (a symlink)");
+  expect_one_line_error("eval --env point --episodes 1 --json /dev/null", "/dev/null: exists and is not a regular file");
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  EXPECT_TRUE(fs::is_symlink(link));
+  EXPECT_FALSE(fs::exists(path("target.json")));
+  EXPECT_TRUE(fs::is_character_file("/dev/null"));
+}
+
+TEST_F(HostileInput, DamagedCheckpointsAreRefused) {
+  const std::string d = trained("run");
+  const std::string ck = d + "/checkpoint.bin", good = slurp(ck);
+  std::string flipped = good;
+  flipped[flipped.size() / 2] = char(flipped[flipped.size() / 2] ^ 0x10);
+  spit(ck, flipped);
+  expect_one_line_error("train --resume --quiet --out " + d + " --env-steps 1600", "checksum mismatch");
+  spit(ck, good.substr(0, good.size() - 100));
+  expect_one_line_error("train --resume --quiet --out " + d + " --env-steps 1600", "cut or extended");
+  // A checkpoint copied in from another seed's run: config.toml says seed 0.
+  const std::string other = trained("other", "7");
+  fs::copy_file(other + "/checkpoint.bin", ck, fs::copy_options::overwrite_existing);
+  expect_one_line_error("train --resume --quiet --out " + d + " --env-steps 1600", "train.seed is 0 but");
+  spit(ck, good);
+  EXPECT_EQ(run("train --resume --quiet --out " + d + " --env-steps 1600").code, 0);
+}
+
+TEST_F(HostileInput, AnEditedOrCutConfigIsRefusedNamingTheField) {
+  const std::string d = trained("run");
+  const std::string cfg = d + "/config.toml", good = slurp(cfg);
+  std::string edited = good;
+  const size_t at = edited.find("\nlr = ");
+  ASSERT_NE(at, std::string::npos) << good;
+  edited.insert(at + 6, "0.5");  // lr = 0.0003 -> lr = 0.50.0003 -> lr = 0.5 with the rest cut below
+  spit(cfg, edited.substr(0, at + 9) + edited.substr(edited.find('\n', at + 1)));
+  expect_one_line_error("train --resume --quiet --out " + d + " --env-steps 1600", "sac.lr is 0.5 but");
+  // Cut just after "lr = 0": a valid TOML file whose later fields are the defaults.
+  spit(cfg, good.substr(0, at + 7) + "\n");
+  const Out o = run("train --resume --quiet --out " + d + " --env-steps 1600");
+  EXPECT_NE(o.code, 0);
+  EXPECT_EQ(lines(o.text), 1) << o.text;
+  EXPECT_NE(o.text.find("cannot change on resume"), std::string::npos) << o.text;
+}
+
+TEST_F(HostileInput, ARunKilledBeforeItsFirstCheckpointRestartsAsTheSameRun) {
+  const std::string d = trained("run");
+  const std::string reference = deterministic_columns(slurp(d + "/progress.csv"));
+  // What a kill before the first checkpoint leaves: config.toml and a header-only progress.csv,
+  // plus a temporary from a write in flight.
+  fs::remove(d + "/checkpoint.bin");
+  fs::remove(d + "/summary.json");
+  const std::string csv = slurp(d + "/progress.csv");
+  spit(d + "/progress.csv", csv.substr(0, csv.find('\n') + 1));
+  expect_one_line_error("train --out " + d + tiny(), "already holds a run (use --resume");
+  spit(d + "/checkpoint.bin.tmp.4194999", "half a checkpoint");
+  const Out o = run("train --resume --out " + d + " --plain");
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("no checkpoint yet"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("removed 1 temporary file"), std::string::npos) << o.text;
+  EXPECT_FALSE(fs::exists(d + "/checkpoint.bin.tmp.4194999"));
+  EXPECT_EQ(deterministic_columns(slurp(d + "/progress.csv")), reference);
+}
+
+TEST_F(HostileInput, ARunDirectoryHasOneTrainerAtATime) {
+  const std::string d = trained("run");
+  {
+    const qmp::rl::io::RunLock held(d);  // as a trainer in another process would hold it
+    expect_one_line_error("train --resume --quiet --out " + d + " --env-steps 1600",
+                          "in use by another process (qmp train, pid " + std::to_string(::getpid()));
+  }
+  spit(d + "/train.lock", "qmp train, pid 4194999 on elsewhere, since 2026-12-17T00:00:00Z\n");
+  const Out o = run("train --resume --plain --out " + d + " --env-steps 1600");
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("took over the lock left by a process that is gone (qmp train, pid 4194999"), std::string::npos)
+      << o.text;
+  EXPECT_EQ(slurp(d + "/train.lock"), "") << "released on exit";
+}
+
+TEST_F(HostileInput, ReportRefusesBadRowsAndCountsARunOnce) {
+  const std::string d = trained("run");
+  Out o = run("report --reps 200 " + d + " " + d + " " + root_.string());
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("named more than once; counted once"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("| 1 "), std::string::npos) << "one run\n" << o.text;
+
+  const std::string csv = slurp(d + "/progress.csv");
+  const std::string header = csv.substr(0, csv.find('\n') + 1), row = csv.substr(header.size());
+  const size_t c0 = row.find(',', row.find(',', row.find(',', row.find(',') + 1) + 1) + 1);  // success_task0
+  auto with_task0 = [&](const std::string& v) {
+    std::string r = row;
+    r.replace(c0 + 1, r.find(',', c0 + 1) - c0 - 1, v);
+    return header + r;
+  };
+  for (const std::string& v : {"1.5", "nan", "-0.1", "abc", ""}) {
+    spit(d + "/progress.csv", with_task0(v));
+    expect_one_line_error("report --reps 200 " + d, "progress.csv: line 2, column success_task0");
+  }
+  spit(d + "/progress.csv", header);
+  expect_one_line_error("report --reps 200 " + d, "no run with an evaluation found");
+  spit(d + "/progress.csv", "");
+  expect_one_line_error("report --reps 200 " + d, "empty (expected a header line)");
+}
+
+}  // namespace
