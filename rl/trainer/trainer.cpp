@@ -102,6 +102,7 @@ class Trainer {
       throw std::invalid_argument("train.steps_per_update: expected a multiple of env.n_per_task (" +
                                   std::to_string(cfg_.env.n_per_task) + "), got " +
                                   std::to_string(cfg_.train.steps_per_update));
+    check_memory_need();
     SacConfig sc;
     sc.obs_dim = spec_.obs_dim;
     sc.act_dim = spec_.act_dim;
@@ -398,6 +399,34 @@ class Trainer {
     res.env_steps = env_steps_;
     res.wall_s = wall_s();
     progress_line(true, true);
+  }
+
+  // A config whose buffers or networks cannot fit in this machine's memory is a named error up
+  // front, not a bad_alloc (or the OOM killer) later. The estimate is a lower bound: the replay
+  // rows the budget will fill (untouched capacity costs nothing) and the networks' parameters
+  // with their gradients, Adam moments and target copies.
+  void check_memory_need() const {
+    const double rows_per_task =
+        std::min(double(cfg_.train.replay_capacity), std::ceil(double(cfg_.train.env_steps) / T_));
+    const double replay = double(T_) * rows_per_task * (4.0 * (2 * spec_.obs_dim + spec_.act_dim + 1) + 1);
+    auto mlp_params = [&](int in, int out) {
+      double p = 0;
+      for (int h : cfg_.sac.hidden) {
+        p += double(in + 1) * h;
+        in = h;
+      }
+      return p + double(in + 1) * out;
+    };
+    const double actor = mlp_params(spec_.obs_dim, 2 * spec_.act_dim);
+    const double critic = mlp_params(spec_.obs_dim + spec_.act_dim, 1);
+    const double nets = 4.0 * T_ * (4 * actor + 6 * critic);  // params, grads, 2 moments; critics x2 + targets
+    const double phys = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE));
+    if (!(phys > 0) || replay + nets <= phys) return;
+    const std::string field = replay > nets ? "train.replay_capacity / train.env_steps" : "sac.hidden";
+    throw std::invalid_argument(fmt::format(
+        "{}: this run needs at least {:.1f} GiB ({:.1f} GiB of replay, {:.1f} GiB of networks), more than this machine's "
+        "{:.1f} GiB",
+        field, (replay + nets) / 1073741824.0, replay / 1073741824.0, nets / 1073741824.0, phys / 1073741824.0));
   }
 
   // ---- checkpoints -----------------------------------------------------------------------

@@ -124,6 +124,8 @@ TEST_F(HostileInput, BadValuesAreOneLineErrors) {
       {"eval --env point --episodes 1 --seed -3", "--seed"},
       {"report " + path("a-dir") + " --confidence nan", "--confidence"},
       {"report " + path("a-dir") + " --threshold nan", "--threshold"},
+      {point + " --set train.replay_capacity=1000000000 --env-steps 10000000000", "train.replay_capacity / train.env_steps: this run needs at least"},
+      {point + " --set sac.hidden=[65536,65536,65536]", "sac.hidden: this run needs at least"},
       {"train --resume --out " + path("a-dir") + " --set sac.lr=1", "--resume continues the run"},
       {"train --resume --out " + path("a-dir") + " --env point --seed 2", "--env, --seed cannot change it"},
   };

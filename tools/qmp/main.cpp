@@ -1,5 +1,6 @@
 // qmp: batched multi-task RL simulator and learner. One binary, one subcommand per file.
 #include <cstdio>
+#include <new>
 #include <string>
 
 #include "tools/qmp/commands.hpp"
@@ -63,6 +64,10 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "qmp: error: out of memory (a smaller config needs less: train.replay_capacity, sac.hidden, "
+                         "env.n_per_task, sac.batch_size)\n");
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "qmp: error: %s\n", one_line(e.what()).c_str());
     return 1;
