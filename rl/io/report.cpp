@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "rl/io/run_dir.hpp"
+#include "sim/io/text_file.hpp"
 
 namespace qmp::rl::io {
 
@@ -21,6 +22,9 @@ using stats::Interval;
 using stats::Scores;
 
 namespace {
+
+// A progress.csv row is about 1 KB; this is a million evaluations.
+constexpr size_t kMaxProgressBytes = size_t(1) << 30;
 
 // A TOML string value of `key` under `[section]` in config.toml (enough for env/method/seed).
 std::string config_value(const std::string& toml, const std::string& section, const std::string& key) {
@@ -60,28 +64,23 @@ double parse_number(const std::string& text, const std::string& file, int line, 
 
 }  // namespace
 
-RunCurve read_run(const std::string& dir_text) {
-  const fs::path dir(dir_text);
-  RunCurve r;
-  r.dir = dir_text;
-  const std::string config_path = (dir / "config.toml").string();
-  if (!fs::exists(config_path)) throw std::runtime_error(config_path + ": missing (every run directory has one)");
-  r.config_toml = read_file(config_path);
-  const std::string& cfg = r.config_toml;
-  r.env = config_value(cfg, "env", "name");
-  r.method = config_value(cfg, "train", "method");
-  if (r.env.empty() || r.method.empty())
-    throw std::runtime_error(config_path + ": expected [env] name and [train] method");
-  const std::string seed = config_value(cfg, "train", "seed");
+void parse_run_config(const std::string& toml, const std::string& source, RunCurve& r) {
+  r.config_toml = toml;
+  r.env = config_value(toml, "env", "name");
+  r.method = config_value(toml, "train", "method");
+  if (r.env.empty() || r.method.empty()) throw std::runtime_error(source + ": expected [env] name and [train] method");
+  const std::string seed = config_value(toml, "train", "seed");
+  if (!seed.empty() && (seed.size() > 20 || seed.find_first_not_of("0123456789") != std::string::npos))
+    throw std::runtime_error(source + ": [train] seed: expected a whole number, got '" + seed + "'");
   try {
     r.seed = seed.empty() ? 0 : std::stoull(seed);
   } catch (const std::exception&) {
-    throw std::runtime_error(config_path + ": [train] seed: expected an integer, got '" + seed + "'");
+    throw std::runtime_error(source + ": [train] seed: expected a whole number below 2^64, got '" + seed + "'");
   }
-  r.finished = fs::exists(dir / "summary.json");
+}
 
-  const std::string csv_path = (dir / "progress.csv").string();
-  std::istringstream in(read_file(csv_path));
+void parse_progress_csv(const std::string& csv, const std::string& csv_path, RunCurve& r) {
+  std::istringstream in(csv);
   std::string line;
   if (!std::getline(in, line)) throw std::runtime_error(csv_path + ": empty (expected a header line)");
   const std::vector<std::string> header = split_csv_line(line);
@@ -99,7 +98,9 @@ RunCurve read_run(const std::string& dir_text) {
   r.n_task = int(col_success.size());
   if (col_steps < 0 || r.n_task == 0)
     throw std::runtime_error(csv_path + ": header lacks env_steps or success_task<t> columns");
-  const bool mixture = int(col_mix.size()) == r.n_task * r.n_task;
+  // A mixture method writes mix_<i>_<j> for every pair of tasks, and nothing else counts as one.
+  bool mixture = int(col_mix.size()) == r.n_task * r.n_task;
+  for (const auto& [ij, k] : col_mix) mixture &= ij.first >= 0 && ij.first < r.n_task && ij.second >= 0 && ij.second < r.n_task;
   for (int row = 2; std::getline(in, line); ++row) {
     if (line.empty()) continue;
     const std::vector<std::string> v = split_csv_line(line);
@@ -126,6 +127,18 @@ RunCurve read_run(const std::string& dir_text) {
     if (r.steps.size() > 1 && r.steps.back() <= r.steps[r.steps.size() - 2])
       throw std::runtime_error(fmt::format("{}: line {}: env_steps {} does not increase", csv_path, row, r.steps.back()));
   }
+}
+
+RunCurve read_run(const std::string& dir_text) {
+  const fs::path dir(dir_text);
+  RunCurve r;
+  r.dir = dir_text;
+  const std::string config_path = (dir / "config.toml").string();
+  if (!fs::exists(config_path)) throw std::runtime_error(config_path + ": missing (every run directory has one)");
+  parse_run_config(sim::io::read_text_file(config_path, sim::io::kMaxConfigBytes, "run config"), config_path, r);
+  r.finished = fs::exists(dir / "summary.json");
+  const std::string csv_path = (dir / "progress.csv").string();
+  parse_progress_csv(sim::io::read_text_file(csv_path, kMaxProgressBytes, "progress file"), csv_path, r);
   return r;
 }
 

@@ -33,6 +33,10 @@ struct RunCurve {
 // Throws naming a path that does not exist or holds no run, or a file that is malformed.
 std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes = nullptr);
 RunCurve read_run(const std::string& dir);
+// read_run's two parsers, on text (for tests and fuzzing); `source` names the file in errors.
+// config.toml gives env, method and seed; progress.csv the curves. Throw naming file and line.
+void parse_run_config(const std::string& toml, const std::string& source, RunCurve& r);
+void parse_progress_csv(const std::string& csv, const std::string& source, RunCurve& r);
 
 // Splits each method's runs by a config value: method becomes "<method>/<value>", e.g.
 // "qmp/bf16" for key "sac.precision", so that runs of one method trained differently compare

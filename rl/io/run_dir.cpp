@@ -8,7 +8,10 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <limits>
 #include <vector>
+
+#include "sim/io/text_file.hpp"
 
 namespace qmp::rl::io {
 
@@ -61,11 +64,7 @@ std::string find_upward(const std::string& relative, bool want_dir) {
 }
 
 std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  return sim::io::read_text_file(path, std::numeric_limits<size_t>::max() / 2, "file");
 }
 
 bool file_exists(const std::string& path) { return std::filesystem::exists(path); }

@@ -15,7 +15,7 @@ void write_atomic(const std::string& path, const std::string& bytes);
 // Throws unless write_atomic may write `path`: it is not empty, and nothing but a regular file
 // sits there (the rename would replace a device, a FIFO or a symlink). For checking early.
 void check_output_path(const std::string& path);
-// The whole file; throws naming the path if it cannot be read.
+// The whole file; throws naming the path if it is missing, not a regular file or unreadable.
 std::string read_file(const std::string& path);
 bool file_exists(const std::string& path);
 // `relative` (a directory when want_dir, else a regular file) below the running binary's

@@ -22,6 +22,7 @@ std::string read_text_file(const std::string& path, std::size_t max_bytes, const
   // Read in chunks up to one byte past the limit, so a file that grew after the size check is
   // still caught without reading it all.
   std::string text;
+  if (!ec) text.reserve(static_cast<std::size_t>(size) + 1);
   char chunk[1 << 16];
   while (in && text.size() <= max_bytes) {
     in.read(chunk, sizeof chunk);

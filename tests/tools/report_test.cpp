@@ -205,5 +205,29 @@ TEST(ReportAuc, TrapezoidNormalisedBySpan) {
   EXPECT_THROW(normalised_auc({10, 20}, {0.3}), std::invalid_argument);
 }
 
+// Found by the report fuzz target's review: mix_<i>_<j> columns with indices outside the task
+// count once indexed past the mixture row. They are not a mixture.
+TEST(ProgressCsv, MixColumnsOutsideTheTasksAreNotAMixture) {
+  RunCurve r;
+  parse_progress_csv("env_steps,success_task0,success_task1,mix_0_0,mix_0_1,mix_9_0,mix_1_-4\n100,0.5,1,1,0,0,1\n",
+                     "p.csv", r);
+  EXPECT_EQ(r.n_task, 2);
+  EXPECT_TRUE(r.mixture.empty());
+  EXPECT_EQ(r.steps, std::vector<int64_t>{100});
+}
+
+TEST(ProgressCsv, ParseErrorsNameFileLineAndColumn) {
+  RunCurve r;
+  try {
+    parse_progress_csv("env_steps,success_task0\n100,0.5\n2e400,0.5\n", "p.csv", r);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "p.csv: line 3, column env_steps: expected a number, got '2e400'");
+  }
+  RunCurve c;
+  EXPECT_THROW(parse_run_config("[env]\nname = \"point\"\n[train]\nmethod = \"qmp\"\nseed = -1\n", "c.toml", c),
+               std::runtime_error);
+}
+
 }  // namespace
 }  // namespace qmp::rl::io
