@@ -37,3 +37,9 @@ endif()
 add_test(NAME ReportScipyCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_scipy_check.py $<TARGET_FILE:qmp>)
 add_test(NAME PlotReportSmoke COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/plot_report_smoke.py)
 set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300)
+
+# A hostile user at the command line: random command lines of hostile values and damaged run
+# directories against the built binary; no crash, no hang, one error line (labelled fuzz).
+add_test(NAME CliProbe COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_probe.py $<TARGET_FILE:qmp>
+                               --seconds 60 --timeout 60 --seed 1)
+set_tests_properties(CliProbe PROPERTIES TIMEOUT 400 LABELS fuzz)

@@ -20,14 +20,15 @@ inline CLI::Validator finite_number() {
       "FINITE");
 }
 
-// A seed is a plain decimal in [0, 2^64): CLI11 would read "-1" as 2^64 - 1 and "" as 0.
+// A seed is a plain decimal in [0, 2^63), the range of a TOML integer (config.toml records it):
+// CLI11 would read "-1" as 2^64 - 1 and "" as 0.
 inline bool is_seed_text(const std::string& s) {
-  const bool digits = !s.empty() && s.size() <= 20 && s.find_first_not_of("0123456789") == std::string::npos;
-  return digits && (s.size() < 20 || s <= "18446744073709551615");
+  const bool digits = !s.empty() && s.size() <= 19 && s.find_first_not_of("0123456789") == std::string::npos;
+  return digits && (s.size() < 19 || s <= "9223372036854775807");
 }
 inline CLI::Validator seed_number() {
   return CLI::Validator(
-      [](std::string& s) { return is_seed_text(s) ? std::string() : "expected a seed, a whole number in [0, 2^64)"; },
+      [](std::string& s) { return is_seed_text(s) ? std::string() : "expected a seed, a whole number in [0, 2^63)"; },
       "SEED");
 }
 

@@ -59,7 +59,9 @@ void run_plot_script(const std::string& json_path, const std::string& out_dir) {
   if (pid < 0) throw std::runtime_error("--plots: fork failed");
   if (pid == 0) {
     ::dup2(2, 1);  // its file list goes to stderr, so stdout keeps only the report
-    std::vector<std::string> args = {python, script, json_path, "--out", out_dir};
+    // Absolute paths: a directory named like a flag ("-x") must not read as one.
+    std::vector<std::string> args = {python, script, std::filesystem::absolute(json_path).string(),
+                                     "--out=" + std::filesystem::absolute(out_dir).string()};
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);

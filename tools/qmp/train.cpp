@@ -37,6 +37,9 @@ std::pair<uint64_t, uint64_t> parse_range(const std::string& s) {
   const std::string a = s.substr(0, dash), b = dash == std::string::npos ? a : s.substr(dash + 1);
   if (!is_seed_text(a) || !is_seed_text(b) || std::stoull(b) < std::stoull(a))
     throw std::invalid_argument("--seeds '" + s + "': expected A-B, two seeds with A <= B, e.g. 0-4 (or one seed)");
+  constexpr uint64_t kMaxSeeds = 100000;  // one child process and directory each
+  if (std::stoull(b) - std::stoull(a) >= kMaxSeeds)
+    throw std::invalid_argument("--seeds '" + s + "': at most " + std::to_string(kMaxSeeds) + " seeds at once");
   return {std::stoull(a), std::stoull(b)};
 }
 
@@ -83,7 +86,7 @@ int run_seeds(const TrainOptions& o, const std::vector<std::string>& base_args) 
                 o.out.c_str(), (unsigned long long)s);
     std::fflush(stdout);
   };
-  for (uint64_t s = a; s <= b; ++s) {
+  for (uint64_t s = a;; ++s) {  // to b inclusive, without wrapping when b is 2^64 - 1
     while (static_cast<int>(running.size()) >= jobs) wait_one();
     const std::string dir = o.out + "/seed" + std::to_string(s);
     rl::io::make_dirs(dir);
@@ -109,6 +112,7 @@ int run_seeds(const TrainOptions& o, const std::vector<std::string>& base_args) 
     }
     running[pid] = s;
     std::printf("qmp train: seed %llu started (pid %d) -> %s\n", (unsigned long long)s, int(pid), dir.c_str());
+    if (s == b) break;
   }
   while (!running.empty()) wait_one();
   return failed;
