@@ -120,6 +120,10 @@ std::string range_text(const Field& f) {
 
 void check_range(const Field& f, double v, const std::string& source) {
   if (!(v >= f.lo && v <= f.hi)) fail(source, f.key, "expected " + range_text(f) + ", got " + fmt_num(v));
+  // Real-valued settings reach the learner as float: one that would flush to zero there is not
+  // the value asked for.
+  if (f.kind == Kind::kDouble && v != 0 && std::abs(v) < std::numeric_limits<float>::min())
+    fail(source, f.key, "expected 0 or a value a float holds (magnitude at least 1.2e-38), got " + fmt_num(v));
 }
 
 double number_of(const Field& f, const toml::node& n, const std::string& source, bool integral) {

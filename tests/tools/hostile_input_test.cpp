@@ -119,6 +119,7 @@ TEST_F(HostileInput, BadValuesAreOneLineErrors) {
       {point + " --preset /dev/zero", "/dev/zero: not a regular file"},
       {"train --env maze --method qmp --set env.maze=/dev/zero" + out, "/dev/zero: not a regular file"},
       {point + " --set env.name=maze", "contradicts --env point"},
+      {point + " --set sac.lr=1e-50", "sac.lr: expected 0 or a value a float holds"},
       {point + " --set train.method=separated", "contradicts --method qmp"},
       {point + " --seed 3 --set train.seed=5", "--seed and --set train.seed"},
       {point + " --set \"$(printf 'sac.precision=a\\nb')\"", "sac.precision"},  // a newline echoed back
