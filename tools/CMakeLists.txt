@@ -4,4 +4,12 @@ add_executable(qmp ${QMP_CLI_SOURCES})
 target_link_libraries(qmp PRIVATE qmp_rl qmp_sim qmp_kernels CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_include_directories(qmp PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(qmp PRIVATE QMP_VERSION_STRING="${PROJECT_VERSION}")
+# The commit the build was configured from, for the records sweeps keep (sweep.json).
+execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty --abbrev=12
+                OUTPUT_VARIABLE QMP_BUILD_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT QMP_BUILD_COMMIT)
+  set(QMP_BUILD_COMMIT "unknown")
+endif()
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/qmp/sweep.cpp PROPERTIES
+                            COMPILE_DEFINITIONS QMP_BUILD_COMMIT="${QMP_BUILD_COMMIT}")
 set_target_properties(qmp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -46,5 +46,7 @@ void add_eval_command(CLI::App& app);
 void add_train_command(CLI::App& app);
 // `qmp report`: final success per method over seeds, with a 95% interval.
 void add_report_command(CLI::App& app);
+// `qmp sweep`: a grid of runs from a TOML spec, resumable after any interruption.
+void add_sweep_command(CLI::App& app);
 
 }  // namespace qmp::cli

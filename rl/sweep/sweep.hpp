@@ -1,0 +1,54 @@
+// `qmp sweep`: a grid of runs from one spec. The spec expands into cells (env x method x grid
+// point x seed); each cell is an ordinary run directory that `qmp train` writes, so a cell's
+// state is read off its directory, and the sweep itself holds no state that a kill can lose.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace qmp::rl::sweep {
+
+struct SweepSpec {
+  std::vector<std::string> envs, methods;
+  std::vector<uint64_t> seeds;
+  int64_t env_steps = 0;
+  std::string preset;                                             // as --preset; "" for the default
+  // [set] and [grid] in key order (TOML tables have no order), so a spec's cells do not depend on
+  // how its lines are arranged.
+  std::vector<std::string> sets;                                       // KEY=VALUE for every cell
+  std::vector<std::pair<std::string, std::vector<std::string>>> grid;  // KEY -> values
+};
+
+// Parses a sweep spec (TOML); `source` names it in errors, which name the key and what was
+// expected. Keys: envs, methods, seeds ([0, 1] or "0-19"), env_steps, preset, [set], [grid].
+SweepSpec parse_sweep_spec(const std::string& toml_text, const std::string& source);
+SweepSpec load_sweep_spec(const std::string& path);
+
+struct Cell {
+  std::string env, method;
+  uint64_t seed = 0;
+  std::vector<std::string> point;  // this cell's grid point, KEY=VALUE
+  std::vector<std::string> sets;   // its --set overrides: the spec's [set], then the point
+  std::string dir;                 // relative to the sweep's --out: env/method[/point]/seed<s>
+  std::string id;                  // 16 hex digits from the resolved config (less budget and threads)
+};
+
+// Every cell of the spec, in a stable order (env, method, grid point, seed). Resolves each
+// cell's config, so a bad key or value fails here, before anything runs.
+std::vector<Cell> expand(const SweepSpec& spec);
+
+enum class CellState { kPending, kInterrupted, kRunning, kDone };
+const char* state_name(CellState s);
+struct CellStatus {
+  CellState state = CellState::kPending;
+  int64_t env_steps = 0;  // the last evaluation's, from progress.csv
+  bool finished = false;  // summary.json exists (at env_steps)
+};
+// The state of a cell's run directory for a budget: done when finished at (or beyond) the
+// budget; running while a trainer holds its lock; interrupted when a run is there to resume
+// (including a finished one whose budget grew); else pending.
+CellStatus cell_status(const std::string& run_dir, int64_t budget);
+
+}  // namespace qmp::rl::sweep

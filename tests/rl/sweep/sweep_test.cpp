@@ -1,0 +1,90 @@
+// Sweep specs: what they expand into, the cells' stable ids, and named errors.
+#include "rl/sweep/sweep.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <set>
+#include <stdexcept>
+
+namespace qmp::rl::sweep {
+namespace {
+
+using ::testing::ElementsAre;
+using ::testing::HasSubstr;
+
+const char* kSpec = R"(
+envs = ["point"]
+methods = ["qmp", "separated"]
+seeds = "3-4"
+env_steps = 1200
+[set]
+"sac.hidden" = [16, 16]
+"eval.interval" = 400
+[grid]
+"sac.lr" = [3e-4, 1e-3]
+"sac.batch_size" = [16, 32]
+)";
+
+TEST(SweepSpec, ParsesEveryKey) {
+  const SweepSpec s = parse_sweep_spec(kSpec, "spec.toml");
+  EXPECT_THAT(s.envs, ElementsAre("point"));
+  EXPECT_THAT(s.methods, ElementsAre("qmp", "separated"));
+  EXPECT_THAT(s.seeds, ElementsAre(3, 4));
+  EXPECT_EQ(s.env_steps, 1200);
+  EXPECT_THAT(s.sets, ElementsAre("eval.interval=400", "sac.hidden=[16,16]"));  // key order
+  ASSERT_EQ(s.grid.size(), 2u);
+  EXPECT_EQ(s.grid[0].first, "sac.batch_size");
+  EXPECT_EQ(s.grid[1].first, "sac.lr");
+  EXPECT_THAT(s.grid[1].second, ElementsAre("0.0003", "0.001"));  // shortest exact form
+}
+
+TEST(SweepSpec, ExpandsEnvMethodPointSeedInOrder) {
+  const std::vector<Cell> cells = expand(parse_sweep_spec(kSpec, "spec.toml"));
+  ASSERT_EQ(cells.size(), 1u * 2 * 4 * 2);
+  EXPECT_EQ(cells[0].dir, "point/qmp/sac.batch_size=16,sac.lr=0.0003/seed3");
+  EXPECT_EQ(cells[1].dir, "point/qmp/sac.batch_size=16,sac.lr=0.0003/seed4");
+  EXPECT_EQ(cells[2].dir, "point/qmp/sac.batch_size=16,sac.lr=0.001/seed3");
+  EXPECT_EQ(cells[15].dir, "point/separated/sac.batch_size=32,sac.lr=0.001/seed4");
+  EXPECT_THAT(cells[2].sets, ElementsAre("eval.interval=400", "sac.hidden=[16,16]", "sac.batch_size=16", "sac.lr=0.001"));
+  std::set<std::string> ids;
+  for (const Cell& c : cells) ids.insert(c.id);
+  EXPECT_EQ(ids.size(), cells.size()) << "every cell computes something different";
+}
+
+TEST(SweepSpec, IdsIgnoreTheBudgetButNotTheConfig) {
+  std::string longer = kSpec;
+  longer.replace(longer.find("1200"), 4, "9600");
+  const std::vector<Cell> a = expand(parse_sweep_spec(kSpec, "a")), b = expand(parse_sweep_spec(longer, "b"));
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_EQ(a[k].id, b[k].id) << a[k].dir;
+  std::string other = kSpec;
+  other.replace(other.find("400"), 3, "200");
+  EXPECT_NE(expand(parse_sweep_spec(other, "c"))[0].id, a[0].id);
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    expand(parse_sweep_spec(text, "spec.toml"));
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SweepSpec, BadSpecsAreNamedErrors) {
+  const std::string base = "envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = [0]\nenv_steps = 100\n";
+  EXPECT_THAT(error_of(base + "colour = 1\n"), HasSubstr("spec.toml: colour: unknown key"));
+  EXPECT_THAT(error_of("methods = [\"qmp\"]\nseeds = [0]\nenv_steps = 1\n"), HasSubstr("spec.toml: envs: expected"));
+  EXPECT_THAT(error_of("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"4-1\"\nenv_steps = 1\n"),
+              HasSubstr("spec.toml: seeds: expected \"A-B\""));
+  EXPECT_THAT(error_of("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = [-1]\nenv_steps = 1\n"), HasSubstr("seeds"));
+  EXPECT_THAT(error_of("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = [0]\nenv_steps = 0\n"), HasSubstr("env_steps"));
+  EXPECT_THAT(error_of(base + "[grid]\n\"sac.lr\" = []\n"), HasSubstr("grid.sac.lr: expected a non-empty array"));
+  EXPECT_THAT(error_of(base + "[set]\nsac.lr = 1\n"), HasSubstr("set.sac: expected a value; write dotted keys quoted"));
+  EXPECT_THAT(error_of(base + "[set]\n\"sac.lrr\" = 1\n"), HasSubstr("cell point/qmp seed 0: --set: sac.lrr"));
+  EXPECT_THAT(error_of("envs = [\"mars\"]\nmethods = [\"qmp\"]\nseeds = [0]\nenv_steps = 1\n"), HasSubstr("mars"));
+  EXPECT_THAT(error_of(base + "env_steps = 2\n"), HasSubstr("spec.toml:5"));  // TOML's own error, with its line
+}
+
+}  // namespace
+}  // namespace qmp::rl::sweep

@@ -1,0 +1,179 @@
+// `qmp sweep` from the outside: a spec runs to completion, `kill -9` of the sweep part-way
+// followed by the same command finishes every cell exactly as standalone runs, a larger budget
+// extends finished cells, and a cell that fails is retried once and recorded.
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "rl/sweep/sweep.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Out {
+  int code = 0;
+  std::string text;
+};
+
+std::string qmp() { return std::string(QMP_BINARY_DIR) + "/qmp"; }
+
+Out run(const std::string& args) {
+  Out o;
+  FILE* p = ::popen((qmp() + " " + args + " 2>&1").c_str(), "r");
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) o.text.append(buf.data(), n);
+  const int status = ::pclose(p);
+  o.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return o;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// progress.csv without its timing columns (everything from env_steps_per_s on).
+std::string deterministic_columns(const std::string& csv) {
+  std::istringstream in(csv);
+  std::string line, out;
+  long keep = -1;
+  while (std::getline(in, line)) {
+    if (keep < 0) keep = std::count(line.begin(), line.begin() + long(line.find(",env_steps_per_s")), ',');
+    std::istringstream cells(line);
+    std::string cell;
+    for (long k = 0; k <= keep && std::getline(cells, cell, ','); ++k) out += cell + ",";
+    out += "\n";
+  }
+  return out;
+}
+
+const char* kCellSets =
+    " --set sac.hidden=[32,32] --set sac.batch_size=32 --set train.min_buffer=64 --set eval.interval=1000"
+    " --set eval.episodes=2";
+
+std::string spec_text(int64_t env_steps, const std::string& methods = "\"qmp\", \"separated\"") {
+  return "envs = [\"point\"]\nmethods = [" + methods + "]\nseeds = \"0-1\"\nenv_steps = " + std::to_string(env_steps) +
+         "\n[set]\n\"sac.hidden\" = [32, 32]\n\"sac.batch_size\" = 32\n\"train.min_buffer\" = 64\n"
+         "\"eval.interval\" = 1000\n\"eval.episodes\" = 2\n";
+}
+
+class SweepCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists(qmp())) GTEST_SKIP() << "qmp not built";
+    root_ = fs::temp_directory_path() / ("qmp_sweep_test_" + std::to_string(::getpid()));
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+  std::string path(const std::string& n) const { return (root_ / n).string(); }
+  void write_spec(const std::string& text) const { std::ofstream(path("spec.toml")) << text; }
+  nlohmann::json status() const { return nlohmann::json::parse(slurp(path("out/sweep.json"))); }
+  fs::path root_;
+};
+
+TEST_F(SweepCli, SurvivesKillNineAndFinishesAsStandaloneRuns) {
+  write_spec(spec_text(8000));
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const int null = ::open("/dev/null", O_WRONLY);
+    ::dup2(null, 1);
+    ::execl(qmp().c_str(), "qmp", "sweep", path("spec.toml").c_str(), "--out", path("out").c_str(), "--jobs", "2",
+            nullptr);
+    ::_exit(127);
+  }
+  // Kill it once a cell has a checkpoint and is not finished: in the middle of its run.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  bool mid_run = false;
+  while (!mid_run && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    for (const char* cell : {"out/point/qmp/seed0", "out/point/qmp/seed1"})
+      mid_run |= fs::exists(path(cell) + "/checkpoint.bin") && !fs::exists(path(cell) + "/summary.json");
+  }
+  ASSERT_TRUE(mid_run) << "no cell was seen between checkpoints";
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  // Its trainers die with it (PDEATHSIG): every lock is free within a moment.
+  for (int tries = 0; tries < 200; ++tries) {
+    bool any_running = false;
+    for (const char* cell : {"out/point/qmp/seed0", "out/point/qmp/seed1"})
+      any_running |= qmp::rl::sweep::cell_status(path(cell), 8000).state == qmp::rl::sweep::CellState::kRunning;
+    if (!any_running) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_NO_THROW(status()) << "sweep.json is whole after the kill";
+
+  const Out again = run("sweep " + path("spec.toml") + " --out " + path("out") + " --jobs 2");
+  ASSERT_EQ(again.code, 0) << again.text;
+  const nlohmann::json st = status();
+  ASSERT_EQ(st["cells"].size(), 4u);
+  for (const auto& c : st["cells"]) {
+    EXPECT_EQ(c["status"], "done") << c.dump();
+    EXPECT_EQ(c["env_steps"], 8000) << c.dump();
+  }
+  int resumed = 0;
+  for (const char* cell : {"out/point/qmp/seed0", "out/point/qmp/seed1"})
+    resumed += slurp(path(cell) + "/train.log").find(": resuming,") != std::string::npos;
+  EXPECT_GE(resumed, 1) << "the cell killed between checkpoints continued from its checkpoint";
+  // Every cell as its own standalone run: resumed ones bit for bit too.
+  for (const auto& [method, seed] : {std::pair{"qmp", 0}, std::pair{"qmp", 1}, std::pair{"separated", 0}}) {
+    const std::string ref = path(std::string("ref-") + method + std::to_string(seed));
+    const Out o = run(std::string("train --env point --method ") + method + " --seed " + std::to_string(seed) +
+                      " --env-steps 8000 --threads 1 --quiet --out " + ref + kCellSets);
+    ASSERT_EQ(o.code, 0) << o.text;
+    const std::string cell = path("out/point/") + method + "/seed" + std::to_string(seed);
+    EXPECT_EQ(deterministic_columns(slurp(cell + "/progress.csv")), deterministic_columns(slurp(ref + "/progress.csv")))
+        << cell;
+  }
+  // A larger budget extends the finished cells.
+  write_spec(spec_text(9000));
+  const Out longer = run("sweep " + path("spec.toml") + " --out " + path("out") + " --quiet");
+  ASSERT_EQ(longer.code, 0) << longer.text;
+  for (const auto& c : status()["cells"]) EXPECT_EQ(c["env_steps"], 9000) << c.dump();
+}
+
+TEST_F(SweepCli, AFailingCellIsRetriedOnceAndRecorded) {
+  // qmp-domain with a 1 x 1 domain matrix for the point's 4 tasks: valid as a config, refused by
+  // the trainer, so the cell fails at run time, every time.
+  write_spec(spec_text(400, "\"qmp-domain\"") + "\"qswitch.domain\" = [[1.0]]\n");
+  const Out o = run("sweep " + path("spec.toml") + " --out " + path("out"));
+  EXPECT_NE(o.code, 0);
+  EXPECT_NE(o.text.find("retrying once"), std::string::npos) << o.text;
+  const nlohmann::json st = status();
+  for (const auto& c : st["cells"]) {
+    EXPECT_EQ(c["status"], "failed") << c.dump();
+    EXPECT_EQ(c["attempts"], 2) << c.dump();
+    EXPECT_NE(c["error"].get<std::string>().find("qswitch.domain"), std::string::npos) << c.dump();
+  }
+  EXPECT_FALSE(st["commit"].get<std::string>().empty());
+  EXPECT_FALSE(st["host"].get<std::string>().empty());
+}
+
+TEST_F(SweepCli, BadSpecIsAOneLineError) {
+  write_spec("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"0-1\"\nenv_steps = 100\n[set]\n\"sac.lrr\" = 1\n");
+  const Out o = run("sweep " + path("spec.toml") + " --out " + path("out"));
+  EXPECT_NE(o.code, 0);
+  EXPECT_EQ(std::count(o.text.begin(), o.text.end(), '\n'), 1) << o.text;
+  EXPECT_NE(o.text.find("sac.lrr"), std::string::npos) << o.text;
+  EXPECT_FALSE(fs::exists(path("out"))) << "nothing is created before the spec is known to be good";
+}
+
+}  // namespace

@@ -1,0 +1,336 @@
+// `qmp sweep SPEC --out DIR`: runs every cell of a sweep spec as a `qmp train` child process,
+// K at a time, and keeps DIR/sweep.json up to date. A cell's state lives in its run directory
+// (rl/sweep/sweep.hpp), so the same command after a crash or `kill -9` skips the finished cells
+// and resumes the others from their checkpoints; the children die with the sweep.
+#include <fcntl.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <ctime>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rl/io/run_dir.hpp"
+#include "rl/sweep/sweep.hpp"
+#include "tools/qmp/commands.hpp"
+
+#ifndef QMP_BUILD_COMMIT
+#define QMP_BUILD_COMMIT "unknown"
+#endif
+
+namespace qmp::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+using rl::sweep::Cell;
+using rl::sweep::CellState;
+
+struct SweepOptions {
+  std::string spec, out, shard;
+  int jobs = 0, threads = 1;
+  bool quiet = false;
+};
+
+// What the sweep knows of a cell beyond its directory: attempts this session and the outcome.
+struct CellRecord {
+  std::string status = "pending";  // pending, running, done, failed
+  int attempts = 0;
+  double wall_s = 0;  // the run's own wall time (summary.json), once done
+  std::string error;
+  int64_t env_steps = 0;  // the last evaluation's
+};
+
+std::pair<int, int> parse_shard(const std::string& s) {
+  int i = -1, k = -1;
+  char tail = 0;
+  if (s.empty()) return {0, 1};
+  if (std::sscanf(s.c_str(), "%d/%d%c", &i, &k, &tail) != 2 || k < 1 || i < 0 || i >= k)
+    throw std::invalid_argument("--shard '" + s + "': expected i/K with 0 <= i < K, e.g. 0/4");
+  return {i, k};
+}
+
+std::string host_name() {
+  char host[256] = "?";
+  ::gethostname(host, sizeof host - 1);
+  return host;
+}
+
+std::string now_utc() {
+  char when[32] = "?";
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  if (::gmtime_r(&now, &tm)) std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return when;
+}
+
+// The last "error:" line a cell's trainer wrote to its train.log.
+std::string last_error(const std::string& log_path) {
+  std::ifstream in(log_path);
+  std::string line, err;
+  while (std::getline(in, line))
+    if (line.find("error: ") != std::string::npos) err = line;
+  return err.empty() ? "failed without an error line; see " + log_path : err;
+}
+
+// The env steps of a run's last evaluation (progress.csv's last row), 0 if none.
+int64_t last_env_steps(const std::string& dir) {
+  std::ifstream in(dir + "/progress.csv");
+  std::string line, last;
+  std::getline(in, line);  // header
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  try {
+    return last.empty() ? 0 : std::stoll(last.substr(0, last.find(',')));
+  } catch (const std::exception&) {
+    return 0;
+  }
+}
+
+std::string duration(double s) {
+  if (!(s >= 0) || s > 1e9) return "?";
+  const int64_t t = int64_t(s + 0.5);
+  if (t >= 3600) return fmt::format("{}h{:02}m", t / 3600, (t / 60) % 60);
+  if (t >= 60) return fmt::format("{}m{:02}s", t / 60, t % 60);
+  return fmt::format("{}s", t);
+}
+
+class Sweep {
+ public:
+  Sweep(const SweepOptions& o) : o_(o), spec_(rl::sweep::load_sweep_spec(o.spec)) {
+    const auto [shard, shards] = parse_shard(o.shard);
+    std::vector<Cell> all = rl::sweep::expand(spec_);
+    for (size_t k = 0; k < all.size(); ++k)
+      if (int(k % size_t(shards)) == shard) cells_.push_back(std::move(all[k]));
+    records_.resize(cells_.size());
+    jobs_ = o.jobs > 0 ? o.jobs : std::max(1, int(std::thread::hardware_concurrency()) / std::max(1, o.threads));
+  }
+
+  int run() {
+    rl::io::make_dirs(o_.out);
+    start_ = std::chrono::steady_clock::now();
+    std::deque<size_t> queue;
+    for (size_t k = 0; k < cells_.size(); ++k) {
+      const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
+      records_[k].env_steps = st.env_steps;
+      steps_at_start_ += std::min(st.env_steps, spec_.env_steps);
+      if (st.state == CellState::kDone) {
+        mark_done(k);
+      } else if (st.state == CellState::kRunning) {
+        records_[k].status = "running";  // by another sweep (another rank, shard or terminal)
+        records_[k].error = "held by another process; left to it";
+      } else {
+        queue.push_back(k);
+      }
+    }
+    say(fmt::format("qmp sweep: {} cells ({} done, {} to run), {} at a time, {} thread{} each -> {}", cells_.size(),
+                    count("done"), queue.size(), jobs_, o_.threads, o_.threads == 1 ? "" : "s", o_.out));
+    write_status();
+    auto last_line = std::chrono::steady_clock::now();
+    while (!queue.empty() || !running_.empty()) {
+      while (!queue.empty() && int(running_.size()) < jobs_) {
+        const size_t k = queue.front();
+        queue.pop_front();
+        start_cell(k);
+      }
+      int status = 0;
+      const pid_t pid = ::waitpid(-1, &status, WNOHANG);
+      if (pid > 0 && running_.count(pid)) {
+        const size_t k = running_[pid];
+        running_.erase(pid);
+        finish_cell(k, WIFEXITED(status) && WEXITSTATUS(status) == 0, queue);
+        write_status();
+        progress_line();
+        continue;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      if (std::chrono::steady_clock::now() - last_line > std::chrono::seconds(10)) {
+        last_line = std::chrono::steady_clock::now();
+        progress_line();
+        write_status();
+      }
+    }
+    write_status();
+    const int failed = count("failed");
+    say(fmt::format("qmp sweep: {} of {} cells done, {} failed, {} left to other processes (status in {}/sweep.json)",
+                    count("done"), cells_.size(), failed, count("running"), o_.out));
+    return failed;
+  }
+
+ private:
+  std::string dir_of(size_t k) const { return o_.out + "/" + cells_[k].dir; }
+
+  int count(const std::string& status) const {
+    int n = 0;
+    for (const CellRecord& r : records_) n += r.status == status;
+    return n;
+  }
+
+  void say(const std::string& line) const {
+    if (o_.quiet) return;
+    std::printf("%s\n", line.c_str());
+    std::fflush(stdout);
+  }
+
+  void mark_done(size_t k) {
+    CellRecord& r = records_[k];
+    r.status = "done";
+    r.error.clear();
+    r.env_steps = last_env_steps(dir_of(k));
+    try {
+      r.wall_s = nlohmann::json::parse(rl::io::read_file(dir_of(k) + "/summary.json")).value("wall_s", 0.0);
+    } catch (const std::exception&) {
+    }
+  }
+
+  void start_cell(size_t k) {
+    const Cell& c = cells_[k];
+    const std::string dir = dir_of(k);
+    rl::io::make_dirs(dir);
+    const rl::sweep::CellStatus st = rl::sweep::cell_status(dir, spec_.env_steps);
+    std::vector<std::string> args = {"qmp", "train"};
+    if (st.state == CellState::kPending) {
+      args.insert(args.end(), {"--env", c.env, "--method", c.method, "--seed", std::to_string(c.seed)});
+      if (!spec_.preset.empty()) args.insert(args.end(), {"--preset", spec_.preset});
+      for (const std::string& s : c.sets) args.insert(args.end(), {"--set", s});
+    } else {
+      args.push_back("--resume");  // interrupted, failed once, or a finished run whose budget grew
+    }
+    args.insert(args.end(), {"--env-steps", std::to_string(spec_.env_steps), "--threads", std::to_string(o_.threads),
+                             "--out", dir, "--plain"});
+    std::fflush(stdout);
+    const pid_t pid = ::fork();
+    if (pid < 0) throw std::runtime_error("qmp sweep: fork failed");
+    if (pid == 0) {
+      // The child dies with the sweep, so a killed sweep leaves no trainer holding a cell.
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      if (::getppid() == 1) ::_exit(126);  // the sweep died before the line above
+      const int fd = ::open((dir + "/train.log").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (fd >= 0) {
+        ::dup2(fd, 1);
+        ::dup2(fd, 2);
+      }
+      std::vector<char*> argv;
+      for (std::string& x : args) argv.push_back(x.data());
+      argv.push_back(nullptr);
+      ::execv("/proc/self/exe", argv.data());
+      std::perror("execv");
+      ::_exit(127);
+    }
+    running_[pid] = k;
+    records_[k].status = "running";
+    ++records_[k].attempts;
+    write_status();
+  }
+
+  void finish_cell(size_t k, bool ok, std::deque<size_t>& queue) {
+    CellRecord& r = records_[k];
+    const std::string dir = dir_of(k);
+    if (ok && rl::sweep::cell_status(dir, spec_.env_steps).state == CellState::kDone) {
+      mark_done(k);
+      return;
+    }
+    r.error = ok ? "exited without finishing its budget" : last_error(dir + "/train.log");
+    if (r.error.find("in use by another process") != std::string::npos) {
+      r.status = "running";  // another sweep took it first: it is that one's to finish
+      return;
+    }
+    if (r.attempts < 2) {
+      r.status = "pending";
+      queue.push_back(k);  // once more, resuming from whatever it left
+      say(fmt::format("qmp sweep: {} failed ({}); retrying once", cells_[k].dir, r.error));
+    } else {
+      r.status = "failed";
+      say(fmt::format("qmp sweep: {} FAILED twice: {}", cells_[k].dir, r.error));
+    }
+  }
+
+  void progress_line() {
+    if (o_.quiet) return;
+    int64_t steps = 0;
+    std::string names;
+    for (size_t k = 0; k < cells_.size(); ++k) {
+      if (records_[k].status == "running" && running_by_me(k)) {
+        records_[k].env_steps = last_env_steps(dir_of(k));
+        names += (names.empty() ? "" : ", ") + cells_[k].dir;
+      }
+      steps += std::min(records_[k].env_steps, spec_.env_steps);
+    }
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double rate = s > 0 ? double(steps - steps_at_start_) / s : 0;
+    const double left = double(spec_.env_steps) * double(cells_.size()) - double(steps);
+    say(fmt::format("qmp sweep: {}/{} done, {} failed, running: {}; {:.0f} env steps/s, ETA {}", count("done"),
+                    cells_.size(), count("failed"), names.empty() ? "none" : names, rate,
+                    rate > 0 ? duration(left / rate) : "?"));
+  }
+
+  bool running_by_me(size_t k) const {
+    for (const auto& [pid, cell] : running_)
+      if (cell == k) return true;
+    return false;
+  }
+
+  void write_status() const {
+    nlohmann::json j;
+    j["spec"] = o_.spec;
+    j["commit"] = QMP_BUILD_COMMIT;
+    j["host"] = host_name();
+    j["updated"] = now_utc();
+    j["env_steps"] = spec_.env_steps;
+    j["shard"] = o_.shard.empty() ? "0/1" : o_.shard;
+    j["cells"] = nlohmann::json::array();
+    for (size_t k = 0; k < cells_.size(); ++k) {
+      const Cell& c = cells_[k];
+      const CellRecord& r = records_[k];
+      nlohmann::json cj = {{"id", c.id},         {"env", c.env},           {"method", c.method},
+                           {"seed", c.seed},     {"point", c.point},       {"dir", c.dir},
+                           {"status", r.status}, {"attempts", r.attempts}, {"env_steps", r.env_steps}};
+      if (r.status == "done") cj["wall_s"] = r.wall_s;
+      if (!r.error.empty()) cj["error"] = r.error;
+      j["cells"].push_back(std::move(cj));
+    }
+    rl::io::write_atomic(o_.out + "/sweep.json", j.dump(2) + "\n");
+  }
+
+  SweepOptions o_;
+  rl::sweep::SweepSpec spec_;
+  std::vector<Cell> cells_;
+  std::vector<CellRecord> records_;
+  std::map<pid_t, size_t> running_;
+  int jobs_ = 1;
+  int64_t steps_at_start_ = 0;
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace
+
+void add_sweep_command(CLI::App& app) {
+  auto o = std::make_shared<SweepOptions>();
+  CLI::App* c = app.add_subcommand("sweep", "run a grid of runs (envs x methods x grid x seeds) from a TOML spec, resumably");
+  c->add_option("spec", o->spec, "sweep spec (TOML: envs, methods, seeds, env_steps, preset, [set], [grid])")->required();
+  c->add_option("--out", o->out, "sweep directory: one run directory per cell, and sweep.json")->required()->check(non_empty());
+  c->add_option("--jobs", o->jobs, "cells at a time (default: cores / --threads)")->check(CLI::Range(0, 4096));
+  c->add_option("--threads", o->threads, "threads per cell (default 1)")->check(CLI::Range(1, 1024));
+  c->add_option("--shard", o->shard, "i/K: run only every K-th cell from the i-th (for job arrays)");
+  c->add_flag("--quiet", o->quiet, "no progress output");
+  c->callback([o] {
+    const int failed = Sweep(*o).run();
+    if (failed) throw std::runtime_error(std::to_string(failed) + " cell(s) failed twice; their errors are in " + o->out +
+                                         "/sweep.json");
+  });
+}
+
+}  // namespace qmp::cli
