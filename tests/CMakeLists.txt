@@ -43,3 +43,13 @@ set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300)
 add_test(NAME CliProbe COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_probe.py $<TARGET_FILE:qmp>
                                --seconds 60 --timeout 60 --seed 1)
 set_tests_properties(CliProbe PROPERTIES TIMEOUT 400 LABELS fuzz)
+
+# qmp sweep under Open MPI's launcher: ranks share cells through the run directories' locks, so
+# qmp links no MPI; the test needs only mpirun (openmpi-bin, tools/setup.sh).
+find_program(QMP_MPIRUN mpirun)
+if(QMP_MPIRUN)
+  add_test(NAME SweepMpirun COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/sweep_mpirun.sh $<TARGET_FILE:qmp>)
+  set_tests_properties(SweepMpirun PROPERTIES TIMEOUT 300 LABELS mpi)
+else()
+  message(STATUS "mpirun not found: the 2-rank sweep test is skipped (tools/setup.sh installs openmpi-bin)")
+endif()

@@ -18,6 +18,7 @@ build_pkgs=(
   libfmt-dev
   libpugixml-dev       # MJCF models
   libxxhash-dev        # checkpoint checksums
+  openmpi-bin          # tests/tools/sweep_mpirun.sh: qmp sweep under mpirun (qmp itself needs no MPI)
   python3-matplotlib   # tools/plot_report.py (Debian's /usr/bin/python3)
   python3-scipy        # tests/tools/report_scipy_check.py checks qmp report against scipy
 )

@@ -44,7 +44,7 @@ RunLock::RunLock(const std::string& dir) : path_(dir + "/train.lock") {
     ::close(fd_);
     fd_ = -1;
     if (err == EWOULDBLOCK)
-      throw std::runtime_error(dir + ": in use by another process (" + (holder.empty() ? "unknown" : holder) +
+      throw RunInUseError(dir + ": in use by another process (" + (holder.empty() ? "unknown" : holder) +
                                "); wait for it to finish or stop it");
     throw std::runtime_error(path_ + ": cannot lock: " + std::strerror(err));
   }

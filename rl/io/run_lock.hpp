@@ -3,9 +3,17 @@
 // can say who holds it, and a lock left by a dead process is taken over and reported.
 #pragma once
 
+#include <stdexcept>
 #include <string>
 
 namespace qmp::rl::io {
+
+// The directory is locked by another live process (a sweep on another rank, another terminal).
+// `qmp train` exits with kExitRunInUse for it, so a sweep can tell a lost claim from a failure.
+struct RunInUseError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+inline constexpr int kExitRunInUse = 75;  // EX_TEMPFAIL
 
 class RunLock {
  public:

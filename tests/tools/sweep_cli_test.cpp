@@ -150,6 +150,67 @@ TEST_F(SweepCli, SurvivesKillNineAndFinishesAsStandaloneRuns) {
   for (const auto& c : status()["cells"]) EXPECT_EQ(c["env_steps"], 9000) << c.dump();
 }
 
+int count_of(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+// Two copies of one sweep, as `mpirun -np 2` starts them (it sets OMPI_COMM_WORLD_RANK/SIZE):
+// they share the cells through the run directories' locks, and each cell runs exactly once.
+pid_t start_rank(const std::string& spec, const std::string& out, int rank, int ranks) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::setenv("OMPI_COMM_WORLD_RANK", std::to_string(rank).c_str(), 1);
+    ::setenv("OMPI_COMM_WORLD_SIZE", std::to_string(ranks).c_str(), 1);
+    const int null = ::open("/dev/null", O_WRONLY);
+    ::dup2(null, 1);
+    ::execl(qmp().c_str(), "qmp", "sweep", spec.c_str(), "--out", out.c_str(), "--jobs", "1", nullptr);
+    ::_exit(127);
+  }
+  return pid;
+}
+
+TEST_F(SweepCli, TwoRanksRunEveryCellExactlyOnce) {
+  write_spec(spec_text(3000, "\"qmp\", \"separated\", \"dnc\""));
+  const pid_t pids[2] = {start_rank(path("spec.toml"), path("out"), 0, 2), start_rank(path("spec.toml"), path("out"), 1, 2)};
+  for (pid_t pid : pids) {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  }
+  const nlohmann::json st = status();
+  ASSERT_EQ(st["cells"].size(), 6u);
+  EXPECT_EQ(st["rank"], "0/2");
+  EXPECT_TRUE(fs::exists(path("out/sweep.rank1.json")));
+  for (const auto& c : st["cells"]) {
+    EXPECT_EQ(c["status"], "done") << c.dump();
+    const std::string log = slurp(path("out/") + c["dir"].get<std::string>() + "/train.log");
+    EXPECT_EQ(count_of(log, ": starting,"), 1) << c["dir"] << "\n" << log;
+    EXPECT_EQ(count_of(log, ": resuming,"), 0) << c["dir"] << "\n" << log;
+  }
+}
+
+// A rank that dies loses only its running cell: the other rank takes it over from its checkpoint.
+TEST_F(SweepCli, ACellOfADeadRankIsTakenOver) {
+  write_spec(spec_text(8000));
+  const pid_t rank0 = start_rank(path("spec.toml"), path("out"), 0, 2);
+  const pid_t rank1 = start_rank(path("spec.toml"), path("out"), 1, 2);
+  // Rank 1 starts half-way down the list: cells are qmp/seed0, qmp/seed1, separated/seed0, ...
+  const std::string its_cell = path("out/point/separated/seed0");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (std::chrono::steady_clock::now() < deadline &&
+         !(fs::exists(its_cell + "/checkpoint.bin") && !fs::exists(its_cell + "/summary.json")))
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ::kill(rank1, SIGKILL);
+  ::waitpid(rank1, nullptr, 0);
+  int exit_status = 0;
+  ::waitpid(rank0, &exit_status, 0);
+  EXPECT_TRUE(WIFEXITED(exit_status) && WEXITSTATUS(exit_status) == 0) << exit_status;
+  for (const auto& c : status()["cells"]) EXPECT_EQ(c["status"], "done") << c.dump();
+  EXPECT_EQ(count_of(slurp(its_cell + "/train.log"), ": resuming,"), 1) << slurp(its_cell + "/train.log");
+}
+
 TEST_F(SweepCli, AFailingCellIsRetriedOnceAndRecorded) {
   // qmp-domain with a 1 x 1 domain matrix for the point's 4 tasks: valid as a config, refused by
   // the trainer, so the cell fails at run time, every time.

@@ -3,6 +3,7 @@
 #include <new>
 #include <string>
 
+#include "rl/io/run_lock.hpp"
 #include "tools/qmp/commands.hpp"
 
 namespace {
@@ -65,6 +66,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const qmp::rl::io::RunInUseError& e) {
+    std::fprintf(stderr, "qmp: error: %s\n", one_line(e.what()).c_str());
+    return qmp::rl::io::kExitRunInUse;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "qmp: error: out of memory (a smaller config needs less: train.replay_capacity, sac.hidden, "
                          "env.n_per_task, sac.batch_size)\n");

@@ -12,6 +12,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <deque>
 #include <filesystem>
@@ -21,9 +22,11 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "rl/io/run_dir.hpp"
+#include "rl/io/run_lock.hpp"
 #include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
 
@@ -61,6 +64,21 @@ std::pair<int, int> parse_shard(const std::string& s) {
   if (std::sscanf(s.c_str(), "%d/%d%c", &i, &k, &tail) != 2 || k < 1 || i < 0 || i >= k)
     throw std::invalid_argument("--shard '" + s + "': expected i/K with 0 <= i < K, e.g. 0/4");
   return {i, k};
+}
+
+// This process's rank among copies of the same sweep started by a launcher (mpirun, srun), from
+// the variables they set; {0, 1} when started alone.
+std::pair<int, int> launcher_rank() {
+  const char* pairs[][2] = {{"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE"},
+                            {"PMIX_RANK", "PMIX_SIZE"},
+                            {"PMI_RANK", "PMI_SIZE"},
+                            {"SLURM_PROCID", "SLURM_NTASKS"}};
+  for (const auto& p : pairs) {
+    const char* r = std::getenv(p[0]);
+    const char* n = std::getenv(p[1]);
+    if (r && n && std::atoi(n) > 0 && std::atoi(r) >= 0 && std::atoi(r) < std::atoi(n)) return {std::atoi(r), std::atoi(n)};
+  }
+  return {0, 1};
 }
 
 std::string host_name() {
@@ -116,6 +134,7 @@ class Sweep {
     for (size_t k = 0; k < all.size(); ++k)
       if (int(k % size_t(shards)) == shard) cells_.push_back(std::move(all[k]));
     records_.resize(cells_.size());
+    std::tie(rank_, ranks_) = launcher_rank();
     jobs_ = o.jobs > 0 ? o.jobs : std::max(1, int(std::thread::hardware_concurrency()) / std::max(1, o.threads));
   }
 
@@ -123,7 +142,10 @@ class Sweep {
     rl::io::make_dirs(o_.out);
     start_ = std::chrono::steady_clock::now();
     std::deque<size_t> queue;
-    for (size_t k = 0; k < cells_.size(); ++k) {
+    // Ranks start at different places in the cell list, so their claims rarely collide.
+    const size_t offset = cells_.size() * size_t(rank_) / size_t(ranks_);
+    for (size_t i = 0; i < cells_.size(); ++i) {
+      const size_t k = (i + offset) % cells_.size();
       const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       records_[k].env_steps = st.env_steps;
       steps_at_start_ += std::min(st.env_steps, spec_.env_steps);
@@ -136,11 +158,27 @@ class Sweep {
         queue.push_back(k);
       }
     }
-    say(fmt::format("qmp sweep: {} cells ({} done, {} to run), {} at a time, {} thread{} each -> {}", cells_.size(),
-                    count("done"), queue.size(), jobs_, o_.threads, o_.threads == 1 ? "" : "s", o_.out));
+    say(fmt::format("qmp sweep: {} cells ({} done, {} to run), {} at a time, {} thread{} each -> {}{}", cells_.size(),
+                    count("done"), queue.size(), jobs_, o_.threads, o_.threads == 1 ? "" : "s", o_.out,
+                    ranks_ > 1 ? fmt::format(" (rank {} of {})", rank_, ranks_) : ""));
     write_status();
-    auto last_line = std::chrono::steady_clock::now();
-    while (!queue.empty() || !running_.empty()) {
+    auto last_line = std::chrono::steady_clock::now(), last_poll = last_line;
+    while (!queue.empty() || !running_.empty() || count("running") > 0) {
+      // Cells held by other processes: taken over if their holder dies before finishing them.
+      if (queue.empty() && std::chrono::steady_clock::now() - last_poll > std::chrono::seconds(1)) {
+        last_poll = std::chrono::steady_clock::now();
+        for (size_t k = 0; k < cells_.size(); ++k) {
+          if (records_[k].status != "running" || running_by_me(k)) continue;
+          const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
+          if (st.state == CellState::kDone) {
+            mark_done(k);
+          } else if (st.state != CellState::kRunning) {
+            records_[k].status = "pending";
+            records_[k].error.clear();
+            queue.push_back(k);
+          }
+        }
+      }
       while (!queue.empty() && int(running_.size()) < jobs_) {
         const size_t k = queue.front();
         queue.pop_front();
@@ -151,7 +189,13 @@ class Sweep {
       if (pid > 0 && running_.count(pid)) {
         const size_t k = running_[pid];
         running_.erase(pid);
-        finish_cell(k, WIFEXITED(status) && WEXITSTATUS(status) == 0, queue);
+        if (WIFEXITED(status) && WEXITSTATUS(status) == rl::io::kExitRunInUse) {
+          records_[k].status = "running";  // another process claimed it first: it is that one's
+          records_[k].error = "held by another process; left to it";
+          --records_[k].attempts;
+        } else {
+          finish_cell(k, WIFEXITED(status) && WEXITSTATUS(status) == 0, queue);
+        }
         write_status();
         progress_line();
         continue;
@@ -165,8 +209,8 @@ class Sweep {
     }
     write_status();
     const int failed = count("failed");
-    say(fmt::format("qmp sweep: {} of {} cells done, {} failed, {} left to other processes (status in {}/sweep.json)",
-                    count("done"), cells_.size(), failed, count("running"), o_.out));
+    say(fmt::format("qmp sweep: {} of {} cells done, {} failed (status in {})", count("done"), cells_.size(), failed,
+                    status_path()));
     return failed;
   }
 
@@ -244,10 +288,6 @@ class Sweep {
       return;
     }
     r.error = ok ? "exited without finishing its budget" : last_error(dir + "/train.log");
-    if (r.error.find("in use by another process") != std::string::npos) {
-      r.status = "running";  // another sweep took it first: it is that one's to finish
-      return;
-    }
     if (r.attempts < 2) {
       r.status = "pending";
       queue.push_back(k);  // once more, resuming from whatever it left
@@ -291,6 +331,7 @@ class Sweep {
     j["updated"] = now_utc();
     j["env_steps"] = spec_.env_steps;
     j["shard"] = o_.shard.empty() ? "0/1" : o_.shard;
+    j["rank"] = fmt::format("{}/{}", rank_, ranks_);
     j["cells"] = nlohmann::json::array();
     for (size_t k = 0; k < cells_.size(); ++k) {
       const Cell& c = cells_[k];
@@ -302,7 +343,12 @@ class Sweep {
       if (!r.error.empty()) cj["error"] = r.error;
       j["cells"].push_back(std::move(cj));
     }
-    rl::io::write_atomic(o_.out + "/sweep.json", j.dump(2) + "\n");
+    rl::io::write_atomic(status_path(), j.dump(2) + "\n");
+  }
+
+  // Rank 0 (or a sweep started alone) writes sweep.json; other ranks their own view beside it.
+  std::string status_path() const {
+    return o_.out + (rank_ == 0 ? "/sweep.json" : fmt::format("/sweep.rank{}.json", rank_));
   }
 
   SweepOptions o_;
@@ -310,7 +356,7 @@ class Sweep {
   std::vector<Cell> cells_;
   std::vector<CellRecord> records_;
   std::map<pid_t, size_t> running_;
-  int jobs_ = 1;
+  int jobs_ = 1, rank_ = 0, ranks_ = 1;
   int64_t steps_at_start_ = 0;
   std::chrono::steady_clock::time_point start_;
 };
