@@ -130,6 +130,8 @@ class Sweep {
  public:
   Sweep(const SweepOptions& o) : o_(o), spec_(rl::sweep::load_sweep_spec(o.spec)) {
     const auto [shard, shards] = parse_shard(o.shard);
+    shard_ = shard;
+    shards_ = shards;
     std::vector<Cell> all = rl::sweep::expand(spec_);
     for (size_t k = 0; k < all.size(); ++k)
       if (int(k % size_t(shards)) == shard) cells_.push_back(std::move(all[k]));
@@ -346,8 +348,10 @@ class Sweep {
     rl::io::write_atomic(status_path(), j.dump(2) + "\n");
   }
 
-  // Rank 0 (or a sweep started alone) writes sweep.json; other ranks their own view beside it.
+  // A sweep started alone, or rank 0, writes sweep.json; other ranks and shards their own view
+  // beside it.
   std::string status_path() const {
+    if (shards_ > 1) return o_.out + fmt::format("/sweep.shard{}.json", shard_);
     return o_.out + (rank_ == 0 ? "/sweep.json" : fmt::format("/sweep.rank{}.json", rank_));
   }
 
@@ -356,7 +360,7 @@ class Sweep {
   std::vector<Cell> cells_;
   std::vector<CellRecord> records_;
   std::map<pid_t, size_t> running_;
-  int jobs_ = 1, rank_ = 0, ranks_ = 1;
+  int jobs_ = 1, rank_ = 0, ranks_ = 1, shard_ = 0, shards_ = 1;
   int64_t steps_at_start_ = 0;
   std::chrono::steady_clock::time_point start_;
 };
