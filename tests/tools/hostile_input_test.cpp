@@ -12,37 +12,19 @@
 #include <sstream>
 #include <string>
 
+#include "common/qmp_cli.hpp"
 #include "rl/io/run_lock.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Out {
-  int code = 0;
-  std::string text;  // stdout + stderr
-};
+using qmp::test::slurp;
+using qmp::test::spit;
+using Out = qmp::test::QmpOut;
 
-Out run(const std::string& args) {
-  const std::string cmd = std::string(QMP_BINARY_DIR) + "/qmp " + args + " 2>&1";
-  Out o;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) o.text.append(buf.data(), n);
-  o.code = ::pclose(p);
-  return o;
-}
-
-int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-void spit(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+Out run(const std::string& args) { return qmp::test::run_qmp(args); }
+int lines(const std::string& s) { return qmp::test::count_lines(s); }
 
 class HostileInput : public ::testing::Test {
  protected:
@@ -69,23 +51,7 @@ class HostileInput : public ::testing::Test {
     EXPECT_EQ(o.code, 0) << o.text;
     return d;
   }
-  // The deterministic part of progress.csv: every column before the timings.
-  static std::string deterministic_columns(const std::string& csv) {
-    std::istringstream in(csv);
-    std::string line, out;
-    size_t keep = std::string::npos;
-    while (std::getline(in, line)) {
-      if (keep == std::string::npos) {
-        const size_t at = line.find(",env_steps_per_s");
-        keep = std::count(line.begin(), line.begin() + std::ptrdiff_t(at), ',');
-      }
-      std::istringstream cells(line);
-      std::string cell;
-      for (size_t k = 0; k <= keep && std::getline(cells, cell, ','); ++k) out += cell + ",";
-      out += "\n";
-    }
-    return out;
-  }
+  static std::string deterministic_columns(const std::string& csv) { return qmp::test::deterministic_columns(csv); }
 
   fs::path root_;
 };

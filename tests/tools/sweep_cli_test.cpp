@@ -18,51 +18,20 @@
 #include <string>
 #include <thread>
 
+#include "common/qmp_cli.hpp"
 #include "rl/sweep/sweep.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Out {
-  int code = 0;
-  std::string text;
-};
+using qmp::test::deterministic_columns;
+using qmp::test::qmp_binary;
+using qmp::test::slurp;
+using Out = qmp::test::QmpOut;
 
-std::string qmp() { return std::string(QMP_BINARY_DIR) + "/qmp"; }
-
-Out run(const std::string& args) {
-  Out o;
-  FILE* p = ::popen((qmp() + " " + args + " 2>&1").c_str(), "r");
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) o.text.append(buf.data(), n);
-  const int status = ::pclose(p);
-  o.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return o;
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// progress.csv without its timing columns (everything from env_steps_per_s on).
-std::string deterministic_columns(const std::string& csv) {
-  std::istringstream in(csv);
-  std::string line, out;
-  long keep = -1;
-  while (std::getline(in, line)) {
-    if (keep < 0) keep = std::count(line.begin(), line.begin() + long(line.find(",env_steps_per_s")), ',');
-    std::istringstream cells(line);
-    std::string cell;
-    for (long k = 0; k <= keep && std::getline(cells, cell, ','); ++k) out += cell + ",";
-    out += "\n";
-  }
-  return out;
-}
+std::string qmp() { return qmp_binary(); }
+Out run(const std::string& args) { return qmp::test::run_qmp(args); }
 
 const char* kCellSets =
     " --set sac.hidden=[32,32] --set sac.batch_size=32 --set train.min_buffer=64 --set eval.interval=1000"

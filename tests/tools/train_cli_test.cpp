@@ -9,25 +9,15 @@
 #include <filesystem>
 #include <string>
 
+#include "common/qmp_cli.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Out {
-  int code = 0;
-  std::string text;  // stdout + stderr
-};
+using Out = qmp::test::QmpOut;
 
-Out run(const std::string& args) {
-  const std::string cmd = std::string(QMP_BINARY_DIR) + "/qmp " + args + " 2>&1";
-  Out o;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) o.text.append(buf.data(), n);
-  o.code = ::pclose(p);
-  return o;
-}
+Out run(const std::string& args) { return qmp::test::run_qmp(args); }
 
 bool have_binary() { return fs::exists(std::string(QMP_BINARY_DIR) + "/qmp"); }
 
@@ -37,7 +27,7 @@ std::string tmp(const std::string& name) {
   return p.string();
 }
 
-int lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+int lines(const std::string& s) { return qmp::test::count_lines(s); }
 
 TEST(TrainCli, ErrorsAreOneLineNamingTheProblem) {
   if (!have_binary()) GTEST_SKIP() << "qmp not built";

@@ -2,15 +2,12 @@
 // K at a time, and keeps DIR/sweep.json up to date. A cell's state lives in its run directory
 // (rl/sweep/sweep.hpp), so the same command after a crash or `kill -9` skips the finished cells
 // and resumes the others from their checkpoints; the children die with the sweep.
-#include <fcntl.h>
-#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <fmt/format.h>
 
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
@@ -29,6 +26,7 @@
 #include "rl/io/run_lock.hpp"
 #include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/spawn.hpp"
 
 #ifndef QMP_BUILD_COMMIT
 #define QMP_BUILD_COMMIT "unknown"
@@ -257,25 +255,7 @@ class Sweep {
     }
     args.insert(args.end(), {"--env-steps", std::to_string(spec_.env_steps), "--threads", std::to_string(o_.threads),
                              "--out", dir, "--plain"});
-    std::fflush(stdout);
-    const pid_t pid = ::fork();
-    if (pid < 0) throw std::runtime_error("qmp sweep: fork failed");
-    if (pid == 0) {
-      // The child dies with the sweep, so a killed sweep leaves no trainer holding a cell.
-      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-      if (::getppid() == 1) ::_exit(126);  // the sweep died before the line above
-      const int fd = ::open((dir + "/train.log").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-      if (fd >= 0) {
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-      }
-      std::vector<char*> argv;
-      for (std::string& x : args) argv.push_back(x.data());
-      argv.push_back(nullptr);
-      ::execv("/proc/self/exe", argv.data());
-      std::perror("execv");
-      ::_exit(127);
-    }
+    const pid_t pid = spawn_self(args, dir + "/train.log", /*append=*/true);
     running_[pid] = k;
     records_[k].status = "running";
     ++records_[k].attempts;

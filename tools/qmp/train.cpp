@@ -1,7 +1,6 @@
 // `qmp train`: one method on one env family, one seed (or a range of seeds run side by side as
 // child processes, one directory per seed). The loop, config and outputs are rl::train's; this
 // file is the command line around it.
-#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,6 +16,7 @@
 #include "rl/io/run_dir.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/spawn.hpp"
 
 namespace qmp::cli {
 
@@ -94,22 +94,7 @@ int run_seeds(const TrainOptions& o, const std::vector<std::string>& base_args) 
     for (const std::string& x : {std::string("--seed"), std::to_string(s), std::string("--out"), dir,
                                  std::string("--threads"), std::string("1"), std::string("--plain")})
       args.push_back(x);
-    std::fflush(stdout);
-    const pid_t pid = ::fork();
-    if (pid < 0) throw std::runtime_error("qmp train --seeds: fork failed");
-    if (pid == 0) {
-      const int fd = ::open((dir + "/train.log").c_str(), O_WRONLY | O_CREAT | (o.resume ? O_APPEND : O_TRUNC), 0644);
-      if (fd >= 0) {
-        ::dup2(fd, 1);
-        ::dup2(fd, 2);
-      }
-      std::vector<char*> argv;
-      for (std::string& x : args) argv.push_back(x.data());
-      argv.push_back(nullptr);
-      ::execv("/proc/self/exe", argv.data());
-      std::perror("execv");
-      ::_exit(127);
-    }
+    const pid_t pid = spawn_self(args, dir + "/train.log", o.resume);
     running[pid] = s;
     std::printf("qmp train: seed %llu started (pid %d) -> %s\n", (unsigned long long)s, int(pid), dir.c_str());
     if (s == b) break;
