@@ -18,7 +18,6 @@
 
 #include "rl/eval.hpp"
 #include "rl/gate/gate.hpp"
-#include "rl/io/checkpoint.hpp"
 #include "rl/io/run_dir.hpp"
 #include "rl/io/run_lock.hpp"
 #include "rl/methods/dnc.hpp"
@@ -26,6 +25,7 @@
 #include "rl/replay.hpp"
 #include "rl/sac.hpp"
 #include "rl/timer.hpp"
+#include "rl/trainer/checkpoint_state.hpp"
 #include "sim/registry.hpp"
 
 namespace qmp::rl {
@@ -432,46 +432,51 @@ class Trainer {
   // ---- checkpoints -----------------------------------------------------------------------
 
   void save_checkpoint() {
-    std::ostringstream os(std::ios::binary);
-    io::put_string(os, cfg_.to_toml());
-    io::put_string(os, kernels::active_gemm_backend().name);
-    for (int64_t v : {env_steps_, iteration_, grad_steps_, steps_since_update_, next_eval_, int64_t(n_evals_),
-                      int64_t(segment_), int64_t(n_distill_), steps_at_last_eval_, blowups_})
-      io::put(os, v);
-    io::put(os, wall_s());
-    io::put(os, last_distill_kl_);
-    io::put(os, gate_->rng().counter());
-    sac_->save(os);
-    for (const ReplayBuffer& rb : replay_) rb.save(os);
-    io::put_string(os, csv_);
-    io::write_atomic(dir_ + "/checkpoint.bin", io::seal_checkpoint(os.str()));
+    CheckpointState s;
+    s.config_toml = cfg_.to_toml();
+    s.backend = kernels::active_gemm_backend().name;
+    s.env_steps = env_steps_;
+    s.iteration = iteration_;
+    s.grad_steps = grad_steps_;
+    s.steps_since_update = steps_since_update_;
+    s.next_eval = next_eval_;
+    s.n_evals = n_evals_;
+    s.segment = segment_;
+    s.n_distill = n_distill_;
+    s.steps_at_last_eval = steps_at_last_eval_;
+    s.blowups = blowups_;
+    s.wall_s = wall_s();
+    s.last_distill_kl = last_distill_kl_;
+    s.gate_counter = gate_->rng().counter();
+    s.csv = csv_;
+    io::write_atomic(dir_ + "/checkpoint.bin", write_checkpoint(s, *sac_, replay_));
   }
 
   void load_checkpoint() {
     const std::string path = dir_ + "/checkpoint.bin";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no checkpoint to resume from");
-    const io::CheckpointPayload checkpoint = io::open_checkpoint(io::read_file(path), path);
-    std::istringstream is(checkpoint.payload, std::ios::binary);
-    check_stored_config(io::get_string(is, path.c_str()), path);
-    const std::string backend = checkpoint.version == 1 ? "fp32" : io::get_string(is, path.c_str());
-    // train() chose the active backend from config.toml; the checkpoint must agree with it.
-    if (backend != kernels::active_gemm_backend().name && !hooks_.allow_backend_change)
-      throw std::runtime_error(path + ": written by GEMM backend '" + backend + "' but config.toml and this run use '" +
-                               kernels::active_gemm_backend().name +
-                               "'; pass --allow-backend-change to continue anyway (results then differ)");
-    int64_t* fields[] = {&env_steps_, &iteration_, &grad_steps_, &steps_since_update_, &next_eval_};
-    for (int64_t* f : fields) *f = io::get<int64_t>(is, path.c_str());
-    n_evals_ = int(io::get<int64_t>(is, path.c_str()));
-    segment_ = int(io::get<int64_t>(is, path.c_str()));
-    n_distill_ = int(io::get<int64_t>(is, path.c_str()));
-    steps_at_last_eval_ = io::get<int64_t>(is, path.c_str());
-    blowups_ = io::get<int64_t>(is, path.c_str());
-    wall_prev_ = io::get<double>(is, path.c_str());
-    last_distill_kl_ = io::get<double>(is, path.c_str());
-    gate_->rng().set_counter(io::get<uint64_t>(is, path.c_str()));
-    sac_->load(is);
-    for (ReplayBuffer& rb : replay_) rb.load(is);
-    csv_ = io::get_string(is, path.c_str());
+    const CheckpointState s = read_checkpoint(io::read_file(path), path, *sac_, replay_, [&](const CheckpointState& head) {
+      check_stored_config(head.config_toml, path);
+      // train() chose the active backend from config.toml; the checkpoint must agree with it.
+      if (head.backend != kernels::active_gemm_backend().name && !hooks_.allow_backend_change)
+        throw std::runtime_error(path + ": written by GEMM backend '" + head.backend +
+                                 "' but config.toml and this run use '" + kernels::active_gemm_backend().name +
+                                 "'; pass --allow-backend-change to continue anyway (results then differ)");
+    });
+    env_steps_ = s.env_steps;
+    iteration_ = s.iteration;
+    grad_steps_ = s.grad_steps;
+    steps_since_update_ = s.steps_since_update;
+    next_eval_ = s.next_eval;
+    n_evals_ = int(s.n_evals);
+    segment_ = int(s.segment);
+    n_distill_ = int(s.n_distill);
+    steps_at_last_eval_ = s.steps_at_last_eval;
+    blowups_ = s.blowups;
+    wall_prev_ = s.wall_s;
+    last_distill_kl_ = s.last_distill_kl;
+    gate_->rng().set_counter(s.gate_counter);
+    csv_ = s.csv;
     io::write_atomic(dir_ + "/progress.csv", csv_);
   }
 

@@ -1,0 +1,61 @@
+#include "rl/trainer/checkpoint_state.hpp"
+
+#include <sstream>
+
+#include "rl/io/checkpoint.hpp"
+#include "rl/io/run_dir.hpp"
+
+namespace qmp::rl {
+
+namespace {
+
+// The counters in file order, as (state field) pointers, so write and read cannot disagree.
+std::vector<int64_t CheckpointState::*> counters() {
+  return {&CheckpointState::env_steps, &CheckpointState::iteration,  &CheckpointState::grad_steps,
+          &CheckpointState::steps_since_update, &CheckpointState::next_eval, &CheckpointState::n_evals,
+          &CheckpointState::segment,   &CheckpointState::n_distill,  &CheckpointState::steps_at_last_eval,
+          &CheckpointState::blowups};
+}
+
+}  // namespace
+
+std::string write_checkpoint(const CheckpointState& s, const Sac& sac, const std::vector<ReplayBuffer>& replay) {
+  std::ostringstream os(std::ios::binary);
+  io::put_string(os, s.config_toml);
+  io::put_string(os, s.backend);
+  for (auto field : counters()) io::put(os, s.*field);
+  io::put(os, s.wall_s);
+  io::put(os, s.last_distill_kl);
+  io::put(os, s.gate_counter);
+  sac.save(os);
+  for (const ReplayBuffer& rb : replay) rb.save(os);
+  io::put_string(os, s.csv);
+  return io::seal_checkpoint(os.str());
+}
+
+CheckpointState read_checkpoint(const std::string& bytes, const std::string& path, Sac& sac,
+                                std::vector<ReplayBuffer>& replay,
+                                const std::function<void(const CheckpointState&)>& check_head) {
+  const io::CheckpointPayload checkpoint = io::open_checkpoint(bytes, path);
+  std::istringstream is(checkpoint.payload, std::ios::binary);
+  const char* what = path.c_str();
+  CheckpointState s;
+  s.config_toml = io::get_string(is, what);
+  s.backend = checkpoint.version == 1 ? "fp32" : io::get_string(is, what);
+  if (check_head) check_head(s);
+  for (auto field : counters()) s.*field = io::get<int64_t>(is, what);
+  s.wall_s = io::get<double>(is, what);
+  s.last_distill_kl = io::get<double>(is, what);
+  s.gate_counter = io::get<uint64_t>(is, what);
+  try {
+    sac.load(is);
+    for (ReplayBuffer& rb : replay) rb.load(is);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  s.csv = io::get_string(is, what);
+  if (is.peek() != std::char_traits<char>::eof()) throw std::runtime_error(path + ": bytes after the end of the checkpoint");
+  return s;
+}
+
+}  // namespace qmp::rl
