@@ -2,6 +2,8 @@
 
 #include "sim/articulated/engine.hpp"
 
+#include "sim/articulated/model_check.hpp"
+
 #include <omp.h>
 
 #include <algorithm>
@@ -65,7 +67,15 @@ void BatchData::set_ctrl(int i, std::span<const double> u) {
   for (int k = 0; k < nu; ++k) ctrl(k, i) = static_cast<float>(u[k]);
 }
 
-Engine::Engine(kernels::ArticulatedModel model) : model_(std::move(model)), lanes_(model_) {
+namespace {
+// Checked before the lanes model copies it into float.
+kernels::ArticulatedModel checked(kernels::ArticulatedModel model) {
+  check_model(model);
+  return model;
+}
+}  // namespace
+
+Engine::Engine(kernels::ArticulatedModel model) : model_(checked(std::move(model))), lanes_(model_) {
   for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
 }
 

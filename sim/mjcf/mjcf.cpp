@@ -1,7 +1,9 @@
 #include "sim/mjcf/mjcf.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <numbers>
@@ -9,8 +11,10 @@
 #include <sstream>
 #include <vector>
 
+#include <fmt/format.h>
 #include <pugixml.hpp>
 
+#include "sim/articulated/model_check.hpp"
 #include "sim/io/text_file.hpp"
 
 namespace qmp::sim::mjcf {
@@ -21,6 +25,35 @@ using kernels::spatial::Mat3;
 using kernels::spatial::Vec3;
 
 namespace {
+
+namespace lim = articulated;  // the limits (sim/articulated/model_check.hpp)
+
+// Longest input value echoed in an error; longer ones are cut with "...".
+constexpr size_t kMaxEchoChars = 60;
+// Most numbers any attribute takes (fullinertia, fromto and gear take 6).
+constexpr size_t kMaxListNumbers = 6;
+// Norms below this are zero (MuJoCo's mjMINVAL).
+constexpr double kMinNorm = 1e-12;
+
+// An error stays on one line whatever the input holds: control characters become escapes.
+std::string one_line(std::string_view s) {
+  std::string out;
+  for (const char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c == '\n') out += "\\n";
+    else if (c == '\r') out += "\\r";
+    else if (c == '\t') out += "\\t";
+    else if (c < 0x20 || c == 0x7f) out += fmt::format("\\x{:02x}", c);
+    else out += ch;
+  }
+  return out;
+}
+
+// An input value as echoed in an error: quoted, one line, bounded length.
+std::string quoted(std::string_view v) {
+  if (v.size() <= kMaxEchoChars) return "'" + one_line(v) + "'";
+  return "'" + one_line(v.substr(0, kMaxEchoChars)) + "...'";
+}
 
 // A rigid pose: frame F given in frame G as (R_GF, p_GF).
 struct Pose {
@@ -58,24 +91,32 @@ class Loader {
 
   ArticulatedModel load() {
     const pugi::xml_parse_result res = doc_.load_buffer(xml_.data(), xml_.size());
-    if (!res) throw MjcfError(source_ + ":" + std::to_string(line_of(res.offset)) + ": XML parse error: " + res.description());
+    if (!res)
+      throw MjcfError(one_line(source_) + ":" + std::to_string(line_of(res.offset)) + ": XML parse error: " + res.description());
     const pugi::xml_node root = doc_.document_element();
-    if (std::string(root.name()) != "mujoco") fail(root, "the root element must be <mujoco>, found <" + std::string(root.name()) + ">");
+    if (std::string(root.name()) != "mujoco") fail(root, "the root element must be <mujoco>, found <" + one_line(root.name()) + ">");
     check_attributes(root);
     // Pass over the top level in a fixed order: compiler and defaults change how the rest reads.
     for (pugi::xml_node n : root.children()) {
       if (n.type() != pugi::node_element) continue;
       const std::string name = n.name();
       if (name != "compiler" && name != "option" && name != "default" && name != "worldbody" && name != "actuator")
-        fail(n, "unsupported element <" + name + ">");
+        fail(n, "unsupported element <" + one_line(name) + ">");
     }
     for (pugi::xml_node n : root.children("compiler")) read_compiler(n);
     classes_["main"] = {};
-    for (pugi::xml_node n : root.children("default")) read_default(n, "main", true);
+    for (pugi::xml_node n : root.children("default")) read_default(n, "main", true, 1);
     for (pugi::xml_node n : root.children("option")) read_option(n);
     for (pugi::xml_node wb : root.children("worldbody")) read_worldbody(wb);
     finalize_inertias();
     for (pugi::xml_node act : root.children("actuator")) read_actuator(act);
+    // The backstop: the model as the engine will see it (never fires for a model the checks
+    // above let through; it names no line).
+    try {
+      articulated::check_model(m_);
+    } catch (const articulated::ModelError& e) {
+      throw MjcfError(one_line(source_) + ": " + e.what());
+    }
     return std::move(m_);
   }
 
@@ -86,15 +127,18 @@ class Loader {
     return 1 + static_cast<int>(std::count(xml_.begin(), xml_.begin() + std::max<ptrdiff_t>(end, 0), '\n'));
   }
   [[noreturn]] void fail(const pugi::xml_node& n, const std::string& msg) const {
-    throw MjcfError(source_ + ":" + std::to_string(line_of(n.offset_debug())) + ": <" + n.name() + ">: " + msg);
+    throw MjcfError(one_line(source_ + ":" + std::to_string(line_of(n.offset_debug())) + ": <" + n.name() + ">: " + msg));
   }
 
   void check_attributes(const pugi::xml_node& n, const std::string& as = "") const {
     const std::string kind = as.empty() ? std::string(n.name()) : as;
     const auto it = allowed_attributes().find(kind);
     if (it == allowed_attributes().end()) fail(n, "unsupported element <" + kind + ">");
-    for (pugi::xml_attribute a : n.attributes())
-      if (!it->second.count(a.name())) fail(n, "unsupported attribute '" + std::string(a.name()) + "'");
+    std::set<std::string> seen;
+    for (pugi::xml_attribute a : n.attributes()) {
+      if (!it->second.count(a.name())) fail(n, "unsupported attribute " + quoted(a.name()));
+      if (!seen.insert(a.name()).second) fail(n, "attribute " + quoted(a.name()) + " is given twice");
+    }
   }
 
   // Explicit attributes, over the element's class defaults, over "main".
@@ -102,35 +146,61 @@ class Loader {
     std::string cls = inherited_class;
     if (pugi::xml_attribute c = n.attribute("class")) cls = c.value();
     const auto cit = classes_.find(cls);
-    if (cit == classes_.end()) fail(n, "unknown default class '" + cls + "'");
+    if (cit == classes_.end()) fail(n, "unknown default class " + quoted(cls));
     AttrMap out;
     if (auto k = cit->second.find(kind); k != cit->second.end()) out = k->second;
     for (pugi::xml_attribute a : n.attributes()) out[a.name()] = a.value();
     return out;
   }
 
-  std::vector<double> numbers(const pugi::xml_node& n, const AttrMap& a, const std::string& key) const {
+  // The numbers of a list attribute (none when it is absent), each finite in float: NaN, inf
+  // and values past float's range (1e39) are errors here; each quantity's own range is
+  // checked where it is read.
+  std::vector<double> numbers(const pugi::xml_node& n, const AttrMap& a, const std::string& key,
+                              size_t max_count = kMaxListNumbers) const {
     std::vector<double> v;
     auto it = a.find(key);
     if (it == a.end()) return v;
     std::istringstream in(it->second);
     std::string tok;
     while (in >> tok) {
-      try {
-        size_t used = 0;
-        v.push_back(std::stod(tok, &used));
-        if (used != tok.size()) throw std::invalid_argument(tok);
-      } catch (const std::exception&) {
-        fail(n, "attribute '" + key + "': '" + it->second + "' is not a list of numbers");
-      }
+      if (v.size() == max_count)
+        fail(n, "attribute '" + key + "' takes at most " + std::to_string(max_count) + " numbers, got " + quoted(it->second));
+      char* end = nullptr;
+      errno = 0;
+      const double x = std::strtod(tok.c_str(), &end);
+      if (end != tok.c_str() + tok.size())
+        fail(n, "attribute '" + key + "': " + quoted(it->second) + " is not a list of numbers");
+      if (!std::isfinite(static_cast<float>(x)))
+        fail(n, "attribute '" + key + "': " + quoted(tok) + " is not a finite number in float range");
+      v.push_back(x);
     }
     return v;
   }
+  // Exactly `count` numbers when the attribute is present (an empty value is an error too).
   std::vector<double> numbers_n(const pugi::xml_node& n, const AttrMap& a, const std::string& key, size_t count) const {
-    std::vector<double> v = numbers(n, a, key);
-    if (!v.empty() && v.size() != count)
+    if (!a.count(key)) return {};
+    std::vector<double> v = numbers(n, a, key, std::max(count, kMaxListNumbers));
+    if (v.size() != count)
       fail(n, "attribute '" + key + "' needs " + std::to_string(count) + " numbers, got " + std::to_string(v.size()));
     return v;
+  }
+  // A value in [lo, hi], compared in float (the type the engine uses): 1e-46 is 0 there.
+  double in_range(const pugi::xml_node& n, const std::string& key, double v, double lo, double hi) const {
+    const float f = static_cast<float>(v);
+    if (!(f >= static_cast<float>(lo) && f <= static_cast<float>(hi)))
+      fail(n, fmt::format("attribute '{}' = {} is out of range: expected {} to {} (in float)", key, v, lo, hi));
+    return v;
+  }
+  // A value in (0, hi], compared in float.
+  double positive(const pugi::xml_node& n, const std::string& key, double v, double hi) const {
+    const float f = static_cast<float>(v);
+    if (!(f > 0.0f && f <= static_cast<float>(hi)))
+      fail(n, fmt::format("attribute '{}' = {} is out of range: expected > 0 and at most {} (in float)", key, v, hi));
+    return v;
+  }
+  void all_in_range(const pugi::xml_node& n, const std::string& key, const std::vector<double>& v, double bound) const {
+    for (double x : v) in_range(n, key, x, -bound, bound);
   }
   double number(const pugi::xml_node& n, const AttrMap& a, const std::string& key, double fallback) const {
     const std::vector<double> v = numbers_n(n, a, key, 1);
@@ -147,7 +217,7 @@ class Loader {
     if (!allowed.count(it->second)) {
       std::string list;
       for (const std::string& s : allowed) list += (list.empty() ? "" : ", ") + s;
-      fail(n, "attribute '" + key + "' = '" + it->second + "' is not supported (expected one of: " + list + ")");
+      fail(n, "attribute '" + key + "' = " + quoted(it->second) + " is not supported (expected one of: " + list + ")");
     }
     return it->second;
   }
@@ -166,13 +236,13 @@ class Loader {
     if (a.count("quat")) {
       const std::vector<double> q = numbers_n(n, a, "quat", 4);
       Eigen::Quaterniond qq(q[0], q[1], q[2], q[3]);
-      if (qq.norm() < 1e-12) fail(n, "quat has zero norm");
+      if (!(qq.norm() >= kMinNorm)) fail(n, "quat has zero norm");
       return qq.normalized().toRotationMatrix();
     }
     if (a.count("axisangle")) {
       const std::vector<double> v = numbers_n(n, a, "axisangle", 4);
       Vec3 axis(v[0], v[1], v[2]);
-      if (axis.norm() < 1e-12) fail(n, "axisangle has a zero axis");
+      if (!(axis.norm() >= kMinNorm)) fail(n, "axisangle has a zero axis");
       return Eigen::AngleAxisd(v[3] * angle_unit(), axis.normalized()).toRotationMatrix();
     }
     if (a.count("euler")) {
@@ -189,7 +259,13 @@ class Loader {
     }
     return Mat3::Identity();
   }
-  Pose frame(const pugi::xml_node& n, const AttrMap& a) const { return {orientation(n, a), vec3(n, a, "pos", Vec3::Zero())}; }
+  // A position within kMaxLength of its frame's origin.
+  Vec3 position(const pugi::xml_node& n, const AttrMap& a, const std::string& key) const {
+    const std::vector<double> v = numbers_n(n, a, key, 3);
+    all_in_range(n, key, v, lim::kMaxLength);
+    return v.empty() ? Vec3::Zero() : Vec3(v[0], v[1], v[2]);
+  }
+  Pose frame(const pugi::xml_node& n, const AttrMap& a) const { return {orientation(n, a), position(n, a, "pos")}; }
 
   // ---- top-level sections --------------------------------------------------------------
   void read_compiler(const pugi::xml_node& n) {
@@ -201,7 +277,7 @@ class Loader {
     if (eulerseq_.size() != 3 || !std::all_of(eulerseq_.begin(), eulerseq_.end(), [](char c) {
           return std::string("xyzXYZ").find(c) != std::string::npos;
         }))
-      fail(n, "attribute 'eulerseq' = '" + eulerseq_ + "' must be three of x, y, z, X, Y, Z");
+      fail(n, "attribute 'eulerseq' = " + quoted(eulerseq_) + " must be three of x, y, z, X, Y, Z");
     word(n, a, "inertiafromgeom", "auto", {"true", "auto"});
     word(n, a, "coordinate", "local", {"local"});
     autolimits_ = word(n, a, "autolimits", "true", {"true", "false"}) == "true";
@@ -213,34 +289,36 @@ class Loader {
       if (c.type() == pugi::node_element) fail(c, "unsupported element <" + std::string(c.name()) + "> in <option>");
     AttrMap a;
     for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
-    m_.timestep = number(n, a, "timestep", m_.timestep);
-    if (!(m_.timestep > 0.0)) fail(n, "timestep must be positive");
-    m_.gravity = vec3(n, a, "gravity", m_.gravity);
+    m_.timestep = in_range(n, "timestep", number(n, a, "timestep", m_.timestep), lim::kMinTimestep, lim::kMaxTimestep);
+    m_.gravity = vec3(n, a, "gravity", m_.gravity);  // finite in float; no other bound
     word(n, a, "integrator", "Euler", {"Euler"});
   }
 
-  void read_default(const pugi::xml_node& n, const std::string& parent_class, bool top) {
+  void read_default(const pugi::xml_node& n, const std::string& parent_class, bool top, int depth) {
     check_attributes(n);
+    if (depth > lim::kMaxDefaultDepth) fail(n, "<default> nested deeper than " + std::to_string(lim::kMaxDefaultDepth));
     std::string cls = n.attribute("class") ? n.attribute("class").value() : (top ? "main" : "");
     if (cls.empty()) fail(n, "a nested <default> needs a class");
     if (!top || cls != "main") {
-      if (classes_.count(cls) && cls != "main") fail(n, "default class '" + cls + "' is defined twice");
+      if (classes_.count(cls) && cls != "main") fail(n, "default class " + quoted(cls) + " is defined twice");
+      if (classes_.size() >= size_t(lim::kMaxDefaultClasses))
+        fail(n, "more than " + std::to_string(lim::kMaxDefaultClasses) + " default classes");
       classes_[cls] = classes_[parent_class];
     }
     for (pugi::xml_node c : n.children()) {
       if (c.type() != pugi::node_element) continue;
       const std::string kind = c.name();
       if (kind == "default") {
-        read_default(c, cls, false);
+        read_default(c, cls, false, depth + 1);
         continue;
       }
       if (kind != "joint" && kind != "geom" && kind != "site" && kind != "motor")
-        fail(c, "unsupported element <" + kind + "> in <default>");
+        fail(c, "unsupported element <" + one_line(kind) + "> in <default>");
       check_attributes(c);
       if (c.attribute("class")) fail(c, "attribute 'class' is not allowed inside <default>");
       for (pugi::xml_attribute at : c.attributes()) classes_[cls][kind][at.name()] = at.value();
       for (pugi::xml_node cc : c.children())
-        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + std::string(cc.name()) + ">");
+        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
     }
   }
 
@@ -248,7 +326,7 @@ class Loader {
     check_attributes(wb);
     // The world: link -1, body frame = world frame.
     BodyCtx world{-1, Pose{}, "main"};
-    read_body_contents(wb, world, /*is_world=*/true);
+    read_body_contents(wb, world, /*is_world=*/true, 0);
   }
 
   struct GeomMass {
@@ -275,14 +353,14 @@ class Loader {
     }
   };
 
-  void read_body_contents(const pugi::xml_node& body, const BodyCtx& ctx, bool is_world) {
+  void read_body_contents(const pugi::xml_node& body, const BodyCtx& ctx, bool is_world, int depth) {
     bool has_inertial = false;
     std::vector<GeomMass> geom_mass;  // this body's geoms; used unless it has an <inertial>
     for (pugi::xml_node c : body.children()) {
       if (c.type() != pugi::node_element) continue;
       const std::string kind = c.name();
       if (kind == "body") {
-        read_body(c, ctx);
+        read_body(c, ctx, depth + 1);
       } else if (kind == "geom") {
         read_geom(c, ctx, is_world, geom_mass);
       } else if (kind == "site") {
@@ -296,7 +374,7 @@ class Loader {
         if (is_world) fail(c, "<joint> is not allowed in <worldbody>");
         // Handled by read_body before the contents.
       } else {
-        fail(c, "unsupported element <" + kind + ">");
+        fail(c, "unsupported element <" + one_line(kind) + ">");
       }
     }
     // With an <inertial>, the body's geoms carry no mass (MuJoCo's inertiafromgeom="auto").
@@ -304,30 +382,36 @@ class Loader {
       for (const GeomMass& g : geom_mass) accum_[ctx.link].add(g.m, g.c, g.Ic);
   }
 
-  void read_body(const pugi::xml_node& n, const BodyCtx& parent) {
+  void read_body(const pugi::xml_node& n, const BodyCtx& parent, int depth) {
     check_attributes(n);
+    // The loader recurses once per level: bounding the depth bounds its stack.
+    if (depth > lim::kMaxBodyDepth) fail(n, "<body> nested deeper than " + std::to_string(lim::kMaxBodyDepth));
+    if (body_count_ >= lim::kMaxBodies) fail(n, "more than " + std::to_string(lim::kMaxBodies) + " bodies");
     AttrMap a;
     for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
     const Pose X_PB = frame(n, a);  // body in parent body
     BodyCtx ctx{parent.link, parent.X_LB * X_PB, a.count("childclass") ? a["childclass"] : parent.childclass};
-    if (!classes_.count(ctx.childclass)) fail(n, "unknown childclass '" + ctx.childclass + "'");
+    if (!classes_.count(ctx.childclass)) fail(n, "unknown childclass " + quoted(ctx.childclass));
+    if (a.count("name")) unique_name(n, "body", a["name"]);
     const std::string body_name = a.count("name") ? a["name"] : "body" + std::to_string(body_count_);
     ++body_count_;
 
     std::vector<pugi::xml_node> joints;
     for (pugi::xml_node j : n.children("joint")) joints.push_back(j);
-    if (joints.size() > 1) fail(joints[1], "more than one joint in a body is not supported (body '" + body_name + "')");
+    if (joints.size() > 1) fail(joints[1], "more than one joint in a body is not supported (body " + quoted(body_name) + ")");
     if (joints.size() == 1) {
       const pugi::xml_node jn = joints[0];
       check_attributes(jn);
       for (pugi::xml_node cc : jn.children())
-        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + std::string(cc.name()) + ">");
+        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
+      if (m_.nlink >= lim::kMaxLinks) fail(jn, "more than " + std::to_string(lim::kMaxLinks) + " joints (the engine's limit)");
       const AttrMap ja = resolve(jn, "joint", ctx.childclass);
+      if (ja.count("name")) unique_name(jn, "joint", ja.at("name"));
       const std::string type = word(jn, ja, "type", "hinge", {"hinge", "slide"});
       Vec3 axis = vec3(jn, ja, "axis", Vec3::UnitZ());
-      if (axis.norm() < 1e-12) fail(jn, "joint axis has zero length");
+      if (!(axis.norm() >= kMinNorm)) fail(jn, "joint axis has zero length");
       axis.normalize();
-      const Vec3 anchor = vec3(jn, ja, "pos", Vec3::Zero());
+      const Vec3 anchor = position(jn, ja, "pos");
       // Link frame: origin at the anchor, z along the axis, chosen as a signed permutation of
       // the body axes when the axis is a coordinate axis (keeps the transforms sparse).
       const Pose X_BL{frame_with_z(axis), anchor};
@@ -341,11 +425,13 @@ class Loader {
       const bool hinge = type == "hinge";
       const double unit = hinge ? angle_unit() : 1.0;
       m_.joint_type.push_back(hinge ? JointType::kHinge : JointType::kSlide);
-      m_.qpos0.push_back(number(jn, ja, "ref", 0.0) * unit);
-      m_.armature.push_back(number(jn, ja, "armature", 0.0));
-      m_.damping.push_back(number(jn, ja, "damping", 0.0));
-      if (m_.armature.back() < 0 || m_.damping.back() < 0) fail(jn, "armature and damping must be non-negative");
+      // Joint values are bounded in radians or metres, whatever unit the file uses.
+      const double joint_bound = lim::kMaxJointValue / unit;
+      m_.qpos0.push_back(in_range(jn, "ref", number(jn, ja, "ref", 0.0), -joint_bound, joint_bound) * unit);
+      m_.armature.push_back(in_range(jn, "armature", number(jn, ja, "armature", 0.0), 0.0, lim::kMaxArmature));
+      m_.damping.push_back(in_range(jn, "damping", number(jn, ja, "damping", 0.0), 0.0, lim::kMaxDamping));
       const std::vector<double> range = numbers_n(jn, ja, "range", 2);
+      all_in_range(jn, "range", range, joint_bound);
       const bool limited = tristate(jn, ja, "limited", "range");
       if (limited && range.empty()) fail(jn, "limited joint without a range");
       if (limited && !(range[0] < range[1])) fail(jn, "joint range must have lower < upper");
@@ -356,10 +442,16 @@ class Loader {
       m_.joint_name.push_back(ja.count("name") ? ja.at("name") : "joint" + std::to_string(link));
       m_.inertia.emplace_back();
       accum_.emplace_back();
+      link_node_.push_back(n);
       ctx.link = link;
       ctx.X_LB = X_BL.inverse();
     }
-    read_body_contents(n, ctx, false);
+    read_body_contents(n, ctx, false, depth);
+  }
+
+  // Names of one kind are unique (MuJoCo's rule): a motor or a task names exactly one.
+  void unique_name(const pugi::xml_node& n, const std::string& kind, const std::string& name) {
+    if (!names_[kind].insert(name).second) fail(n, "repeated " + kind + " name " + quoted(name));
   }
 
   static Mat3 frame_with_z(const Vec3& z) {
@@ -378,19 +470,20 @@ class Loader {
   void read_geom(const pugi::xml_node& n, const BodyCtx& ctx, bool is_world, std::vector<GeomMass>& out) {
     check_attributes(n);
     for (pugi::xml_node cc : n.children())
-      if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + std::string(cc.name()) + ">");
+      if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
     const AttrMap a = resolve(n, "geom", ctx.childclass);
     const std::string type = word(n, a, "type", "sphere", {"sphere", "capsule", "cylinder", "box"});
-    std::vector<double> size = numbers(n, a, "size");
+    std::vector<double> size = numbers(n, a, "size", 3);
     Pose X_BG = frame(n, a);
     if (a.count("fromto")) {
       if (type != "capsule" && type != "cylinder") fail(n, "fromto is supported for capsule and cylinder geoms only");
       if (a.count("pos") || a.count("quat") || a.count("euler") || a.count("axisangle"))
         fail(n, "fromto cannot be combined with pos or an orientation");
       const std::vector<double> ft = numbers_n(n, a, "fromto", 6);
+      all_in_range(n, "fromto", ft, lim::kMaxLength);
       const Vec3 from(ft[0], ft[1], ft[2]), to(ft[3], ft[4], ft[5]);
       const Vec3 d = to - from;
-      if (d.norm() < 1e-12) fail(n, "fromto has zero length");
+      if (!(d.norm() >= kMinNorm)) fail(n, "fromto has zero length");
       X_BG.p = 0.5 * (from + to);
       X_BG.R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), d.normalized()).toRotationMatrix();
       if (size.empty()) fail(n, "geom needs a size (radius)");
@@ -399,8 +492,7 @@ class Loader {
     }
     const size_t need = type == "sphere" ? 1 : type == "box" ? 3 : 2;
     if (size.size() < need) fail(n, "geom type '" + type + "' needs " + std::to_string(need) + " size values");
-    for (size_t k = 0; k < need; ++k)
-      if (!(size[k] > 0)) fail(n, "geom size values must be positive");
+    for (size_t k = 0; k < need; ++k) positive(n, "size", size[k], lim::kMaxLength);
     if (is_world) return;  // world geoms are fixed: no dynamic effect
 
     // Volume and unit-density inertia about the geom centre, in the geom frame.
@@ -425,9 +517,11 @@ class Loader {
       const double t = (v_cyl * (3 * r * r + h * h) / 12.0 + v_sph * (0.4 * r * r + h * h / 4.0 + 3.0 * h * r / 8.0)) / vol;
       I1 << t, t, (v_cyl * r * r / 2.0 + v_sph * 0.4 * r * r) / vol;
     }
-    double mass = number(n, a, "density", 1000.0) * vol;
+    double mass = in_range(n, "density", number(n, a, "density", 1000.0), 0.0, lim::kMaxDensity) * vol;
     if (a.count("mass")) mass = number(n, a, "mass", 0.0);
-    if (mass < 0) fail(n, "geom mass must be non-negative");
+    if (!(mass >= 0.0 && mass <= lim::kMaxMass))
+      fail(n, fmt::format("geom mass {} (from {}) is out of range: expected 0 to {}", mass,
+                          a.count("mass") ? "mass" : "density x volume", lim::kMaxMass));
     const Pose X_LG = ctx.X_LB * X_BG;
     const Mat3 Ic = X_LG.R * (mass * I1).asDiagonal() * X_LG.R.transpose();
     out.push_back({mass, X_LG.p, Ic});
@@ -438,29 +532,44 @@ class Loader {
     AttrMap a;
     for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
     if (!a.count("mass")) fail(n, "<inertial> needs a mass");
-    const double mass = number(n, a, "mass", 0.0);
-    if (mass < 0) fail(n, "mass must be non-negative");
+    const double mass = in_range(n, "mass", number(n, a, "mass", 0.0), 0.0, lim::kMaxMass);
     Mat3 I = Mat3::Zero();
     if (a.count("diaginertia") && a.count("fullinertia")) fail(n, "give diaginertia or fullinertia, not both");
+    std::string key;
     if (a.count("diaginertia")) {
+      key = "diaginertia";
       const Vec3 d = vec3(n, a, "diaginertia", Vec3::Zero());
       I = d.asDiagonal();
     } else if (a.count("fullinertia")) {
+      key = "fullinertia";
       const std::vector<double> f = numbers_n(n, a, "fullinertia", 6);  // xx yy zz xy xz yz
       I << f[0], f[3], f[4], f[3], f[1], f[5], f[4], f[5], f[2];
     } else {
       fail(n, "<inertial> needs diaginertia or fullinertia");
     }
+    check_principal_moments(n, key, I);
     const Pose X_LI = ctx.X_LB * frame(n, a);
     if (ctx.link < 0) return;  // welded to the world
     accum_[ctx.link].add(mass, X_LI.p, X_LI.R * I * X_LI.R.transpose());
   }
 
+  // MuJoCo's compiler rule: principal moments non-negative and each at most the sum of the
+  // other two (the triangle inequality every rigid body satisfies).
+  void check_principal_moments(const pugi::xml_node& n, const std::string& key, const Mat3& I) const {
+    const Eigen::SelfAdjointEigenSolver<Mat3> eig(I, Eigen::EigenvaluesOnly);
+    const Vec3 p = eig.eigenvalues();
+    const double tol = 1e-9 * p.cwiseAbs().maxCoeff();
+    if (!(p.minCoeff() >= -tol)) fail(n, "attribute '" + key + "': the principal moments must be non-negative");
+    if (!(p[0] + p[1] >= p[2] - tol)) fail(n, "attribute '" + key + "': the principal moments must satisfy A + B >= C");
+  }
+
   void read_site(const pugi::xml_node& n, const BodyCtx& ctx) {
     check_attributes(n);
+    if (m_.nsite >= lim::kMaxSites) fail(n, "more than " + std::to_string(lim::kMaxSites) + " sites");
     const AttrMap a = resolve(n, "site", ctx.childclass);
+    if (a.count("name")) unique_name(n, "site", a.at("name"));
     word(n, a, "type", "sphere", {"sphere", "capsule", "cylinder", "box", "ellipsoid"});
-    numbers(n, a, "size");
+    all_in_range(n, "size", numbers(n, a, "size", 3), lim::kMaxLength);
     const Pose X_LS = ctx.X_LB * frame(n, a);
     m_.site_link.push_back(ctx.link);
     m_.site_pos.push_back(X_LS.p);
@@ -473,20 +582,26 @@ class Loader {
     check_attributes(act);
     for (pugi::xml_node n : act.children()) {
       if (n.type() != pugi::node_element) continue;
-      if (std::string(n.name()) != "motor") fail(n, "unsupported actuator <" + std::string(n.name()) + "> (only <motor>)");
+      if (std::string(n.name()) != "motor") fail(n, "unsupported actuator <" + one_line(n.name()) + "> (only <motor>)");
       check_attributes(n);
+      for (pugi::xml_node cc : n.children())
+        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
+      if (m_.nu >= lim::kMaxActuators) fail(n, "more than " + std::to_string(lim::kMaxActuators) + " actuators");
       const AttrMap a = resolve(n, "motor", "main");
+      if (a.count("name")) unique_name(n, "motor", a.at("name"));
       if (!a.count("joint")) fail(n, "motor needs a joint");
       const std::string jname = a.at("joint");
       int link = -1;
       for (int i = 0; i < m_.nlink; ++i)
         if (m_.joint_name[i] == jname) link = i;
-      if (link < 0) fail(n, "motor names unknown joint '" + jname + "'");
-      const std::vector<double> gear = numbers(n, a, "gear");
+      if (link < 0) fail(n, "motor names unknown joint " + quoted(jname));
+      const std::vector<double> gear = numbers(n, a, "gear", 6);
+      if (!gear.empty()) in_range(n, "gear", gear[0], -lim::kMaxGear, lim::kMaxGear);
       if (gear.size() > 1)
         for (size_t k = 1; k < gear.size(); ++k)
           if (gear[k] != 0.0) fail(n, "only the first gear component is supported for a joint motor");
       const std::vector<double> range = numbers_n(n, a, "ctrlrange", 2);
+      all_in_range(n, "ctrlrange", range, lim::kMaxCtrl);
       const bool limited = tristate(n, a, "ctrllimited", "ctrlrange");
       if (limited && range.empty()) fail(n, "ctrllimited motor without a ctrlrange");
       if (limited && !(range[0] < range[1])) fail(n, "ctrlrange must have lower < upper");
@@ -508,6 +623,10 @@ class Loader {
       I.m = acc.m;
       I.c = acc.m > 0 ? Vec3(acc.mc / acc.m) : Vec3::Zero();
       I.Ic = acc.I_o - acc.m * (I.c.squaredNorm() * Mat3::Identity() - I.c * I.c.transpose());
+      // MuJoCo's rule: a body that moves has mass (else its joint's acceleration is undefined).
+      if (!(static_cast<float>(I.m) >= static_cast<float>(lim::kMinMovingMass)))
+        fail(link_node_[i], "body " + quoted(m_.link_name[i]) +
+                                " has a joint but no mass: give it a geom with a size and a mass or density, or an <inertial>");
     }
   }
 
@@ -516,6 +635,8 @@ class Loader {
   ArticulatedModel m_;
   std::map<std::string, std::map<std::string, AttrMap>> classes_;  // class -> element kind -> attributes
   std::vector<MassAccum> accum_;                                   // (nlink)
+  std::vector<pugi::xml_node> link_node_;                          // (nlink) the <body> of each link
+  std::map<std::string, std::set<std::string>> names_;             // kind -> names given so far
   bool degrees_ = true;
   bool autolimits_ = true;
   std::string eulerseq_ = "xyz";
