@@ -37,3 +37,6 @@ endif()
 add_test(NAME ReportScipyCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_scipy_check.py $<TARGET_FILE:qmp>)
 add_test(NAME PlotReportSmoke COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/plot_report_smoke.py)
 set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300)
+
+# Fuzz targets, run as ctests labelled fuzz (tests/fuzz/CMakeLists.txt, docs/RELIABILITY.md).
+add_subdirectory(fuzz)

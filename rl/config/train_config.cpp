@@ -90,7 +90,9 @@ std::string fmt_num(double v) {
 }
 
 [[noreturn]] void fail(const std::string& source, const std::string& key, const std::string& what) {
-  throw std::invalid_argument(source + ": " + key + ": " + what);
+  std::string msg = source + ": " + key + ": " + what;
+  std::replace_if(msg.begin(), msg.end(), [](char c) { return c == '\n' || c == '\r'; }, ' ');  // one line (issue 15)
+  throw std::invalid_argument(msg);
 }
 
 // A TOML basic string: quote and backslash escaped, and control characters (which a basic
@@ -336,7 +338,8 @@ void apply_toml(TrainConfig& cfg, const std::string& text, const std::string& so
     t = toml::parse(text, source);
   } catch (const toml::parse_error& e) {
     std::ostringstream os;
-    os << source << ":" << e.source().begin.line << ": " << e.description();
+    os << source << ":" << e.source().begin.line << ": ";
+    for (char c : std::string_view(e.description())) os << (c == '\n' || c == '\r' ? ' ' : c);  // one line: toml++ echoes the input
     throw std::invalid_argument(os.str());
   }
   apply_table(cfg, t, "", source, method, false);

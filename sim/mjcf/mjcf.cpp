@@ -1,7 +1,6 @@
 #include "sim/mjcf/mjcf.hpp"
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -167,7 +166,6 @@ class Loader {
       if (v.size() == max_count)
         fail(n, "attribute '" + key + "' takes at most " + std::to_string(max_count) + " numbers, got " + quoted(it->second));
       char* end = nullptr;
-      errno = 0;
       const double x = std::strtod(tok.c_str(), &end);
       if (end != tok.c_str() + tok.size())
         fail(n, "attribute '" + key + "': " + quoted(it->second) + " is not a list of numbers");

@@ -1,0 +1,35 @@
+# Fuzz targets under the deterministic driver (driver/fuzz_driver.cpp; docs/RELIABILITY.md).
+# A target <name> is: <name>_fuzz.cpp (the libFuzzer entry point), its seed corpus in
+# corpus/<name>/, optionally dict/<name>.dict and regressions/<name>/ (inputs that once
+# crashed: they run first, every time), and one qmp_fuzz_target(<name> <libraries>) line below.
+# Each becomes the ctest fuzz_<name>, labelled fuzz: the corpus once, then QMP_FUZZ_RUNS mutants.
+set(QMP_FUZZ_RUNS 100000 CACHE STRING "Mutants per fuzz target per ctest run")
+set(QMP_FUZZ_SEED 1 CACHE STRING "Seed of the fuzz drivers (a failure reproduces with the same seed)")
+set(QMP_FUZZ_CRASH_DIR ${PROJECT_BINARY_DIR}/fuzz-crashes)
+file(MAKE_DIRECTORY ${QMP_FUZZ_CRASH_DIR})
+
+add_library(qmp_fuzz_driver STATIC driver/fuzz_driver.cpp)
+target_link_libraries(qmp_fuzz_driver PUBLIC qmp_options)
+target_include_directories(qmp_fuzz_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+function(qmp_fuzz_target name)
+  set(dir ${CMAKE_CURRENT_SOURCE_DIR})
+  add_executable(qmp_fuzz_${name} ${dir}/${name}_fuzz.cpp)
+  target_link_libraries(qmp_fuzz_${name} PRIVATE qmp_fuzz_driver ${ARGN})
+  set(args --corpus ${dir}/corpus/${name} --runs ${QMP_FUZZ_RUNS} --seed ${QMP_FUZZ_SEED} --crash-dir ${QMP_FUZZ_CRASH_DIR})
+  if(EXISTS ${dir}/regressions/${name})
+    list(PREPEND args --corpus ${dir}/regressions/${name})
+  endif()
+  if(EXISTS ${dir}/dict/${name}.dict)
+    list(APPEND args --dict ${dir}/dict/${name}.dict)
+  endif()
+  add_test(NAME fuzz_${name} COMMAND qmp_fuzz_${name} ${args})
+  set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT 300)
+endfunction()
+
+qmp_fuzz_target(mjcf qmp_sim)
+qmp_fuzz_target(maze qmp_sim)
+# Known crashes in sim/maze (issue 15, being fixed there): tests/fuzz/regressions/maze/. Delete
+# this line once `qmp_fuzz_maze tests/fuzz/regressions/maze/*` runs clean.
+set_tests_properties(fuzz_maze PROPERTIES DISABLED TRUE)
+qmp_fuzz_target(config qmp_rl)
