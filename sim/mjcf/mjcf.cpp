@@ -652,7 +652,7 @@ ArticulatedModel load_mjcf_file(const std::string& path) {
   try {
     xml = io::read_text_file(path, io::kMaxModelBytes, "MJCF model");
   } catch (const io::InputFileError& e) {
-    throw MjcfError(e.what());
+    throw MjcfError(one_line(e.what()));  // a path may hold a newline
   }
   return Loader(xml, path).load();
 }

@@ -60,7 +60,7 @@ struct Options {
   std::vector<std::string> corpus_dirs, dict_files, files;
   long long runs = 100000;
   uint64_t seed = 1;
-  size_t max_len = 64 * 1024;
+  size_t max_len = 16 * 1024;  // room for the nesting and count limits; longer inputs only run slower
   unsigned timeout_s = 20;
   double seconds = 0;  // > 0: run until this much time has passed instead of `runs`
   std::string crash_dir = ".";

@@ -277,6 +277,12 @@ TEST(MjcfHostile, ErrorsStayOnOneLineAndShort) {
   } catch (const MjcfError& err) {
     EXPECT_EQ(std::string(err.what()).find('\n'), std::string::npos) << err.what();
   }
+  try {
+    load_mjcf_file("/nonexistent/a\nb.xml");
+    FAIL();
+  } catch (const MjcfError& err) {
+    EXPECT_EQ(std::string(err.what()).find('\n'), std::string::npos) << err.what();
+  }
 }
 
 TEST(MjcfHostile, TheEngineChecksModelsBuiltByHand) {
