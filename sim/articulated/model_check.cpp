@@ -51,9 +51,11 @@ void check_model(const kernels::ArticulatedModel& m) {
     if (m.parent[i] < -1 || m.parent[i] >= i) fail(at("parent", i), fmt::format("{}, expected -1 to {}", m.parent[i], i - 1));
     check_finite(at("X_tree.E", i), m.X_tree[i].E);
     check_finite(at("X_tree.r", i), m.X_tree[i].r);
-    check_value(at("X_tree.r", i), m.X_tree[i].r.cwiseAbs().maxCoeff(), 0.0, kMaxBodyDepth * kMaxLength);
+    // A link sits at most kMaxBodyDepth body offsets and one joint anchor (each at most
+    // sqrt(3) kMaxLength long) from its parent link.
+    check_value(at("X_tree.r", i), m.X_tree[i].r.cwiseAbs().maxCoeff(), 0.0, 2.0 * (kMaxBodyDepth + 1) * kMaxLength);
     check_value(at("qpos0", i), std::abs(m.qpos0[i]), 0.0, kMaxJointValue);
-    check_value(at("inertia.m", i), m.inertia[i].m, kMinMovingMass, kMaxBodies * kMaxMass);
+    check_value(at("inertia.m", i), m.inertia[i].m, kMinMovingMass, double(kMaxGeoms + kMaxBodies) * kMaxMass);
     check_finite(at("inertia.c", i), m.inertia[i].c);
     check_finite(at("inertia.Ic", i), m.inertia[i].Ic);
     check_value(at("armature", i), m.armature[i], 0.0, kMaxArmature);

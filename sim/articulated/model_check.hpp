@@ -19,6 +19,7 @@ inline constexpr int kMaxBodies = 1024;       // MJCF bodies, welded ones includ
 inline constexpr int kMaxBodyDepth = 64;      // <body> nesting (the loader recurses this deep)
 inline constexpr int kMaxDefaultDepth = 16;   // <default> nesting
 inline constexpr int kMaxDefaultClasses = 256;
+inline constexpr int kMaxGeoms = 4096;
 inline constexpr int kMaxSites = 256;
 inline constexpr int kMaxActuators = 4 * kMaxLinks;
 

@@ -467,6 +467,7 @@ class Loader {
 
   void read_geom(const pugi::xml_node& n, const BodyCtx& ctx, bool is_world, std::vector<GeomMass>& out) {
     check_attributes(n);
+    if (++geom_count_ > lim::kMaxGeoms) fail(n, "more than " + std::to_string(lim::kMaxGeoms) + " geoms");
     for (pugi::xml_node cc : n.children())
       if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
     const AttrMap a = resolve(n, "geom", ctx.childclass);
@@ -639,6 +640,7 @@ class Loader {
   bool autolimits_ = true;
   std::string eulerseq_ = "xyz";
   int body_count_ = 0;
+  int geom_count_ = 0;
 };
 
 }  // namespace

@@ -2,6 +2,7 @@
 // loader's only error is MjcfError, on one line; a model it accepts must build an Engine
 // (the engine's own check_model agreeing with the loader) and step without a sanitizer report.
 #include <string>
+#include <string_view>
 
 #include "driver/fuzz_driver.hpp"
 #include "sim/articulated/engine.hpp"
@@ -15,6 +16,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     model = mjcf::load_mjcf_string(xml, "fuzz.xml");
   } catch (const mjcf::MjcfError& e) {
     qmp::fuzz::expect_one_line(e.what());
+    // The loader's final check_model is a backstop: it firing means a per-attribute check is missing.
+    if (std::string_view(e.what()).find("articulated model:") != std::string_view::npos)
+      qmp::fuzz::fail(std::string("the loader's checks let through a model check_model refuses: ") + e.what());
     qmp::fuzz::note_outcome(e.what());
     return 0;
   }

@@ -184,6 +184,9 @@ TEST(MjcfHostile, CountsAreBounded) {
   std::string bodies = "<mujoco><worldbody>";
   for (int i = 0; i <= articulated::kMaxBodies; ++i) bodies += "<body/>";
   expect_named_error(bodies + "</worldbody></mujoco>", {"<body>", "bodies"});
+  std::string geoms = "<mujoco><worldbody>";
+  for (int i = 0; i <= articulated::kMaxGeoms; ++i) geoms += "<geom size='1'/>";
+  expect_named_error(geoms + "</worldbody></mujoco>", {"<geom>", "geoms"});
 }
 
 TEST(MjcfHostile, NonFiniteNumbersAreErrors) {
