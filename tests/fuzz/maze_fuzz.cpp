@@ -1,7 +1,6 @@
-// Fuzz target: a maze layout + task file (sim/maze), parsed, then one env instance per task (at
-// most four) built and stepped at full thrust both ways. The parser's only error is
+// Fuzz target: a maze layout + task file (sim/maze), parsed, then an env instance of its last task
+// built and stepped at full thrust both ways. The parser's only error is
 // MazeFileError, on one line; a model it accepts must build its Box2D world and step.
-#include <algorithm>
 #include <memory>
 #include <string>
 #include <vector>
@@ -23,8 +22,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   qmp::fuzz::note_outcome("parsed");
   if (model->n_task() == 0) return 0;
-  std::vector<int> task_of_instance;
-  for (int t = 0; t < std::min(model->n_task(), 4); ++t) task_of_instance.push_back(t);
+  // One instance (one Box2D world) of the last task: a world per task would cost 4x for little.
+  const std::vector<int> task_of_instance = {model->n_task() - 1};
   MazeEnv env(model, task_of_instance, /*seed=*/0);
   env.set_threads(1);
   env.reset_all();

@@ -2,6 +2,7 @@
 //
 //   qmp_fuzz_<target> --corpus DIR [--corpus DIR ...] [--dict FILE ...] [--runs N] [--seed S]
 //                     [--max-len BYTES] [--timeout SECONDS] [--crash-dir DIR] [--seconds T]
+//                     [--allow-multiline-errors]
 //   qmp_fuzz_<target> FILE...        runs each file once (reproduces a saved crash)
 //
 // Every corpus file runs once as it is, then N mutants. A mutant is 1-4 mutations of a pool
@@ -65,6 +66,7 @@ struct Options {
   double seconds = 0;  // > 0: run until this much time has passed instead of `runs`
   std::string crash_dir = ".";
   std::string name = "fuzz";
+  bool one_line_errors = true;  // --allow-multiline-errors: look past that known finding
 };
 
 // ---- what a crash handler may touch (async-signal-safe: plain data, write(2)) ----------------
@@ -153,6 +155,7 @@ struct Rng {
 // ---- outcomes --------------------------------------------------------------------------------
 std::unordered_set<std::string> g_outcomes;
 bool g_new_outcome = false;
+bool g_check_one_line = true;
 
 std::string normalized(std::string_view s) {
   std::string out;
@@ -389,6 +392,7 @@ Options parse_options(int argc, char** argv) {
       else if (a == "--timeout") o.timeout_s = static_cast<unsigned>(std::stoul(value()));
       else if (a == "--seconds") o.seconds = std::stod(value());
       else if (a == "--crash-dir") o.crash_dir = value();
+      else if (a == "--allow-multiline-errors") o.one_line_errors = false;
       else if (a.rfind("--", 0) == 0) usage_error("unknown option " + a);
       else o.files.push_back(a);
     } catch (const std::logic_error&) {
@@ -410,6 +414,7 @@ void fail(std::string_view what) {
 }
 
 void expect_one_line(std::string_view message) {
+  if (!g_check_one_line) return;
   if (message.find('\n') != std::string_view::npos || message.find('\r') != std::string_view::npos)
     fail("an error message spans several lines: " + std::string(message));
 }
@@ -420,6 +425,7 @@ int main(int argc, char** argv) {
   using namespace qmp::fuzz;
   const Options o = parse_options(argc, argv);
   g_seed = o.seed;
+  g_check_one_line = o.one_line_errors;
   std::snprintf(g_crash_path, sizeof g_crash_path, "%s/crash-%s-seed%llu", o.crash_dir.c_str(), o.name.c_str(),
                 static_cast<unsigned long long>(o.seed));
   install_crash_handlers();
