@@ -284,7 +284,7 @@ class Loader {
   void read_option(const pugi::xml_node& n) {
     check_attributes(n);
     for (pugi::xml_node c : n.children())
-      if (c.type() == pugi::node_element) fail(c, "unsupported element <" + std::string(c.name()) + "> in <option>");
+      if (c.type() == pugi::node_element) fail(c, "unsupported element <" + one_line(c.name()) + "> in <option>");
     AttrMap a;
     for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
     m_.timestep = in_range(n, "timestep", number(n, a, "timestep", m_.timestep), lim::kMinTimestep, lim::kMaxTimestep);
