@@ -178,7 +178,7 @@ class Loader {
   // Exactly `count` numbers when the attribute is present (an empty value is an error too).
   std::vector<double> numbers_n(const pugi::xml_node& n, const AttrMap& a, const std::string& key, size_t count) const {
     if (!a.count(key)) return {};
-    std::vector<double> v = numbers(n, a, key, std::max(count, kMaxListNumbers));
+    std::vector<double> v = numbers(n, a, key, count);
     if (v.size() != count)
       fail(n, "attribute '" + key + "' needs " + std::to_string(count) + " numbers, got " + std::to_string(v.size()));
     return v;
