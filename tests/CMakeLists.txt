@@ -22,6 +22,9 @@ qmp_layer_tests(sim qmp_sim)
 qmp_layer_tests(rl qmp_rl)
 qmp_layer_tests(tools qmp_rl)
 
+# Fuzz targets, run as ctests labelled fuzz (tests/fuzz/CMakeLists.txt, docs/RELIABILITY.md).
+add_subdirectory(fuzz)
+
 if(QMP_HAVE_MUJOCO)
   file(GLOB_RECURSE mj_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_mujoco_test.cpp)
   if(mj_srcs)
@@ -37,6 +40,3 @@ endif()
 add_test(NAME ReportScipyCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_scipy_check.py $<TARGET_FILE:qmp>)
 add_test(NAME PlotReportSmoke COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/plot_report_smoke.py)
 set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300)
-
-# Fuzz targets, run as ctests labelled fuzz (tests/fuzz/CMakeLists.txt, docs/RELIABILITY.md).
-add_subdirectory(fuzz)
