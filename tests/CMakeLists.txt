@@ -22,6 +22,9 @@ qmp_layer_tests(sim qmp_sim)
 qmp_layer_tests(rl qmp_rl)
 qmp_layer_tests(tools qmp_rl)
 
+# Fuzz targets, run as ctests labelled fuzz (tests/fuzz/CMakeLists.txt, docs/RELIABILITY.md).
+add_subdirectory(fuzz)
+
 if(QMP_HAVE_MUJOCO)
   file(GLOB_RECURSE mj_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_mujoco_test.cpp)
   if(mj_srcs)
