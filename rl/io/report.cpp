@@ -59,7 +59,8 @@ double parse_number(const std::string& text, const std::string& file, int line, 
     if (used == text.size()) return v;
   } catch (const std::exception&) {
   }
-  throw std::runtime_error(fmt::format("{}: line {}, column {}: expected a number, got '{}'", file, line, column, text));
+  throw std::runtime_error(fmt::format("{}: line {}, column {}: expected a number, got '{}'", file, line,
+                                       sim::io::one_line(column), sim::io::one_line(text.substr(0, 60))));
 }
 
 }  // namespace
@@ -71,11 +72,13 @@ void parse_run_config(const std::string& toml, const std::string& source, RunCur
   if (r.env.empty() || r.method.empty()) throw std::runtime_error(source + ": expected [env] name and [train] method");
   const std::string seed = config_value(toml, "train", "seed");
   if (!seed.empty() && (seed.size() > 20 || seed.find_first_not_of("0123456789") != std::string::npos))
-    throw std::runtime_error(source + ": [train] seed: expected a whole number, got '" + seed + "'");
+    throw std::runtime_error(source + ": [train] seed: expected a whole number, got '" +
+                             sim::io::one_line(seed.substr(0, 60)) + "'");
   try {
     r.seed = seed.empty() ? 0 : std::stoull(seed);
   } catch (const std::exception&) {
-    throw std::runtime_error(source + ": [train] seed: expected a whole number below 2^64, got '" + seed + "'");
+    throw std::runtime_error(source + ": [train] seed: expected a whole number below 2^64, got '" +
+                             sim::io::one_line(seed.substr(0, 60)) + "'");
   }
 }
 
@@ -109,14 +112,15 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
     const double steps = parse_number(v[col_steps], csv_path, row, "env_steps");
     if (!(steps >= 0 && steps < 9.2e18 && steps == std::floor(steps)))
       throw std::runtime_error(fmt::format("{}: line {}, column env_steps: expected a whole number of steps, got {}",
-                                           csv_path, row, v[col_steps]));
+                                           csv_path, row, sim::io::one_line(v[col_steps])));
     r.steps.push_back(int64_t(steps));
     std::vector<double> s(r.n_task);
     for (int t = 0; t < r.n_task; ++t) s[t] = parse_number(v[col_success[t]], csv_path, row, header[col_success[t]]);
     for (int t = 0; t < r.n_task; ++t)
       if (!(s[t] >= 0.0 && s[t] <= 1.0))
         throw std::runtime_error(fmt::format("{}: line {}, column {}: a success rate must be in [0, 1], got {}", csv_path,
-                                             row, header[col_success[t]], v[col_success[t]]));
+                                             row, sim::io::one_line(header[col_success[t]]),
+                                             sim::io::one_line(v[col_success[t]])));
     r.success.push_back(std::move(s));
     r.wall_s.push_back(col_wall >= 0 ? parse_number(v[col_wall], csv_path, row, "wall_s") : 0.0);
     if (mixture) {

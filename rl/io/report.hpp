@@ -94,7 +94,7 @@ struct EnvReport {
 
 // Groups the runs and computes every statistic. Throws on inconsistent inputs (an env whose runs
 // disagree on the task count, an at_steps that is not a common evaluation, an unknown method in
-// `compare`), naming what is wrong.
+// `compare`), naming what is wrong. The reports point into `runs`, which must outlive them.
 std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const ReportOptions& opt);
 
 // Normalised area under one task's success curve over steps[0..k]: the trapezoid area divided

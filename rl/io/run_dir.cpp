@@ -82,7 +82,13 @@ void put_string(std::ostream& os, const std::string& s) {
 
 std::string get_string(std::istream& is, const char* what) {
   const uint64_t n = get<uint64_t>(is, what);
-  if (n > (uint64_t(1) << 34)) throw std::runtime_error(std::string(what) + ": corrupt string length");
+  // A length past the end of the stream is damage; allocating it first could take gigabytes.
+  const std::streampos here = is.tellg();
+  is.seekg(0, std::ios::end);
+  const std::streampos end = is.tellg();
+  is.seekg(here);
+  if (here < 0 || end < 0 || n > uint64_t(end - here))
+    throw std::runtime_error(std::string(what) + ": corrupt string length " + std::to_string(n) + " (past the end)");
   std::string s(n, '\0');
   is.read(s.data(), static_cast<std::streamsize>(n));
   if (!is) throw std::runtime_error(std::string(what) + ": file ended early");

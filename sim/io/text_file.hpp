@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace qmp::sim::io {
 
@@ -15,6 +16,10 @@ struct InputFileError : std::runtime_error {
 // The limits every reader of that kind of file uses.
 inline constexpr std::size_t kMaxConfigBytes = std::size_t(1) << 20;  // presets, config.toml, maze TOML
 inline constexpr std::size_t kMaxModelBytes = std::size_t(16) << 20;  // MJCF models
+
+// Text from an input made safe to echo in an error, which stays one line whatever the input
+// holds: newlines, tabs and other control characters become escapes (\n, \t, \x01).
+std::string one_line(std::string_view text);
 
 // Returns the whole file. Throws InputFileError, naming the path and `what` (e.g. "maze file"),
 // when the path is missing, not a regular file, unreadable, or larger than max_bytes.

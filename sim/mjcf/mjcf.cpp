@@ -34,19 +34,7 @@ constexpr size_t kMaxListNumbers = 6;
 // Norms below this are zero (MuJoCo's mjMINVAL).
 constexpr double kMinNorm = 1e-12;
 
-// An error stays on one line whatever the input holds: control characters become escapes.
-std::string one_line(std::string_view s) {
-  std::string out;
-  for (const char ch : s) {
-    const unsigned char c = static_cast<unsigned char>(ch);
-    if (c == '\n') out += "\\n";
-    else if (c == '\r') out += "\\r";
-    else if (c == '\t') out += "\\t";
-    else if (c < 0x20 || c == 0x7f) out += fmt::format("\\x{:02x}", c);
-    else out += ch;
-  }
-  return out;
-}
+using io::one_line;
 
 // An input value as echoed in an error: quoted, one line, bounded length.
 std::string quoted(std::string_view v) {

@@ -4,31 +4,12 @@
 #include <string>
 
 #include "rl/io/run_lock.hpp"
+#include "sim/io/text_file.hpp"
 #include "tools/qmp/commands.hpp"
-
-namespace {
 
 // An error is one line: control characters echoed from the input (a newline in a --set value,
 // a layout, a path) are shown escaped, so logs and scripts see one line per error.
-std::string one_line(const std::string& s) {
-  std::string out;
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c == '\n') out += "\\n";
-    else if (c == '\r') out += "\\r";
-    else if (c == '\t') out += "\\t";
-    else if (c < 0x20 || c == 0x7f) {
-      char hex[8];
-      std::snprintf(hex, sizeof hex, "\\x%02x", c);
-      out += hex;
-    } else {
-      out += ch;
-    }
-  }
-  return out;
-}
-
-}  // namespace
+using qmp::sim::io::one_line;
 
 int main(int argc, char** argv) {
   CLI::App app{"qmp: GPU-free batched simulation and learning for multi-task RL (Q-switch Mixture of Policies)"};

@@ -1,0 +1,64 @@
+// Fuzz target: a checkpoint file (rl/trainer/checkpoint_state.hpp), read as `qmp train --resume`
+// reads it into a learner and buffers of the seed run's shapes (the point task, qmp, 8 x 8
+// networks, corpus/checkpoint/). Inputs that begin like a checkpoint ("QMPCK") are whole files,
+// whose checksum a mutation almost always breaks; the others are payloads that the target seals
+// first, so mutations reach the readers behind the checksum. Errors are std::runtime_error (or
+// invalid_argument from the stored config), on one line.
+//
+// The seed, whole (.ckpt) and without its 24-byte envelope (.payload), is the checkpoint of
+//   qmp train --env point --method qmp --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8 \
+//             --set train.replay_capacity=64 --set train.min_buffer=32 --set eval.interval=200 \
+//             --set eval.episodes=1 --out DIR
+// Regenerate both when the format changes; Learner below has its shapes.
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "driver/fuzz_driver.hpp"
+#include "rl/config/train_config.hpp"
+#include "rl/io/checkpoint.hpp"
+#include "rl/methods/method.hpp"
+#include "rl/trainer/checkpoint_state.hpp"
+#include "sim/registry.hpp"
+
+namespace {
+
+// The learner and buffers of the seed's run.
+struct Learner {
+  Learner() {
+    const qmp::sim::BatchSpec spec = qmp::sim::find_env_family("point").make(1, 0, {})->spec();
+    qmp::rl::SacConfig sc;
+    sc.obs_dim = spec.obs_dim;
+    sc.act_dim = spec.act_dim;
+    sc.n_task = spec.n_task;
+    sc.variant = qmp::rl::find_method("qmp").variant;
+    sc.hidden = {8, 8};
+    sc.batch_size = 8;
+    sc.threads = 1;
+    sac = std::make_unique<qmp::rl::Sac>(sc);
+    for (int t = 0; t < spec.n_task; ++t) replay.emplace_back(spec.obs_dim, spec.act_dim, 64);
+  }
+  std::unique_ptr<qmp::rl::Sac> sac;
+  std::vector<qmp::rl::ReplayBuffer> replay;
+};
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  static Learner learner;
+  const std::string bytes(reinterpret_cast<const char*>(data), size);
+  const std::string file = bytes.rfind("QMPCK", 0) == 0 ? bytes : qmp::rl::io::seal_checkpoint(bytes);
+  try {
+    qmp::rl::read_checkpoint(file, "fuzz.ckpt", *learner.sac, learner.replay, [](const qmp::rl::CheckpointState& head) {
+      qmp::rl::TrainConfig stored;
+      qmp::rl::apply_toml(stored, head.config_toml, "fuzz.ckpt (its stored config)");
+    });
+  } catch (const std::exception& e) {  // runtime_error from the readers, invalid_argument from the config
+    qmp::fuzz::expect_one_line(e.what());
+    qmp::fuzz::note_outcome(e.what());
+    return 0;
+  }
+  qmp::fuzz::note_outcome("loaded");
+  return 0;
+}
