@@ -70,12 +70,17 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
   wall_def.type = b2_staticBody;
   b2Body* walls = world->CreateBody(&wall_def);
   for (const MazeWallBox& w : model.boxes) {
+    // Box2D keeps a disc about one skin proud of a polygon: the core box shrinks by the skin
+    // so that the skin's outer face is the wall.
+    const float skin = model.physics.wall_skin;
     b2PolygonShape box;
-    box.SetAsBox(w.hx, w.hy, b2Vec2(w.cx, w.cy), 0.0f);
+    box.SetAsBox(w.hx - skin, w.hy - skin, b2Vec2(w.cx, w.cy), 0.0f);
+    box.m_radius = skin;
     b2FixtureDef fd;
     fd.shape = &box;
     fd.friction = 0.0f;  // D4RL's contacts are frictionless (condim 1)
-    fd.restitution = 0.0f;
+    fd.restitution = model.physics.wall_restitution;  // ... but they bounce (soft contact)
+    fd.restitutionThreshold = model.physics.restitution_threshold;
     fd.filter.categoryBits = kWallCategory;
     fd.filter.maskBits = kDiscCategory;
     walls->CreateFixture(&fd);
@@ -93,7 +98,8 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
   fd.shape = &disc;
   fd.density = 0.0f;  // the mass is set directly below
   fd.friction = 0.0f;
-  fd.restitution = 0.0f;
+  fd.restitution = 0.0f;  // Box2D mixes restitutions by max: the walls' value applies
+  fd.restitutionThreshold = model.physics.restitution_threshold;  // ... and thresholds by min
   fd.filter.categoryBits = kDiscCategory;
   fd.filter.maskBits = kWallCategory;
   b2BodyDef bd;
@@ -318,16 +324,26 @@ EnvFamily maze_family() {
   f.make = [](int n_env, uint64_t seed, const EnvOptions& options) -> std::unique_ptr<BatchEnv> {
     std::shared_ptr<const MazeModel> model;
     int shard_size = kMazeDefaultShardSize;
+    std::string frame;  // empty: the file's frame_offset
     for (const auto& [key, value] : options) {
       if (key == "maze") {
         model = std::make_shared<const MazeModel>(load_maze_model(value));
+      } else if (key == "frame") {
+        if (value != "d4rl" && value != "centred")
+          throw std::invalid_argument("env.frame = '" + value +
+                                      "': expected d4rl (walls at (r + 1, c + 1) in D4RL's frame, the default) or "
+                                      "centred (the agent centred on its cells, the frame of runs before issue 16)");
+        frame = value;
       } else if (key == "shard_size") {
         shard_size = parse_int_option(key, value, 0, 1 << 20);
       } else {
-        throw std::invalid_argument("unknown env option 'env." + key + "' for env 'maze' (expected env.maze=PATH or env.shard_size=N)");
+        throw std::invalid_argument("unknown env option 'env." + key + "' for env 'maze' (expected env.maze=PATH, env.frame=d4rl|centred or env.shard_size=N)");
       }
     }
     if (!model) model = builtin_maze_model();
+    if (!frame.empty())
+      model = std::make_shared<const MazeModel>(
+          maze_model_in_frame(*model, frame == "d4rl" ? kD4rlFrameOffset : kCentredFrameOffset));
     if (n_env < 1) throw std::invalid_argument("maze: n_env must be at least 1, got " + std::to_string(n_env));
     auto tasks = round_robin_tasks(n_env, model->n_task());
     return std::make_unique<MazeEnv>(std::move(model), std::move(tasks), seed, shard_size);

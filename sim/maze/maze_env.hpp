@@ -90,6 +90,7 @@ class MazeEnv final : public BatchEnv {
 std::unique_ptr<BatchPolicy> make_maze_expert(const MazeEnv& env);
 
 // Registry entry "maze". Options: "maze" = layout/task TOML path (default: built-in LARGE_MAZE),
+// "frame" = d4rl | centred (overrides the file's frame_offset: 0.2 | 0; old runs used centred),
 // "shard_size" = instances per Box2D world (default 64; 1 = one world per instance,
 // 0 = one world for all).
 EnvFamily maze_family();

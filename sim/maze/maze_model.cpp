@@ -38,23 +38,57 @@ MazeCell read_cell(const std::string& source, const toml::table& task, int k, co
   return {static_cast<int>(r), static_cast<int>(c)};
 }
 
-std::string cell_str(MazeCell c) { return "(" + std::to_string(c.row) + ", " + std::to_string(c.col) + ")"; }
-
-// Reads an optional positive number from [physics].
-template <typename T>
-void read_physics(const std::string& source, const toml::table& t, const char* key, T& out) {
+// `name` and `description` (of the file or of a task) are optional one-line strings.
+void check_label(const std::string& source, const toml::table& t, const std::string& field) {
+  const std::string key = field.substr(field.rfind('.') + 1);
   const toml::node* n = t.get(key);
   if (!n) return;
-  std::optional<double> v = n->value<double>();
+  const toml::value<std::string>* s = n->as_string();
+  if (!s || s->get().size() > kMaxLabelChars || s->get().find_first_of("\r\n") != std::string::npos)
+    fail(at_line(source, *n) + ": " + field + " must be a one-line string of at most " + std::to_string(kMaxLabelChars) +
+         " characters");
+}
+
+// A bound or a value as it would be written in the file (1e-06, 0.5, 10000000).
+std::string fmt_num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+std::string cell_str(MazeCell c) { return "(" + std::to_string(c.row) + ", " + std::to_string(c.col) + ")"; }
+
+// The accepted range of one [physics] value. Values are checked as float, the type the
+// physics uses, so a value that passes in double but under- or overflows in float (1e-46,
+// 1e39) is refused. The bounds keep Box2D inside what it handles (no assert, no hang).
+struct PhysicsRange {
+  double lo, hi;
+  const char* unit;
+};
+
+// Reads an optional number from [physics] into `out`, checked in float (or int) against `range`.
+template <typename T>
+void read_physics(const std::string& source, const toml::table& t, const char* key, PhysicsRange range, T& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return;
+  const std::string name = at_line(source, *n) + ": physics." + key;
+  auto bound = [](double b) { return std::is_integral_v<T> ? std::to_string(static_cast<int64_t>(b)) : fmt_num(b); };
+  const std::string expected = "expected " + std::string(std::is_integral_v<T> ? "an integer" : "a number") + " in [" +
+                               bound(range.lo) + ", " + bound(range.hi) + "]" +
+                               (range.unit[0] ? std::string(" ") + range.unit : std::string());
   if constexpr (std::is_integral_v<T>) {
-    if (!n->is_integer()) fail(at_line(source, *n) + ": physics." + key + " must be an integer");
+    if (!n->is_integer()) fail(name + " must be an integer (" + expected + ")");
+    const int64_t v = n->as_integer()->get();
+    if (v < range.lo || v > range.hi) fail(name + " = " + std::to_string(v) + " is out of range (" + expected + ")");
+    out = static_cast<T>(v);
+  } else {
+    const std::optional<double> v = n->value<double>();
+    if (!v) fail(name + " must be a number (" + expected + ")");
+    const float f = static_cast<float>(*v);
+    if (!std::isfinite(f) || f < static_cast<float>(range.lo) || f > static_cast<float>(range.hi))
+      fail(name + " = " + fmt_num(*v) + (std::isfinite(f) ? "" : " is not finite as float,") + " is out of range (" + expected + ")");
+    out = f;
   }
-  if (!v || !std::isfinite(*v) || *v <= 0.0)
-    fail(at_line(source, *n) + ": physics." + key + " must be a positive number");
-  if constexpr (std::is_integral_v<T>) {
-    if (*v > 1e7) fail(at_line(source, *n) + ": physics." + key + " is too large");
-  }
-  out = static_cast<T>(*v);
 }
 
 // Merges wall cells into rectangles: maximal runs per row, then identical runs on consecutive
@@ -141,6 +175,9 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
            "' (expected layout, tasks, physics, frame_offset, name or description)");
   }
 
+  check_label(source, root, "name");
+  check_label(source, root, "description");
+
   // ---- layout ----
   const toml::node* layout_node = root.get("layout");
   if (!layout_node) fail(source + ": missing 'layout' (a multi-line string of '#' walls and 'O' free cells)");
@@ -178,7 +215,9 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
   if (lead == end) fail(at_line(source, *layout_node) + ": 'layout' is empty (expected rows of '#' and 'O')");
   m.rows = static_cast<int>(end - lead);
   m.cols = static_cast<int>(lines[lead].size());
-  if (m.rows > 4096 || m.cols > 4096) fail(at_line(source, *layout_node) + ": layout is larger than 4096 x 4096");
+  if (m.rows > kMaxGridSide || m.cols > kMaxGridSide)
+    fail(at_line(source, *layout_node) + ": layout is " + std::to_string(m.rows) + " rows x " + std::to_string(m.cols) +
+         " cols (expected at most " + std::to_string(kMaxGridSide) + " per side)");
   m.wall.assign(static_cast<size_t>(m.rows) * m.cols, 0);
   for (int r = 0; r < m.rows; ++r) {
     const std::string& l = lines[lead + r];
@@ -208,36 +247,51 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
   if (const toml::node* n = root.get("physics")) {
     const toml::table* t = n->as_table();
     if (!t) fail(at_line(source, *n) + ": 'physics' must be a table");
-    static const char* const keys[] = {"radius", "mass", "joint_damping", "gear", "dt", "max_velocity", "goal_radius",
-                                       "max_episode_steps", "reset_position_noise", "reset_velocity_noise",
-                                       "velocity_iterations", "position_iterations", "continuous_collision"};
+    MazePhysics& p = m.physics;
+    // Every physics value, its range and unit. Counts are bounded so that a step stays a
+    // step (velocity_iterations = 1e7 hung); masses, forces and times so that every product
+    // Box2D forms stays finite and above its tolerances in float.
+    struct Field {
+      const char* key;
+      PhysicsRange range;
+      float* f;
+      int* i;
+    };
+    const Field fields[] = {
+        {"radius", {0.01, 0.49, "(m)"}, &p.radius, nullptr},
+        {"mass", {1e-3, 1e6, "(kg)"}, &p.mass, nullptr},
+        {"joint_damping", {0.0, 1e6, "(N s/m)"}, &p.joint_damping, nullptr},
+        {"gear", {0.0, 1e6, "(N per unit action)"}, &p.gear, nullptr},
+        {"dt", {1e-4, 0.1, "(s)"}, &p.dt, nullptr},
+        {"max_velocity", {1e-3, 100.0, "(m/s)"}, &p.max_velocity, nullptr},
+        {"goal_radius", {1e-3, 1000.0, "(m)"}, &p.goal_radius, nullptr},
+        {"max_episode_steps", {1, 1000000, "(steps)"}, nullptr, &p.max_episode_steps},
+        {"reset_position_noise", {0.0, 0.49, "(m, 0 = none)"}, &p.reset_position_noise, nullptr},
+        {"reset_velocity_noise", {0.0, 100.0, "(m/s, 0 = none)"}, &p.reset_velocity_noise, nullptr},
+        {"velocity_iterations", {1, 100, "(Box2D solver iterations)"}, nullptr, &p.velocity_iterations},
+        {"position_iterations", {1, 100, "(Box2D solver iterations)"}, nullptr, &p.position_iterations},
+        {"wall_restitution", {0.0, 1.0, ""}, &p.wall_restitution, nullptr},
+        {"restitution_threshold", {0.0, 100.0, "(m/s)"}, &p.restitution_threshold, nullptr},
+        {"wall_skin", {0.0, 0.05, "(m)"}, &p.wall_skin, nullptr},
+    };
     for (auto&& [key, node] : *t) {
-      bool known = false;
-      for (const char* k : keys) known |= key.str() == k;
+      bool known = key.str() == "continuous_collision";
+      for (const Field& f : fields) known |= key.str() == f.key;
       if (!known) {
         std::string list;
-        for (const char* k : keys) list += (list.empty() ? "" : ", ") + std::string(k);
-        fail(at_line(source, node) + ": unknown key 'physics." + std::string(key.str()) + "' (expected one of: " + list + ")");
+        for (const Field& f : fields) list += (list.empty() ? "" : ", ") + std::string(f.key);
+        fail(at_line(source, node) + ": unknown key 'physics." + std::string(key.str()) + "' (expected one of: " + list +
+             ", continuous_collision)");
       }
     }
-    MazePhysics& p = m.physics;
-    read_physics(source, *t, "radius", p.radius);
-    read_physics(source, *t, "mass", p.mass);
-    read_physics(source, *t, "joint_damping", p.joint_damping);
-    read_physics(source, *t, "gear", p.gear);
-    read_physics(source, *t, "dt", p.dt);
-    read_physics(source, *t, "max_velocity", p.max_velocity);
-    read_physics(source, *t, "goal_radius", p.goal_radius);
-    read_physics(source, *t, "max_episode_steps", p.max_episode_steps);
-    read_physics(source, *t, "reset_position_noise", p.reset_position_noise);
-    read_physics(source, *t, "reset_velocity_noise", p.reset_velocity_noise);
-    read_physics(source, *t, "velocity_iterations", p.velocity_iterations);
-    read_physics(source, *t, "position_iterations", p.position_iterations);
+    for (const Field& f : fields) {
+      if (f.f) read_physics(source, *t, f.key, f.range, *f.f);
+      else read_physics(source, *t, f.key, f.range, *f.i);
+    }
     if (const toml::node* c = t->get("continuous_collision")) {
       if (!c->is_boolean()) fail(at_line(source, *c) + ": physics.continuous_collision must be true or false");
       p.continuous_collision = c->as_boolean()->get();
     }
-    if (p.radius >= 0.5f) fail(at_line(source, *n) + ": physics.radius must be below 0.5 (half a cell)");
     if (p.reset_position_noise + p.radius > 0.5f)
       fail(at_line(source, *n) + ": physics.reset_position_noise + radius must be at most 0.5 (the start must stay in its cell)");
   }
@@ -248,6 +302,9 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
   const toml::array* tasks = tasks_node->as_array();
   if (!tasks || tasks->empty())
     fail(at_line(source, *tasks_node) + ": 'tasks' must be a non-empty array of tables ([[tasks]] with start and goal)");
+  if (tasks->size() > static_cast<size_t>(kMaxTasks))
+    fail(at_line(source, *tasks_node) + ": " + std::to_string(tasks->size()) + " tasks (expected at most " +
+         std::to_string(kMaxTasks) + ")");
   for (size_t k = 0; k < tasks->size(); ++k) {
     const toml::table* t = (*tasks)[k].as_table();
     const std::string name = "tasks[" + std::to_string(k) + "]";
@@ -255,6 +312,7 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
     for (auto&& [key, node] : *t)
       if (key.str() != "start" && key.str() != "goal" && key.str() != "name")
         fail(at_line(source, node) + ": unknown key '" + name + "." + std::string(key.str()) + "' (expected start, goal or name)");
+    check_label(source, *t, name + ".name");
     MazeTask task;
     task.start = read_cell(source, *t, static_cast<int>(k), "start");
     task.goal = read_cell(source, *t, static_cast<int>(k), "goal");
@@ -285,6 +343,13 @@ MazeModel load_maze_model(const std::string& path) {
     throw MazeFileError(e.what());
   }
   return parse_maze_model(text, path);
+}
+
+MazeModel maze_model_in_frame(const MazeModel& model, float frame_offset) {
+  MazeModel m = model;
+  m.frame_offset = frame_offset;
+  build_wall_boxes(m);
+  return m;
 }
 
 std::string builtin_maze_path() { return std::string(QMP_DATA_DIR) + "/maze/large_maze.toml"; }

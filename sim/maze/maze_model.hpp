@@ -6,10 +6,13 @@
 // Frames. Cell (r, c) is row r (0 at the top) and column c. Like D4RL, the agent's x is the row
 // coordinate and y the column coordinate, and a start or goal cell (r, c) is the point (r, c).
 // Wall cell (r, c) is a box of half-size 0.5 centred at (r - frame_offset, c - frame_offset).
-// frame_offset = 0 centres the agent on its cells (our default); 0.2 reproduces D4RL, whose
-// particle body sits at (1.2, 1.2) while walls sit at (r + 1, c + 1).
+// frame_offset = 0.2 reproduces D4RL (the built-in file's value), whose particle body sits at
+// (1.2, 1.2) while walls sit at (r + 1, c + 1); 0 centres the agent on its cells (the frame of
+// the runs committed before issue 16; `env.frame=centred`).
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -24,6 +27,16 @@ class MazeFileError : public std::invalid_argument {
  public:
   using std::invalid_argument::invalid_argument;
 };
+
+// Size limits of a maze file: a grid side (a 256 x 256 grid is 65,536 cells; the expert's
+// tables are tasks x cells), the number of tasks, and a name or description.
+inline constexpr int kMaxGridSide = 256;
+inline constexpr int kMaxTasks = 100;
+inline constexpr size_t kMaxLabelChars = 200;
+
+// The two frames (see the header comment).
+inline constexpr float kD4rlFrameOffset = 0.2f;
+inline constexpr float kCentredFrameOffset = 0.0f;
 
 struct MazeCell {
   int row = 0;
@@ -42,13 +55,18 @@ struct MazePhysics {
   float max_velocity = 5.0f;        // |v| clipped per axis before each step
   float goal_radius = 0.5f;         // terminal success when distance <= this
   int max_episode_steps = 600;      // truncation (time-out)
-  float reset_position_noise = 0.1f;  // start + U(-noise, noise) per axis
-  float reset_velocity_noise = 0.1f;  // velocity = noise * N(0, 1) per axis
+  float reset_position_noise = 0.1f;  // start + U(-noise, noise) per axis (0 = none)
+  float reset_velocity_noise = 0.1f;  // velocity = noise * N(0, 1) per axis (0 = none)
   int velocity_iterations = 8;      // Box2D solver iterations
   int position_iterations = 3;
   // Box2D time-of-impact sub-stepping against walls. Off: a disc may sink up to one step's
   // travel (<= 0.075) into a wall before the contact pushes it out; it can never tunnel.
   bool continuous_collision = false;
+  // Walls (see docs/ENVIRONMENTS.md "Walls against D4RL"). The defaults are Box2D's own
+  // (no bounce, a 0.01 polygon skin); the built-in file sets the values fitted to D4RL.
+  float wall_restitution = 0.0f;       // rebound speed / arrival speed
+  float restitution_threshold = 1.0f;  // no bounce below this normal speed (m/s)
+  float wall_skin = 0.01f;             // Box2D polygon radius around each wall box
 };
 
 struct MazeTask {
@@ -87,6 +105,8 @@ MazeModel parse_maze_model(std::string_view toml_text, const std::string& source
 MazeModel load_maze_model(const std::string& path);
 // The built-in D4RL LARGE_MAZE with the spec's 10 tasks, loaded once per process.
 std::shared_ptr<const MazeModel> builtin_maze_model();
+// The same model with its walls in another frame (kD4rlFrameOffset or kCentredFrameOffset).
+MazeModel maze_model_in_frame(const MazeModel& model, float frame_offset);
 std::string builtin_maze_path();
 
 // BFS distances (in cells) from `from` over free cells: (rows x cols), -1 where unreachable.

@@ -32,12 +32,57 @@ std::shared_ptr<const MazeModel> builtin_variant(const std::string& from, const 
   return std::make_shared<const MazeModel>(parse_maze_model(text, "variant.toml"));
 }
 
-std::unique_ptr<MazeEnv> make_env(int n_env, uint64_t seed, std::shared_ptr<const MazeModel> model = nullptr) {
-  if (!model) model = builtin_maze_model();
+// Every test that depends on where the walls are runs in both frames: D4RL's (the built-in
+// file's, frame_offset 0.2) and the centred one (0, the runs before issue 16).
+class MazeFrame : public ::testing::TestWithParam<float> {
+ protected:
+  float offset() const { return GetParam(); }
+  // The built-in model in this test's frame.
+  std::shared_ptr<const MazeModel> model() const {
+    return std::make_shared<const MazeModel>(maze_model_in_frame(*builtin_maze_model(), offset()));
+  }
+  EnvOptions options() const { return {{"frame", offset() == kD4rlFrameOffset ? "d4rl" : "centred"}}; }
+  // The built-in file's text with one substring replaced, in this test's frame.
+  std::shared_ptr<const MazeModel> variant(const std::string& from, const std::string& to) const;
+};
+std::string frame_name(const ::testing::TestParamInfo<float>& info) { return info.param == kD4rlFrameOffset ? "D4rl" : "Centred"; }
+#define MAZE_FRAME_SUITE(Suite)              \
+  class Suite : public MazeFrame {};         \
+  INSTANTIATE_TEST_SUITE_P(Frames, Suite, ::testing::Values(kD4rlFrameOffset, kCentredFrameOffset), frame_name)
+MAZE_FRAME_SUITE(MazeModelFrame);
+MAZE_FRAME_SUITE(MazeDynamics);
+MAZE_FRAME_SUITE(MazeSpec);
+MAZE_FRAME_SUITE(MazeWalls);
+MAZE_FRAME_SUITE(MazeExpert);
+MAZE_FRAME_SUITE(MazeRandom);
+MAZE_FRAME_SUITE(MazeDeterminism);
+
+std::shared_ptr<const MazeModel> MazeFrame::variant(const std::string& from, const std::string& to) const {
+  auto m = builtin_variant(from, to);
+  return m ? std::make_shared<const MazeModel>(maze_model_in_frame(*m, offset())) : nullptr;
+}
+
+std::unique_ptr<MazeEnv> make_env(int n_env, uint64_t seed, std::shared_ptr<const MazeModel> model) {
   auto tasks = round_robin_tasks(n_env, model->n_task());
   auto env = std::make_unique<MazeEnv>(std::move(model), std::move(tasks), seed);
   env->reset_all();
   return env;
+}
+
+TEST(MazeModel, BuiltinIsInTheD4rlFrame) {
+  const MazeModel& m = *builtin_maze_model();
+  EXPECT_FLOAT_EQ(m.frame_offset, kD4rlFrameOffset);
+  // Wall cell (0, 0) is the corner of the first merged box (the top border row), centred at
+  // (-0.2, 5.5 - 0.2): D4RL's (r + 1, c + 1) minus its particle body's (1.2, 1.2).
+  EXPECT_FLOAT_EQ(m.boxes[0].cx, -0.2f);
+  EXPECT_FLOAT_EQ(m.boxes[0].cy, 5.3f);
+  // The centred frame is the same walls moved by 0.2 on both axes.
+  const MazeModel c = maze_model_in_frame(m, kCentredFrameOffset);
+  ASSERT_EQ(c.boxes.size(), m.boxes.size());
+  for (size_t k = 0; k < m.boxes.size(); ++k) {
+    EXPECT_NEAR(c.boxes[k].cx - m.boxes[k].cx, 0.2f, 1e-5f);
+    EXPECT_NEAR(c.boxes[k].cy - m.boxes[k].cy, 0.2f, 1e-5f);
+  }
 }
 
 TEST(MazeModel, BuiltinIsLargeMazeWithTenTasks) {
@@ -68,17 +113,19 @@ TEST(MazeModel, BuiltinIsLargeMazeWithTenTasks) {
   }
 }
 
-TEST(MazeModel, CellOfRoundsToTheCellSquare) {
-  const MazeModel& m = *builtin_maze_model();
-  EXPECT_EQ(m.cell_of(1.0f, 3.0f), (MazeCell{1, 3}));
-  EXPECT_EQ(m.cell_of(1.49f, 2.51f), (MazeCell{1, 3}));
-  EXPECT_EQ(m.cell_of(1.51f, 2.49f), (MazeCell{2, 2}));
+TEST_P(MazeModelFrame, CellOfRoundsToTheCellSquare) {
+  // Cell (r, c) is the square of side 1 centred on (r - offset, c - offset).
+  const MazeModel m = *model();
+  const float o = offset();
+  EXPECT_EQ(m.cell_of(1.0f - o, 3.0f - o), (MazeCell{1, 3}));
+  EXPECT_EQ(m.cell_of(1.49f - o, 2.51f - o), (MazeCell{1, 3}));
+  EXPECT_EQ(m.cell_of(1.51f - o, 2.49f - o), (MazeCell{2, 2}));
 }
 
 // ---- dynamics: the integrator Box2D runs, written out ----
 
-TEST(MazeDynamics, ForceAndDampingFollowSemiImplicitEuler) {
-  auto env = make_env(1, 1);
+TEST_P(MazeDynamics, ForceAndDampingFollowSemiImplicitEuler) {
+  auto env = make_env(1, 1, model());
   const MazePhysics& p = env->model().physics;
   env->set_instance_state(0, 3.0f, 3.0f, 0.0f, 0.0f);  // open cell (3, 3)
   const float a[2] = {1.0f, -0.5f};
@@ -93,8 +140,8 @@ TEST(MazeDynamics, ForceAndDampingFollowSemiImplicitEuler) {
   EXPECT_NEAR(o[1], 3.0f + p.dt * vy, 1e-6f);
 }
 
-TEST(MazeDynamics, ActionsAndVelocityAreClipped) {
-  auto env = make_env(1, 1);
+TEST_P(MazeDynamics, ActionsAndVelocityAreClipped) {
+  auto env = make_env(1, 1, model());
   const MazePhysics& p = env->model().physics;
   const float c = p.joint_damping / p.mass;
   // Velocity is clipped to [-5, 5] per axis before the step; actions to [-1, 1].
@@ -120,8 +167,8 @@ TEST(MazeDynamics, ActionsAndVelocityAreClipped) {
 
 // ---- reward, termination, truncation on hand-built states ----
 
-TEST(MazeSpec, RewardIsExpMinusDistanceMinusOne) {
-  auto env = make_env(1, 1);  // task 0: goal (5, 8)
+TEST_P(MazeSpec, RewardIsExpMinusDistanceMinusOne) {
+  auto env = make_env(1, 1, model());  // task 0: goal (5, 8)
   env->set_instance_state(0, 5.0f, 6.0f, 0.0f, 0.0f);  // cell (5, 6), distance 2
   const float a[2] = {0.0f, 0.0f};
   env->step(a);
@@ -132,8 +179,8 @@ TEST(MazeSpec, RewardIsExpMinusDistanceMinusOne) {
   EXPECT_EQ(env->elapsed()[0], 1);
 }
 
-TEST(MazeSpec, TerminatesWithSuccessWithinHalfAUnitAndResets) {
-  auto env = make_env(2, 1);  // instance 0: task 0, goal (5, 8); instance 1: task 1
+TEST_P(MazeSpec, TerminatesWithSuccessWithinHalfAUnitAndResets) {
+  auto env = make_env(2, 1, model());  // instance 0: task 0, goal (5, 8); instance 1: task 1
   const float a[4] = {0.0f, 0.0f, 0.0f, 0.0f};
   env->set_instance_state(0, 5.0f, 8.55f, 0.0f, 0.0f);  // d = 0.55: not yet
   env->set_instance_state(1, 1.0f, 10.0f, 0.0f, 0.0f);
@@ -158,8 +205,8 @@ TEST(MazeSpec, TerminatesWithSuccessWithinHalfAUnitAndResets) {
   EXPECT_EQ(env->elapsed()[1], 2);
 }
 
-TEST(MazeSpec, TruncatesAt600StepsWithoutTermination) {
-  auto env = make_env(1, 3);
+TEST_P(MazeSpec, TruncatesAt600StepsWithoutTermination) {
+  auto env = make_env(1, 3, model());
   const float a[2] = {0.0f, 0.0f};
   env->set_instance_state(0, 1.0f, 3.0f, 0.0f, 0.0f);  // at rest at the start, far from the goal
   for (int t = 1; t < 600; ++t) {
@@ -178,8 +225,8 @@ TEST(MazeSpec, TruncatesAt600StepsWithoutTermination) {
   EXPECT_NE(env->obs()[2], 0.0f);  // the new episode has velocity noise
 }
 
-TEST(MazeSpec, ResetNoiseIsWithinSpec) {
-  auto env = make_env(1000, 9);
+TEST_P(MazeSpec, ResetNoiseIsWithinSpec) {
+  auto env = make_env(1000, 9, model());
   const MazeModel& m = env->model();
   double sum2 = 0.0;
   for (int i = 0; i < env->n_env(); ++i) {
@@ -217,9 +264,9 @@ float penetration(const MazeModel& m, float x, float y) {
 // A crossing: the disc's centre inside a wall cell, or a jump to a cell that is not the same
 // or a 4/8-neighbour (passing through a wall between two steps). Penetration is reported and
 // bounded separately: Box2D resolves contacts softly, to within a few linear slops.
-TEST(MazeWalls, NoCrossingInAMillionFullForceSteps) {
+TEST_P(MazeWalls, NoCrossingInAMillionFullForceSteps) {
   const int n = 1000, steps = 1000;
-  auto env = make_env(n, 11);
+  auto env = make_env(n, 11, model());
   const MazeModel& m = env->model();
   std::vector<float> a(2 * n);
   std::vector<MazeCell> prev(n);
@@ -247,8 +294,8 @@ TEST(MazeWalls, NoCrossingInAMillionFullForceSteps) {
   EXPECT_EQ(env->blowup_count(), 0);
 }
 
-TEST(MazeWalls, ContinuousCollisionKeepsDiscsOutOfWalls) {
-  auto model = builtin_variant("continuous_collision = false", "continuous_collision = true");
+TEST_P(MazeWalls, ContinuousCollisionKeepsDiscsOutOfWalls) {
+  auto model = variant("continuous_collision = false", "continuous_collision = true");
   ASSERT_TRUE(model);
   const int n = 200, steps = 500;
   auto env = make_env(n, 12, model);
@@ -264,8 +311,10 @@ TEST(MazeWalls, ContinuousCollisionKeepsDiscsOutOfWalls) {
   EXPECT_LT(worst, max_penetration(*model));
 }
 
-TEST(MazeWalls, OpenBorderLayoutIsStillEnclosed) {
-  auto model = std::make_shared<const MazeModel>(parse_maze_model("layout = \"\"\"\nOOO\nO#O\n\"\"\"\n[[tasks]]\nstart = [0, 0]\ngoal = [1, 2]\n", "open.toml"));
+TEST_P(MazeWalls, OpenBorderLayoutIsStillEnclosed) {
+  auto model = std::make_shared<const MazeModel>(maze_model_in_frame(
+      parse_maze_model("layout = \"\"\"\nOOO\nO#O\n\"\"\"\n[[tasks]]\nstart = [0, 0]\ngoal = [1, 2]\n", "open.toml"), offset()));
+  const float off = offset();
   auto env = make_env(64, 2, model);
   std::vector<float> a(2 * 64);
   kernels::RngStream rng(3, 1);
@@ -274,10 +323,10 @@ TEST(MazeWalls, OpenBorderLayoutIsStillEnclosed) {
     env->step(a.data());
     for (int i = 0; i < 64; ++i) {
       const float* o = env->final_obs() + 4 * i;
-      ASSERT_GE(o[0], -0.5f);
-      ASSERT_LE(o[0], 1.5f);
-      ASSERT_GE(o[1], -0.5f);
-      ASSERT_LE(o[1], 2.5f);
+      ASSERT_GE(o[0], -0.5f - off);
+      ASSERT_LE(o[0], 1.5f - off);
+      ASSERT_GE(o[1], -0.5f - off);
+      ASSERT_LE(o[1], 2.5f - off);
       ASSERT_LT(penetration(*model, o[0], o[1]), max_penetration(*model));
     }
   }
@@ -308,11 +357,11 @@ std::vector<int> first_episode_success(BatchEnv& env, BatchPolicy& policy, std::
   return ok;
 }
 
-TEST(MazeExpert, SolvesAllTenTasksFromManySeeds) {
+TEST_P(MazeExpert, SolvesAllTenTasksFromManySeeds) {
   const EnvFamily& fam = find_env_family("maze");
   std::vector<int> solved(10, 0), episodes(10, 0), worst_len(10, 0);
   for (uint64_t seed : {1, 2, 3, 4, 5, 6, 7, 8}) {
-    auto env = fam.make(200, seed, {});  // 20 instances per task per seed
+    auto env = fam.make(200, seed, options());  // 20 instances per task per seed
     env->reset_all();
     auto expert = fam.make_expert(*env);
     std::vector<int> len;
@@ -330,22 +379,10 @@ TEST(MazeExpert, SolvesAllTenTasksFromManySeeds) {
   }
 }
 
-TEST(MazeExpert, SolvesWithTheD4rlFrameOffset) {
-  auto model = builtin_variant("frame_offset = 0.0", "frame_offset = 0.2");
-  ASSERT_TRUE(model);
-  EXPECT_FLOAT_EQ(model->frame_offset, 0.2f);
-  auto env = make_env(200, 4, model);
-  auto expert = make_maze_expert(*env);
-  const std::vector<int> ok = first_episode_success(*env, *expert);
-  int solved = 0;
-  for (int v : ok) solved += v == 1;
-  EXPECT_EQ(solved, env->n_env());
-}
-
 // The floor: uniform random actions. Reported, and it must stay far below the expert.
-TEST(MazeRandom, FloorIsMeasured) {
+TEST_P(MazeRandom, FloorIsMeasured) {
   const EnvFamily& fam = find_env_family("maze");
-  auto env = fam.make(1000, 21, {});  // 100 episodes per task
+  auto env = fam.make(1000, 21, options());  // 100 episodes per task
   env->reset_all();
   auto policy = make_random_policy(22);
   const std::vector<int> ok = first_episode_success(*env, *policy);
@@ -363,9 +400,9 @@ TEST(MazeRandom, FloorIsMeasured) {
 
 // ---- determinism: one seed, one state hash, any thread count ----
 
-uint64_t run_hash(int threads, uint64_t seed, int n_env, int steps) {
+uint64_t run_hash(const EnvOptions& options, int threads, uint64_t seed, int n_env, int steps) {
   const EnvFamily& fam = find_env_family("maze");
-  auto env = fam.make(n_env, seed, {});
+  auto env = fam.make(n_env, seed, options);
   env->set_threads(threads);
   env->reset_all();
   auto policy = make_random_policy(seed + 1000);
@@ -377,16 +414,16 @@ uint64_t run_hash(int threads, uint64_t seed, int n_env, int steps) {
   return static_cast<MazeEnv&>(*env).state_hash();
 }
 
-TEST(MazeDeterminism, SameHashOnOneAndTwoThreadsAfter10000Steps) {
-  const uint64_t h1 = run_hash(1, 42, 128, 10000);
-  const uint64_t h2 = run_hash(2, 42, 128, 10000);
+TEST_P(MazeDeterminism, SameHashOnOneAndTwoThreadsAfter10000Steps) {
+  const uint64_t h1 = run_hash(options(), 1, 42, 128, 10000);
+  const uint64_t h2 = run_hash(options(), 2, 42, 128, 10000);
   std::printf("[maze] state hash after 10000 steps: %016llx (1 thread) %016llx (2 threads)\n",
               static_cast<unsigned long long>(h1), static_cast<unsigned long long>(h2));
   EXPECT_EQ(h1, h2);
-  EXPECT_NE(h1, run_hash(1, 43, 128, 100));  // the hash does see the state
+  EXPECT_NE(h1, run_hash(options(), 1, 43, 128, 100));  // the hash does see the state
 }
 
-TEST(MazeDeterminism, ShardLayoutDependsOnlyOnSize) {
+TEST(MazeShards, ShardLayoutDependsOnlyOnSize) {
   for (int n : {1, 3, 64, 65, 1000, 4096}) {
     const auto r = maze_shard_ranges(n, 64);
     int total = 0, lo = 1 << 30, hi = 0;
