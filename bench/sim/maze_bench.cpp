@@ -76,7 +76,7 @@ void BM_Box2dBareStep(benchmark::State& state) {
   auto model = sim::builtin_maze_model();
   const sim::MazePhysics& p = model->physics;
   std::vector<b2Body*> bodies;
-  std::vector<std::unique_ptr<b2World>> worlds;
+  std::vector<sim::MazeWorld> worlds;
   std::vector<std::pair<int, int>> ranges = sim::maze_shard_ranges(n, sim::kMazeDefaultShardSize);
   for (const auto& [first, count] : ranges) worlds.push_back(sim::make_maze_world(*model, count, bodies));
   // Like the env under random actions (which never reach a goal), every disc goes back to its
@@ -104,7 +104,7 @@ void BM_Box2dBareStep(benchmark::State& state) {
         bodies[i]->SetLinearVelocity(b2Vec2(b2Clamp(v.x, -vmax, vmax), b2Clamp(v.y, -vmax, vmax)));
         bodies[i]->ApplyForceToCenter(b2Vec2(p.gear * a[2 * i], p.gear * a[2 * i + 1]), true);
       }
-      worlds[s]->Step(p.dt, p.velocity_iterations, p.position_iterations);
+      worlds[s].world->Step(p.dt, p.velocity_iterations, p.position_iterations);
     };
     // As in the env: no OpenMP region at all on one thread (even an if(false) region costs
     // about a microsecond in libgomp).

@@ -18,46 +18,15 @@
 
 #include "common/peak.hpp"
 #include "kernels/rng.hpp"
+#include "sim/maze/maze_d4rl.hpp"
 #include "sim/maze/maze_model.hpp"
 
 namespace {
 
 using namespace qmp;
 
-// D4RL's point_maze() XML (d4rl/pointmaze/maze_model.py) for our layout.
-std::string d4rl_maze_xml(const sim::MazeModel& m) {
-  std::string x =
-      "<mujoco model=\"point_maze\">\n"
-      "  <compiler inertiafromgeom=\"true\" angle=\"radian\"/>\n"
-      "  <option timestep=\"0.01\" gravity=\"0 0 0\" iterations=\"20\" integrator=\"Euler\"/>\n"
-      "  <default>\n"
-      "    <joint damping=\"1\" limited=\"false\"/>\n"
-      "    <geom friction=\".5 .1 .1\" density=\"1000\" margin=\"0.002\" condim=\"1\" contype=\"2\" conaffinity=\"1\"/>\n"
-      "  </default>\n"
-      "  <worldbody>\n"
-      "    <geom name=\"ground\" size=\"40 40 0.25\" pos=\"0 0 -0.1\" type=\"plane\" contype=\"1\" conaffinity=\"0\"/>\n"
-      "    <body name=\"particle\" pos=\"1.2 1.2 0\">\n"
-      "      <geom name=\"particle_geom\" type=\"sphere\" size=\"0.1\" contype=\"1\"/>\n"
-      "      <joint name=\"ball_x\" type=\"slide\" pos=\"0 0 0\" axis=\"1 0 0\"/>\n"
-      "      <joint name=\"ball_y\" type=\"slide\" pos=\"0 0 0\" axis=\"0 1 0\"/>\n"
-      "    </body>\n";
-  for (int r = 0; r < m.rows; ++r)
-    for (int c = 0; c < m.cols; ++c)
-      if (m.is_wall(r, c))
-        x += "    <geom conaffinity=\"1\" type=\"box\" name=\"wall_" + std::to_string(r) + "_" + std::to_string(c) + "\" pos=\"" +
-             std::to_string(r + 1) + " " + std::to_string(c + 1) + " 0\" size=\"0.5 0.5 0.2\"/>\n";
-  x +=
-      "  </worldbody>\n"
-      "  <actuator>\n"
-      "    <motor joint=\"ball_x\" ctrlrange=\"-1 1\" ctrllimited=\"true\" gear=\"100\"/>\n"
-      "    <motor joint=\"ball_y\" ctrlrange=\"-1 1\" ctrllimited=\"true\" gear=\"100\"/>\n"
-      "  </actuator>\n"
-      "</mujoco>\n";
-  return x;
-}
-
 mjModel* load_maze_model() {
-  const std::string xml = d4rl_maze_xml(*sim::builtin_maze_model());
+  const std::string xml = sim::d4rl::maze_xml(*sim::builtin_maze_model());
   auto vfs = std::make_unique<mjVFS>();  // large (file table): keep it off the stack
   mj_defaultVFS(vfs.get());
   if (mj_makeEmptyFileVFS(vfs.get(), "maze.xml", static_cast<int>(xml.size())) != 0) throw std::runtime_error("VFS full");
@@ -97,8 +66,8 @@ void BM_MujocoMazeStep(benchmark::State& state) {
     auto step_one = [&](mjData* d, int i) {
       d->qpos[0] = qpos[2 * i];
       d->qpos[1] = qpos[2 * i + 1];
-      d->qvel[0] = std::clamp(qvel[2 * i], -5.0, 5.0);  // D4RL's clip_velocity()
-      d->qvel[1] = std::clamp(qvel[2 * i + 1], -5.0, 5.0);
+      d->qvel[0] = std::clamp(qvel[2 * i], -sim::d4rl::kMaxVelocity, sim::d4rl::kMaxVelocity);
+      d->qvel[1] = std::clamp(qvel[2 * i + 1], -sim::d4rl::kMaxVelocity, sim::d4rl::kMaxVelocity);
       d->ctrl[0] = a[2 * i];
       d->ctrl[1] = a[2 * i + 1];
       mj_step(m, d);

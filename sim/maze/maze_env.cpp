@@ -55,10 +55,46 @@ void observe(float* obs, float* reward, uint8_t* terminated, uint8_t* success, b
   }
 }
 
+// D4RL's walls are MuJoCo soft contacts: a contact acts below a margin, and the disc rebounds
+// at a speed that grows with how deep its arrival step took it past the margin (the contact's
+// spring). Box2D's contact is rigid, so the fitted law (MazePhysics, the built-in file) is
+// set per contact and step as its restitution, and the contact is off above the margin.
+class SoftWallContact final : public b2ContactListener {
+ public:
+  explicit SoftWallContact(const MazePhysics& p) : p_(p) {}
+
+  void PreSolve(b2Contact* contact, const b2Manifold* /*old*/) override {
+    b2WorldManifold wm;
+    contact->GetWorldManifold(&wm);
+    // The normal points from A to B; the disc is the only dynamic body, the wall the static one.
+    const bool disc_is_a = contact->GetFixtureA()->GetBody()->GetType() == b2_dynamicBody;
+    const b2Fixture* wall = disc_is_a ? contact->GetFixtureB() : contact->GetFixtureA();
+    const b2Body* disc = disc_is_a ? contact->GetFixtureA()->GetBody() : contact->GetFixtureB()->GetBody();
+    // Box2D's separation is measured to the skin around the inset box; the gap to the wall face.
+    const float gap = wm.separations[0] + wall->GetShape()->m_radius - p_.wall_inset;
+    if (gap > p_.wall_margin) {
+      contact->SetEnabled(false);  // Box2D re-enables every contact at each step
+      return;
+    }
+    const float toward_b = b2Dot(disc->GetLinearVelocity(), wm.normal);
+    const float approach = disc_is_a ? toward_b : -toward_b;
+    if (approach <= 0.0f) return;  // leaving: restitution does not apply
+    const float rebound = p_.wall_restitution * approach + p_.wall_depth_rebound * (p_.wall_margin - gap);
+    contact->SetRestitution(std::min(rebound / approach, 1.0f));
+  }
+
+ private:
+  MazePhysics p_;
+};
+
 }  // namespace
 
-std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std::vector<b2Body*>& bodies) {
-  auto world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));  // top-down: no gravity
+MazeWorld make_maze_world(const MazeModel& model, int count, std::vector<b2Body*>& bodies) {
+  MazeWorld out;
+  if (model.physics.wall_depth_rebound > 0.0f) out.walls = std::make_unique<SoftWallContact>(model.physics);
+  out.world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));  // top-down: no gravity
+  b2World* world = out.world.get();
+  if (out.walls) world->SetContactListener(out.walls.get());
   // Sleeping would only save work for discs at rest, and every disc gets a force each step.
   world->SetAllowSleeping(false);
   // The fastest disc moves 0.075 per step, less than its radius and far less than a wall's
@@ -70,12 +106,11 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
   wall_def.type = b2_staticBody;
   b2Body* walls = world->CreateBody(&wall_def);
   for (const MazeWallBox& w : model.boxes) {
-    // Box2D keeps a disc about one skin proud of a polygon: the core box shrinks by the skin
-    // so that the skin's outer face is the wall.
-    const float skin = model.physics.wall_skin;
+    // Box2D keeps a disc up to one polygon skin (0.01) proud of a box: the inset moves the
+    // skin's outer face nearer the wall, to where D4RL's disc rests.
+    const float inset = model.physics.wall_inset;
     b2PolygonShape box;
-    box.SetAsBox(w.hx - skin, w.hy - skin, b2Vec2(w.cx, w.cy), 0.0f);
-    box.m_radius = skin;
+    box.SetAsBox(w.hx - inset, w.hy - inset, b2Vec2(w.cx, w.cy), 0.0f);
     b2FixtureDef fd;
     fd.shape = &box;
     fd.friction = 0.0f;  // D4RL's contacts are frictionless (condim 1)
@@ -120,7 +155,7 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
     b->SetMassData(&md);
     bodies.push_back(b);
   }
-  return world;
+  return out;
 }
 
 std::vector<std::pair<int, int>> maze_shard_ranges(int n_env, int shard_size) {
@@ -172,7 +207,7 @@ void MazeEnv::step_shard(const MazeShard& s, const float* actions) {
   const MazePhysics& p = model_->physics;
   const int i0 = s.first;
   apply_controls(body_.data() + i0, actions + static_cast<size_t>(kMazeActDim) * i0, s.count, p);
-  s.world->Step(p.dt, p.velocity_iterations, p.position_iterations);
+  s.world.world->Step(p.dt, p.velocity_iterations, p.position_iterations);
   observe(obs_.data() + static_cast<size_t>(kMazeObsDim) * i0, reward_.data() + i0, terminated_.data() + i0,
           success_.data() + i0, body_.data() + i0, goal_x_.data() + i0, goal_y_.data() + i0, s.count, p.goal_radius);
 }

@@ -27,6 +27,7 @@
 
 class b2World;
 class b2Body;
+class b2ContactListener;
 
 namespace qmp::sim {
 
@@ -34,16 +35,23 @@ constexpr int kMazeObsDim = 4;  // [x, y, vx, vy]
 constexpr int kMazeActDim = 2;  // force command in [-1, 1]^2
 constexpr int kMazeDefaultShardSize = 64;
 
+// One Box2D world and the wall contact model it steps with (none for Box2D's own contact).
+struct MazeWorld {
+  std::unique_ptr<b2ContactListener> walls;  // declared first: outlives the world
+  std::unique_ptr<b2World> world;
+};
+
 // One Box2D world holding instances [first, first + count).
 struct MazeShard {
-  std::unique_ptr<b2World> world;
+  MazeWorld world;
   int first = 0;
   int count = 0;
 };
 
 // Builds one world with the model's walls and `count` discs at the origin; appends the bodies
-// to `bodies`. Shared by the env and the bare-Box2D benchmark, so both step the same bodies.
-std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std::vector<b2Body*>& bodies);
+// to `bodies`. Shared by the env and the bare-Box2D benchmark, so both step the same bodies
+// with the same contact model.
+MazeWorld make_maze_world(const MazeModel& model, int count, std::vector<b2Body*>& bodies);
 // Shard layout for n_env instances: ceil(n_env / shard_size) shards (shard_size <= 0: one
 // world), but at least min(n_env, 4) so that small batches still use every core. Sizes differ
 // by at most one. Depends only on its arguments.

@@ -272,7 +272,9 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
         {"position_iterations", {1, 100, "(Box2D solver iterations)"}, nullptr, &p.position_iterations},
         {"wall_restitution", {0.0, 1.0, ""}, &p.wall_restitution, nullptr},
         {"restitution_threshold", {0.0, 100.0, "(m/s)"}, &p.restitution_threshold, nullptr},
-        {"wall_skin", {0.0, 0.05, "(m)"}, &p.wall_skin, nullptr},
+        {"wall_inset", {0.0, 0.009, "(m, below Box2D's 0.01 polygon skin)"}, &p.wall_inset, nullptr},
+        {"wall_margin", {0.0, 0.05, "(m)"}, &p.wall_margin, nullptr},
+        {"wall_depth_rebound", {0.0, 1000.0, "(1/s)"}, &p.wall_depth_rebound, nullptr},
     };
     for (auto&& [key, node] : *t) {
       bool known = key.str() == "continuous_collision";

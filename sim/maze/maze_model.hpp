@@ -62,11 +62,18 @@ struct MazePhysics {
   // Box2D time-of-impact sub-stepping against walls. Off: a disc may sink up to one step's
   // travel (<= 0.075) into a wall before the contact pushes it out; it can never tunnel.
   bool continuous_collision = false;
-  // Walls (see docs/ENVIRONMENTS.md "Walls against D4RL"). The defaults are Box2D's own
-  // (no bounce, a 0.01 polygon skin); the built-in file sets the values fitted to D4RL.
-  float wall_restitution = 0.0f;       // rebound speed / arrival speed
-  float restitution_threshold = 1.0f;  // no bounce below this normal speed (m/s)
-  float wall_skin = 0.01f;             // Box2D polygon radius around each wall box
+  // Walls (docs/ENVIRONMENTS.md "Walls against D4RL"). The code's defaults are Box2D's own
+  // contact (no bounce, the disc rests 5-10 mm proud of the wall on Box2D's polygon skin), the
+  // walls of the runs before issue 16; the built-in file sets the values fitted to D4RL's
+  // MuJoCo soft contact. With wall_depth_rebound > 0 a contact acts only while the gap is
+  // below wall_margin, and its rebound speed is
+  //   wall_restitution * arrival speed + wall_depth_rebound * (wall_margin - gap),
+  // the gap taken at the start of the step after the disc arrives.
+  float wall_restitution = 0.0f;       // rebound per arrival speed (Box2D restitution)
+  float restitution_threshold = 1.0f;  // no bounce below this approach speed (m/s)
+  float wall_inset = 0.0f;             // Box2D's box shrunk by this, so its skin ends nearer the wall (m)
+  float wall_margin = 0.0f;            // contact acts below this gap (m); only with wall_depth_rebound
+  float wall_depth_rebound = 0.0f;     // rebound speed per metre of arrival depth past the margin (1/s)
 };
 
 struct MazeTask {
