@@ -78,7 +78,12 @@ class SoftWallContact final : public b2ContactListener {
     }
     const float toward_b = b2Dot(disc->GetLinearVelocity(), wm.normal);
     const float approach = disc_is_a ? toward_b : -toward_b;
-    if (approach <= 0.0f) return;  // leaving: restitution does not apply
+    // A contact keeps its restitution from step to step: set it on every step. Resting or
+    // leaving (a push against the wall, a slide), no bounce: the disc rests in the margin.
+    if (approach <= 0.0f) {
+      contact->SetRestitution(0.0f);
+      return;
+    }
     const float rebound = p_.wall_restitution * approach + p_.wall_depth_rebound * (p_.wall_margin - gap);
     contact->SetRestitution(std::min(rebound / approach, 1.0f));
   }
