@@ -61,6 +61,8 @@ struct MazePhysics {
   int position_iterations = 3;
   // Box2D time-of-impact sub-stepping against walls. Off: a disc may sink up to one step's
   // travel (<= 0.075) into a wall before the contact pushes it out; it can never tunnel.
+  // Effective only on rigid walls (wall_depth_rebound = 0): a soft wall's contact is off until
+  // the margin, where Box2D's time of impact would have stopped the disc (D4RL sinks too).
   bool continuous_collision = false;
   // Walls (docs/ENVIRONMENTS.md "Walls against D4RL"). The code's defaults are Box2D's own
   // contact (no bounce, the disc rests 5-10 mm proud of the wall on Box2D's polygon skin), the

@@ -252,6 +252,25 @@ TEST(MazeFile, MissingFile) {
   }
 }
 
+// The maze of the runs before issue 16, kept for them: the centred frame and Box2D's rigid
+// walls, which are the code's defaults (so its worlds are built as they were then).
+TEST(MazeFile, CentredRigidFileIsThePreIssue16Maze) {
+  const MazeModel old = load_maze_model(std::string(QMP_SOURCE_DIR) + "/sim/data/maze/large_maze_centred_rigid.toml");
+  const MazeModel now = *builtin_maze_model();
+  const MazePhysics box2d;
+  EXPECT_EQ(old.frame_offset, kCentredFrameOffset);
+  EXPECT_EQ(old.physics.wall_restitution, box2d.wall_restitution);
+  EXPECT_EQ(old.physics.restitution_threshold, box2d.restitution_threshold);
+  EXPECT_EQ(old.physics.wall_inset, box2d.wall_inset);
+  EXPECT_EQ(old.physics.wall_depth_rebound, box2d.wall_depth_rebound);
+  EXPECT_EQ(old.wall, now.wall);
+  ASSERT_EQ(old.n_task(), now.n_task());
+  for (int t = 0; t < now.n_task(); ++t) {
+    EXPECT_EQ(old.tasks[t].start, now.tasks[t].start);
+    EXPECT_EQ(old.tasks[t].goal, now.tasks[t].goal);
+  }
+}
+
 TEST(MazeFile, BuiltinFileLoadsFromDisk) {
   const MazeModel m = load_maze_model(builtin_maze_path());
   EXPECT_EQ(m.n_task(), 10);
