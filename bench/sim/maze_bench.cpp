@@ -5,6 +5,9 @@
 //   BM_Box2dBareStep/N/threads      the same worlds and discs: velocity clip, force, Step only
 //   BM_MazeDesign/N/threads/shard   full env step per world layout: shard = 1 (one world per
 //                                   instance), 16..256 (shards), 0 (one world per thread)
+//   BM_MazeWalls/N/threads/walls    full env step per wall model (issue 16): 0 = the built-in soft
+//   BM_Box2dBareWalls/N/threads/walls  contact fitted to D4RL, 1 = Box2D rigid (before), 2 = one
+//                                   constant restitution (0.13) on the inset box; and its bare step
 //
 // items_processed = env steps (instances x iterations); real time, since we use OpenMP.
 #include <benchmark/benchmark.h>
@@ -38,11 +41,25 @@ struct ActionPool {
   std::vector<float> data;
 };
 
-void run_env(benchmark::State& state, int n_env, int threads, int shard_size) {
+// The wall models measured by BM_MazeWalls: the built-in file's (0), Box2D's rigid contact,
+// the code's defaults (1), one constant restitution at D4RL's mean on the inset box (2).
+std::shared_ptr<const sim::MazeModel> wall_model(int k) {
+  auto soft = sim::builtin_maze_model();
+  if (k == 0) return soft;
+  sim::MazeModel m = *soft;
+  const sim::MazePhysics box2d;
+  m.physics.wall_restitution = k == 2 ? 0.13f : box2d.wall_restitution;
+  m.physics.restitution_threshold = k == 2 ? 0.0f : box2d.restitution_threshold;
+  m.physics.wall_inset = k == 2 ? soft->physics.wall_inset : box2d.wall_inset;
+  m.physics.wall_margin = box2d.wall_margin;
+  m.physics.wall_depth_rebound = box2d.wall_depth_rebound;
+  return std::make_shared<const sim::MazeModel>(std::move(m));
+}
+
+void run_env(benchmark::State& state, int n_env, int threads, int shard_size,
+             std::shared_ptr<const sim::MazeModel> model = sim::builtin_maze_model()) {
   bench::ThreadScope scope(threads);
-  sim::EnvOptions opt;
-  opt["shard_size"] = std::to_string(shard_size);
-  auto env = sim::find_env_family("maze").make(n_env, 1, opt);
+  auto env = std::make_unique<sim::MazeEnv>(model, sim::round_robin_tasks(n_env, model->n_task()), 1, shard_size);
   env->set_threads(threads);
   env->reset_all();
   ActionPool pool(n_env, 2);
@@ -60,6 +77,11 @@ void BM_MazeEnvStep(benchmark::State& state) {
   run_env(state, static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), sim::kMazeDefaultShardSize);
 }
 
+void BM_MazeWalls(benchmark::State& state) {
+  run_env(state, static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), sim::kMazeDefaultShardSize,
+          wall_model(static_cast<int>(state.range(2))));
+}
+
 void BM_MazeDesign(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   int shard = static_cast<int>(state.range(2));
@@ -70,10 +92,9 @@ void BM_MazeDesign(benchmark::State& state) {
 // The floor: the same worlds, the same discs from the same starts, the velocity clip, random
 // forces, Step: what it takes to make Box2D run these trajectories. Nothing else of ours (no
 // action clipping, obs, reward, flags, final_obs or auto-reset bookkeeping).
-void BM_Box2dBareStep(benchmark::State& state) {
+void run_bare(benchmark::State& state, std::shared_ptr<const sim::MazeModel> model) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   bench::ThreadScope scope(threads);
-  auto model = sim::builtin_maze_model();
   const sim::MazePhysics& p = model->physics;
   std::vector<b2Body*> bodies;
   std::vector<sim::MazeWorld> worlds;
@@ -124,6 +145,9 @@ void BM_Box2dBareStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
 }
 
+void BM_Box2dBareStep(benchmark::State& state) { run_bare(state, sim::builtin_maze_model()); }
+void BM_Box2dBareWalls(benchmark::State& state) { run_bare(state, wall_model(static_cast<int>(state.range(2)))); }
+
 void sizes(benchmark::internal::Benchmark* b) {
   for (int t : {1, 2})
     for (int n : {1, 64, 1024, 4096}) b->Args({n, t});
@@ -136,6 +160,13 @@ void designs(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_MazeEnvStep)->Apply(sizes)->UseRealTime()->ArgNames({"N", "threads"});
 BENCHMARK(BM_Box2dBareStep)->Apply(sizes)->UseRealTime()->ArgNames({"N", "threads"});
+void walls(benchmark::internal::Benchmark* b) {
+  for (int t : {1, 2})
+    for (int w : {0, 1, 2}) b->Args({4096, t, w});
+}
+
+BENCHMARK(BM_MazeWalls)->Apply(walls)->UseRealTime()->ArgNames({"N", "threads", "walls"});
+BENCHMARK(BM_Box2dBareWalls)->Apply(walls)->UseRealTime()->ArgNames({"N", "threads", "walls"});
 BENCHMARK(BM_MazeDesign)->Apply(designs)->UseRealTime()->ArgNames({"N", "threads", "shard"});
 
 }  // namespace

@@ -315,61 +315,74 @@ std::vector<State> start_states(const MazeModel& m, int n, uint64_t seed) {
 }
 
 // 100 episodes of 600 steps of uniform random actions from the same starts, in both engines.
-// Trajectories diverge (chaos at the walls), so they are compared as distributions.
+// Trajectories diverge (chaos at the walls), so they are compared as distributions: final x,
+// final y and the number of cells visited, each a two-sample KS test that must not reject at
+// 1%. Reported too: the share of episodes whose cell sequence is the same in both engines.
 TEST(MazeD4rl, RandomEpisodesAgreeInDistribution) {
   constexpr int kEpisodes = 100;
-  auto model = d4rl_model();
-  const int steps = model->physics.max_episode_steps;
-  const std::vector<State> starts = start_states(*model, kEpisodes, 11);
+  auto d4rl_walls = d4rl_model();
+  const int steps = d4rl_walls->physics.max_episode_steps;
+  const std::vector<State> starts = start_states(*d4rl_walls, kEpisodes, 11);
   std::vector<float> actions(2 * static_cast<size_t>(kEpisodes) * steps);
   kernels::fill_uniform(actions.data(), actions.size(), -1.0f, 1.0f, 12, 1, 0);
   auto act = [&](int t, int i) { return &actions[2 * (static_cast<size_t>(t) * kEpisodes + i)]; };
 
-  struct Stats {
+  struct Episodes {
     std::vector<double> x, y, cells;
-  } ours, d4rl;
-  // Ours: all episodes as one batch; the 600th step truncates, final_obs holds its state.
-  OurMaze box(model, kEpisodes);
-  for (int i = 0; i < kEpisodes; ++i) box.set(i, starts[i]);
-  std::vector<std::set<std::pair<int, int>>> seen(kEpisodes);
-  for (int t = 0; t < steps; ++t) {
-    box.step(act(t, 0));
-    for (int i = 0; i < kEpisodes; ++i) {
-      const State s = box.get(i);
-      const MazeCell c = model->cell_of(static_cast<float>(s.x), static_cast<float>(s.y));
-      seen[i].insert({c.row, c.col});
-      if (t + 1 == steps) {
-        ours.x.push_back(s.x);
-        ours.y.push_back(s.y);
-      }
-    }
-  }
-  for (const auto& c : seen) ours.cells.push_back(static_cast<double>(c.size()));
+    std::vector<std::vector<std::pair<int, int>>> sequence;  // cells in order of entry
+  };
+  auto enter = [](std::vector<std::pair<int, int>>& seq, MazeCell c) {
+    if (seq.empty() || seq.back() != std::pair{c.row, c.col}) seq.push_back({c.row, c.col});
+  };
+  auto count_cells = [](const std::vector<std::pair<int, int>>& seq) {
+    return static_cast<double>(std::set<std::pair<int, int>>(seq.begin(), seq.end()).size());
+  };
   // D4RL: one episode at a time.
-  D4rlMaze mj(*model);
+  Episodes d4rl;
+  D4rlMaze mj(*d4rl_walls);
   for (int i = 0; i < kEpisodes; ++i) {
     State s = starts[i];
-    std::set<std::pair<int, int>> cells;
+    std::vector<std::pair<int, int>> seq;
     for (int t = 0; t < steps; ++t) {
       s = mj.step(s, act(t, i)[0], act(t, i)[1]);
-      const MazeCell c = model->cell_of(static_cast<float>(s.x), static_cast<float>(s.y));
-      cells.insert({c.row, c.col});
+      enter(seq, d4rl_walls->cell_of(static_cast<float>(s.x), static_cast<float>(s.y)));
     }
     d4rl.x.push_back(s.x);
     d4rl.y.push_back(s.y);
-    d4rl.cells.push_back(static_cast<double>(cells.size()));
+    d4rl.cells.push_back(count_cells(seq));
+    d4rl.sequence.push_back(seq);
   }
-  const double p_x = ks_p_value(ours.x, d4rl.x), p_y = ks_p_value(ours.y, d4rl.y), p_c = ks_p_value(ours.cells, d4rl.cells);
-  double mc_o = 0.0, mc_d = 0.0;
-  for (int i = 0; i < kEpisodes; ++i) {
-    mc_o += ours.cells[i] / kEpisodes;
-    mc_d += d4rl.cells[i] / kEpisodes;
+  for (const WallModel& wm : wall_models()) {
+    // Ours: all episodes as one batch; the 600th step truncates, final_obs holds its state.
+    Episodes ours;
+    ours.sequence.resize(kEpisodes);
+    OurMaze box(wm.model, kEpisodes);
+    for (int i = 0; i < kEpisodes; ++i) box.set(i, starts[i]);
+    for (int t = 0; t < steps; ++t) {
+      box.step(act(t, 0));
+      for (int i = 0; i < kEpisodes; ++i) {
+        const State s = box.get(i);
+        enter(ours.sequence[i], wm.model->cell_of(static_cast<float>(s.x), static_cast<float>(s.y)));
+        if (t + 1 == steps) {
+          ours.x.push_back(s.x);
+          ours.y.push_back(s.y);
+        }
+      }
+    }
+    int same = 0;
+    for (int i = 0; i < kEpisodes; ++i) {
+      ours.cells.push_back(count_cells(ours.sequence[i]));
+      same += ours.sequence[i] == d4rl.sequence[i];
+    }
+    const double p_x = ks_p_value(ours.x, d4rl.x), p_y = ks_p_value(ours.y, d4rl.y);
+    const double p_c = ks_p_value(ours.cells, d4rl.cells);
+    std::printf("[d4rl] %d random episodes, %s: KS p-values final x %.3f, final y %.3f, cells visited %.3f; same cell "
+                "sequence as D4RL in %d%%\n", kEpisodes, wm.name, p_x, p_y, p_c, 100 * same / kEpisodes);
+    if (wm.model != d4rl_walls) continue;
+    EXPECT_GT(p_x, 0.01);
+    EXPECT_GT(p_y, 0.01);
+    EXPECT_GT(p_c, 0.01);
   }
-  std::printf("[d4rl] %d random episodes: KS p-values final x %.3f, final y %.3f, cells visited %.3f (mean cells %.2f "
-              "ours, %.2f D4RL)\n", kEpisodes, p_x, p_y, p_c, mc_o, mc_d);
-  EXPECT_GT(p_x, 0.01);
-  EXPECT_GT(p_y, 0.01);
-  EXPECT_GT(p_c, 0.01);
 }
 
 // Mean steps to the goal of the scripted expert, without and with heavy action noise, over
