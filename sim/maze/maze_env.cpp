@@ -18,6 +18,8 @@ namespace {
 constexpr uint16_t kWallCategory = 0x0001;
 constexpr uint16_t kDiscCategory = 0x0002;
 
+static_assert(kBox2dPolygonSkin == b2_polygonRadius, "the loader checks soft walls against Box2D's skin");
+
 inline float clip(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
 // Actions: NaN becomes 0 so that a bad action can never put NaN into a Box2D broad-phase tree.
 inline float clip_action(float a) { return a != a ? 0.0f : clip(a, -1.0f, 1.0f); }

@@ -273,7 +273,7 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
         {"wall_restitution", {0.0, 1.0, ""}, &p.wall_restitution, nullptr},
         {"restitution_threshold", {0.0, 100.0, "(m/s)"}, &p.restitution_threshold, nullptr},
         {"wall_inset", {0.0, 0.009, "(m, below Box2D's 0.01 polygon skin)"}, &p.wall_inset, nullptr},
-        {"wall_margin", {0.0, 0.05, "(m)"}, &p.wall_margin, nullptr},
+        {"wall_margin", {0.0, 0.009, "(m)"}, &p.wall_margin, nullptr},
         {"wall_depth_rebound", {0.0, 1000.0, "(1/s)"}, &p.wall_depth_rebound, nullptr},
     };
     for (auto&& [key, node] : *t) {
@@ -294,6 +294,9 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
       if (!c->is_boolean()) fail(at_line(source, *c) + ": physics.continuous_collision must be true or false");
       p.continuous_collision = c->as_boolean()->get();
     }
+    if (p.wall_depth_rebound > 0.0f && p.wall_margin + p.wall_inset > kBox2dPolygonSkin)
+      fail(at_line(source, *n) + ": physics.wall_margin + wall_inset must be at most " + fmt_num(kBox2dPolygonSkin) +
+           " (Box2D's polygon skin, inside which contacts exist)");
     if (p.reset_position_noise + p.radius > 0.5f)
       fail(at_line(source, *n) + ": physics.reset_position_noise + radius must be at most 0.5 (the start must stay in its cell)");
   }

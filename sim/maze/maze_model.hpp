@@ -34,6 +34,10 @@ inline constexpr int kMaxGridSide = 256;
 inline constexpr int kMaxTasks = 100;
 inline constexpr size_t kMaxLabelChars = 200;
 
+// Box2D's polygon skin (b2_polygonRadius): contacts exist only within it, so a soft wall's
+// margin plus its inset must fit inside it.
+inline constexpr float kBox2dPolygonSkin = 0.01f;
+
 // The two frames (see the header comment).
 inline constexpr float kD4rlFrameOffset = 0.2f;
 inline constexpr float kCentredFrameOffset = 0.0f;

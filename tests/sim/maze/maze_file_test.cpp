@@ -158,6 +158,8 @@ TEST(MazeFile, PhysicsValuesAreCheckedAsFloatWithTheirRange) {
       {"wall_restitution = 1.5", "physics.wall_restitution = 1.5 is out of range (expected a number in [0, 1])"},
       {"wall_inset = 0.01", "physics.wall_inset = 0.01 is out of range (expected a number in [0, 0.009]"},
       {"wall_depth_rebound = -1", "physics.wall_depth_rebound = -1 is out of range"},
+      {"wall_depth_rebound = 25.0\nwall_margin = 0.008\nwall_inset = 0.005",
+       "bad.toml:7: physics.wall_margin + wall_inset must be at most 0.01 (Box2D's polygon skin"},
       {"mass = \"heavy\"", "physics.mass must be a number (expected a number in [0.001, 1e+06] (kg))"},
   };
   for (const auto& c : cases) EXPECT_HAS(error_of(with_physics(c.line)), c.expect);
@@ -206,7 +208,7 @@ TEST(MazeFile, ExtremeAcceptedPhysicsSteps) {
       "mass = 0.001\ngear = 1e6\ndt = 0.1\nmax_velocity = 100.0\njoint_damping = 0.0",
       "mass = 1e6\ngear = 0.0\ndt = 0.0001\nmax_velocity = 0.001\njoint_damping = 1e6",
       "mass = 0.001\njoint_damping = 1e6\nradius = 0.01\nvelocity_iterations = 100\nposition_iterations = 100",
-      "radius = 0.49\nreset_position_noise = 0.0\nreset_velocity_noise = 100.0\nwall_restitution = 1.0\nwall_inset = 0.009\nwall_margin = 0.05\nwall_depth_rebound = 1000.0",
+      "radius = 0.49\nreset_position_noise = 0.0\nreset_velocity_noise = 100.0\nwall_restitution = 1.0\nwall_inset = 0.009\nwall_margin = 0.001\nwall_depth_rebound = 1000.0",
       "reset_position_noise = 0.0\nreset_velocity_noise = 0.0\nrestitution_threshold = 0.0\nwall_margin = 0.0\nwall_depth_rebound = 1.0",
   };
   for (const char* e : extremes) {
