@@ -18,6 +18,8 @@ namespace {
 constexpr uint16_t kWallCategory = 0x0001;
 constexpr uint16_t kDiscCategory = 0x0002;
 
+static_assert(kBox2dPolygonSkin == b2_polygonRadius, "the loader checks soft walls against Box2D's skin");
+
 inline float clip(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
 // Actions: NaN becomes 0 so that a bad action can never put NaN into a Box2D broad-phase tree.
 inline float clip_action(float a) { return a != a ? 0.0f : clip(a, -1.0f, 1.0f); }
@@ -55,10 +57,51 @@ void observe(float* obs, float* reward, uint8_t* terminated, uint8_t* success, b
   }
 }
 
+// D4RL's walls are MuJoCo soft contacts: a contact acts below a margin, and the disc rebounds
+// at a speed that grows with how deep its arrival step took it past the margin (the contact's
+// spring). Box2D's contact is rigid, so the fitted law (MazePhysics, the built-in file) is
+// set per contact and step as its restitution, and the contact is off above the margin.
+class SoftWallContact final : public b2ContactListener {
+ public:
+  explicit SoftWallContact(const MazePhysics& p) : p_(p) {}
+
+  void PreSolve(b2Contact* contact, const b2Manifold* /*old*/) override {
+    b2WorldManifold wm;
+    contact->GetWorldManifold(&wm);
+    // The normal points from A to B; the disc is the only dynamic body, the wall the static one.
+    const bool disc_is_a = contact->GetFixtureA()->GetBody()->GetType() == b2_dynamicBody;
+    const b2Fixture* wall = disc_is_a ? contact->GetFixtureB() : contact->GetFixtureA();
+    const b2Body* disc = disc_is_a ? contact->GetFixtureA()->GetBody() : contact->GetFixtureB()->GetBody();
+    // Box2D's separation is measured to the skin around the inset box; the gap to the wall face.
+    const float gap = wm.separations[0] + wall->GetShape()->m_radius - p_.wall_inset;
+    if (gap > p_.wall_margin) {
+      contact->SetEnabled(false);  // Box2D re-enables every contact at each step
+      return;
+    }
+    const float toward_b = b2Dot(disc->GetLinearVelocity(), wm.normal);
+    const float approach = disc_is_a ? toward_b : -toward_b;
+    // A contact keeps its restitution from step to step: set it on every step. Resting or
+    // leaving (a push against the wall, a slide), no bounce: the disc rests in the margin.
+    if (approach <= 0.0f) {
+      contact->SetRestitution(0.0f);
+      return;
+    }
+    const float rebound = p_.wall_restitution * approach + p_.wall_depth_rebound * (p_.wall_margin - gap);
+    contact->SetRestitution(std::min(rebound / approach, 1.0f));
+  }
+
+ private:
+  MazePhysics p_;
+};
+
 }  // namespace
 
-std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std::vector<b2Body*>& bodies) {
-  auto world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));  // top-down: no gravity
+MazeWorld make_maze_world(const MazeModel& model, int count, std::vector<b2Body*>& bodies) {
+  MazeWorld out;
+  if (model.physics.wall_depth_rebound > 0.0f) out.walls = std::make_unique<SoftWallContact>(model.physics);
+  out.world = std::make_unique<b2World>(b2Vec2(0.0f, 0.0f));  // top-down: no gravity
+  b2World* world = out.world.get();
+  if (out.walls) world->SetContactListener(out.walls.get());
   // Sleeping would only save work for discs at rest, and every disc gets a force each step.
   world->SetAllowSleeping(false);
   // The fastest disc moves 0.075 per step, less than its radius and far less than a wall's
@@ -70,12 +113,16 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
   wall_def.type = b2_staticBody;
   b2Body* walls = world->CreateBody(&wall_def);
   for (const MazeWallBox& w : model.boxes) {
+    // Box2D keeps a disc up to one polygon skin (0.01) proud of a box: the inset moves the
+    // skin's outer face nearer the wall, to where D4RL's disc rests.
+    const float inset = model.physics.wall_inset;
     b2PolygonShape box;
-    box.SetAsBox(w.hx, w.hy, b2Vec2(w.cx, w.cy), 0.0f);
+    box.SetAsBox(w.hx - inset, w.hy - inset, b2Vec2(w.cx, w.cy), 0.0f);
     b2FixtureDef fd;
     fd.shape = &box;
     fd.friction = 0.0f;  // D4RL's contacts are frictionless (condim 1)
-    fd.restitution = 0.0f;
+    fd.restitution = model.physics.wall_restitution;  // ... but they bounce (soft contact)
+    fd.restitutionThreshold = model.physics.restitution_threshold;
     fd.filter.categoryBits = kWallCategory;
     fd.filter.maskBits = kDiscCategory;
     walls->CreateFixture(&fd);
@@ -93,7 +140,8 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
   fd.shape = &disc;
   fd.density = 0.0f;  // the mass is set directly below
   fd.friction = 0.0f;
-  fd.restitution = 0.0f;
+  fd.restitution = 0.0f;  // Box2D mixes restitutions by max: the walls' value applies
+  fd.restitutionThreshold = model.physics.restitution_threshold;  // ... and thresholds by min
   fd.filter.categoryBits = kDiscCategory;
   fd.filter.maskBits = kWallCategory;
   b2BodyDef bd;
@@ -114,7 +162,7 @@ std::unique_ptr<b2World> make_maze_world(const MazeModel& model, int count, std:
     b->SetMassData(&md);
     bodies.push_back(b);
   }
-  return world;
+  return out;
 }
 
 std::vector<std::pair<int, int>> maze_shard_ranges(int n_env, int shard_size) {
@@ -166,7 +214,7 @@ void MazeEnv::step_shard(const MazeShard& s, const float* actions) {
   const MazePhysics& p = model_->physics;
   const int i0 = s.first;
   apply_controls(body_.data() + i0, actions + static_cast<size_t>(kMazeActDim) * i0, s.count, p);
-  s.world->Step(p.dt, p.velocity_iterations, p.position_iterations);
+  s.world.world->Step(p.dt, p.velocity_iterations, p.position_iterations);
   observe(obs_.data() + static_cast<size_t>(kMazeObsDim) * i0, reward_.data() + i0, terminated_.data() + i0,
           success_.data() + i0, body_.data() + i0, goal_x_.data() + i0, goal_y_.data() + i0, s.count, p.goal_radius);
 }
@@ -318,16 +366,26 @@ EnvFamily maze_family() {
   f.make = [](int n_env, uint64_t seed, const EnvOptions& options) -> std::unique_ptr<BatchEnv> {
     std::shared_ptr<const MazeModel> model;
     int shard_size = kMazeDefaultShardSize;
+    std::string frame;  // empty: the file's frame_offset
     for (const auto& [key, value] : options) {
       if (key == "maze") {
         model = std::make_shared<const MazeModel>(load_maze_model(value));
+      } else if (key == "frame") {
+        if (value != "d4rl" && value != "centred")
+          throw std::invalid_argument("env.frame = '" + value +
+                                      "': expected d4rl (walls at (r + 1, c + 1) in D4RL's frame, the default) or "
+                                      "centred (the agent centred on its cells, the frame of runs before issue 16)");
+        frame = value;
       } else if (key == "shard_size") {
         shard_size = parse_int_option(key, value, 0, 1 << 20);
       } else {
-        throw std::invalid_argument("unknown env option 'env." + key + "' for env 'maze' (expected env.maze=PATH or env.shard_size=N)");
+        throw std::invalid_argument("unknown env option 'env." + key + "' for env 'maze' (expected env.maze=PATH, env.frame=d4rl|centred or env.shard_size=N)");
       }
     }
     if (!model) model = builtin_maze_model();
+    if (!frame.empty())
+      model = std::make_shared<const MazeModel>(
+          maze_model_in_frame(*model, frame == "d4rl" ? kD4rlFrameOffset : kCentredFrameOffset));
     if (n_env < 1) throw std::invalid_argument("maze: n_env must be at least 1, got " + std::to_string(n_env));
     auto tasks = round_robin_tasks(n_env, model->n_task());
     return std::make_unique<MazeEnv>(std::move(model), std::move(tasks), seed, shard_size);
