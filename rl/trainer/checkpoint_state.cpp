@@ -40,6 +40,7 @@ CheckpointState read_checkpoint(const std::string& bytes, const std::string& pat
   std::istringstream is(checkpoint.payload, std::ios::binary);
   const char* what = path.c_str();
   CheckpointState s;
+  s.version = checkpoint.version;
   s.config_toml = io::get_string(is, what);
   s.backend = checkpoint.version == 1 ? "fp32" : io::get_string(is, what);
   if (check_head) check_head(s);

@@ -15,6 +15,7 @@ namespace qmp::rl {
 
 // Everything but the learner and the buffers, in file order.
 struct CheckpointState {
+  int version = 0;          // of the file's format (rl/io/checkpoint.hpp)
   std::string config_toml;  // the config the run was written with
   std::string backend;      // its GEMM backend ("fp32" in version-1 files, which predate backends)
   int64_t env_steps = 0, iteration = 0, grad_steps = 0, steps_since_update = 0, next_eval = 0, n_evals = 0,

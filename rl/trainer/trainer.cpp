@@ -457,6 +457,12 @@ class Trainer {
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no checkpoint to resume from");
     const CheckpointState s = read_checkpoint(io::read_file(path), path, *sac_, replay_, [&](const CheckpointState& head) {
       check_stored_config(head.config_toml, path);
+      // Before format 3 the built-in maze was another geometry (centred, rigid walls), and
+      // config.toml did not name it: resuming would continue on a different maze.
+      if (head.version < 3 && cfg_.env.name == "maze" && !cfg_.env.options.count("maze"))
+        throw std::runtime_error(path + ": a maze run from before the maze took D4RL's geometry; it would resume on "
+                                 "another maze. Its maze is sim/data/maze/large_maze_centred_rigid.toml: rerun it "
+                                 "with --set env.maze=PATH_TO_THAT_FILE, or resume it with the qmp it was trained with");
       // train() chose the active backend from config.toml; the checkpoint must agree with it.
       if (head.backend != kernels::active_gemm_backend().name && !hooks_.allow_backend_change)
         throw std::runtime_error(path + ": written by GEMM backend '" + head.backend +

@@ -163,7 +163,7 @@ MazeModel parse_maze_model(std::string_view text, const std::string& source) {
     root = toml::parse(text, source);
   } catch (const toml::parse_error& e) {
     fail(source + ":" + std::to_string(e.source().begin.line) + ":" + std::to_string(e.source().begin.column) +
-         ": TOML syntax error: " + std::string(e.description()));
+         ": TOML syntax error: " + io::one_line(e.description()));
   }
   MazeModel m;
   m.source = source;

@@ -32,9 +32,6 @@ endfunction()
 
 qmp_fuzz_target(mjcf qmp_sim)
 qmp_fuzz_target(maze qmp_sim)
-# Known crashes in sim/maze (issue 15, being fixed there): tests/fuzz/regressions/maze/. Delete
-# this line once `qmp_fuzz_maze tests/fuzz/regressions/maze/*` runs clean.
-set_tests_properties(fuzz_maze PROPERTIES DISABLED TRUE)
 qmp_fuzz_target(config qmp_rl)
 # A checkpoint is binary and a few tens of KiB: a longer input limit than the text formats'.
 qmp_fuzz_target(checkpoint qmp_rl ARGS --max-len 262144)
