@@ -132,6 +132,31 @@ TEST_F(HostileInput, DamagedCheckpointsAreRefused) {
   EXPECT_EQ(run("train --resume --quiet --out " + d + " --env-steps 1600").code, 0);
 }
 
+// A checkpoint from before the D4RL maze (format 2: "QMPCKPT2" and the same payload, no
+// envelope) of a maze run that names no maze file was trained on another geometry.
+TEST_F(HostileInput, AMazeCheckpointFromBeforeTheD4rlMazeIsRefused) {
+  const std::string maze = " --env maze --method separated --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8"
+                           " --set train.min_buffer=32 --set eval.interval=200 --set eval.episodes=1 --quiet";
+  auto as_legacy = [](const std::string& dir) {
+    const std::string v3 = slurp(dir + "/checkpoint.bin");
+    spit(dir + "/checkpoint.bin", "QMPCKPT2" + v3.substr(24));  // the 24-byte envelope off
+  };
+  const std::string d = path("maze");
+  ASSERT_EQ(run("train --out " + d + maze).code, 0);
+  as_legacy(d);
+  expect_one_line_error("train --resume --quiet --out " + d + " --env-steps 600",
+                        "a maze run from before the maze took D4RL's geometry");
+  // With its maze file named, the same legacy checkpoint resumes.
+  const std::string named = path("maze-named");
+  ASSERT_EQ(run("train --out " + named + maze + " --set env.maze=" + std::string(QMP_SOURCE_DIR) +
+                "/sim/data/maze/large_maze_centred_rigid.toml")
+                .code,
+            0);
+  as_legacy(named);
+  const Out o = run("train --resume --quiet --out " + named + " --env-steps 600");
+  EXPECT_EQ(o.code, 0) << o.text;
+}
+
 TEST_F(HostileInput, AnEditedOrCutConfigIsRefusedNamingTheField) {
   const std::string d = trained("run");
   const std::string cfg = d + "/config.toml", good = slurp(cfg);
