@@ -113,10 +113,11 @@ TEST_F(SweepCli, SurvivesKillNineAndFinishesAsStandaloneRuns) {
         << cell;
   }
   // A larger budget extends the finished cells.
-  write_spec(spec_text(9000));
+  write_spec(spec_text(9600));  // a multiple of the 16 instances' step: the budget lands exactly
   const Out longer = run("sweep " + path("spec.toml") + " --out " + path("out") + " --quiet");
   ASSERT_EQ(longer.code, 0) << longer.text;
-  for (const auto& c : status()["cells"]) EXPECT_EQ(c["env_steps"], 9000) << c.dump();
+  const nlohmann::json extended = status();  // named: a range-for over a temporary's member dangles
+  for (const auto& c : extended["cells"]) EXPECT_EQ(c["env_steps"], 9600) << c.dump();
 }
 
 int count_of(const std::string& text, const std::string& what) {
@@ -176,7 +177,8 @@ TEST_F(SweepCli, ACellOfADeadRankIsTakenOver) {
   int exit_status = 0;
   ::waitpid(rank0, &exit_status, 0);
   EXPECT_TRUE(WIFEXITED(exit_status) && WEXITSTATUS(exit_status) == 0) << exit_status;
-  for (const auto& c : status()["cells"]) EXPECT_EQ(c["status"], "done") << c.dump();
+  const nlohmann::json st = status();  // named: a range-for over a temporary's member dangles
+  for (const auto& c : st["cells"]) EXPECT_EQ(c["status"], "done") << c.dump();
   EXPECT_EQ(count_of(slurp(its_cell + "/train.log"), ": resuming,"), 1) << slurp(its_cell + "/train.log");
 }
 
