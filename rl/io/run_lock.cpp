@@ -24,16 +24,32 @@ std::string read_all(int fd) {
 }
 
 std::string holder_description() {
+  return "qmp train, pid " + std::to_string(::getpid()) + " on " + host_name() + ", since " + utc_now();
+}
+
+}  // namespace
+
+std::string host_name() {
   char host[256] = "?";
   ::gethostname(host, sizeof host - 1);
+  return host;
+}
+
+std::string utc_now() {
   char when[32] = "?";
   const std::time_t now = std::time(nullptr);
   std::tm tm{};
   if (::gmtime_r(&now, &tm)) std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return "qmp train, pid " + std::to_string(::getpid()) + " on " + host + ", since " + when;
+  return when;
 }
 
-}  // namespace
+bool run_lock_held(const std::string& dir) {
+  const int fd = ::open((dir + "/train.lock").c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool held = ::flock(fd, LOCK_SH | LOCK_NB) != 0;
+  ::close(fd);
+  return held;
+}
 
 RunLock::RunLock(const std::string& dir) : path_(dir + "/train.lock") {
   fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);

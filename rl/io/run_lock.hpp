@@ -31,6 +31,13 @@ class RunLock {
   std::string path_, taken_over_from_;
 };
 
+// Whether a live process holds `dir`'s lock now (a probe: it takes nothing).
+bool run_lock_held(const std::string& dir);
+
+// This host's name and the time now as ISO 8601 UTC, for the records of who ran what, when.
+std::string host_name();
+std::string utc_now();
+
 // Removes the temporaries (NAME.tmp.PID) that write_atomic leaves when its process is killed
 // mid-write. Call only while holding the directory's RunLock. Returns how many were removed.
 int remove_stale_temporaries(const std::string& dir);

@@ -1,8 +1,5 @@
 #include "rl/sweep/sweep.hpp"
 
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
 #include <xxhash.h>
 
 #include <fmt/format.h>
@@ -13,6 +10,7 @@
 #include <stdexcept>
 
 #include "rl/io/run_dir.hpp"
+#include "rl/io/run_lock.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "sim/io/text_file.hpp"
 
@@ -209,15 +207,9 @@ const char* state_name(CellState s) {
 CellStatus cell_status(const std::string& dir, int64_t budget) {
   CellStatus st;
   if (!fs::exists(dir + "/config.toml")) return st;
-  // Running: someone holds train.lock (an flock, dropped when its holder dies).
-  const int fd = ::open((dir + "/train.lock").c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd >= 0) {
-    const bool held = ::flock(fd, LOCK_SH | LOCK_NB) != 0;
-    ::close(fd);
-    if (held) {
-      st.state = CellState::kRunning;
-      return st;
-    }
+  if (io::run_lock_held(dir)) {
+    st.state = CellState::kRunning;
+    return st;
   }
   st.finished = fs::exists(dir + "/summary.json");
   if (st.finished) {

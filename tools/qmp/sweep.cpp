@@ -3,14 +3,12 @@
 // (rl/sweep/sweep.hpp), so the same command after a crash or `kill -9` skips the finished cells
 // and resumes the others from their checkpoints; the children die with the sweep.
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <fmt/format.h>
 
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <ctime>
 #include <deque>
 #include <filesystem>
 #include <fstream>
@@ -77,20 +75,6 @@ std::pair<int, int> launcher_rank() {
     if (r && n && std::atoi(n) > 0 && std::atoi(r) >= 0 && std::atoi(r) < std::atoi(n)) return {std::atoi(r), std::atoi(n)};
   }
   return {0, 1};
-}
-
-std::string host_name() {
-  char host[256] = "?";
-  ::gethostname(host, sizeof host - 1);
-  return host;
-}
-
-std::string now_utc() {
-  char when[32] = "?";
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  if (::gmtime_r(&now, &tm)) std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return when;
 }
 
 // The last "error:" line a cell's trainer wrote to its train.log.
@@ -309,8 +293,8 @@ class Sweep {
     nlohmann::json j;
     j["spec"] = o_.spec;
     j["commit"] = QMP_BUILD_COMMIT;
-    j["host"] = host_name();
-    j["updated"] = now_utc();
+    j["host"] = rl::io::host_name();
+    j["updated"] = rl::io::utc_now();
     j["env_steps"] = spec_.env_steps;
     j["shard"] = o_.shard.empty() ? "0/1" : o_.shard;
     j["rank"] = fmt::format("{}/{}", rank_, ranks_);
