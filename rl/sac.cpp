@@ -455,7 +455,7 @@ void Sac::sample_unit(int ui, std::span<const ReplayBuffer> replay) {
   u.times.sample += clock.lap();
 }
 
-std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, ActorLossTerm<float>* extra) {
+void Sac::check_replay(std::span<const ReplayBuffer> replay) const {
   if (static_cast<int>(replay.size()) != cfg_.n_task)
     throw std::invalid_argument("Sac::update: got " + std::to_string(replay.size()) + " replay buffers, expected n_task = " +
                                 std::to_string(cfg_.n_task));
@@ -468,39 +468,64 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
                                   "), expected (obs_dim, act_dim) = (" + std::to_string(cfg_.obs_dim) + ", " +
                                   std::to_string(cfg_.act_dim) + ")");
   }
-  const int n = n_units(), H = cfg_.n_heads();
-  const int threads = cfg_.threads > 0 ? cfg_.threads : omp_get_max_threads();
-  if (extra) {
-    std::vector<SacUnit<float>*> all;
-    for (auto& u : units_) all.push_back(u.get());
-    extra->before_update(all);
+}
+
+std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, ActorLossTerm<float>* extra) {
+  Sac* self = this;
+  update_together(std::span(&self, 1), std::span(&replay, 1), std::span(&extra, 1));
+  return task_metrics_;
+}
+
+void Sac::update_together(std::span<Sac* const> sacs, std::span<const std::span<const ReplayBuffer>> replay,
+                          std::span<ActorLossTerm<float>* const> extra) {
+  if (sacs.empty()) return;
+  if (replay.size() != sacs.size() || extra.size() != sacs.size())
+    throw std::invalid_argument("Sac::update_together: expected one replay set and one loss term per learner");
+  Sac& lead = *sacs[0];
+  for (size_t k = 0; k < sacs.size(); ++k) {
+    if (sacs[k]->n_units() != lead.n_units() || sacs[k]->cfg_.unit_batch() != lead.cfg_.unit_batch())
+      throw std::invalid_argument("Sac::update_together: learners of different shapes");
+    sacs[k]->check_replay(replay[k]);
   }
+  const int H = lead.cfg_.n_heads(), per = lead.n_units(), n = per * static_cast<int>(sacs.size());
+  const int threads = lead.cfg_.threads > 0 ? lead.cfg_.threads : omp_get_max_threads();
+  for (size_t k = 0; k < sacs.size(); ++k)
+    if (extra[k]) {
+      std::vector<SacUnit<float>*> all;
+      for (auto& u : sacs[k]->units_) all.push_back(u.get());
+      extra[k]->before_update(all);
+    }
+  // Unit i of the batch is unit i % per of learner i / per.
   // Stage 1: every unit's batch and noise (all batches exist before any unit changes, so a
   // loss term may read other units' batches). Stage 2: the updates.
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int u = 0; u < n; ++u) sample_unit(u, replay);
+  for (int i = 0; i < n; ++i) sacs[i / per]->sample_unit(i % per, replay[i / per]);
   // Whole rounds of units run one per thread; the units left over (all of them when there are
   // fewer units than threads, e.g. one shared network) run one at a time with their products
-  // split across the threads. Either way a unit's arithmetic is the same, so results do not
-  // depend on the thread count.
-  const int n_parallel = threads > 1 && cfg_.split_leftover_units ? n - n % threads : n;
-  while (static_cast<int>(thread_ws_.size()) < std::min(threads, n)) thread_ws_.emplace_back(*units_[0]);
-  auto update_unit = [&](int u, SacWorkspace<float>& ws) {
-    sac_update(*units_[u], ws, cfg_, std::span(head_metrics_).subspan(static_cast<size_t>(u) * H, H), extra);
+  // split across the threads. Either way a unit's arithmetic is the same, so results depend
+  // neither on the thread count nor on which learners share the batch. The workspaces are the
+  // first learner's: an update writes its workspace before reading it.
+  const int n_parallel = threads > 1 && lead.cfg_.split_leftover_units ? n - n % threads : n;
+  while (static_cast<int>(lead.thread_ws_.size()) < std::min(threads, n)) lead.thread_ws_.emplace_back(*lead.units_[0]);
+  auto update_unit = [&](int i, SacWorkspace<float>& ws) {
+    Sac& s = *sacs[i / per];
+    const int u = i % per;
+    sac_update(*s.units_[u], ws, s.cfg_, std::span(s.head_metrics_).subspan(static_cast<size_t>(u) * H, H),
+               extra[i / per]);
   };
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int u = 0; u < n_parallel; ++u) {
-    SacWorkspace<float>& ws = thread_ws_[omp_get_thread_num()];
+  for (int i = 0; i < n_parallel; ++i) {
+    SacWorkspace<float>& ws = lead.thread_ws_[omp_get_thread_num()];
     ws.set_gemm_threads(1);
-    update_unit(u, ws);
+    update_unit(i, ws);
   }
-  for (int u = n_parallel; u < n; ++u) {
-    thread_ws_[0].set_gemm_threads(threads);
-    update_unit(u, thread_ws_[0]);
+  for (int i = n_parallel; i < n; ++i) {
+    lead.thread_ws_[0].set_gemm_threads(threads);
+    update_unit(i, lead.thread_ws_[0]);
   }
-  for (int t = 0; t < cfg_.n_task; ++t)
-    task_metrics_[t] = head_metrics_[static_cast<size_t>(unit_of_task(t)) * H + head_of_task(t)];
-  return task_metrics_;
+  for (Sac* s : sacs)
+    for (int t = 0; t < s->cfg_.n_task; ++t)
+      s->task_metrics_[t] = s->head_metrics_[static_cast<size_t>(s->unit_of_task(t)) * H + s->head_of_task(t)];
 }
 
 uint64_t Sac::hash() const {

@@ -212,6 +212,13 @@ class Sac {
   // One gradient step for every unit: sample (parallel over units), then update (parallel over
   // units). replay: (n_task) buffers, each non-empty. Returns metrics per task (n_task).
   std::span<const SacMetrics> update(std::span<const ReplayBuffer> replay, ActorLossTerm<float>* extra = nullptr);
+  // One gradient step of several learners of one shape (the seeds of one config, trained in one
+  // process): all their units form one parallel batch, on the first learner's thread count.
+  // Each learner ends exactly as its own update() would leave it. replay[k] and extra[k] (may
+  // be null) belong to sacs[k]; last_metrics() then holds each one's metrics.
+  static void update_together(std::span<Sac* const> sacs, std::span<const std::span<const ReplayBuffer>> replay,
+                              std::span<ActorLossTerm<float>* const> extra);
+  std::span<const SacMetrics> last_metrics() const { return task_metrics_; }
 
   // ---- inference: task t's networks on n columns (n <= inf.max_cols) ----------------------
   // Actor head (2A x n), ld 2A: rows [0, A) mean, [A, 2A) raw log-std.
@@ -235,6 +242,7 @@ class Sac {
 
  private:
   void sample_unit(int u, std::span<const ReplayBuffer> replay);
+  void check_replay(std::span<const ReplayBuffer> replay) const;
   std::span<const ptrdiff_t> inference_seg(int task, int n, SacInference& inf) const;
 
   SacConfig cfg_;

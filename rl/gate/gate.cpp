@@ -98,7 +98,7 @@ BehaviourGate::BehaviourGate(const Sac& sac, std::span<const int> task_of_instan
   own_obs_.resize(size_t(m) * O_);
   own_eps_.resize(size_t(m) * A_);
   own_act_.resize(size_t(m) * A_);
-  const int threads = std::max(1, omp_get_max_threads());
+  const int threads = std::max(1, cfg_.threads > 0 ? cfg_.threads : omp_get_max_threads());
   int hmax = 1;
   for (int w : sac.config().hidden) hmax = std::max(hmax, w);
   for (int t = 0; t < threads; ++t) {

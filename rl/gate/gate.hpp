@@ -37,6 +37,7 @@ struct GateConfig {
   bool score_min = true;    // min(Q1, Q2) instead of Q1
   int hold = 1;             // steps a choice is kept (reset at episode end)
   std::vector<double> domain;  // (T x T) row-major weights for kDomain; empty: uniform
+  int threads = 0;             // OpenMP threads for scoring and proposals; 0: the OpenMP default
 };
 
 struct GateTimes {
@@ -64,6 +65,7 @@ class BehaviourGate {
   std::span<const float> scores() const { return scores_; }
   const GateTimes& times() const { return times_; }
   kernels::RngStream& rng() { return rng_; }
+  const kernels::RngStream& rng() const { return rng_; }
   const GateConfig& config() const { return cfg_; }
 
   // The Q-switch scoring alone: for every instance k of task i and every j < T,

@@ -95,4 +95,11 @@ std::string get_string(std::istream& is, const char* what) {
   return s;
 }
 
+RunState run_state(const std::string& dir) {
+  const bool summary = file_exists(dir + "/summary.json"), checkpoint = file_exists(dir + "/checkpoint.bin");
+  if (summary) return checkpoint ? RunState::kFinished : RunState::kFinishedWithoutCheckpoint;
+  if (checkpoint) return RunState::kCheckpointed;
+  return file_exists(dir + "/progress.csv") ? RunState::kStarted : RunState::kEmpty;
+}
+
 }  // namespace qmp::rl::io

@@ -25,6 +25,16 @@ std::string find_upward(const std::string& relative, bool want_dir);
 // Creates the directory and its parents; throws naming the path on failure.
 void make_dirs(const std::string& path);
 
+// Where a run directory is in its life, from the files it holds (train.lock aside).
+enum class RunState {
+  kEmpty,                      // no progress.csv: nothing trained (a config.toml may be there)
+  kStarted,                    // progress.csv, no checkpoint yet: killed before its first one
+  kCheckpointed,               // checkpoint.bin, no summary.json: resumable
+  kFinished,                   // summary.json and checkpoint.bin: done, and extendable
+  kFinishedWithoutCheckpoint,  // summary.json only (train.checkpoint_every = 0)
+};
+RunState run_state(const std::string& dir);
+
 // Plain binary values for checkpoints.
 template <class V>
 void put(std::ostream& os, const V& v) {

@@ -21,6 +21,13 @@ struct SweepSpec {
   std::vector<std::pair<std::string, std::vector<std::string>>> grid;  // KEY -> values
 };
 
+// Seeds written as text, as `qmp train --seeds` and a spec's `seeds = "..."` take them: "A-B"
+// (inclusive), "A", or a comma list of those ("0-4,7"). Each is a whole number in [0, 2^63)
+// (a TOML integer); at most kMaxSeeds in all, none twice. Throws std::invalid_argument saying
+// what was expected.
+inline constexpr uint64_t kMaxSeeds = 100000;
+std::vector<uint64_t> parse_seed_list(const std::string& text);
+
 // Parses a sweep spec (TOML); `source` names it in errors, which name the key and what was
 // expected. Keys: envs, methods, seeds ([0, 1] or "0-19"), env_steps, preset, [set], [grid].
 SweepSpec parse_sweep_spec(const std::string& toml_text, const std::string& source);

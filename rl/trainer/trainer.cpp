@@ -16,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "kernels/param_block.hpp"
 #include "rl/eval.hpp"
 #include "rl/gate/gate.hpp"
 #include "rl/io/run_dir.hpp"
@@ -72,14 +73,6 @@ uint64_t mix64(uint64_t x) {
 
 std::string num(double v) { return fmt::format("{}", v); }
 
-std::string duration(double s) {
-  if (!std::isfinite(s) || s < 0) return "?";
-  const int64_t t = static_cast<int64_t>(s + 0.5);
-  if (t >= 3600) return fmt::format("{}h{:02}m", t / 3600, (t / 60) % 60);
-  if (t >= 60) return fmt::format("{}m{:02}s", t / 60, t % 60);
-  return fmt::format("{}s", t);
-}
-
 // Seconds per stage over one evaluation interval (timing columns of progress.csv).
 struct StageTimes {
   double sim = 0, policy = 0, qswitch = 0, replay = 0, update = 0, eval = 0;
@@ -91,7 +84,6 @@ class Trainer {
       : cfg_(cfg), dir_(std::move(dir)), hooks_(hooks), method_(find_method(cfg.train.method)),
         family_(sim::find_env_family(cfg.env.name)) {
     cfg_.validate();
-    if (cfg_.train.threads > 0) omp_set_num_threads(cfg_.train.threads);
     threads_ = cfg_.train.threads > 0 ? cfg_.train.threads : omp_get_max_threads();
     // Probe the env once for its spec (and to check env.<option> keys early).
     auto probe = family_.make(1, 0, cfg_.env.options);
@@ -125,6 +117,7 @@ class Trainer {
     gc.score_mean = cfg_.qswitch.score == "mean";
     gc.score_min = cfg_.qswitch.critic == "min";
     gc.hold = cfg_.qswitch.hold;
+    gc.threads = threads_;
     if (method_.gate == GateKind::kDomain && !cfg_.qswitch.domain.empty()) {
       if (static_cast<int>(cfg_.qswitch.domain.size()) != T_)
         throw std::invalid_argument("qswitch.domain: expected " + std::to_string(T_) + " x " + std::to_string(T_) +
@@ -142,74 +135,141 @@ class Trainer {
     done_.resize(n_env_);
     mix_.assign(size_t(T_) * T_, 0);
     metric_sum_.assign(size_t(T_) * metric_names().size(), 0.0);
-    tty_ = !hooks_.force_plain && ::isatty(STDOUT_FILENO);
   }
 
   // The config.toml to write: on resume once the checkpoint has loaded, else at the start.
   void record_config(std::string toml) { config_record_ = std::move(toml); }
 
-  TrainResult run(bool resume) {
+  // ---- the loop, in pieces a driver steps in lockstep with other runs (run_lockstep) -------
+
+  // Before the first step. False when there is nothing to train: a finished run resumed
+  // without a larger budget (its summary.json, the last evaluation's results, stays as it is).
+  bool begin(bool resume) {
     io::make_dirs(dir_);
     if (resume) {
       load_checkpoint();
       const std::string config_path = dir_ + "/config.toml";
       if (!config_record_.empty() && io::read_file(config_path) != config_record_)
         io::write_atomic(config_path, config_record_);
-      // A finished run resumed without a larger budget: nothing to do, and its summary.json
-      // (the last evaluation's results, which this session has not seen) stays as it is.
       if (env_steps_ >= cfg_.train.env_steps && io::file_exists(dir_ + "/summary.json")) {
-        TrainResult done;
-        done.finished = true;
-        done.env_steps = env_steps_;
-        done.wall_s = wall_s();
-        done.evaluations = n_evals_;
-        if (!hooks_.quiet) std::printf("%s: already at its budget of %lld env steps\n", dir_.c_str(), (long long)env_steps_);
-        return done;
+        result_.finished = true;
+        result_.env_steps = env_steps_;
+        result_.wall_s = wall_s();
+        result_.evaluations = n_evals_;
+        report(TrainProgress::Kind::kFinished,
+               fmt::format("already at its budget of {} env steps", env_steps_));
+        return false;
       }
     } else {
       io::write_atomic(dir_ + "/config.toml", config_record_.empty() ? cfg_.to_toml() : config_record_);
       csv_ = header() + "\n";
       io::write_atomic(dir_ + "/progress.csv", csv_);
     }
-    const int64_t total = cfg_.train.env_steps;
-    if (!hooks_.quiet)
-      std::printf("%s %s seed %llu: %s, %d instances, %d thread%s, GEMM backend %s (%s)\n", cfg_.env.name.c_str(),
-                  cfg_.train.method.c_str(), static_cast<unsigned long long>(cfg_.train.seed),
-                  resume ? "resuming" : "starting", n_env_, threads_, threads_ == 1 ? "" : "s",
-                  kernels::active_gemm_backend().name, kernels::precision_name(kernels::active_gemm_backend().precision));
+    report(TrainProgress::Kind::kStart,
+           fmt::format("{} {} seed {}: {}, {} instances, {} thread{}, GEMM backend {} ({})", cfg_.env.name,
+                       cfg_.train.method, cfg_.train.seed, resume ? "resuming" : "starting", n_env_, threads_,
+                       threads_ == 1 ? "" : "s", kernels::active_gemm_backend().name,
+                       kernels::precision_name(kernels::active_gemm_backend().precision)));
     session_clock_ = std::chrono::steady_clock::now();
     session_steps0_ = env_steps_;
-    TrainResult res;
-    while (env_steps_ < total) {
-      if (!env_) start_segment();
-      collect_step();
-      if (steps_since_update_ >= cfg_.train.steps_per_update) {
-        steps_since_update_ = 0;
-        ++iteration_;
-        update_stage();
-      }
-      if (env_steps_ >= next_eval_ || env_steps_ >= total) {
-        evaluate_stage(res);
-        if (env_steps_ < total && cfg_.train.checkpoint_every > 0 && n_evals_ % cfg_.train.checkpoint_every == 0) {
-          save_checkpoint();
-          env_.reset();  // the next segment starts from a fresh env (see trainer.hpp)
-          if (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)) {
-            res.finished = false;
-            res.env_steps = env_steps_;
-            res.wall_s = wall_s();
-            return res;
-          }
+    active_ = env_steps_ < cfg_.train.env_steps;
+    if (!active_) finish();
+    return true;
+  }
+
+  bool active() const { return active_; }
+
+  // One batched env step (policy, Q-switch, simulation, replay). True when this run's gradient
+  // steps are due now (its buffers hold min_buffer): the driver then runs them, with other
+  // runs' (update_stage).
+  bool collect() {
+    if (!env_) start_segment();
+    collect_step();
+    if (steps_since_update_ < cfg_.train.steps_per_update) return false;
+    steps_since_update_ = 0;
+    ++iteration_;
+    for (const ReplayBuffer& rb : replay_)
+      if (rb.size() < static_cast<size_t>(cfg_.train.min_buffer)) return false;
+    return true;
+  }
+
+  // After the step and any update: evaluation, checkpoint, the interrupt hook, the end.
+  void after_step() {
+    const int64_t total = cfg_.train.env_steps;
+    if (env_steps_ >= next_eval_ || env_steps_ >= total) {
+      evaluate_stage();
+      if (env_steps_ < total && cfg_.train.checkpoint_every > 0 && n_evals_ % cfg_.train.checkpoint_every == 0) {
+        save_checkpoint();
+        env_.reset();  // the next segment starts from a fresh env (see trainer.hpp)
+        if (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)) {
+          result_.finished = false;
+          result_.env_steps = env_steps_;
+          result_.wall_s = wall_s();
+          active_ = false;
+          return;
         }
-      } else {
-        progress_line(false);
       }
+    } else {
+      progress_step();
     }
-    // A final checkpoint lets `--resume --env-steps M` extend a finished run (its env segment
-    // is cut here, as at any checkpoint).
+    if (env_steps_ >= total) finish();
+  }
+
+  const TrainResult& result() const { return result_; }
+  int threads() const { return threads_; }
+
+  // The gradient steps of every run in `due` (same config but the seed): G joint steps of all
+  // their learners, then each run's bookkeeping and (dnc) distillation.
+  static void update_stage(std::span<Trainer* const> due) {
+    if (due.empty()) return;
+    Trainer& lead = *due[0];
+    const int G = lead.cfg_.train.grad_steps * (lead.method_.variant == NetVariant::kShared ? lead.T_ : 1);
+    std::vector<Sac*> sacs;
+    std::vector<std::span<const ReplayBuffer>> replay;
+    std::vector<ActorLossTerm<float>*> extra;
+    std::vector<double> sample0;
+    for (Trainer* r : due) {
+      sacs.push_back(r->sac_.get());
+      replay.emplace_back(r->replay_);
+      extra.push_back(r->kl_.get());
+      sample0.push_back(r->sac_->stage_times().sample);
+    }
+    Stopwatch clock;
+    for (int g = 0; g < G; ++g) {
+      Sac::update_together(sacs, replay, extra);
+      for (Trainer* r : due) r->record_metrics(r->sac_->last_metrics());
+    }
+    // Replay sampling runs inside the update, one unit per thread: its summed unit time over
+    // the threads estimates its wall share. A joint update's wall time is shared evenly.
+    const double wall = clock.lap() / double(due.size());
+    for (size_t k = 0; k < due.size(); ++k) {
+      Trainer& r = *due[k];
+      const int units = r.sac_->n_units() * int(due.size());
+      const double sample = (r.sac_->stage_times().sample - sample0[k]) / std::max(1, std::min(r.threads_, units));
+      r.times_.replay += sample;
+      r.times_.update += wall - sample;
+      r.distill_if_due();
+    }
+  }
+
+ private:
+  void record_metrics(std::span<const SacMetrics> m) {
+    const size_t M = metric_names().size();
+    for (int t = 0; t < T_; ++t) {
+      const auto v = metric_values(m[t]);
+      for (size_t k = 0; k < M; ++k) metric_sum_[t * M + k] += v[k];
+    }
+    ++metric_count_;
+    ++grad_steps_;
+  }
+
+  // A final checkpoint lets `--resume --env-steps M` extend a finished run (its env segment
+  // is cut here, as at any checkpoint).
+  void finish() {
     if (cfg_.train.checkpoint_every > 0) save_checkpoint();
-    write_summary(res);
-    res.finished = true;
-    return res;
+    write_summary();
+    result_.finished = true;
+    active_ = false;
   }
 
  private:
@@ -254,43 +314,21 @@ class Trainer {
     steps_since_update_ += cfg_.env.n_per_task;
   }
 
-  void update_stage() {
-    for (const ReplayBuffer& rb : replay_)
-      if (rb.size() < static_cast<size_t>(cfg_.train.min_buffer)) return;
-    const int G = cfg_.train.grad_steps * (method_.variant == NetVariant::kShared ? T_ : 1);
-    const double sample0 = sac_->stage_times().sample;
+  // DnC: distil into a central policy and reset every task policy to it, every
+  // distill_every of training.
+  void distill_if_due() {
+    if (!method_.dnc_distill) return;
+    const double every = cfg_.dnc.distill_every * double(cfg_.train.env_steps);
+    if (double(env_steps_) < every * double(n_distill_ + 1)) return;
     Stopwatch clock;
-    const size_t M = metric_names().size();
-    for (int g = 0; g < G; ++g) {
-      const auto m = sac_->update(replay_, kl_.get());
-      for (int t = 0; t < T_; ++t) {
-        const auto v = metric_values(m[t]);
-        for (size_t k = 0; k < M; ++k) metric_sum_[t * M + k] += v[k];
-      }
-      ++metric_count_;
-      ++grad_steps_;
-    }
-    // Replay sampling runs inside the update, one unit per thread: its summed unit time over
-    // the threads estimates its wall share.
-    const double sample = (sac_->stage_times().sample - sample0) / std::max(1, std::min(threads_, sac_->n_units()));
-    const double wall = clock.lap();
-    times_.replay += sample;
-    times_.update += wall - sample;
-    // DnC: distil into a central policy and reset every task policy to it, every
-    // distill_every of training.
-    if (method_.dnc_distill) {
-      const double every = cfg_.dnc.distill_every * double(cfg_.train.env_steps);
-      if (double(env_steps_) >= every * double(n_distill_ + 1)) {
-        const auto r = dnc_distill(*sac_, replay_, cfg_.dnc.distill_steps, float(cfg_.sac.lr), cfg_.train.seed,
-                                   uint64_t(n_distill_));
-        ++n_distill_;
-        last_distill_kl_ = r.kl_after;
-        times_.update += clock.lap();
-      }
-    }
+    const auto r = dnc_distill(*sac_, replay_, cfg_.dnc.distill_steps, float(cfg_.sac.lr), cfg_.train.seed,
+                               uint64_t(n_distill_));
+    ++n_distill_;
+    last_distill_kl_ = r.kl_after;
+    times_.update += clock.lap();
   }
 
-  void evaluate_stage(TrainResult& res) {
+  void evaluate_stage() {
     Stopwatch clock;
     const int E = cfg_.eval.episodes;
     auto env = family_.make(T_ * E, mix64(cfg_.train.seed ^ 0x5eed5eedull) + uint64_t(n_evals_), cfg_.env.options);
@@ -303,14 +341,14 @@ class Trainer {
     append_row(ev);
     io::write_atomic(dir_ + "/progress.csv", csv_);
     last_success_ = ev.mean_success;
-    res.final_success_mean = ev.mean_success;
-    res.final_success.clear();
-    for (const TaskEval& e : ev.tasks) res.final_success.push_back(e.success_rate);
-    res.evaluations = n_evals_;
-    res.env_steps = env_steps_;
-    res.wall_s = wall_s();
+    result_.final_success_mean = ev.mean_success;
+    result_.final_success.clear();
+    for (const TaskEval& e : ev.tasks) result_.final_success.push_back(e.success_rate);
+    result_.evaluations = n_evals_;
+    result_.env_steps = env_steps_;
+    result_.wall_s = wall_s();
     last_eval_ = ev;
-    progress_line(true);
+    report(TrainProgress::Kind::kEvaluation);
   }
 
   // ---- progress.csv ----------------------------------------------------------------------
@@ -377,7 +415,7 @@ class Trainer {
     steps_at_last_eval_ = env_steps_;
   }
 
-  void write_summary(TrainResult& res) {
+  void write_summary() {
     nlohmann::json j;
     j["method"] = cfg_.train.method;
     j["env"] = cfg_.env.name;
@@ -394,11 +432,27 @@ class Trainer {
     j["final_success_task"] = per_task;
     j["threads"] = threads_;
     j["blowups"] = blowups_;
+    j["state_hash"] = fmt::format("{:016x}", state_hash());
     io::write_atomic(dir_ + "/summary.json", j.dump(2) + "\n");
-    res.final_success_mean = last_eval_.mean_success;
-    res.env_steps = env_steps_;
-    res.wall_s = wall_s();
-    progress_line(true, true);
+    result_.final_success_mean = last_eval_.mean_success;
+    result_.env_steps = env_steps_;
+    result_.wall_s = wall_s();
+    report(TrainProgress::Kind::kFinished);
+  }
+
+  // The learning state at the end: every network block (params, grads, Adam moments and step
+  // counts), every replay buffer and the gate's stream. Two runs with the same hash learnt the
+  // same thing bit for bit (however they were scheduled: threads, resumes, batched seeds).
+  uint64_t state_hash() const {
+    uint64_t h = sac_->hash();
+    for (const ReplayBuffer& rb : replay_) {
+      std::ostringstream os;
+      rb.save(os);
+      const std::string bytes = os.str();
+      h = kernels::hash_bytes(bytes.data(), bytes.size(), h);
+    }
+    const uint64_t counter = gate_->rng().counter();
+    return kernels::hash_bytes(&counter, sizeof(counter), h);
   }
 
   // A config whose buffers or networks cannot fit in this machine's memory is a named error up
@@ -505,23 +559,30 @@ class Trainer {
   }
   double wall_s() const { return wall_prev_ + session_s(); }
 
-  void progress_line(bool at_eval, bool final = false) {
-    if (hooks_.quiet) return;
+  void report(TrainProgress::Kind kind, std::string text = "") {
+    if (!hooks_.progress) return;
+    TrainProgress p;
+    p.kind = kind;
+    p.dir = dir_;
+    p.text = std::move(text);
+    p.env = cfg_.env.name;
+    p.method = cfg_.train.method;
+    p.seed = cfg_.train.seed;
+    p.env_steps = env_steps_;
+    p.env_steps_total = cfg_.train.env_steps;
+    p.success = last_success_;
     const double s = session_s();
-    if (!at_eval && (!tty_ || s - last_print_ < 0.5)) return;
+    p.env_steps_per_s = s > 0 ? double(env_steps_ - session_steps0_) / s : 0.0;
+    p.eta_s = p.env_steps_per_s > 0 ? double(cfg_.train.env_steps - env_steps_) / p.env_steps_per_s : NAN;
+    hooks_.progress(p);
+  }
+
+  void progress_step() {
+    if (!hooks_.progress) return;
+    const double s = session_s();
+    if (s - last_print_ < 0.5) return;
     last_print_ = s;
-    const double rate = s > 0 ? double(env_steps_ - session_steps0_) / s : 0.0;
-    const double eta = rate > 0 ? double(cfg_.train.env_steps - env_steps_) / rate : NAN;
-    const std::string line = fmt::format("{} {} seed {}: step {}/{}  success {:.3f}  {:.0f} env steps/s  ETA {}",
-                                         cfg_.env.name, cfg_.train.method, cfg_.train.seed, env_steps_,
-                                         cfg_.train.env_steps, last_success_, rate, final ? "done" : duration(eta));
-    if (tty_) {
-      std::printf("\r%-100s", line.c_str());
-      if (final) std::printf("\n");
-    } else if (at_eval) {
-      std::printf("%s\n", line.c_str());
-    }
-    std::fflush(stdout);
+    report(TrainProgress::Kind::kStep);
   }
 
   TrainConfig cfg_;
@@ -553,7 +614,8 @@ class Trainer {
   std::string csv_;
   EvalResult last_eval_;
   double last_success_ = 0;
-  bool tty_ = false;
+  TrainResult result_;
+  bool active_ = false;
   std::chrono::steady_clock::time_point session_clock_;
   int64_t session_steps0_ = 0;
   double last_print_ = -1;
@@ -609,57 +671,157 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
   }
 }
 
-TrainResult train(const TrainConfig& cfg_in, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
+namespace {
+
+// One run directory made ready to train: locked, tidied, its config resolved (on resume, from
+// its config.toml) and its backend chosen.
+struct PreparedRun {
+  std::unique_ptr<io::RunLock> lock;  // held until the run returns or throws
+  TrainConfig cfg;           // what trains
+  TrainConfig recorded_cfg;  // with resume: what config.toml holds once the checkpoint has loaded
+  const kernels::GemmBackend* backend = nullptr;
+  bool resume = false, restart = false;
+};
+
+PreparedRun prepare_run(const TrainConfig& cfg_in, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
+  PreparedRun p;
   io::make_dirs(out_dir);
-  const io::RunLock lock(out_dir);  // held until the run returns or throws
+  p.lock = std::make_unique<io::RunLock>(out_dir);
   auto note = [&](const std::string& text) {
-    if (!hooks.quiet) fmt::print(stderr, "qmp: note: {}: {}\n", out_dir, text);
+    if (!hooks.progress) return;
+    TrainProgress n;
+    n.kind = TrainProgress::Kind::kNote;
+    n.dir = out_dir;
+    n.text = text;
+    hooks.progress(n);
   };
-  if (!lock.taken_over_from().empty())
-    note("took over the lock left by a process that is gone (" + lock.taken_over_from() + ")");
+  if (!p.lock->taken_over_from().empty())
+    note("took over the lock left by a process that is gone (" + p.lock->taken_over_from() + ")");
   if (const int n = io::remove_stale_temporaries(out_dir); n > 0)
     note("removed " + std::to_string(n) + " temporary file(s) left by an interrupted write");
-  if (!resume && io::file_exists(out_dir + "/progress.csv"))
+  const io::RunState state = io::run_state(out_dir);
+  if (!resume && state != io::RunState::kEmpty)
     throw std::invalid_argument("--out " + out_dir + ": already holds a run (use --resume to continue it, or another --out)");
+  if (resume && state == io::RunState::kFinishedWithoutCheckpoint)
+    throw std::runtime_error(out_dir + ": finished without a checkpoint (train.checkpoint_every = 0), so it cannot be "
+                             "continued or extended");
   // Killed before its first checkpoint: there is nothing to continue, so the run starts over
   // from its config.toml, which gives the same run (the same seed gives the same results).
-  bool restart = false;
-  if (resume && !io::file_exists(out_dir + "/checkpoint.bin") && io::file_exists(out_dir + "/config.toml")) {
-    if (io::file_exists(out_dir + "/summary.json"))
-      throw std::runtime_error(out_dir + ": finished without a checkpoint (train.checkpoint_every = 0), so it cannot be "
-                               "continued or extended");
-    restart = true;
+  if (resume && (state == io::RunState::kEmpty || state == io::RunState::kStarted) &&
+      io::file_exists(out_dir + "/config.toml")) {
+    p.restart = true;
     note("no checkpoint yet (stopped before its first one); starting the run again from its config.toml");
   }
-  TrainConfig cfg = cfg_in;
-  TrainConfig recorded_cfg;  // with resume: what config.toml holds once the checkpoint has loaded
+  p.cfg = cfg_in;
+  p.resume = resume;
   if (resume) {
     const std::string path = out_dir + "/config.toml";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no config.toml to resume from");
     TrainConfig saved;
     apply_toml_file(saved, path);
     if (hooks.resume_env_steps > 0) saved.train.env_steps = hooks.resume_env_steps;  // extending (or shortening)
-    recorded_cfg = saved;  // keeps the run's own train.threads: this session's may differ
+    p.recorded_cfg = saved;  // keeps the run's own train.threads: this session's may differ
     saved.train.threads = cfg_in.train.threads;
-    cfg = saved;
+    p.cfg = saved;
   }
   // A config.toml from before backends existed (sac.backend never resolved) was trained in FP32.
-  const std::string recorded = !resume ? "" : cfg.sac.backend == "auto" ? "fp32" : cfg.sac.backend;
-  const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded, hooks.allow_backend_change, out_dir);
-  for (TrainConfig* c : {&cfg, &recorded_cfg}) {
-    c->sac.precision = kernels::precision_name(backend.precision);
-    c->sac.backend = backend.name;
+  const std::string recorded = !resume ? "" : p.cfg.sac.backend == "auto" ? "fp32" : p.cfg.sac.backend;
+  p.backend = &choose_run_backend(p.cfg.sac, recorded, hooks.allow_backend_change, out_dir);
+  for (TrainConfig* c : {&p.cfg, &p.recorded_cfg}) {
+    c->sac.precision = kernels::precision_name(p.backend->precision);
+    c->sac.backend = p.backend->name;
   }
-  if (resume && recorded != backend.name && !hooks.quiet)
-    fmt::print(stderr, "qmp: note: {} continues on GEMM backend {} (trained so far on {})\n", out_dir, backend.name,
-               recorded);
-  const kernels::ScopedGemmBackend use_backend(backend);  // for this run only; the caller's is restored
-  Trainer t(cfg, out_dir, hooks);
-  if (!resume || restart) t.init_next_eval();
-  // On resume, config.toml is brought up to date (a new budget, the backend; a pre-backend
-  // run's fp32 written in) only after the checkpoint has loaded.
-  if (resume) t.record_config(recorded_cfg.to_toml());
-  return t.run(resume && !restart);
+  if (resume && recorded != p.backend->name)
+    note("continues on GEMM backend " + std::string(p.backend->name) + " (trained so far on " + recorded + ")");
+  return p;
+}
+
+// Steps the runs in lockstep until each is done: their collection steps side by side (one run
+// per thread: the env, gate and replay of a run are its own), then the gradient steps of every
+// run that is due as one batch, then each run's evaluation and checkpoint in turn.
+void run_lockstep(std::span<Trainer* const> runs, int threads) {
+  std::vector<Trainer*> active, due;
+  std::vector<uint8_t> is_due;
+  for (;;) {
+    active.clear();
+    for (Trainer* r : runs)
+      if (r->active()) active.push_back(r);
+    if (active.empty()) return;
+    const int n = static_cast<int>(active.size());
+    is_due.assign(n, 0);
+    if (n == 1) {
+      is_due[0] = active[0]->collect();
+    } else {
+      // Nested OpenMP regions (a run's env step and gate) then run on the calling thread; the
+      // results do not depend on that. An exception must not cross the parallel region.
+      std::vector<std::exception_ptr> errors(n);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(std::min(threads, n))
+      for (int k = 0; k < n; ++k) {
+        try {
+          is_due[k] = active[k]->collect();
+        } catch (...) {
+          errors[k] = std::current_exception();
+        }
+      }
+      for (const auto& e : errors)
+        if (e) std::rethrow_exception(e);
+    }
+    due.clear();
+    for (int k = 0; k < n; ++k)
+      if (is_due[k]) due.push_back(active[k]);
+    Trainer::update_stage(due);
+    for (Trainer* r : active) r->after_step();
+  }
+}
+
+}  // namespace
+
+TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
+  const RunRequest one{cfg, out_dir, resume};
+  return train_batch(std::span(&one, 1), hooks).front();
+}
+
+std::vector<TrainResult> train_batch(std::span<const RunRequest> requests, const TrainHooks& hooks) {
+  if (requests.empty()) return {};
+  for (size_t k = 0; k < requests.size(); ++k)
+    for (size_t j = 0; j < k; ++j)
+      if (std::filesystem::weakly_canonical(requests[j].dir) == std::filesystem::weakly_canonical(requests[k].dir))
+        throw std::invalid_argument("batch: run directory " + requests[k].dir + " is given twice");
+  std::vector<PreparedRun> prepared;
+  for (const RunRequest& r : requests) prepared.push_back(prepare_run(r.cfg, r.dir, r.resume, hooks));
+  // One config but the seed: the runs share the thread pool, the backend and the schedule.
+  const std::vector<std::string> may_differ = {"train.seed", "train.threads"};
+  for (size_t k = 1; k < prepared.size(); ++k) {
+    const ConfigDifference d = first_difference(prepared[0].cfg, prepared[k].cfg, may_differ);
+    if (!d.key.empty())
+      throw std::invalid_argument("batch: the runs in " + requests[0].dir + " and " + requests[k].dir +
+                                  " differ in " + d.key + " (" + d.first + " vs " + d.second +
+                                  "); runs batched in one process must differ only in train.seed");
+  }
+  for (size_t k = 1; k < prepared.size(); ++k)
+    if (prepared[k].backend != prepared[0].backend)
+      throw std::invalid_argument("batch: " + requests[k].dir + " trains on GEMM backend " + prepared[k].backend->name +
+                                  " but " + requests[0].dir + " on " + prepared[0].backend->name +
+                                  "; runs batched in one process share one backend");
+  const int threads = requests[0].cfg.train.threads;
+  for (PreparedRun& p : prepared) p.cfg.train.threads = threads;
+  const kernels::ScopedGemmBackend use_backend(*prepared[0].backend);  // for these runs only
+  std::vector<std::unique_ptr<Trainer>> trainers;
+  std::vector<Trainer*> to_run;
+  for (size_t k = 0; k < prepared.size(); ++k) {
+    PreparedRun& p = prepared[k];
+    trainers.push_back(std::make_unique<Trainer>(p.cfg, requests[k].dir, hooks));
+    Trainer& t = *trainers.back();
+    if (!p.resume || p.restart) t.init_next_eval();
+    // On resume, config.toml is brought up to date (a new budget, the backend; a pre-backend
+    // run's fp32 written in) only after the checkpoint has loaded.
+    if (p.resume) t.record_config(p.recorded_cfg.to_toml());
+    if (t.begin(p.resume && !p.restart)) to_run.push_back(&t);
+  }
+  run_lockstep(to_run, trainers.front()->threads());
+  std::vector<TrainResult> results;
+  for (const auto& t : trainers) results.push_back(t->result());
+  return results;
 }
 
 }  // namespace qmp::rl

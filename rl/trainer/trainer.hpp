@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -38,12 +39,31 @@ struct TrainResult {
   bool finished = false;  // false when stopped by the hook
 };
 
+// What a run reports as it goes. The trainer prints nothing itself: the caller's sink decides
+// where reports go (a terminal, a log file, a sweep's status line, nowhere).
+struct TrainProgress {
+  enum class Kind {
+    kStart,       // text: what starts (env, method, seed, instances, threads, backend)
+    kStep,        // between evaluations, at most every half second per run
+    kEvaluation,  // after each evaluation
+    kFinished,    // the run reached its budget (also when it was there already: text says so)
+    kNote,        // text: something the user should know (a lock taken over, a backend change)
+  };
+  Kind kind = Kind::kStep;
+  std::string dir, text, env, method;
+  uint64_t seed = 0;
+  int64_t env_steps = 0, env_steps_total = 0;
+  double success = 0;          // the last evaluation's mean success
+  double env_steps_per_s = 0;  // in this session
+  double eta_s = 0;            // NaN when unknown
+};
+using ProgressSink = std::function<void(const TrainProgress&)>;
+
 struct TrainHooks {
+  ProgressSink progress;  // null: silent
   // Called after each checkpoint with the env steps so far; returning true stops the run there
   // (tests use it to simulate an interrupt).
   std::function<bool(int64_t env_steps)> stop_after_checkpoint;
-  bool quiet = false;       // no progress output
-  bool force_plain = false; // plain log lines even on a terminal
   int64_t resume_env_steps = 0;  // with resume: a new total (0: keep the run's own)
   // With resume: continue on this machine's backend when the run's own (sac.backend in its
   // config.toml and checkpoint) cannot run here or QMP_GEMM_BACKEND asks for another. The rest
@@ -57,9 +77,26 @@ struct TrainHooks {
 const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std::string& recorded, bool allow_change,
                                                const std::string& run_dir);
 
-// Trains with cfg into out_dir (created). resume: continue from out_dir/checkpoint.bin, with
+// Trains with cfg into out_dir (created), on cfg.train.threads threads (0: the OpenMP default;
+// no process-wide setting is changed). resume: continue from out_dir/checkpoint.bin, with
 // out_dir/config.toml as the config (cfg is then only used for train.threads).
 TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks = {});
+
+// One run of a batch: its config and directory.
+struct RunRequest {
+  TrainConfig cfg;
+  std::string dir;
+  bool resume = false;
+};
+
+// Several seeds of one config in one process (`qmp train --batch-seeds`): the runs step in
+// lockstep on one thread pool, their collection steps run side by side, and the gradient steps
+// of every seed's learners form one parallel batch (Sac::update_together). Each run's random
+// streams are its own, so each run directory ends exactly as train() alone would leave it
+// (tests/rl/trainer/batch_seeds_test.cpp). The configs must be the same but for train.seed
+// (resumed runs: their config.toml), and the batch runs on the first request's
+// train.threads. Results are in request order.
+std::vector<TrainResult> train_batch(std::span<const RunRequest> runs, const TrainHooks& hooks = {});
 
 // The resolved config: defaults < preset for env (variant "authors" etc. via preset name) <
 // its [method.<method>] table < sets. preset: "" for <env>.toml, else a preset name or path.

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "common/qmp_cli.hpp"
+#include "common/run_files.hpp"
 
 namespace {
 
@@ -91,6 +92,40 @@ TEST(TrainCli, TrainsSeedsAndReports) {
   for (const char* f : {"README.md", "report.json", "report.csv", "curves_point.png", "tasks_point.png", "intervals_point.png",
                         "profile_point.png", "improvement_point.png", "mixture_point_qmp.png"})
     EXPECT_TRUE(fs::exists(out + "/plots/" + f)) << f << "\n" << o.text;
+}
+
+// --batch-seeds: the seeds in one process (or, with more seeds than a batch, one process per
+// batch) write the same run directories as one process per seed.
+TEST(TrainCli, BatchedSeedsWriteTheSameRunsAsOneProcessPerSeed) {
+  if (!have_binary()) GTEST_SKIP() << "qmp not built";
+  const std::string out = tmp("batched");
+  const std::string common = " --env point --method qmp --env-steps 800 --set sac.hidden=[16,16]"
+                             " --set sac.batch_size=16 --set train.min_buffer=32 --set train.steps_per_update=8"
+                             " --set train.grad_steps=1 --set eval.interval=400 --set eval.episodes=2 --quiet";
+  Out o = run("train --seeds 0-3 --threads 2 --out " + out + "/alone" + common);
+  ASSERT_EQ(o.code, 0) << o.text;
+  o = run("train --seeds 0-3 --batch-seeds 4 --threads 2 --out " + out + "/one" + common);
+  ASSERT_EQ(o.code, 0) << o.text;
+  o = run("train --seeds 0,1,2-3 --batch-seeds 2 --threads 1 --out " + out + "/two" + common);
+  ASSERT_EQ(o.code, 0) << o.text;
+  for (int s = 0; s < 4; ++s) {
+    const std::string seed = "/seed" + std::to_string(s);
+    const std::string alone = qmp::test::without_timing(qmp::test::slurp(out + "/alone" + seed + "/progress.csv"));
+    ASSERT_FALSE(alone.empty()) << seed;
+    EXPECT_EQ(alone, qmp::test::without_timing(qmp::test::slurp(out + "/one" + seed + "/progress.csv"))) << seed;
+    EXPECT_EQ(alone, qmp::test::without_timing(qmp::test::slurp(out + "/two" + seed + "/progress.csv"))) << seed;
+    const std::string summary = qmp::test::summary_without_timing(qmp::test::slurp(out + "/alone" + seed + "/summary.json"));
+    EXPECT_EQ(summary, qmp::test::summary_without_timing(qmp::test::slurp(out + "/two" + seed + "/summary.json"))) << seed;
+  }
+  // Resuming a finished batch is a no-op, and the flags are checked.
+  o = run("train --seeds 0-3 --batch-seeds 4 --resume --out " + out + "/one --quiet");
+  EXPECT_EQ(o.code, 0) << o.text;
+  o = run("train --batch-seeds 2" + common + " --out " + out + "/x");
+  EXPECT_NE(o.code, 0);
+  EXPECT_NE(o.text.find("--batch-seeds needs --seeds"), std::string::npos) << o.text;
+  o = run("train --seeds 0,0 --batch-seeds 2" + common + " --out " + out + "/x");
+  EXPECT_NE(o.code, 0);
+  EXPECT_NE(o.text.find("given twice"), std::string::npos) << o.text;
 }
 
 }  // namespace

@@ -24,6 +24,7 @@
 #include "rl/io/run_lock.hpp"
 #include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/progress.hpp"
 #include "tools/qmp/spawn.hpp"
 
 #ifndef QMP_BUILD_COMMIT
@@ -98,14 +99,6 @@ int64_t last_env_steps(const std::string& dir) {
   } catch (const std::exception&) {
     return 0;
   }
-}
-
-std::string duration(double s) {
-  if (!(s >= 0) || s > 1e9) return "?";
-  const int64_t t = int64_t(s + 0.5);
-  if (t >= 3600) return fmt::format("{}h{:02}m", t / 3600, (t / 60) % 60);
-  if (t >= 60) return fmt::format("{}m{:02}s", t / 60, t % 60);
-  return fmt::format("{}s", t);
 }
 
 class Sweep {

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -15,7 +16,9 @@
 #include "rl/config/train_config.hpp"
 #include "rl/io/run_dir.hpp"
 #include "rl/trainer/trainer.hpp"
+#include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/progress.hpp"
 #include "tools/qmp/spawn.hpp"
 
 namespace qmp::cli {
@@ -28,20 +31,10 @@ struct TrainOptions {
   bool seed_given = false;
   int64_t env_steps = 0;
   int threads = 0;
+  int batch_seeds = 0;
   std::vector<std::string> sets;
   bool resume = false, quiet = false, plain = false, allow_backend_change = false;
 };
-
-std::pair<uint64_t, uint64_t> parse_range(const std::string& s) {
-  const size_t dash = s.find('-');
-  const std::string a = s.substr(0, dash), b = dash == std::string::npos ? a : s.substr(dash + 1);
-  if (!is_seed_text(a) || !is_seed_text(b) || std::stoull(b) < std::stoull(a))
-    throw std::invalid_argument("--seeds '" + s + "': expected A-B, two seeds with A <= B, e.g. 0-4 (or one seed)");
-  constexpr uint64_t kMaxSeeds = 100000;  // one child process and directory each
-  if (std::stoull(b) - std::stoull(a) >= kMaxSeeds)
-    throw std::invalid_argument("--seeds '" + s + "': at most " + std::to_string(kMaxSeeds) + " seeds at once");
-  return {std::stoull(a), std::stoull(b)};
-}
 
 // What --resume takes: the run's config.toml is the config, so flags that would change it are
 // refused rather than silently ignored.
@@ -66,72 +59,122 @@ bool sets_key(const std::vector<std::string>& sets, const std::string& key) {
   return false;
 }
 
-// Runs one child `qmp train ...` per seed, at most `jobs` at a time; each child's output goes
-// to its directory's train.log. Returns the number of failed children.
-int run_seeds(const TrainOptions& o, const std::vector<std::string>& base_args) {
-  const auto [a, b] = parse_range(o.seeds);
-  const int jobs = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
+// The seeds of --seeds in groups: one group per process, `batch` seeds each (1 without
+// --batch-seeds).
+std::vector<std::vector<uint64_t>> seed_groups(const std::vector<uint64_t>& seeds, int batch) {
+  std::vector<std::vector<uint64_t>> groups;
+  for (size_t k = 0; k < seeds.size(); k += size_t(batch))
+    groups.emplace_back(seeds.begin() + long(k), seeds.begin() + long(std::min(seeds.size(), k + size_t(batch))));
+  return groups;
+}
+
+std::string seed_text(const std::vector<uint64_t>& group) {
+  std::string t;
+  for (uint64_t s : group) t += (t.empty() ? "" : ",") + std::to_string(s);
+  return t;
+}
+
+// Runs one child `qmp train ...` per group of seeds, at most `jobs` at a time; each child's
+// output goes to its first directory's train.log. Returns the number of failed children.
+int run_groups(const TrainOptions& o, const std::vector<std::string>& base_args,
+               const std::vector<std::vector<uint64_t>>& groups) {
+  const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
+  // One seed per process: `--threads` of them at a time, one thread each. A batch: one
+  // process at a time per `--threads` threads (default: every core).
+  const int jobs = o.batch_seeds > 0 ? std::max(1, cores / std::max(1, o.threads > 0 ? o.threads : cores))
+                                     : (o.threads > 0 ? o.threads : cores);
+  const std::string child_threads = o.batch_seeds > 0 ? std::to_string(o.threads > 0 ? o.threads : cores) : "1";
   rl::io::make_dirs(o.out);
-  std::map<pid_t, uint64_t> running;
+  std::map<pid_t, size_t> running;
   int failed = 0;
+  auto log_of = [&](size_t g) { return o.out + "/seed" + std::to_string(groups[g].front()) + "/train.log"; };
   auto wait_one = [&] {
     int status = 0;
     const pid_t pid = ::wait(&status);
     if (pid <= 0) return;
-    const uint64_t s = running[pid];
+    const size_t g = running[pid];
     running.erase(pid);
     const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
     if (!ok) ++failed;
-    std::printf("qmp train: seed %llu %s (%s/seed%llu/train.log)\n", (unsigned long long)s, ok ? "done" : "FAILED",
-                o.out.c_str(), (unsigned long long)s);
+    std::printf("qmp train: seed%s %s %s (%s)\n", groups[g].size() > 1 ? "s" : "", seed_text(groups[g]).c_str(),
+                ok ? "done" : "FAILED", log_of(g).c_str());
     std::fflush(stdout);
   };
-  for (uint64_t s = a;; ++s) {  // to b inclusive, without wrapping when b is 2^64 - 1
+  for (size_t g = 0; g < groups.size(); ++g) {
     while (static_cast<int>(running.size()) >= jobs) wait_one();
-    const std::string dir = o.out + "/seed" + std::to_string(s);
-    rl::io::make_dirs(dir);
+    for (uint64_t s : groups[g]) rl::io::make_dirs(o.out + "/seed" + std::to_string(s));
     std::vector<std::string> args = base_args;
-    for (const std::string& x : {std::string("--seed"), std::to_string(s), std::string("--out"), dir,
-                                 std::string("--threads"), std::string("1"), std::string("--plain")})
-      args.push_back(x);
-    const pid_t pid = spawn_self(args, dir + "/train.log", o.resume);
-    running[pid] = s;
-    std::printf("qmp train: seed %llu started (pid %d) -> %s\n", (unsigned long long)s, int(pid), dir.c_str());
-    if (s == b) break;
+    if (groups[g].size() == 1) {
+      const std::string dir = o.out + "/seed" + std::to_string(groups[g].front());
+      if (!o.resume) args.insert(args.end(), {"--seed", std::to_string(groups[g].front())});  // resume: its own
+      args.insert(args.end(), {"--out", dir});
+    } else {
+      args.insert(args.end(), {"--seeds", seed_text(groups[g]), "--batch-seeds", std::to_string(groups[g].size()),
+                               "--out", o.out});
+    }
+    args.insert(args.end(), {"--threads", child_threads, "--plain"});
+    const pid_t pid = spawn_self(args, log_of(g), o.resume);
+    running[pid] = g;
+    std::printf("qmp train: seed%s %s started (pid %d) -> %s/seed%s\n", groups[g].size() > 1 ? "s" : "",
+                seed_text(groups[g]).c_str(), int(pid), o.out.c_str(),
+                groups[g].size() > 1 ? "<s>" : std::to_string(groups[g].front()).c_str());
   }
   while (!running.empty()) wait_one();
   return failed;
+}
+
+rl::TrainHooks hooks_of(const TrainOptions& o) {
+  rl::TrainHooks hooks;
+  if (!o.quiet) hooks.progress = terminal_progress(o.plain);
+  hooks.allow_backend_change = o.allow_backend_change;
+  if (o.resume) hooks.resume_env_steps = o.env_steps;
+  return hooks;
+}
+
+// The config of a new run with these options and seed (with --resume, only its threads).
+rl::TrainConfig config_of(const TrainOptions& o, std::optional<uint64_t> seed) {
+  rl::TrainConfig cfg;
+  if (o.resume) {
+    cfg.train.threads = o.threads;
+    return cfg;
+  }
+  if (o.env.empty()) throw std::invalid_argument("--env is required (maze, reacher or point)");
+  if (o.method.empty()) throw std::invalid_argument("--method is required");
+  std::vector<std::string> sets = o.sets;
+  if (seed) sets.push_back("train.seed=" + std::to_string(*seed));
+  if (o.env_steps > 0) sets.push_back("train.env_steps=" + std::to_string(o.env_steps));
+  if (o.threads > 0) sets.push_back("train.threads=" + std::to_string(o.threads));
+  return rl::resolve_config(o.env, o.method, o.preset, sets);
 }
 
 void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
   if (o.resume) check_resume_flags(o);
   if (o.seed_given && sets_key(o.sets, "train.seed"))
     throw std::invalid_argument("--seed and --set train.seed: give one of them");
+  if (o.batch_seeds > 0 && o.seeds.empty()) throw std::invalid_argument("--batch-seeds needs --seeds (the seeds to batch)");
   if (!o.seeds.empty()) {
     if (o.seed_given) throw std::invalid_argument("--seed and --seeds: give one of them");
-    if (!o.resume) rl::resolve_config(o.env, o.method, o.preset, o.sets);  // config errors before any child starts
-    const int failed = run_seeds(o, base_args);
+    if (sets_key(o.sets, "train.seed")) throw std::invalid_argument("--seeds and --set train.seed: give one of them");
+    std::vector<uint64_t> seeds;
+    try {
+      seeds = rl::sweep::parse_seed_list(o.seeds);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("--seeds '" + o.seeds + "': " + e.what());
+    }
+    if (!o.resume) config_of(o, seeds.front());  // config errors before any run starts
+    const auto groups = seed_groups(seeds, std::max(1, o.batch_seeds));
+    if (o.batch_seeds > 0 && groups.size() == 1) {  // one batch: here, in this process
+      std::vector<rl::RunRequest> runs;
+      for (uint64_t s : seeds)
+        runs.push_back({config_of(o, s), o.out + "/seed" + std::to_string(s), o.resume});
+      rl::train_batch(runs, hooks_of(o));
+      return;
+    }
+    const int failed = run_groups(o, base_args, groups);
     if (failed) throw std::runtime_error(std::to_string(failed) + " seed run(s) failed; see their train.log");
     return;
   }
-  rl::TrainHooks hooks;
-  hooks.quiet = o.quiet;
-  hooks.force_plain = o.plain;
-  hooks.allow_backend_change = o.allow_backend_change;
-  rl::TrainConfig cfg;
-  if (o.resume) {
-    cfg.train.threads = o.threads;
-    hooks.resume_env_steps = o.env_steps;
-  } else {
-    if (o.env.empty()) throw std::invalid_argument("--env is required (maze, reacher or point)");
-    if (o.method.empty()) throw std::invalid_argument("--method is required");
-    std::vector<std::string> sets = o.sets;
-    if (o.seed_given) sets.push_back("train.seed=" + std::to_string(o.seed));
-    if (o.env_steps > 0) sets.push_back("train.env_steps=" + std::to_string(o.env_steps));
-    if (o.threads > 0) sets.push_back("train.threads=" + std::to_string(o.threads));
-    cfg = rl::resolve_config(o.env, o.method, o.preset, sets);
-  }
-  rl::train(cfg, o.out, o.resume, hooks);
+  rl::train(config_of(o, o.seed_given ? std::optional<uint64_t>(o.seed) : std::nullopt), o.out, o.resume, hooks_of(o));
 }
 
 }  // namespace
@@ -143,10 +186,15 @@ void add_train_command(CLI::App& app) {
   c->add_option("--method", o->method,
                 "separated, shared, shared-multihead, dnc, dnc-reg, qmp, qmp-uniform, qmp-domain, qmp-multihead");
   c->add_option("--seed", o->seed, "seed (default 0, or the preset's train.seed)")->check(seed_number())->each([o](const std::string&) { o->seed_given = true; });
-  c->add_option("--seeds", o->seeds, "seed range A-B: one child run per seed, on the available cores");
+  c->add_option("--seeds", o->seeds,
+                "seeds A-B, or a list such as 0-4,7: one run per seed, in --out/seed<s>, side by side on the cores");
+  c->add_option("--batch-seeds", o->batch_seeds,
+                "with --seeds: train S seeds in one process, their updates as one parallel batch (each seed's run "
+                "is the same as alone; docs/PERFORMANCE.md says when it pays)")
+      ->check(CLI::Range(1, 1000));
   c->add_option("--env-steps", o->env_steps, "total env steps over all tasks (default: the preset's)")
       ->check(CLI::PositiveNumber);
-  c->add_option("--threads", o->threads, "threads (with --seeds: runs at a time)")->check(CLI::NonNegativeNumber);
+  c->add_option("--threads", o->threads, "threads (with --seeds: runs at a time; with --batch-seeds: threads per batch)")->check(CLI::NonNegativeNumber);
   c->add_option("--set", o->sets, "override a config field, KEY=VALUE (e.g. sac.batch_size=64); repeatable");
   c->add_option("--preset", o->preset, "preset name (e.g. authors -> rl/presets/<env>-authors.toml) or a TOML path");
   c->add_option("--out", o->out, "run directory")->required()->check(non_empty());

@@ -71,12 +71,29 @@ std::string error_of(const std::string& text) {
   return "";
 }
 
+TEST(SweepSpec, SeedListsAreRangesAndCommaLists) {
+  EXPECT_EQ(parse_seed_list("3"), (std::vector<uint64_t>{3}));
+  EXPECT_EQ(parse_seed_list("0-2"), (std::vector<uint64_t>{0, 1, 2}));
+  EXPECT_EQ(parse_seed_list("5,0-1,9"), (std::vector<uint64_t>{5, 0, 1, 9}));
+  EXPECT_EQ(parse_seed_list("9223372036854775807"), (std::vector<uint64_t>{9223372036854775807ull}));
+  for (const char* bad : {"", "-", "1-", "-1", "3-1", "1-2-3", "1,,2", "1,", "a", "9223372036854775808", "0-100000",
+                          "0-99999,100000"})
+    EXPECT_THROW(parse_seed_list(bad), std::invalid_argument) << bad;
+  EXPECT_EQ(parse_seed_list("0-99999").size(), 100000u);
+  try {
+    parse_seed_list("1,2,1");
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("seed 1 is given twice"));
+  }
+}
+
 TEST(SweepSpec, BadSpecsAreNamedErrors) {
   const std::string base = "envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = [0]\nenv_steps = 100\n";
   EXPECT_THAT(error_of(base + "colour = 1\n"), HasSubstr("spec.toml: colour: unknown key"));
   EXPECT_THAT(error_of("methods = [\"qmp\"]\nseeds = [0]\nenv_steps = 1\n"), HasSubstr("spec.toml: envs: expected"));
   EXPECT_THAT(error_of("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"4-1\"\nenv_steps = 1\n"),
-              HasSubstr("spec.toml: seeds: expected \"A-B\""));
+              HasSubstr("spec.toml: seeds: expected A-B (A <= B)"));
   EXPECT_THAT(error_of("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = [-1]\nenv_steps = 1\n"), HasSubstr("seeds"));
   EXPECT_THAT(error_of("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = [0]\nenv_steps = 0\n"), HasSubstr("env_steps"));
   EXPECT_THAT(error_of(base + "[grid]\n\"sac.lr\" = []\n"), HasSubstr("grid.sac.lr: expected a non-empty array"));

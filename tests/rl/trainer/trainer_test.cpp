@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/run_files.hpp"
 #include "kernels/gemm_backend.hpp"
 #include "rl/config/train_config.hpp"
 #include "rl/io/run_dir.hpp"
@@ -41,26 +42,7 @@ TrainConfig small(const std::string& method, std::vector<std::string> extra = {}
   return resolve_config("point", method, "", sets);
 }
 
-// progress.csv without its timing columns (env_steps_per_s and every "*_s" column).
-std::string without_timing(const std::string& csv) {
-  std::istringstream in(csv);
-  std::string line, out;
-  std::vector<bool> keep;
-  bool header = true;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::string c;
-    for (std::istringstream ls(line); std::getline(ls, c, ',');) cells.push_back(c);
-    if (header) {
-      for (const auto& h : cells) keep.push_back(!(h.size() > 2 && h.compare(h.size() - 2, 2, "_s") == 0));
-      header = false;
-    }
-    for (size_t k = 0; k < cells.size(); ++k)
-      if (k < keep.size() && keep[k]) out += cells[k] + ",";
-    out += "\n";
-  }
-  return out;
-}
+using test::without_timing;
 
 std::vector<std::vector<std::string>> rows_of(const std::string& csv) {
   std::vector<std::vector<std::string>> rows;
@@ -82,7 +64,6 @@ void expect_every_method_completes(const std::string& tag, MakeConfig config, in
   for (const MethodSpec& m : methods()) {
     const std::string dir = tmp_dir(tag + "_" + m.name);
     TrainHooks quiet;
-    quiet.quiet = true;
     const TrainConfig cfg = config(m.name);
     const TrainResult r = train(cfg, dir, false, quiet);
     EXPECT_TRUE(r.finished) << tag << " " << m.name;
@@ -139,7 +120,6 @@ TEST(Trainer, EveryMethodCompletesOnTheReacher) {
 TEST(Trainer, SameSeedSameProgressOnOneAndTwoThreads) {
   for (const std::string method : {"qmp", "shared", "dnc"}) {
     TrainHooks quiet;
-    quiet.quiet = true;
     const std::string a = tmp_dir("t1_" + method), b = tmp_dir("t2_" + method);
     train(small(method, {"train.threads=1"}), a, false, quiet);
     train(small(method, {"train.threads=2"}), b, false, quiet);
@@ -151,7 +131,6 @@ TEST(Trainer, SameSeedSameProgressOnOneAndTwoThreads) {
 TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
   for (const std::string method : {"qmp", "dnc"}) {
     TrainHooks quiet;
-    quiet.quiet = true;
     const std::string full = tmp_dir("full_" + method), cut = tmp_dir("cut_" + method);
     train(small(method), full, false, quiet);
     TrainHooks stop = quiet;
@@ -186,7 +165,6 @@ TEST(Trainer, Bf16BackendsSameProgressOnOneAndTwoThreads) {
     }
     ++ran;
     TrainHooks quiet;
-    quiet.quiet = true;
     const std::string name = st.backend->name;
     const std::vector<std::string> net = {"sac.hidden=[48, 48]", "sac.precision=bf16", "sac.backend=" + name};
     const std::string a = tmp_dir("bf1_" + name), b = tmp_dir("bf2_" + name), c = tmp_dir("fp_" + name);
@@ -219,12 +197,10 @@ TEST(Trainer, ResumeOnAnotherBackendIsRefusedUnlessAllowed) {
     GTEST_SKIP() << e.what();
   }
   TrainHooks stop;
-  stop.quiet = true;
   stop.stop_after_checkpoint = [](int64_t steps) { return steps >= 800; };
   const std::string dir = tmp_dir("backend_change");
   train(small("qmp", {"sac.hidden=[32, 32]", "sac.precision=bf16"}), dir, false, stop);
   TrainHooks quiet;
-  quiet.quiet = true;
   ::setenv("QMP_GEMM_BACKEND", "fp32", 1);
   try {
     train(TrainConfig{}, dir, true, quiet);
