@@ -15,6 +15,7 @@ function(qmp_layer_bench layer)
   add_executable(${target} ${srcs} ${CMAKE_CURRENT_SOURCE_DIR}/common/bench_main.cpp
                            ${CMAKE_CURRENT_SOURCE_DIR}/common/peak.cpp)
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${target} PRIVATE QMP_BINARY_DIR="${PROJECT_BINARY_DIR}")
   target_link_libraries(${target} PRIVATE ${ARGN} benchmark::benchmark)
   if(QMP_HAVE_TORCH AND torch_srcs)
     target_sources(${target} PRIVATE ${torch_srcs})

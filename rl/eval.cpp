@@ -1,4 +1,5 @@
 #include "rl/eval.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -103,7 +104,7 @@ EvalResult evaluate(sim::BatchEnv& env, const Sac& sac) {
 OwnPolicyCollector::OwnPolicyCollector(sim::BatchEnv& env, const Sac& sac, uint64_t seed)
     : env_(env),
       actor_(sac, env.task_ids()),
-      rng_(seed, kernels::make_stream(static_cast<uint32_t>(sim::RngDomain::kPolicy), 0x20000u)),
+      rng_(seed, kernels::streams::kEvalPolicy()),
       obs_(static_cast<size_t>(env.obs_dim()) * env.n_env()),
       act_(static_cast<size_t>(env.act_dim()) * env.n_env()),
       eps_(static_cast<size_t>(env.act_dim()) * env.n_env()),

@@ -1,4 +1,5 @@
 #include "rl/sac.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include "rl/io/run_dir.hpp"
 
@@ -82,8 +83,6 @@ void init_net(const HeadedNet& net, ParamBlock<T>& block, uint64_t seed, uint64_
   }
 }
 
-uint64_t stream_id(sim::RngDomain d, uint32_t index) { return kernels::make_stream(static_cast<uint32_t>(d), index); }
-
 }  // namespace
 
 template <class T>
@@ -101,17 +100,16 @@ SacUnit<T>::SacUnit(const SacConfig& cfg, int unit_index) : index(unit_index), n
   target_block = ParamBlock<T>(lc);
   alpha_block = ParamBlock<T>(lalpha);
 
-  const uint32_t base = static_cast<uint32_t>(unit_index) * 4;
-  init_net(actor, actor_block, cfg.seed, stream_id(sim::RngDomain::kInit, base + 0));
-  init_net(q1, critic_block, cfg.seed, stream_id(sim::RngDomain::kInit, base + 1));
-  init_net(q2, critic_block, cfg.seed, stream_id(sim::RngDomain::kInit, base + 2));
+  const uint64_t base = uint64_t(unit_index) * 4;
+  init_net(actor, actor_block, cfg.seed, kernels::streams::kInit(base + 0));
+  init_net(q1, critic_block, cfg.seed, kernels::streams::kInit(base + 1));
+  init_net(q2, critic_block, cfg.seed, kernels::streams::kInit(base + 2));
   std::memcpy(target_block.params(), critic_block.params(), sizeof(T) * critic_block.size());
   for (int h = 0; h < H; ++h) alpha_block.param(log_alpha)[h] = T(cfg.init_log_alpha);
 
-  // Replay indices and update noise: one stream each per unit (RngDomain::kReplay).
-  sample_rng = kernels::RngStream(cfg.seed, stream_id(sim::RngDomain::kReplay, static_cast<uint32_t>(unit_index)));
-  noise_rng =
-      kernels::RngStream(cfg.seed, stream_id(sim::RngDomain::kReplay, 0x10000u + static_cast<uint32_t>(unit_index)));
+  // Replay indices and update noise: one stream each per unit.
+  sample_rng = kernels::RngStream(cfg.seed, kernels::streams::kReplaySample(uint64_t(unit_index)));
+  noise_rng = kernels::RngStream(cfg.seed, kernels::streams::kUpdateNoise(uint64_t(unit_index)));
 
   s.seg.resize(H + 1);
   for (int h = 0; h <= H; ++h) s.seg[h] = static_cast<ptrdiff_t>(h) * (N / H);

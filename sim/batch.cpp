@@ -1,4 +1,5 @@
 #include "sim/batch.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -27,7 +28,7 @@ BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t s
   done_mask_.assign(n, 0);
   rng_.resize(n);
   for (size_t i = 0; i < n; ++i)
-    rng_[i] = kernels::RngStream(seed_, kernels::make_stream(static_cast<uint32_t>(RngDomain::kEnvInstance), static_cast<uint32_t>(i)));
+    rng_[i] = kernels::RngStream(seed_, kernels::streams::kEnvInstance(i));
 }
 
 void BatchEnv::reset_all() {

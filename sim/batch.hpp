@@ -104,7 +104,4 @@ class BatchEnv {
 // Round-robin task assignment: instance i runs task i % n_task.
 std::vector<int> round_robin_tasks(int n_env, int n_task);
 
-// Random-stream domains, so that users of the generator never share a stream by accident.
-enum class RngDomain : uint32_t { kEnvInstance = 1, kReplay = 2, kPolicy = 3, kInit = 4, kGate = 5, kEval = 6, kBootstrap = 7 };
-
 }  // namespace qmp::sim

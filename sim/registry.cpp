@@ -1,4 +1,5 @@
 #include "sim/registry.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <stdexcept>
 
@@ -39,7 +40,7 @@ class RandomPolicy final : public BatchPolicy {
     // One block of draws per step, addressed by the step count: reproducible for any threads.
     const size_t n = static_cast<size_t>(env.act_dim()) * env.n_env();
     counter_ = kernels::fill_uniform(actions, n, -1.0f, 1.0f, seed_,
-                                     kernels::make_stream(static_cast<uint32_t>(RngDomain::kPolicy), 0xFFFFu), counter_);
+                                     kernels::streams::kRandomPolicy(), counter_);
   }
 
  private:

@@ -1,4 +1,5 @@
 #include "rl/gate/gate.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <omp.h>
 
@@ -80,7 +81,7 @@ BehaviourGate::BehaviourGate(const Sac& sac, std::span<const int> task_of_instan
       A_(sac.config().act_dim),
       groups_(task_of_instance, sac.n_task()),
       task_(task_of_instance.begin(), task_of_instance.end()),
-      rng_(seed, kernels::make_stream(static_cast<uint32_t>(sim::RngDomain::kGate), 0)) {
+      rng_(seed, kernels::streams::kGate()) {
   if (cfg_.hold < 1) throw std::invalid_argument("qswitch.hold: expected >= 1, got " + std::to_string(cfg_.hold));
   if (cfg_.kind == GateKind::kDomain && !cfg_.domain.empty() && cfg_.domain.size() != size_t(T_) * T_)
     throw std::invalid_argument("qswitch.domain: expected a " + std::to_string(T_) + " x " + std::to_string(T_) +

@@ -1,4 +1,5 @@
 #include "rl/methods/dnc.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -120,8 +121,7 @@ DistillResult dnc_distill(Sac& sac, std::span<const ReplayBuffer> replay, int st
   std::vector<float> S(size_t(O) * N), target(size_t(2 * A) * N), d_head(size_t(2 * A) * N);
   std::vector<float> act(size_t(A) * B), nxt(size_t(O) * B), rew(B), term(B);
   std::vector<uint32_t> idx(B);
-  kernels::RngStream rng(seed, kernels::make_stream(static_cast<uint32_t>(sim::RngDomain::kReplay),
-                                                    0x30000u + static_cast<uint32_t>(index)));
+  kernels::RngStream rng(seed, kernels::streams::kDistill(index));
   const ptrdiff_t seg_v[2] = {0, N};
   const std::span<const ptrdiff_t> seg(seg_v, 2);
   auto draw = [&] {

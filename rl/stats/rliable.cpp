@@ -1,4 +1,5 @@
 #include "rl/stats/rliable.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <omp.h>
 
@@ -105,7 +106,7 @@ void stratified_resample(const Scores& s, uint64_t seed, uint32_t stream_index, 
   out.v.resize(s.v.size());
   // Replication `rep` owns stream (kBootstrap, rep); the stream index offsets the counter, so
   // independent score matrices never share draws.
-  kernels::RngStream rng(seed, kernels::make_stream(static_cast<uint32_t>(sim::RngDomain::kBootstrap), uint32_t(rep)),
+  kernels::RngStream rng(seed, kernels::streams::kBootstrap(uint64_t(rep)),
                          uint64_t(stream_index) << 40);
   for (int t = 0; t < s.n_task; ++t)
     for (int r = 0; r < s.n_run; ++r) out.at(r, t) = s.at(int(rng.below(uint32_t(s.n_run))), t);

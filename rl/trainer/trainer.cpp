@@ -1,4 +1,5 @@
 #include "rl/trainer/trainer.hpp"
+#include "kernels/rng_streams.hpp"
 
 #include <fmt/format.h>
 #include <omp.h>
@@ -63,13 +64,6 @@ namespace {
 // Fields a resume may change: the budget (--env-steps), the threads (results do not depend on
 // them) and the backend (checked on its own, with --allow-backend-change).
 const std::vector<std::string> kResumeMayChange = {"train.env_steps", "train.threads", "sac.backend", "sac.precision"};
-
-uint64_t mix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
 
 std::string num(double v) { return fmt::format("{}", v); }
 
@@ -276,7 +270,7 @@ class Trainer {
   // ---- stages ----------------------------------------------------------------------------
 
   void start_segment() {
-    env_ = family_.make(n_env_, mix64(cfg_.train.seed * 0x100000001b3ull + uint64_t(segment_)), cfg_.env.options);
+    env_ = family_.make(n_env_, kernels::streams::env_segment_seed(cfg_.train.seed, uint64_t(segment_)), cfg_.env.options);
     env_->set_threads(threads_);
     env_->reset_all();
     gate_->reset_holds();
@@ -331,7 +325,7 @@ class Trainer {
   void evaluate_stage() {
     Stopwatch clock;
     const int E = cfg_.eval.episodes;
-    auto env = family_.make(T_ * E, mix64(cfg_.train.seed ^ 0x5eed5eedull) + uint64_t(n_evals_), cfg_.env.options);
+    auto env = family_.make(T_ * E, kernels::streams::eval_env_seed(cfg_.train.seed, uint64_t(n_evals_)), cfg_.env.options);
     env->set_threads(threads_);
     const EvalResult ev = evaluate(*env, *sac_);  // one episode per instance: E per task
     times_.eval += clock.lap();
