@@ -7,6 +7,7 @@
 #include "kernels/cpu.hpp"
 #include "kernels/gemm_kernels.hpp"
 #include "kernels/peak.hpp"
+#include "kernels/profile.hpp"
 
 namespace qmp::kernels {
 
@@ -136,6 +137,7 @@ void set_active_gemm_backend(const GemmBackend& b) { g_active.store(&b, std::mem
 
 void gemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads, GemmEpilogue epilogue) {
+  const profile::Timed timed(profile::Counter::kProduct);
   active_gemm_backend().gemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
 }
 

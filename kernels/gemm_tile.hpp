@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "kernels/activation.hpp"
+#include "kernels/profile.hpp"
 #include "kernels/simd_math.hpp"
 
 namespace qmp::kernels {
@@ -123,8 +124,10 @@ void for_column_tiles(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, ptrdiff_t tile_n, i
     columns(ptrdiff_t(0), N);
     return;
   }
+  const profile::Region region("gemm.split");
 #pragma omp parallel num_threads(nt)
   {
+    const profile::ThreadWork work;
     // Split by the threads OpenMP started (OMP_DYNAMIC or a thread limit may give fewer).
     const int t = omp_get_thread_num(), team = omp_get_num_threads();
     const ptrdiff_t t0 = tiles * t / team, t1 = tiles * (t + 1) / team;

@@ -13,6 +13,7 @@
 
 #include "kernels/dense.hpp"
 #include "kernels/optim.hpp"
+#include "kernels/profile.hpp"
 #include "kernels/tanh_gaussian.hpp"
 #include "rl/timer.hpp"
 #include "sim/batch.hpp"
@@ -173,6 +174,7 @@ void concat_sa(T* sa, ptrdiff_t ld_sa, const T* s, int O, const T* a, int A, int
 
 template <class T>
 void adam(ParamBlock<T>& b, float lr) {
+  const kernels::profile::Timed timed(kernels::profile::Counter::kOptimiser);
   kernels::AdamConfig c;
   c.lr = lr;
   kernels::adam_step(b.params(), b.adam_m(), b.adam_v(), b.grads(), b.size(), c, ++b.adam_steps);
@@ -302,6 +304,7 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
   u.times.alpha += clock.lap();
 
   // ---- 5. Targets: Q'_k <- keep Q'_k + (1 - keep) Q_k -------------------------------------
+  const kernels::profile::Timed polyak_timed(kernels::profile::Counter::kOptimiser);
   kernels::polyak_update(u.target_block.params(), u.critic_block.params(), u.critic_block.size(),
                          T(cfg.polyak_keep));
   u.times.polyak += clock.lap();
@@ -468,6 +471,7 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
                                   "), expected (obs_dim, act_dim) = (" + std::to_string(cfg_.obs_dim) + ", " +
                                   std::to_string(cfg_.act_dim) + ")");
   }
+  const kernels::profile::Span profiled(kernels::profile::SpanKind::kUpdate);  // `qmp profile`
   const int n = n_units(), H = cfg_.n_heads();
   const int threads = cfg_.threads > 0 ? cfg_.threads : omp_get_max_threads();
   if (extra) {
@@ -477,8 +481,14 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
   }
   // Stage 1: every unit's batch and noise (all batches exist before any unit changes, so a
   // loss term may read other units' batches). Stage 2: the updates.
+  {
+    const kernels::profile::Region region("sac.sample");
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int u = 0; u < n; ++u) sample_unit(u, replay);
+    for (int u = 0; u < n; ++u) {
+      const kernels::profile::ThreadWork work;
+      sample_unit(u, replay);
+    }
+  }
   // Whole rounds of units run one per thread; the units left over (all of them when there are
   // fewer units than threads, e.g. one shared network) run one at a time with their products
   // split across the threads. Either way a unit's arithmetic is the same, so results do not
@@ -488,11 +498,15 @@ std::span<const SacMetrics> Sac::update(std::span<const ReplayBuffer> replay, Ac
   auto update_unit = [&](int u, SacWorkspace<float>& ws) {
     sac_update(*units_[u], ws, cfg_, std::span(head_metrics_).subspan(static_cast<size_t>(u) * H, H), extra);
   };
+  {
+    const kernels::profile::Region region("sac.update");
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int u = 0; u < n_parallel; ++u) {
-    SacWorkspace<float>& ws = thread_ws_[omp_get_thread_num()];
-    ws.set_gemm_threads(1);
-    update_unit(u, ws);
+    for (int u = 0; u < n_parallel; ++u) {
+      const kernels::profile::ThreadWork work;
+      SacWorkspace<float>& ws = thread_ws_[omp_get_thread_num()];
+      ws.set_gemm_threads(1);
+      update_unit(u, ws);
+    }
   }
   for (int u = n_parallel; u < n; ++u) {
     thread_ws_[0].set_gemm_threads(threads);

@@ -22,6 +22,17 @@ qmp_layer_tests(sim qmp_sim)
 qmp_layer_tests(rl qmp_rl)
 qmp_layer_tests(tools qmp_rl)
 
+# `qmp bench --quick` as CI runs it (about a minute; label bench): its own binary, so that the
+# tools tests above stay quick.
+if(QMP_BUILD_BENCH)
+  add_executable(qmp_bench_smoke ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench_smoke.cpp)
+  target_link_libraries(qmp_bench_smoke PRIVATE nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+  target_include_directories(qmp_bench_smoke PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(qmp_bench_smoke PRIVATE QMP_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  add_test(NAME BenchQuickSmoke COMMAND qmp_bench_smoke)
+  set_tests_properties(BenchQuickSmoke PROPERTIES TIMEOUT 400 LABELS bench)
+endif()
+
 # Fuzz targets, run as ctests labelled fuzz (tests/fuzz/CMakeLists.txt, docs/RELIABILITY.md).
 add_subdirectory(fuzz)
 

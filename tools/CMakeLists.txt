@@ -13,3 +13,8 @@ endif()
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/qmp/sweep.cpp PROPERTIES
                             COMPILE_DEFINITIONS QMP_BUILD_COMMIT="${QMP_BUILD_COMMIT}")
 set_target_properties(qmp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+# `qmp profile --perf` says whether perf's call graphs can walk this build's frames.
+if(QMP_FRAME_POINTERS)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/qmp/profile.cpp PROPERTIES
+                              COMPILE_DEFINITIONS QMP_FRAME_POINTERS_BUILD=1)
+endif()

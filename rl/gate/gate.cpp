@@ -9,6 +9,7 @@
 
 #include "kernels/gemm_backend.hpp"
 #include "kernels/linear.hpp"
+#include "kernels/profile.hpp"
 #include "kernels/tanh_gaussian.hpp"
 #include "rl/timer.hpp"
 
@@ -143,8 +144,10 @@ void BehaviourGate::propose(const float* obs) {
   const size_t AN = size_t(A_) * N_;
   const kernels::TanhGaussianConfig tg{sac_.config().log_std_min, sac_.config().log_std_max};
   const int threads = static_cast<int>(inf_.size());
+  const kernels::profile::Region region("gate.policy");
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
   for (int j = 0; j < T_; ++j) {
+    const kernels::profile::ThreadWork work;
     SacInference& inf = *inf_[omp_get_thread_num()];
     sac_.actor_head(j, obs, O_, N_, inf.head.data(), inf);
     kernels::tanh_gaussian_sample(prop_.data() + j * AN, A_, inf.logp.data(), inf.head.data(), 2 * A_,
@@ -162,8 +165,10 @@ void BehaviourGate::score_columns(const float* obs, std::span<const float* const
   if (static_cast<int>(cand.size()) != T_)
     throw std::invalid_argument("BehaviourGate::score: expected " + std::to_string(T_) + " candidate blocks");
   const int threads = static_cast<int>(scratch_.size());
+  const kernels::profile::Region region("gate.qswitch");
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
   for (int i = 0; i < T_; ++i) {
+    const kernels::profile::ThreadWork work;
     Scratch& s = *scratch_[omp_get_thread_num()];
     const auto& c = cols[i];
     const int n = static_cast<int>(c.size());

@@ -13,6 +13,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "kernels/profile.hpp"
+
 namespace qmp::sim::articulated {
 
 using kernels::kLanes;
@@ -134,9 +136,12 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   const int nt = threads > 0 ? threads : omp_get_max_threads();
   // Dynamic chunks: on a shared machine one thread is often descheduled, and the other should
   // not wait for its fixed half. Blocks are independent, so results do not depend on the schedule.
+  const kernels::profile::Region region("arm.step");
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
-  for (int b = 0; b < nblock; ++b)
+  for (int b = 0; b < nblock; ++b) {
+    const kernels::profile::ThreadWork work;
     for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
+  }
 }
 
 void Engine::forward(BatchData& d, bool implicit_damping, int threads) const {

@@ -10,6 +10,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "kernels/profile.hpp"
+
 namespace qmp::sim {
 
 namespace {
@@ -228,8 +230,12 @@ void MazeEnv::physics_step(const float* actions) {
   }
   // A shard is stepped by the same code whichever thread runs it: results do not depend on
   // the schedule.
+  const kernels::profile::Region region("maze.step");
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (int s = 0; s < n_shard; ++s) step_shard(shards_[s], actions);
+  for (int s = 0; s < n_shard; ++s) {
+    const kernels::profile::ThreadWork work;
+    step_shard(shards_[s], actions);
+  }
 }
 
 void MazeEnv::reset_instances(std::span<const uint8_t> mask) {

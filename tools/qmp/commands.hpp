@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <string>
+#include <vector>
 
 namespace qmp::cli {
 
@@ -32,6 +33,13 @@ inline CLI::Validator seed_number() {
       "SEED");
 }
 
+// Whether the --set list sets `key` (KEY=VALUE).
+inline bool sets_key(const std::vector<std::string>& sets, const std::string& key) {
+  for (const std::string& s : sets)
+    if (s.rfind(key + "=", 0) == 0) return true;
+  return false;
+}
+
 // An output path must name something.
 inline CLI::Validator non_empty() {
   return CLI::Validator([](std::string& s) { return s.empty() ? std::string("expected a non-empty path") : std::string(); },
@@ -48,5 +56,9 @@ void add_train_command(CLI::App& app);
 void add_report_command(CLI::App& app);
 // `qmp sweep`: a grid of runs from a TOML spec, resumable after any interruption.
 void add_sweep_command(CLI::App& app);
+// `qmp bench`: the throughput table (env steps, SAC updates, Q-switch share, trainer) with peers.
+void add_bench_command(CLI::App& app);
+// `qmp profile`: a short training run, timed by stage, inside the update, and per thread.
+void add_profile_command(CLI::App& app);
 
 }  // namespace qmp::cli

@@ -14,3 +14,14 @@ namespace qmp::cli {
 pid_t spawn_self(std::vector<std::string> args, const std::string& log_path, bool append);
 
 }  // namespace qmp::cli
+
+namespace qmp::cli {
+
+// Runs `args` (args[0] is looked up on PATH) with `extra_env` ("NAME=VALUE") added to this
+// process's environment, waits for it, and returns its exit status (-1 if a signal ended it,
+// 127 if it could not start). Its stdout goes to `out_path` ("" keeps ours), stderr with it when
+// `with_stderr`. The child dies with this process.
+int run_program(const std::vector<std::string>& args, const std::vector<std::string>& extra_env,
+                const std::string& out_path, bool with_stderr);
+
+}  // namespace qmp::cli

@@ -60,12 +60,6 @@ void check_resume_flags(const TrainOptions& o) {
                               "--allow-backend-change, --quiet, --plain)");
 }
 
-bool sets_key(const std::vector<std::string>& sets, const std::string& key) {
-  for (const std::string& s : sets)
-    if (s.rfind(key + "=", 0) == 0) return true;
-  return false;
-}
-
 // Runs one child `qmp train ...` per seed, at most `jobs` at a time; each child's output goes
 // to its directory's train.log. Returns the number of failed children.
 int run_seeds(const TrainOptions& o, const std::vector<std::string>& base_args) {
