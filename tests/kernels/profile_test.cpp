@@ -79,7 +79,9 @@ TEST(Profile, RegionSplitsWorkAndBarrierPerThread) {
   EXPECT_LT(g.work[1], 0.080 + kSlack);
   // Thread 0 finished its 20 ms and waited for thread 1's 80.
   EXPECT_GE(g.barrier[0], 0.080 - g.work[0] - 0.005);
-  EXPECT_LT(g.barrier[1], 0.010);
+  // The slow thread waits only for the region's end to reach the thread that started it.
+  EXPECT_LT(g.barrier[1], g.barrier[0]);
+  EXPECT_LT(g.barrier[1], kSlack);
   EXPECT_GE(g.wall, 0.080);
   EXPECT_GE(r.per_thread[0].serial, 0.030);
   EXPECT_GE(r.per_thread[1].idle, 0.030);

@@ -14,7 +14,9 @@ namespace {
 TEST(BenchSmoke, QuickPrintsEveryTableAndWritesTheJson) {
   const std::string json_path = ::testing::TempDir() + "/qmp-bench-smoke-" + std::to_string(::getpid()) + ".json";
   // The maze and the point task: every section (the point task has no SAC shape and no peer).
-  const auto r = qmp::test::run_qmp("bench --quick --families maze,point --json " + json_path);
+  // One thread: on a loaded machine a 2-thread barrier waits for a descheduled thread, which
+  // can make the run many times longer, and speed is not what this checks.
+  const auto r = qmp::test::run_qmp("bench --quick --families maze,point --threads 1 --json " + json_path);
   ASSERT_EQ(r.code, 0) << r.text;
   for (const char* s : {"CPU:", "GEMM backends:", "Peak, ", "Medians of 3 repetitions", "Env steps/s per family",
                         "SAC task-updates/s", "% of peak", "libtorch best", "PyTorch best", "Q-switch share",
@@ -23,7 +25,7 @@ TEST(BenchSmoke, QuickPrintsEveryTableAndWritesTheJson) {
   const auto j = nlohmann::json::parse(qmp::test::slurp(json_path));
   EXPECT_FALSE(j["machine"]["cpu"].get<std::string>().empty());
   EXPECT_FALSE(j["machine"]["peaks"].empty());
-  ASSERT_EQ(j["env_steps"].size(), 2u * 3u);  // (maze, point) x N = 64, 1024, 4096 at 2 threads
+  ASSERT_EQ(j["env_steps"].size(), 2u * 3u);  // (maze, point) x N = 64, 1024, 4096 at 1 thread
   for (const auto& row : j["env_steps"]) {
     ASSERT_FALSE(row["qmp"].is_null()) << row.dump();
     EXPECT_EQ(row["qmp"]["n"].get<int>(), 3);  // medians of repetitions, never one sample

@@ -49,7 +49,7 @@ void expect_profile_json(const nlohmann::json& j, int threads) {
 
 TEST(ProfileCli, PointRunsStagesAgreeWithWallAndJsonHasTheFields) {
   const std::string json_path = temp_path("point.json");
-  const auto r = run_qmp("profile --env point --method qmp --threads 2 --json " + json_path);
+  const auto r = run_qmp("profile --env point --method qmp --threads 2 --env-steps 2560 --json " + json_path);
   ASSERT_EQ(r.code, 0) << r.text;
   for (const char* s : {"Trainer stages", "Inside the update", "products", "optimiser", "Per thread", "thread 1",
                         "Parallel regions", "sac.update", "within 5%"})

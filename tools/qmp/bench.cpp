@@ -15,13 +15,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <filesystem>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -31,6 +29,7 @@
 #include "kernels/peak.hpp"
 #include "rl/config/train_config.hpp"
 #include "rl/io/run_dir.hpp"
+#include "rl/io/run_lock.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "sim/registry.hpp"
 #include "tools/qmp/commands.hpp"
@@ -180,7 +179,8 @@ void print_table(const Table& t, bool markdown, const std::string& produced_by) 
     std::printf(" ");
     for (size_t k = 0; k < w.size(); ++k) {
       const std::string cell = k < r.size() ? r[k] : "";
-      std::printf(" %s%*s", cell.c_str(), int(w[k] - display_width(cell)), "");
+      const int pad = k + 1 < w.size() ? int(w[k] - display_width(cell)) : 0;  // no trailing blanks
+      std::printf(" %s%*s", cell.c_str(), pad, "");
     }
     std::printf("\n");
   };
@@ -261,7 +261,10 @@ class Runner {
                                   "--benchmark_out_format=json"},
                                  env, log, true);
     if (code != 0 || !rl::io::file_exists(out)) {
-      std::fprintf(stderr, "qmp bench: %s exited with %d; see %s\n", binary.c_str(), code, log.c_str());
+      // The log goes with the temporary directory: show its end now.
+      std::string tail = rl::io::file_exists(log) ? rl::io::read_file(log) : "";
+      if (tail.size() > 600) tail = "..." + tail.substr(tail.size() - 600);
+      std::fprintf(stderr, "qmp bench: %s exited with %d; its output ends:\n%s\n", binary.c_str(), code, tail.c_str());
       return r;
     }
     const json doc = json::parse(rl::io::read_file(out), nullptr, false);
@@ -345,13 +348,6 @@ TrainerRow trainer_rate(const std::string& family, int threads, int rounds, cons
   return row;
 }
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", std::gmtime(&t));
-  return b;
-}
-
 void run(const BenchOptions& o) {
   const Mode& mode = o.quick ? kQuick : o.full ? kFull : kDefault;
   const std::vector<int> threads = parse_threads(o.threads.empty() ? mode.threads : o.threads);
@@ -368,18 +364,19 @@ void run(const BenchOptions& o) {
                                (bench_dir.empty() ? std::string("bench/ beside this qmp") : bench_dir) +
                                "' (build it: cmake --build --preset release --target qmp_bench_sim qmp_bench_rl)");
   const std::string py_script = rl::io::find_upward("bench/peers/sac_pytorch.py", false);
-  std::string tmp = (std::filesystem::temp_directory_path() / "qmp-bench-XXXXXX").string();
-  if (!::mkdtemp(tmp.data())) throw std::runtime_error("cannot create a temporary directory in " + tmp);
+  const TempDir tmp_dir("qmp-bench");  // the children's JSON and logs, and the trainer runs
+  const std::string& tmp = tmp_dir.path();
   Runner runner(bench_dir, tmp, mode);
   const std::string thr_re = "(" + join(threads, "|") + ")";
   std::string produced_by = std::string("Produced by `qmp bench") + (o.quick ? " --quick" : o.full ? " --full" : "") +
                             " --markdown" + (o.families != "maze,reacher,point" ? " --families " + o.families : "") +
-                            (o.threads.empty() ? "" : " --threads " + o.threads) + "`, " + utc_now() + ", " +
+                            (o.threads.empty() ? "" : " --threads " + o.threads) + "`, " + rl::io::utc_now() + ", " +
                             kernels::cpu_info().model + ".";
 
   // ---- the machine ---------------------------------------------------------------------
   json J;
-  J["time_utc"] = utc_now();
+  J["time_utc"] = rl::io::utc_now();
+  J["produced_by"] = produced_by;
   J["mode"] = mode.name;
   J["repetitions"] = mode.reps;
   J["threads"] = threads;
@@ -463,6 +460,8 @@ void run(const BenchOptions& o) {
     Table t{"SAC task-updates/s (2 x 256 tanh, twin critics, auto-alpha; one task per thread at a time)", {}, {}, {}};
     t.notes.push_back("% of peak: GFLOP/s over the FP32 FMA peak measured in the same process, for the row's threads.");
     t.notes.push_back(std::string("Peers at PEERS.md's best settings: ") + kPeerBestText + ".");
+    if (!o.no_peers && lt_run.runs.empty())
+      t.notes.push_back("libtorch: not in qmp_bench_rl (built only where libtorch is found).");
     if (!have_py) t.notes.push_back("PyTorch: not run (no /usr/bin/python3 or bench/peers/sac_pytorch.py, or --no-peers).");
     else if (!mode.all_pytorch) t.notes.push_back("PyTorch: the headline rows only (maze T = 10, reacher T = 5); --full runs every row and bf16 autocast.");
     t.head = {"shape", "T", "threads"};
@@ -566,7 +565,6 @@ void run(const BenchOptions& o) {
   }
   J["peer_settings"] = {{"libtorch", kPeerBestText}, {"pytorch", std::string(kPeerBestText) + ", /usr/bin/python3"},
                         {"mujoco", "Debian 2.2.2 (SSE2 build), one mjData per thread"}};
-  std::filesystem::remove_all(tmp);
   if (!o.json_path.empty()) {
     rl::io::write_atomic(o.json_path, J.dump(2) + "\n");
     std::printf("\nwrote %s\n", o.json_path.c_str());

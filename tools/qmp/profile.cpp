@@ -20,6 +20,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -72,6 +73,7 @@ std::string pct(double part, double whole) {
 // `perf record` of the same training as a child `qmp train`; returns the top symbols.
 json perf_run(const ProfileOptions& o, const std::vector<std::string>& sets, const std::string& dir) {
   json j;
+  rl::io::make_dirs(dir);
   if (::access("/usr/bin/perf", X_OK) != 0 && std::system("command -v perf >/dev/null 2>&1") != 0) {
     std::printf("\n--perf: perf is not installed here (Debian: apt-get install linux-perf); skipped\n");
     j["error"] = "perf not found";
@@ -139,13 +141,10 @@ void run(const ProfileOptions& o) {
   cfg = rl::resolve_config(o.env, o.method, o.preset, sets);
 
   // The run directory: --out, or a temporary one removed at the end (kept with --perf).
-  std::string dir = o.out;
-  const bool temporary = dir.empty();
-  if (temporary) {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "qmp-profile-XXXXXX").string();
-    if (!::mkdtemp(tmpl.data())) throw std::runtime_error("cannot create a temporary directory in " + tmpl);
-    dir = tmpl;
-  }
+  const bool temporary = o.out.empty();
+  std::optional<TempDir> tmp;
+  if (temporary) tmp.emplace("qmp-profile");
+  const std::string dir = temporary ? tmp->path() : o.out;
   const std::string run_dir = dir + (temporary ? "/run" : "");
   rl::TrainHooks hooks;
   hooks.quiet = true;
@@ -250,13 +249,15 @@ void run(const ProfileOptions& o) {
   j["regions"] = jr;
   j["backend"] = backend;
 
-  if (o.perf) j["perf"] = perf_run(o, sets, dir);
+  if (o.perf) j["perf"] = perf_run(o, sets, dir + "/perf");
   if (!o.json_path.empty()) {
     rl::io::write_atomic(o.json_path, j.dump(2) + "\n");
     std::printf("\nwrote %s\n", o.json_path.c_str());
   }
-  if (temporary && !o.perf) std::filesystem::remove_all(dir);
-  else if (temporary) std::printf("perf data kept in %s\n", dir.c_str());
+  if (temporary && o.perf) {
+    tmp->keep();
+    std::printf("perf data kept in %s\n", dir.c_str());
+  }
 }
 
 }  // namespace

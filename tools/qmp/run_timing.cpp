@@ -1,6 +1,9 @@
 #include "tools/qmp/run_timing.hpp"
 
+#include <stdlib.h>
+
 #include <algorithm>
+#include <filesystem>
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>
@@ -35,6 +38,17 @@ UpdateRhythm update_rhythm(const rl::TrainConfig& c, int64_t min_round) {
   r.round = update * std::max<int64_t>(1, (min_round + update - 1) / update);
   r.warm = (int64_t(c.train.min_buffer) * n_task + r.round - 1) / r.round * r.round;
   return r;
+}
+
+TempDir::TempDir(const std::string& prefix) {
+  std::string tmpl = (std::filesystem::temp_directory_path() / (prefix + "-XXXXXX")).string();
+  if (!::mkdtemp(tmpl.data())) throw std::runtime_error("cannot create a temporary directory " + tmpl);
+  path_ = tmpl;
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  if (!keep_) std::filesystem::remove_all(path_, ec);
 }
 
 }  // namespace qmp::cli

@@ -23,4 +23,20 @@ struct UpdateRhythm {
 };
 UpdateRhythm update_rhythm(const rl::TrainConfig& c, int64_t min_round);
 
+// A new directory under the system's temporary directory (PREFIX-XXXXXX), removed with all it
+// holds when this goes out of scope, also on an error, unless keep() was called.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& prefix);
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::string& path() const { return path_; }
+  void keep() { keep_ = true; }
+
+ private:
+  std::string path_;
+  bool keep_ = false;
+};
+
 }  // namespace qmp::cli
