@@ -155,8 +155,8 @@ size_t display_width(const std::string& s) {
 
 void print_table(const Table& t, bool markdown, const std::string& produced_by) {
   if (markdown) {
-    std::printf("\n### %s\n\n%s\n", t.title.c_str(), produced_by.c_str());
-    for (const std::string& n : t.notes) std::printf("%s\n", n.c_str());
+    std::printf("\n### %s\n\n%s\n\n", t.title.c_str(), produced_by.c_str());
+    for (const std::string& n : t.notes) std::printf("- %s\n", n.c_str());
     std::printf("\n|");
     for (const auto& h : t.head) std::printf(" %s |", h.c_str());
     std::printf("\n|");
