@@ -56,7 +56,8 @@ struct Mode {
   double py_seconds;  // seconds per PyTorch repetition
   int rounds;         // trainer: update rounds measured after the warm-up
   double peak_seconds;
-  bool all_pytorch;   // PyTorch at every (shape, T, threads), and bf16 autocast; else the headline rows
+  bool every_row;     // PyTorch at every (shape, T, threads) and in bf16 autocast, and the FP32 trainer;
+                      // else PyTorch at the headline rows only
   std::vector<int> qswitch_n;
   std::string threads;  // default --threads
 };
@@ -313,14 +314,17 @@ struct TrainerRow {
 // The family's preset (its Table 1 settings) with a budget of the replay warm-up and `rounds`
 // update rounds after it; progress.csv gets one row per round (eval.interval), and each row
 // after the warm-up is one sample of env steps / (the row's stage seconds without eval).
-TrainerRow trainer_rate(const std::string& family, int threads, int rounds, const std::string& tmp) {
+// precision: "auto" (the preset's, what `qmp train` runs) or "fp32".
+TrainerRow trainer_rate(const std::string& family, int threads, int rounds, const std::string& precision,
+                        const std::string& tmp) {
   rl::TrainConfig c = rl::resolve_config(family, "qmp", "", {});
   const UpdateRhythm rhythm = update_rhythm(c, 2000);
   const int64_t per_row = rhythm.round, warm = rhythm.warm, steps = warm + per_row * rounds;
   c = rl::resolve_config(family, "qmp", "",
                          {"train.env_steps=" + std::to_string(steps), "eval.interval=" + std::to_string(per_row),
-                          "eval.episodes=1", "train.checkpoint_every=0", "train.threads=" + std::to_string(threads)});
-  const std::string dir = tmp + "/train-" + family + "-" + std::to_string(threads);
+                          "eval.episodes=1", "train.checkpoint_every=0", "train.threads=" + std::to_string(threads),
+                          "sac.precision=" + precision});
+  const std::string dir = tmp + "/train-" + family + "-" + std::to_string(threads) + "-" + precision;
   std::filesystem::remove_all(dir);
   rl::TrainHooks hooks;
   hooks.quiet = true;
@@ -463,7 +467,7 @@ void run(const BenchOptions& o) {
     if (!o.no_peers && lt_run.runs.empty())
       t.notes.push_back("libtorch: not in qmp_bench_rl (built only where libtorch is found).");
     if (!have_py) t.notes.push_back("PyTorch: not run (no /usr/bin/python3 or bench/peers/sac_pytorch.py, or --no-peers).");
-    else if (!mode.all_pytorch) t.notes.push_back("PyTorch: the headline rows only (maze T = 10, reacher T = 5); --full runs every row and bf16 autocast.");
+    else if (!mode.every_row) t.notes.push_back("PyTorch: the headline rows only (maze T = 10, reacher T = 5); --full runs every row and bf16 autocast.");
     t.head = {"shape", "T", "threads"};
     for (const std::string& i : impls) {
       const std::string be = i == "qmp" ? "fp32" : i.substr(4);
@@ -471,7 +475,7 @@ void run(const BenchOptions& o) {
       t.head.push_back("% of peak");
     }
     t.head.insert(t.head.end(), {"libtorch best", "PyTorch best"});
-    if (mode.all_pytorch && cpu.avx512_bf16) t.head.push_back("PyTorch bf16 autocast");
+    if (mode.every_row && cpu.avx512_bf16) t.head.push_back("PyTorch bf16 autocast");
     t.head.insert(t.head.end(), {"qmp default / libtorch", "qmp default / PyTorch"});
     for (const FamilyBench* f : families) {
       if (!*f->sac_shape) continue;
@@ -493,14 +497,14 @@ void run(const BenchOptions& o) {
           const Stat lt = lt_run.field("sac_update/libtorch/" + key, "task_updates_per_s");
           const bool headline = (std::string(f->sac_shape) == "maze" && T == 10) || (std::string(f->sac_shape) == "reacher" && T == 5);
           Stat py, py16;
-          if (have_py && (mode.all_pytorch || headline)) {
+          if (have_py && (mode.every_row || headline)) {
             std::fprintf(stderr, "qmp bench: PyTorch %s T=%d threads=%d ...\n", f->sac_shape, T, th);
             py = runner.pytorch(py_script, f->sac_shape, T, th, false);
-            if (mode.all_pytorch && cpu.avx512_bf16) py16 = runner.pytorch(py_script, f->sac_shape, T, th, true);
+            if (mode.every_row && cpu.avx512_bf16) py16 = runner.pytorch(py_script, f->sac_shape, T, th, true);
           }
           row.push_back(fmt_stat(lt));
           row.push_back(fmt_stat(py));
-          if (mode.all_pytorch && cpu.avx512_bf16) row.push_back(fmt_stat(py16));
+          if (mode.every_row && cpu.avx512_bf16) row.push_back(fmt_stat(py16));
           row.push_back(fmt_ratio(qdef, lt.median()));
           row.push_back(fmt_ratio(qdef, py.median()));
           jr["libtorch_best"] = lt.to_json();
@@ -551,15 +555,21 @@ void run(const BenchOptions& o) {
             {"family", "threads", "backend", "env steps/s", "update share", "rounds"}, {}};
     t.notes.push_back("After the replay warm-up, one sample per update round (grouped to >= 2000 env steps): env steps over the "
                       "round's stage seconds, evaluation excluded (eval.episodes = 1, checkpoints off).");
+    // --full adds FP32 at the most threads, against the default backend (PERFORMANCE.md's
+    // fp32 / bf16 rows of the maze run).
+    std::vector<std::string> precisions = {"auto"};
+    if (mode.every_row && chosen != "fp32") precisions.push_back("fp32");
     json jt = json::array();
     for (const FamilyBench* f : families)
-      for (int th : threads) {
-        const TrainerRow r = trainer_rate(f->family, th, mode.rounds, tmp);
-        t.rows.push_back({f->family, std::to_string(th), r.backend, fmt_stat(r.rate), fmt_pct(100 * r.update_share),
-                          std::to_string(r.rate.v.size())});
-        jt.push_back({{"family", f->family}, {"threads", th}, {"backend", r.backend}, {"env_steps", r.env_steps},
-                      {"env_steps_per_s", r.rate.to_json()}, {"update_share", r.update_share}});
-      }
+      for (int th : threads)
+        for (const std::string& p : precisions) {
+          if (p != "auto" && th != *std::max_element(threads.begin(), threads.end())) continue;
+          const TrainerRow r = trainer_rate(f->family, th, mode.rounds, p, tmp);
+          t.rows.push_back({f->family, std::to_string(th), r.backend, fmt_stat(r.rate),
+                            fmt_pct(100 * r.update_share), std::to_string(r.rate.v.size())});
+          jt.push_back({{"family", f->family}, {"threads", th}, {"backend", r.backend}, {"env_steps", r.env_steps},
+                        {"env_steps_per_s", r.rate.to_json()}, {"update_share", r.update_share}});
+        }
     J["trainer"] = jt;
     print_table(t, o.markdown, produced_by);
   }
