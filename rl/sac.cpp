@@ -14,6 +14,7 @@
 
 #include "kernels/dense.hpp"
 #include "kernels/optim.hpp"
+#include "kernels/profile.hpp"
 #include "kernels/tanh_gaussian.hpp"
 #include "rl/timer.hpp"
 #include "sim/batch.hpp"
@@ -171,6 +172,7 @@ void concat_sa(T* sa, ptrdiff_t ld_sa, const T* s, int O, const T* a, int A, int
 
 template <class T>
 void adam(ParamBlock<T>& b, float lr) {
+  const kernels::profile::Timed timed(kernels::profile::Counter::kOptimiser);
   kernels::AdamConfig c;
   c.lr = lr;
   kernels::adam_step(b.params(), b.adam_m(), b.adam_v(), b.grads(), b.size(), c, ++b.adam_steps);
@@ -300,6 +302,7 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
   u.times.alpha += clock.lap();
 
   // ---- 5. Targets: Q'_k <- keep Q'_k + (1 - keep) Q_k -------------------------------------
+  const kernels::profile::Timed polyak_timed(kernels::profile::Counter::kOptimiser);
   kernels::polyak_update(u.target_block.params(), u.critic_block.params(), u.critic_block.size(),
                          T(cfg.polyak_keep));
   u.times.polyak += clock.lap();
@@ -479,6 +482,7 @@ void Sac::update_together(std::span<Sac* const> sacs, std::span<const std::span<
   if (sacs.empty()) return;
   if (replay.size() != sacs.size() || extra.size() != sacs.size())
     throw std::invalid_argument("Sac::update_together: expected one replay set and one loss term per learner");
+  const kernels::profile::Span profiled(kernels::profile::SpanKind::kUpdate);  // `qmp profile`
   Sac& lead = *sacs[0];
   for (size_t k = 0; k < sacs.size(); ++k) {
     if (sacs[k]->n_units() != lead.n_units() || sacs[k]->cfg_.unit_batch() != lead.cfg_.unit_batch())
@@ -496,8 +500,14 @@ void Sac::update_together(std::span<Sac* const> sacs, std::span<const std::span<
   // Unit i of the batch is unit i % per of learner i / per.
   // Stage 1: every unit's batch and noise (all batches exist before any unit changes, so a
   // loss term may read other units' batches). Stage 2: the updates.
+  {
+    const kernels::profile::Region region("sac.sample");
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int i = 0; i < n; ++i) sacs[i / per]->sample_unit(i % per, replay[i / per]);
+    for (int i = 0; i < n; ++i) {
+      const kernels::profile::ThreadWork work;
+      sacs[i / per]->sample_unit(i % per, replay[i / per]);
+    }
+  }
   // Whole rounds of units run one per thread; the units left over (all of them when there are
   // fewer units than threads, e.g. one shared network) run one at a time with their products
   // split across the threads. Either way a unit's arithmetic is the same, so results depend
@@ -511,11 +521,15 @@ void Sac::update_together(std::span<Sac* const> sacs, std::span<const std::span<
     sac_update(*s.units_[u], ws, s.cfg_, std::span(s.head_metrics_).subspan(static_cast<size_t>(u) * H, H),
                extra[i / per]);
   };
+  {
+    const kernels::profile::Region region("sac.update");
 #pragma omp parallel for schedule(static, 1) num_threads(threads)
-  for (int i = 0; i < n_parallel; ++i) {
-    SacWorkspace<float>& ws = lead.thread_ws_[omp_get_thread_num()];
-    ws.set_gemm_threads(1);
-    update_unit(i, ws);
+    for (int i = 0; i < n_parallel; ++i) {
+      const kernels::profile::ThreadWork work;
+      SacWorkspace<float>& ws = lead.thread_ws_[omp_get_thread_num()];
+      ws.set_gemm_threads(1);
+      update_unit(i, ws);
+    }
   }
   for (int i = n_parallel; i < n; ++i) {
     lead.thread_ws_[0].set_gemm_threads(threads);

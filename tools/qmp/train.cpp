@@ -53,12 +53,6 @@ void check_resume_flags(const TrainOptions& o) {
                               "--allow-backend-change, --quiet, --plain)");
 }
 
-bool sets_key(const std::vector<std::string>& sets, const std::string& key) {
-  for (const std::string& s : sets)
-    if (s.rfind(key + "=", 0) == 0) return true;
-  return false;
-}
-
 // The seeds of --seeds in groups: one group per process, `batch` seeds each (1 without
 // --batch-seeds).
 std::vector<std::vector<uint64_t>> seed_groups(const std::vector<uint64_t>& seeds, int batch) {
