@@ -21,5 +21,8 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_amx.cpp PROPERTIES
                             COMPILE_OPTIONS "${QMP_AVX512_FLAGS};-mavx512bf16;-mamx-tile;-mamx-bf16")
 
 add_library(qmp_kernels STATIC ${QMP_KERNEL_SOURCES})
-target_include_directories(qmp_kernels PUBLIC ${PROJECT_SOURCE_DIR})
+# Headers are included as "kernels/...", "sim/...", "rl/..."; installed under include/qmp.
+target_include_directories(qmp_kernels PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/qmp>)
+set_target_properties(qmp_kernels PROPERTIES EXPORT_NAME kernels)
 target_link_libraries(qmp_kernels PUBLIC qmp_options)

@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "sim/io/text_file.hpp"
 #include "sim/maze/maze_env.hpp"
 #include "sim/point/point.hpp"
 #include "sim/reacher/reacher.hpp"
@@ -22,13 +23,16 @@ const std::vector<EnvFamily>& env_families() {
   return families;
 }
 
+std::vector<std::string> env_family_names() {
+  std::vector<std::string> names;
+  for (const EnvFamily& f : env_families()) names.push_back(f.name);
+  return names;
+}
+
 const EnvFamily& find_env_family(const std::string& name) {
-  std::string known;
-  for (const EnvFamily& f : env_families()) {
+  for (const EnvFamily& f : env_families())
     if (f.name == name) return f;
-    known += (known.empty() ? "" : ", ") + f.name;
-  }
-  throw std::invalid_argument("unknown env '" + name + "' (expected one of: " + known + ")");
+  throw std::invalid_argument("unknown env '" + name + "' (expected one of: " + io::join(env_family_names()) + ")");
 }
 
 namespace {

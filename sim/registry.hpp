@@ -36,6 +36,8 @@ struct EnvFamily {
 };
 
 const std::vector<EnvFamily>& env_families();
+// The families' names in registration order: what config validation, errors and help list.
+std::vector<std::string> env_family_names();
 // Throws std::invalid_argument naming the unknown family and listing the known ones.
 const EnvFamily& find_env_family(const std::string& name);
 

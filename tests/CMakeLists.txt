@@ -1,7 +1,28 @@
 # tests/ mirrors the source tree: one GoogleTest binary per layer. Files named *_mujoco_test.cpp
 # compare against MuJoCo and are built only when libmujoco-dev is found.
+# Labels pick subsets (ctest -L / -LE): slow (more than ~5 s each in release), mujoco, python
+# (Debian's /usr/bin/python3 scripts), fuzz, mpi, install; torch is reserved for tests against
+# libtorch (none yet: it is a benchmark peer only).
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+# The GoogleTest cases labelled slow, as one gtest filter; every layer's binary is discovered
+# twice, once with this filter (LABELS slow) and once with its negation.
+set(QMP_SLOW_GTESTS
+    MazeDeterminism.SameHashOnOneAndTwoThreadsAfter10000Steps MazeWalls.NoCrossingInAMillionFullForceSteps
+    MazeExpert.SolvesAllTenTasksFromManySeeds MazeRandom.FloorIsMeasured
+    Trainer.EveryMethodCompletesOnThePointTask Trainer.EveryMethodCompletesOnTheReacher
+    SacLearns.SolvesPointReachingWhereRandomDoesNot StratifiedBootstrap.CoverageOfMeanAndIqmOnAKnownDistribution
+    TrainCli.TrainsSeedsAndReports)
+list(JOIN QMP_SLOW_GTESTS ":" QMP_SLOW_FILTER)
+
+function(qmp_discover target)
+  cmake_parse_arguments(D "" "" "LABELS" ${ARGN})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${QMP_SLOW_FILTER}"
+                       PROPERTIES TIMEOUT 600 LABELS "${D_LABELS}")
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 TEST_FILTER "${QMP_SLOW_FILTER}"
+                       PROPERTIES TIMEOUT 600 LABELS "slow;${D_LABELS}")
+endfunction()
 
 function(qmp_layer_tests layer)
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/*_test.cpp)
@@ -12,9 +33,13 @@ function(qmp_layer_tests layer)
   add_executable(qmp_test_${layer} ${srcs})
   target_link_libraries(qmp_test_${layer} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main GTest::gmock)
   target_include_directories(qmp_test_${layer} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # QMP_SOURCE_DIR: the tests' own inputs; QMP_BINARY_DIR: scratch files; QMP_BINARY: the CLI,
+  # a dependency of every layer's tests so that no CLI test ever finds it missing.
   target_compile_definitions(qmp_test_${layer} PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-                                                        QMP_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  gtest_discover_tests(qmp_test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+                                                        QMP_BINARY_DIR="${PROJECT_BINARY_DIR}"
+                                                        QMP_BINARY="$<TARGET_FILE:qmp>")
+  add_dependencies(qmp_test_${layer} qmp)
+  qmp_discover(qmp_test_${layer})
 endfunction()
 
 qmp_layer_tests(kernels qmp_kernels)
@@ -31,7 +56,7 @@ if(QMP_HAVE_MUJOCO)
     add_executable(qmp_test_mujoco ${mj_srcs})
     target_link_libraries(qmp_test_mujoco PRIVATE qmp_sim qmp_mujoco GTest::gtest GTest::gtest_main)
     target_compile_definitions(qmp_test_mujoco PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    gtest_discover_tests(qmp_test_mujoco DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+    qmp_discover(qmp_test_mujoco LABELS mujoco)
   endif()
 endif()
 
@@ -39,13 +64,14 @@ endif()
 # (Debian's /usr/bin/python3 with python3-scipy and python3-matplotlib; tools/setup.sh).
 add_test(NAME ReportScipyCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_scipy_check.py $<TARGET_FILE:qmp>)
 add_test(NAME PlotReportSmoke COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/plot_report_smoke.py)
-set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300)
+set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300 LABELS python)
+set_tests_properties(PlotReportSmoke PROPERTIES LABELS "python;slow")
 
 # A hostile user at the command line: random command lines of hostile values and damaged run
 # directories against the built binary; no crash, no hang, one error line (labelled fuzz).
 add_test(NAME CliProbe COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_probe.py $<TARGET_FILE:qmp>
                                --seconds 60 --timeout 60 --seed 1)
-set_tests_properties(CliProbe PROPERTIES TIMEOUT 400 LABELS fuzz)
+set_tests_properties(CliProbe PROPERTIES TIMEOUT 400 LABELS "fuzz;python;slow")
 
 # qmp sweep under Open MPI's launcher: ranks share cells through the run directories' locks, so
 # qmp links no MPI; the test needs only mpirun (openmpi-bin, tools/setup.sh).
@@ -55,4 +81,19 @@ if(QMP_MPIRUN)
   set_tests_properties(SweepMpirun PROPERTIES TIMEOUT 300 LABELS mpi)
 else()
   message(STATUS "mpirun not found: the 2-rank sweep test is skipped (tools/setup.sh installs openmpi-bin)")
+endif()
+
+# Installed as a user would: `cmake --install` into a temporary prefix, then `qmp eval` and a
+# short `qmp train` from an unrelated directory with no QMP_* variable set, and a program built
+# against the installed CMake package (find_package(qmp)). Then the .deb: its contents, its
+# declared dependencies, and an extraction into a temporary root that runs (no system install).
+add_test(NAME InstallRelocated COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_test.sh
+                                       ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(InstallRelocated PROPERTIES TIMEOUT 300 LABELS install)
+find_program(QMP_DPKG_DEB dpkg-deb)
+if(QMP_DPKG_DEB)
+  add_test(NAME DebPackage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/deb_test.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(DebPackage PROPERTIES TIMEOUT 300 LABELS "install;slow")
+else()
+  message(STATUS "dpkg-deb not found: the .deb test is skipped (it is part of Debian's dpkg)")
 endif()

@@ -11,7 +11,7 @@ build_pkgs=(
   libeigen3-dev        # Eigen 3.4: dense products
   libbox2d-dev         # Box2D 2.4: maze physics
   libgtest-dev libgmock-dev
-  libbenchmark-dev     # Google Benchmark
+  libbenchmark-dev     # Google Benchmark (optional: without it the benchmarks are not built)
   libcli11-dev         # the qmp command line
   libtomlplusplus-dev  # configs and maze layouts
   nlohmann-json3-dev   # summary.json, eval --json
@@ -21,6 +21,7 @@ build_pkgs=(
   openmpi-bin          # tests/tools/sweep_mpirun.sh: qmp sweep under mpirun (qmp itself needs no MPI)
   python3-matplotlib   # tools/plot_report.py (Debian's /usr/bin/python3)
   python3-scipy        # tests/tools/report_scipy_check.py checks qmp report against scipy
+  dpkg-dev file        # cpack -G DEB: dpkg-shlibdeps declares the .deb's dependencies (tests/tools/deb_test.sh)
 )
 # References, not runtime dependencies: the build uses them only when found.
 # OpenBLAS: without it libtorch and numpy fall back to the reference netlib BLAS (libblas3),

@@ -16,6 +16,7 @@
 #include "common/peak.hpp"
 #include "kernels/rng.hpp"
 #include "sim/articulated/engine.hpp"
+#include "sim/io/data_path.hpp"
 #include "sim/mjcf/mjcf.hpp"
 #include "sim/reacher/reacher.hpp"
 
@@ -23,12 +24,13 @@ namespace {
 
 using namespace qmp;
 
-const std::string kArmPath = std::string(QMP_DATA_DIR) + "/models/arm6.xml";
+// The data root's arm (sim/io/data_path.hpp), looked up when a benchmark runs, not at start-up.
+std::string arm_path() { return sim::io::data_path("models/arm6.xml"); }
 
 void BM_ArmPhysicsStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   bench::ThreadScope scope(threads);
-  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(kArmPath));
+  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(arm_path()));
   sim::articulated::BatchData d(engine, n);
   constexpr int kBlocks = 16;  // a pool of random control blocks, cycled
   const size_t block = size_t(engine.model().nu) * d.n_pad;
@@ -55,7 +57,7 @@ void BM_ArmPhysicsSteps(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   const int steps = static_cast<int>(state.range(2));
   bench::ThreadScope scope(threads);
-  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(kArmPath));
+  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(arm_path()));
   sim::articulated::BatchData d(engine, n);
   constexpr int kBlocks = 16;
   const size_t block = size_t(engine.model().nu) * d.n_pad;
@@ -79,7 +81,7 @@ BENCHMARK(BM_ArmPhysicsSteps)
 
 void BM_ArmAba(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(kArmPath));
+  const sim::articulated::Engine engine(sim::mjcf::load_mjcf_file(arm_path()));
   sim::articulated::BatchData d(engine, n);
   kernels::fill_uniform(d.qpos_.data(), d.qpos_.size(), -2.0f, 2.0f, 3, 92, 0);
   kernels::fill_uniform(d.qvel_.data(), d.qvel_.size(), -1.0f, 1.0f, 3, 93, 0);

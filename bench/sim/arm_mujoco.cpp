@@ -16,6 +16,7 @@
 
 #include "common/peak.hpp"
 #include "kernels/rng.hpp"
+#include "sim/io/data_path.hpp"
 
 namespace {
 
@@ -25,7 +26,7 @@ void BM_MujocoArmStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   const int steps = static_cast<int>(state.range(2));  // mj_step calls per instance per swap-in
   bench::ThreadScope scope(threads);
-  const std::string path = std::string(QMP_DATA_DIR) + "/models/arm6.xml";
+  const std::string path = sim::io::data_path("models/arm6.xml");
   char err[1000] = "";
   mjModel* m = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
   if (!m) throw std::runtime_error(std::string("mj_loadXML: ") + err);

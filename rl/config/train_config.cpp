@@ -15,7 +15,10 @@
 
 #include "kernels/gemm_backend.hpp"
 #include "rl/io/run_dir.hpp"
+#include "rl/methods/method.hpp"
+#include "sim/io/data_path.hpp"
 #include "sim/io/text_file.hpp"
+#include "sim/registry.hpp"
 
 namespace qmp::rl {
 
@@ -41,11 +44,9 @@ std::vector<std::string> backend_choices() {
 std::vector<Field> fields(TrainConfig& c) {
   const double inf = std::numeric_limits<double>::infinity();
   return {
-      {"env.name", Kind::kString, &c.env.name, 0, 0, {"maze", "reacher", "point"}},
+      {"env.name", Kind::kString, &c.env.name, 0, 0, sim::env_family_names()},
       {"env.n_per_task", Kind::kInt, &c.env.n_per_task, 1, 65536},
-      {"train.method", Kind::kString, &c.train.method, 0, 0,
-       {"separated", "shared", "shared-multihead", "dnc", "dnc-reg", "qmp", "qmp-uniform", "qmp-domain",
-        "qmp-multihead"}},
+      {"train.method", Kind::kString, &c.train.method, 0, 0, method_names()},
       {"train.seed", Kind::kUint64, &c.train.seed, 0, inf},
       {"train.env_steps", Kind::kInt64, &c.train.env_steps, 1, 1e13},
       {"train.min_buffer", Kind::kInt, &c.train.min_buffer, 1, 1e9},
@@ -77,11 +78,7 @@ std::vector<Field> fields(TrainConfig& c) {
   };
 }
 
-std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
-  std::string s;
-  for (const auto& x : v) s += (s.empty() ? "" : sep) + x;
-  return s;
-}
+using sim::io::join;
 
 std::string fmt_num(double v) {
   std::ostringstream os;
@@ -417,16 +414,9 @@ void apply_set(TrainConfig& cfg, const std::string& kv) {
 }
 
 std::string preset_dir() {
-  namespace fs = std::filesystem;
-  if (const char* d = std::getenv("QMP_PRESET_DIR")) {
-    if (fs::is_directory(d)) return d;
-    throw std::invalid_argument(std::string("QMP_PRESET_DIR=") + d + ": not a directory");
-  }
-  if (std::string found = io::find_upward("rl/presets", /*want_dir=*/true); !found.empty()) return found;
-#ifdef QMP_SOURCE_DIR
-  if (fs::is_directory(fs::path(QMP_SOURCE_DIR) / "rl" / "presets")) return QMP_SOURCE_DIR "/rl/presets";
-#endif
-  throw std::invalid_argument("cannot find rl/presets (set QMP_PRESET_DIR)");
+  const std::string d = sim::io::data_path("presets", "", "QMP_PRESET_DIR");
+  if (!std::filesystem::is_directory(d)) throw std::invalid_argument(d + ": the presets must be a directory");
+  return d;
 }
 
 std::string preset_path(const std::string& env, const std::string& variant) {

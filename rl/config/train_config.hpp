@@ -16,7 +16,7 @@
 namespace qmp::rl {
 
 struct EnvSection {
-  std::string name = "point";                  // env family: maze, reacher, point
+  std::string name = "point";                  // env family (sim/registry.hpp)
   int n_per_task = 8;                          // env instances per task (n_env = n_task x this)
   std::map<std::string, std::string> options;  // family options, e.g. env.maze = PATH
 };
@@ -106,8 +106,8 @@ void apply_toml_file(TrainConfig& cfg, const std::string& path, const std::strin
 // Applies one `key=value` override; value is TOML (1e-3, [256, 256], true) or a bare string.
 void apply_set(TrainConfig& cfg, const std::string& key_eq_value);
 
-// Where presets live: $QMP_PRESET_DIR, else rl/presets found upward from the executable, else
-// the source tree the binary was built from. Throws if none exists.
+// Where presets live: $QMP_PRESET_DIR, else the data root's presets/ (sim/io/data_path.hpp:
+// $QMP_DATA_DIR, else share/qmp of the build tree or install prefix). Throws if none exists.
 std::string preset_dir();
 // Path of the preset for env (and variant, e.g. "authors": maze-authors.toml).
 std::string preset_path(const std::string& env, const std::string& variant = "");

@@ -47,22 +47,6 @@ void write_atomic(const std::string& path, const std::string& bytes) {
   }
 }
 
-std::string find_upward(const std::string& relative, bool want_dir) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  std::vector<fs::path> starts;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) starts.push_back(exe.parent_path());
-  const fs::path cwd = fs::current_path(ec);
-  if (!ec) starts.push_back(cwd);
-  for (const fs::path& start : starts)
-    for (fs::path p = start; !p.empty() && p != p.root_path(); p = p.parent_path()) {
-      const fs::path candidate = p / relative;
-      if (want_dir ? fs::is_directory(candidate) : fs::is_regular_file(candidate)) return candidate.string();
-    }
-  return "";
-}
-
 std::string read_file(const std::string& path) {
   return sim::io::read_text_file(path, std::numeric_limits<size_t>::max() / 2, "file");
 }

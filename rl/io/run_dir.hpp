@@ -18,10 +18,6 @@ void check_output_path(const std::string& path);
 // The whole file; throws naming the path if it is missing, not a regular file or unreadable.
 std::string read_file(const std::string& path);
 bool file_exists(const std::string& path);
-// `relative` (a directory when want_dir, else a regular file) below the running binary's
-// directory or one of its parents, else below the working directory or one of its parents: the
-// first found, or "" if none. How presets and tools are found in a build tree or a checkout.
-std::string find_upward(const std::string& relative, bool want_dir);
 // Creates the directory and its parents; throws naming the path on failure.
 void make_dirs(const std::string& path);
 

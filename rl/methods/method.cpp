@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "sim/io/text_file.hpp"
+
 namespace qmp::rl {
 
 const char* gate_kind_name(GateKind g) {
@@ -31,13 +33,16 @@ const std::vector<MethodSpec>& methods() {
   return m;
 }
 
+std::vector<std::string> method_names() {
+  std::vector<std::string> names;
+  for (const MethodSpec& m : methods()) names.push_back(m.name);
+  return names;
+}
+
 const MethodSpec& find_method(const std::string& name) {
-  std::string known;
-  for (const MethodSpec& m : methods()) {
+  for (const MethodSpec& m : methods())
     if (m.name == name) return m;
-    known += (known.empty() ? "" : ", ") + m.name;
-  }
-  throw std::invalid_argument("unknown method '" + name + "' (expected one of: " + known + ")");
+  throw std::invalid_argument("unknown method '" + name + "' (expected one of: " + sim::io::join(method_names()) + ")");
 }
 
 }  // namespace qmp::rl

@@ -29,5 +29,7 @@ struct MethodSpec {
 // Throws std::invalid_argument naming the method and listing the known ones.
 const MethodSpec& find_method(const std::string& name);
 const std::vector<MethodSpec>& methods();
+// The methods' names, in the table's order: what config validation, errors and help list.
+std::vector<std::string> method_names();
 
 }  // namespace qmp::rl

@@ -6,6 +6,12 @@
 
 namespace qmp::sim::io {
 
+std::string join(const std::vector<std::string>& names, const char* sep) {
+  std::string s;
+  for (const std::string& n : names) s += (s.empty() ? "" : sep) + n;
+  return s;
+}
+
 std::string one_line(std::string_view text) {
   std::string out;
   for (const char ch : text) {

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace qmp::sim::io {
 
@@ -20,6 +21,9 @@ inline constexpr std::size_t kMaxModelBytes = std::size_t(16) << 20;  // MJCF mo
 // Text from an input made safe to echo in an error, which stays one line whatever the input
 // holds: newlines, tabs and other control characters become escapes (\n, \t, \x01).
 std::string one_line(std::string_view text);
+
+// Names joined for a message, e.g. "maze, reacher, point".
+std::string join(const std::vector<std::string>& names, const char* sep = ", ");
 
 // Returns the whole file. Throws InputFileError, naming the path and `what` (e.g. "maze file"),
 // when the path is missing, not a regular file, unreadable, or larger than max_bytes.

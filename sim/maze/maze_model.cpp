@@ -7,11 +7,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "sim/io/data_path.hpp"
 #include "sim/io/text_file.hpp"
-
-#ifndef QMP_DATA_DIR
-#define QMP_DATA_DIR "sim/data"
-#endif
 
 namespace qmp::sim {
 
@@ -357,7 +354,7 @@ MazeModel maze_model_in_frame(const MazeModel& model, float frame_offset) {
   return m;
 }
 
-std::string builtin_maze_path() { return std::string(QMP_DATA_DIR) + "/maze/large_maze.toml"; }
+std::string builtin_maze_path() { return io::data_path("maze/large_maze.toml"); }
 
 std::shared_ptr<const MazeModel> builtin_maze_model() {
   static const std::shared_ptr<const MazeModel> m = std::make_shared<const MazeModel>(load_maze_model(builtin_maze_path()));

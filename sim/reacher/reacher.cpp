@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "kernels/articulated/reference.hpp"
+#include "sim/io/data_path.hpp"
 #include "sim/mjcf/mjcf.hpp"
 
 namespace qmp::sim::reacher {
@@ -16,9 +17,10 @@ BatchSpec reacher_spec(const ReacherConfig& cfg, const kernels::ArticulatedModel
 }
 
 std::unique_ptr<articulated::Engine> load_engine(const ReacherConfig& cfg) {
-  auto e = std::make_unique<articulated::Engine>(mjcf::load_mjcf_file(cfg.model_path));
+  const std::string path = cfg.model_path.empty() ? io::data_path("models/arm6.xml") : cfg.model_path;
+  auto e = std::make_unique<articulated::Engine>(mjcf::load_mjcf_file(path));
   if (e->model().nq() != 6 || e->model().nu != 6)
-    throw std::invalid_argument("reacher: " + cfg.model_path + " must have 6 joints and 6 motors");
+    throw std::invalid_argument("reacher: " + path + " must have 6 joints and 6 motors");
   return e;
 }
 }  // namespace

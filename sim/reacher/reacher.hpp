@@ -32,7 +32,7 @@ namespace qmp::sim::reacher {
 enum class RewardPreset { kPaper, kReleased };
 
 struct ReacherConfig {
-  std::string model_path = std::string(QMP_DATA_DIR) + "/models/arm6.xml";  // the arm's MJCF
+  std::string model_path;  // the arm's MJCF; empty: the data root's models/arm6.xml (sim/io/data_path.hpp)
   std::string hand_site = "hand";               // the site whose position is "the hand"
   int frame_skip = 4;                           // physics steps per env step
   int max_episode_steps = 200;                  // truncation

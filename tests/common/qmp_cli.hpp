@@ -17,7 +17,9 @@ struct QmpOut {
   std::string text;  // stdout and stderr together
 };
 
-inline std::string qmp_binary() { return std::string(QMP_BINARY_DIR) + "/qmp"; }
+// The qmp target's file ($<TARGET_FILE:qmp>, tests/CMakeLists.txt): the test depends on it, so
+// it is always built first and a test never skips for want of it.
+inline std::string qmp_binary() { return QMP_BINARY; }
 
 // `qmp ARGS` through the shell (so ARGS may quote), with stderr folded into the text.
 inline QmpOut run_qmp(const std::string& args) {

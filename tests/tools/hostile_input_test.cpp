@@ -29,7 +29,6 @@ int lines(const std::string& s) { return qmp::test::count_lines(s); }
 class HostileInput : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(std::string(QMP_BINARY_DIR) + "/qmp")) GTEST_SKIP() << "qmp not built";
     root_ = fs::temp_directory_path() / ("qmp_hostile_" + std::to_string(::getpid()));
     fs::remove_all(root_);
     fs::create_directories(root_);

@@ -46,7 +46,6 @@ std::string spec_text(int64_t env_steps, const std::string& methods = "\"qmp\", 
 class SweepCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(qmp())) GTEST_SKIP() << "qmp not built";
     root_ = fs::temp_directory_path() / ("qmp_sweep_test_" + std::to_string(::getpid()));
     fs::remove_all(root_);
     fs::create_directories(root_);

@@ -19,8 +19,6 @@ using Out = qmp::test::QmpOut;
 
 Out run(const std::string& args) { return qmp::test::run_qmp(args); }
 
-bool have_binary() { return fs::exists(std::string(QMP_BINARY_DIR) + "/qmp"); }
-
 std::string tmp(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("qmp_cli_test_" + std::to_string(::getpid())) / name;
   fs::remove_all(p);
@@ -30,7 +28,6 @@ std::string tmp(const std::string& name) {
 int lines(const std::string& s) { return qmp::test::count_lines(s); }
 
 TEST(TrainCli, ErrorsAreOneLineNamingTheProblem) {
-  if (!have_binary()) GTEST_SKIP() << "qmp not built";
   const std::string out = tmp("err");
   struct Case {
     std::string args, must_contain;
@@ -55,7 +52,6 @@ TEST(TrainCli, ErrorsAreOneLineNamingTheProblem) {
 }
 
 TEST(TrainCli, TrainsSeedsAndReports) {
-  if (!have_binary()) GTEST_SKIP() << "qmp not built";
   const std::string out = tmp("runs");
   const std::string common = " --env point --env-steps 800 --set sac.hidden=[16,16] --set sac.batch_size=16"
                              " --set train.min_buffer=32 --set train.steps_per_update=8 --set train.grad_steps=1"

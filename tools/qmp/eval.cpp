@@ -19,6 +19,7 @@
 #include "rl/io/run_dir.hpp"
 #include "sim/registry.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/registry_help.hpp"
 
 namespace qmp::cli {
 
@@ -139,7 +140,7 @@ void run_eval(const EvalOptions& o) {
 void add_eval_command(CLI::App& app) {
   auto opt = std::make_shared<EvalOptions>();
   CLI::App* cmd = app.add_subcommand("eval", "Run a scripted policy (expert or random) for K episodes per task; print success, return, length");
-  cmd->add_option("--env", opt->env, "Env family (e.g. maze)")->required();
+  cmd->add_option("--env", opt->env, "Env family: " + env_names())->required();
   cmd->add_option("--policy", opt->policy, "expert (the family's scripted expert) or random (the floor)")
       ->check(CLI::IsMember({"expert", "random"}));
   cmd->add_option("--set", opt->sets, "Env option KEY=VALUE, e.g. env.maze=PATH (repeatable)");

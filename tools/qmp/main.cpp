@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <new>
 #include <string>
+#include <vector>
 
 #include "rl/io/run_lock.hpp"
 #include "sim/io/text_file.hpp"
@@ -11,16 +12,51 @@
 // a layout, a path) are shown escaped, so logs and scripts see one line per error.
 using qmp::sim::io::one_line;
 
+namespace {
+
+// The command an error belongs to (qmp, or qmp train, ...): the outermost one given an argument
+// it does not take, else the innermost one given on the line.
+const CLI::App* culprit(const CLI::App* app) {
+  if (!app->remaining().empty()) return app;
+  const std::vector<CLI::App*> subs = app->get_subcommands();
+  return subs.empty() ? app : culprit(subs.front());
+}
+
+// The arguments no command took, at every level: "unknown flag '--x'", "unexpected argument 'y'".
+std::string unknown_arguments(const std::vector<std::string>& extra) {
+  std::string flags, others;
+  int n_flags = 0, n_others = 0;
+  for (const std::string& a : extra) {
+    const bool flag = a.size() > 1 && a[0] == '-';
+    std::string& list = flag ? flags : others;
+    list += (list.empty() ? "'" : ", '") + one_line(a) + "'";
+    ++(flag ? n_flags : n_others);
+  }
+  std::string s;
+  if (n_flags) s = (n_flags > 1 ? "unknown flags " : "unknown flag ") + flags;
+  if (n_others) s += (s.empty() ? "" : "; ") + std::string(n_others > 1 ? "unexpected arguments " : "unexpected argument ") + others;
+  return s;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"qmp: GPU-free batched simulation and learning for multi-task RL (Q-switch Mixture of Policies)"};
   app.name("qmp");
   app.require_subcommand(1);
   app.fallthrough(false);
   // One line, naming what was wrong, then a non-zero exit (CLI11's exit codes).
+  // CLI11 checks that a subcommand or a required option is there before it looks at arguments
+  // nobody took, so `qmp --no-such-flag` would say "A subcommand is required" and `qmp train
+  // --bogus` "--out is required": an unknown argument at any level is named first.
   app.failure_message([](const CLI::App* failed, const CLI::Error& e) {
-    std::string where = failed && failed->get_parent() ? "qmp " + failed->get_name() : "qmp";
-    return where + ": error: " + one_line(e.what()) + " (see '" + where + " --help')\n";
+    const CLI::App* given = failed ? culprit(failed) : nullptr;
+    const std::string where = given && given->get_parent() ? "qmp " + given->get_name() : "qmp";
+    const std::vector<std::string> extra = failed ? failed->remaining(/*recurse=*/true) : std::vector<std::string>{};
+    const std::string what = extra.empty() ? one_line(e.what()) : unknown_arguments(extra);
+    return where + ": error: " + what + " (see '" + where + " --help')\n";
   });
+  app.set_version_flag("--version", "qmp " QMP_VERSION_STRING);
 
   qmp::cli::add_info_command(app);
   qmp::cli::add_eval_command(app);

@@ -18,6 +18,7 @@
 
 #include "rl/io/report.hpp"
 #include "rl/io/run_dir.hpp"
+#include "sim/io/data_path.hpp"
 #include "tools/qmp/commands.hpp"
 
 namespace qmp::cli {
@@ -39,15 +40,13 @@ std::pair<std::string, std::string> parse_pair(const std::string& s) {
   return {s.substr(0, colon), s.substr(colon + 1)};
 }
 
-// tools/plot_report.py: $QMP_PLOT_SCRIPT, else found upward from the executable (build tree or
-// checkout), else upward from the working directory.
+// tools/plot_report.py: $QMP_PLOT_SCRIPT, else the data root's (sim/io/data_path.hpp).
 std::string plot_script() {
-  if (const char* p = std::getenv("QMP_PLOT_SCRIPT")) {
-    if (fs::is_regular_file(p)) return p;
-    throw std::runtime_error(std::string("QMP_PLOT_SCRIPT=") + p + ": no such file");
+  try {
+    return sim::io::data_path("tools/plot_report.py", "", "QMP_PLOT_SCRIPT");
+  } catch (const sim::io::DataNotFound& e) {
+    throw std::runtime_error(std::string(e.what()) + "; the tables are written, the figures are not");
   }
-  if (std::string found = rl::io::find_upward("tools/plot_report.py", /*want_dir=*/false); !found.empty()) return found;
-  throw std::runtime_error("cannot find tools/plot_report.py (set QMP_PLOT_SCRIPT); the tables are written, the figures are not");
 }
 
 void run_plot_script(const std::string& json_path, const std::string& out_dir) {

@@ -16,6 +16,7 @@
 #include "rl/io/run_dir.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/registry_help.hpp"
 #include "tools/qmp/spawn.hpp"
 
 namespace qmp::cli {
@@ -123,8 +124,8 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
     cfg.train.threads = o.threads;
     hooks.resume_env_steps = o.env_steps;
   } else {
-    if (o.env.empty()) throw std::invalid_argument("--env is required (maze, reacher or point)");
-    if (o.method.empty()) throw std::invalid_argument("--method is required");
+    if (o.env.empty()) throw std::invalid_argument("--env is required (one of: " + env_names() + ")");
+    if (o.method.empty()) throw std::invalid_argument("--method is required (one of: " + method_names() + ")");
     std::vector<std::string> sets = o.sets;
     if (o.seed_given) sets.push_back("train.seed=" + std::to_string(o.seed));
     if (o.env_steps > 0) sets.push_back("train.env_steps=" + std::to_string(o.env_steps));
@@ -139,16 +140,16 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
 void add_train_command(CLI::App& app) {
   auto o = std::make_shared<TrainOptions>();
   CLI::App* c = app.add_subcommand("train", "train one method on one env (one seed, or --seeds A-B side by side)");
-  c->add_option("--env", o->env, "env family: maze, reacher, point");
-  c->add_option("--method", o->method,
-                "separated, shared, shared-multihead, dnc, dnc-reg, qmp, qmp-uniform, qmp-domain, qmp-multihead");
+  c->add_option("--env", o->env, "env family: " + env_names());
+  c->add_option("--method", o->method, "method: " + method_names());
+  c->footer(envs_and_methods_footer());
   c->add_option("--seed", o->seed, "seed (default 0, or the preset's train.seed)")->check(seed_number())->each([o](const std::string&) { o->seed_given = true; });
   c->add_option("--seeds", o->seeds, "seed range A-B: one child run per seed, on the available cores");
   c->add_option("--env-steps", o->env_steps, "total env steps over all tasks (default: the preset's)")
       ->check(CLI::PositiveNumber);
   c->add_option("--threads", o->threads, "threads (with --seeds: runs at a time)")->check(CLI::NonNegativeNumber);
   c->add_option("--set", o->sets, "override a config field, KEY=VALUE (e.g. sac.batch_size=64); repeatable");
-  c->add_option("--preset", o->preset, "preset name (e.g. authors -> rl/presets/<env>-authors.toml) or a TOML path");
+  c->add_option("--preset", o->preset, "preset name (e.g. authors -> presets/<env>-authors.toml in share/qmp) or a TOML path");
   c->add_option("--out", o->out, "run directory")->required()->check(non_empty());
   c->add_flag("--resume", o->resume, "continue the run in --out from its last checkpoint");
   c->add_flag("--allow-backend-change", o->allow_backend_change,

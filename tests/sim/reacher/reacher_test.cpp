@@ -119,7 +119,7 @@ TEST(Reacher, ExpertCompletesAllStagesOfAllTasks) {
 TEST(Reacher, BlowUpIsFlaggedCountedAndReset) {
   // The arm under absurd gravity and without limits: still finite after one env step, but its
   // kinetic energy is out of bounds, so every instance is flagged invalid, counted and reset.
-  std::ifstream in(std::string(QMP_DATA_DIR) + "/models/arm6.xml");
+  std::ifstream in(std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6.xml");
   std::stringstream ss;
   ss << in.rdbuf();
   std::string xml = ss.str();
