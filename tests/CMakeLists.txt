@@ -14,6 +14,7 @@ set(QMP_SLOW_GTESTS
     Trainer.EveryMethodCompletesOnThePointTask Trainer.EveryMethodCompletesOnTheReacher
     SacLearns.SolvesPointReachingWhereRandomDoesNot StratifiedBootstrap.CoverageOfMeanAndIqmOnAKnownDistribution
     TrainCli.TrainsSeedsAndReports)
+list(TRANSFORM QMP_SLOW_GTESTS REPLACE "^(.+)$" "*\\1*")  # also their parameterised instances (Frames/...)
 list(JOIN QMP_SLOW_GTESTS ":" QMP_SLOW_FILTER)
 
 function(qmp_discover target)

@@ -96,7 +96,7 @@ TEST(Cli, TrainHelpListsTheRegisteredEnvsAndMethods) {
 
 TEST(Cli, UnknownEnvOrMethodListsTheRegistries) {
   const std::string out = " --out /nonexistent/qmp_cli_errors_run";
-  for (const std::string& args : {"train --env mars --method qmp" + out, "eval --env mars",
+  for (const std::string& args : std::vector<std::string>{"train --env mars --method qmp" + out, "eval --env mars",
                                   "train --env point --method qmpx" + out, "train --method qmp" + out,
                                   "train --env point" + out}) {
     const QmpRun r = run_qmp(args);

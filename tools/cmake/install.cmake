@@ -10,8 +10,7 @@ include(CMakePackageConfigHelpers)
 install(TARGETS qmp RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
 
 install(TARGETS qmp_options qmp_kernels qmp_sim qmp_rl EXPORT qmpTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
-        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qmp)
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev)
 foreach(layer kernels sim rl)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/${layer}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qmp/${layer}
           COMPONENT dev FILES_MATCHING PATTERN "*.hpp")

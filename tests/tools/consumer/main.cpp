@@ -6,6 +6,7 @@
 
 #include "rl/config/train_config.hpp"
 #include "rl/methods/method.hpp"
+#include "rl/trainer/trainer.hpp"
 #include "sim/registry.hpp"
 
 int main() {
