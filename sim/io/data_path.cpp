@@ -22,10 +22,13 @@ std::vector<fs::path> binary_dirs() {
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec && exe.is_absolute()) dirs.push_back(exe.parent_path());
+  // For the main program glibc gives its argv[0], which may be relative (to a directory the
+  // process may have left): only an absolute name is a place to look.
   Dl_info info{};
-  if (::dladdr(reinterpret_cast<void*>(&binary_dirs), &info) != 0 && info.dli_fname) {
+  if (::dladdr(reinterpret_cast<void*>(&binary_dirs), &info) != 0 && info.dli_fname &&
+      fs::path(info.dli_fname).is_absolute()) {
     const fs::path so = fs::weakly_canonical(info.dli_fname, ec);
-    if (!ec && so.is_absolute() && so != exe) dirs.push_back(so.parent_path());
+    if (!ec && so != exe) dirs.push_back(so.parent_path());
   }
   return dirs;
 }
