@@ -8,8 +8,7 @@ endif()
 option(QMP_NATIVE "Compile for this CPU (-march=native); OFF gives a portable x86-64-v2 build" ON)
 option(QMP_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(QMP_FRAME_POINTERS "Keep frame pointers (for perf call graphs)" OFF)
-option(QMP_BUILD_TESTS "Build the GoogleTest suites" ON)
-option(QMP_BUILD_BENCH "Build the Google Benchmark suites" ON)
+option(QMP_BUILD_BENCH "Build the Google Benchmark suites when libbenchmark-dev is found" ON)
 option(QMP_WITH_PEERS "Build the MuJoCo / libtorch comparisons when those packages are found" ON)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -17,9 +16,24 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
+include(GNUInstallDirs)
+# BUILD_TESTING (default ON): the GoogleTest suites and the script tests; needs libgtest-dev.
+include(CTest)
+
+# Where `cmake --install` puts qmp's read-only data (presets, maze layouts, MJCF models, the
+# figures script) and, for a Python module, its package directory (Debian's layout). The
+# binaries find the data relative to themselves (sim/io/data_path.hpp), so both stay relative.
+set(QMP_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/qmp CACHE STRING "Data directory, relative to the prefix")
+set(QMP_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "Python module directory, relative to the prefix")
+set(QMP_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/qmp)
+
+# Flags every qmp translation unit and every consumer of the installed libraries needs: the ISA
+# (Eigen's fixed-size types must agree on alignment across the boundary) and the sanitizers.
+# The warnings are for qmp's own build only.
 add_library(qmp_options INTERFACE)
+set_target_properties(qmp_options PROPERTIES EXPORT_NAME options)
 # -fno-math-errno: nothing reads errno, and with it GCC cannot vectorise sqrt/exp loops.
-target_compile_options(qmp_options INTERFACE -Wall -Wextra -Wno-unused-parameter -fno-math-errno)
+target_compile_options(qmp_options INTERFACE "$<BUILD_INTERFACE:-Wall;-Wextra;-Wno-unused-parameter>" -fno-math-errno)
 if(QMP_NATIVE)
   target_compile_options(qmp_options INTERFACE -march=native)
 else()
@@ -45,27 +59,44 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(fmt REQUIRED)
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+# toml++ and pugixml through Debian's CMake configs, else their pkg-config files. The target
+# chosen goes in <var>, recorded for the installed package config (tools/cmake/qmpConfig.cmake.in),
+# which repeats the choice.
+macro(qmp_find_config_or_pkgconfig var package target pc_prefix pc_module)
+  find_package(${package} CONFIG QUIET)
+  if(TARGET ${target})
+    set(${var} ${target})
+  else()
+    pkg_check_modules(${pc_prefix} REQUIRED IMPORTED_TARGET ${pc_module})
+    set(${var} PkgConfig::${pc_prefix})
+  endif()
+endmacro()
+qmp_find_config_or_pkgconfig(QMP_TOML_TARGET tomlplusplus tomlplusplus::tomlplusplus TOMLPP tomlplusplus)
+qmp_find_config_or_pkgconfig(QMP_PUGIXML_TARGET pugixml pugixml::pugixml PUGIXML pugixml)
+# libxxhash-dev ships only a pkg-config file.
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
-pkg_check_modules(PUGIXML IMPORTED_TARGET pugixml)
-if(NOT PUGIXML_FOUND)
-  find_package(pugixml REQUIRED)
-endif()
 target_link_libraries(qmp_options INTERFACE Eigen3::Eigen OpenMP::OpenMP_CXX)
 
 # Reference peers: used only when found.
 set(QMP_HAVE_MUJOCO OFF)
 set(QMP_HAVE_TORCH OFF)
 if(QMP_WITH_PEERS)
-  find_library(MUJOCO_LIBRARY NAMES mujoco)
-  find_path(MUJOCO_INCLUDE_DIR NAMES mujoco/mujoco.h)
-  if(MUJOCO_LIBRARY AND MUJOCO_INCLUDE_DIR)
+  # libmujoco-dev's CMake config (mujoco::mujoco), else the bare library and header.
+  add_library(qmp_mujoco INTERFACE)
+  find_package(mujoco CONFIG QUIET)
+  if(TARGET mujoco::mujoco)
     set(QMP_HAVE_MUJOCO ON)
-    add_library(qmp_mujoco INTERFACE)
-    target_include_directories(qmp_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
-    target_link_libraries(qmp_mujoco INTERFACE ${MUJOCO_LIBRARY})
-    target_compile_definitions(qmp_mujoco INTERFACE QMP_HAVE_MUJOCO=1)
+    target_link_libraries(qmp_mujoco INTERFACE mujoco::mujoco)
+  else()
+    find_library(MUJOCO_LIBRARY NAMES mujoco)
+    find_path(MUJOCO_INCLUDE_DIR NAMES mujoco/mujoco.h)
+    if(MUJOCO_LIBRARY AND MUJOCO_INCLUDE_DIR)
+      set(QMP_HAVE_MUJOCO ON)
+      target_include_directories(qmp_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
+      target_link_libraries(qmp_mujoco INTERFACE ${MUJOCO_LIBRARY})
+    endif()
   endif()
+  target_compile_definitions(qmp_mujoco INTERFACE QMP_HAVE_MUJOCO=1)
   # libtorch does not build under the sanitizers' runtime cleanly; it is a benchmark peer only.
   if(NOT QMP_SANITIZE)
     find_package(Torch QUIET)
@@ -82,10 +113,36 @@ add_subdirectory(kernels)
 add_subdirectory(sim)
 add_subdirectory(rl)
 add_subdirectory(tools)
-if(QMP_BUILD_TESTS)
-  enable_testing()
+if(QMP_BUILD_BENCH)
+  find_package(benchmark CONFIG QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  else()
+    message(STATUS "qmp: libbenchmark-dev not found, the benchmarks are not built (tools/setup.sh installs it)")
+  endif()
+endif()
+if(BUILD_TESTING)  # after bench/: the `qmp bench` smoke test needs its binaries
   add_subdirectory(tests)
 endif()
-if(QMP_BUILD_BENCH)
-  add_subdirectory(bench)
-endif()
+
+# ---- the data tree, and install ---------------------------------------------------------------
+# One list, <path under share/qmp>=<path in the sources>, used twice: links in the build tree's
+# share/qmp (so a built binary finds its data as an installed one does, edits included), and the
+# install rules. sim/io/data_path.hpp documents the lookup.
+set(QMP_DATA_TREE presets=rl/presets maze=sim/data/maze models=sim/data/models tools/plot_report.py=tools/plot_report.py
+    tools/sac_pytorch.py=bench/peers/sac_pytorch.py)
+foreach(entry IN LISTS QMP_DATA_TREE)
+  string(REPLACE "=" ";" pair ${entry})
+  list(GET pair 0 dst)
+  list(GET pair 1 src)
+  get_filename_component(parent ${PROJECT_BINARY_DIR}/share/qmp/${dst} DIRECTORY)
+  file(MAKE_DIRECTORY ${parent})
+  file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${src} ${PROJECT_BINARY_DIR}/share/qmp/${dst} SYMBOLIC)
+  if(IS_DIRECTORY ${PROJECT_SOURCE_DIR}/${src})
+    install(DIRECTORY ${src}/ DESTINATION ${QMP_INSTALL_DATADIR}/${dst} COMPONENT runtime)
+  else()
+    get_filename_component(dst_dir ${QMP_INSTALL_DATADIR}/${dst} DIRECTORY)
+    install(PROGRAMS ${src} DESTINATION ${dst_dir} COMPONENT runtime)
+  endif()
+endforeach()
+include(tools/cmake/install.cmake)

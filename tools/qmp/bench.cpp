@@ -32,6 +32,7 @@
 #include "rl/io/run_lock.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "sim/registry.hpp"
+#include "sim/io/data_path.hpp"
 #include "tools/qmp/commands.hpp"
 #include "tools/qmp/run_timing.hpp"
 #include "tools/qmp/spawn.hpp"
@@ -358,15 +359,21 @@ void run(const BenchOptions& o) {
   if (!o.json_path.empty()) rl::io::check_output_path(o.json_path);
   std::string bench_dir = o.bench_dir;
   if (bench_dir.empty()) {
-    const std::string sim = rl::io::find_upward("bench/qmp_bench_sim", false);
-    bench_dir = sim.empty() ? "" : std::filesystem::path(sim).parent_path().string();
+    // The build tree's bench/ beside this qmp (build/<preset>/qmp, build/<preset>/bench/).
+    std::error_code ec;
+    const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+    bench_dir = ec ? "" : (self.parent_path() / "bench").string();
   }
   for (const char* b : {"qmp_bench_sim", "qmp_bench_rl"})
     if (bench_dir.empty() || ::access((bench_dir + "/" + b).c_str(), X_OK) != 0)
       throw std::runtime_error(std::string("--bench-dir: no executable ") + b + " in '" +
                                (bench_dir.empty() ? std::string("bench/ beside this qmp") : bench_dir) +
                                "' (build it: cmake --build --preset release --target qmp_bench_sim qmp_bench_rl)");
-  const std::string py_script = rl::io::find_upward("bench/peers/sac_pytorch.py", false);
+  std::string py_script;  // the PyTorch peer (share/qmp/tools/sac_pytorch.py); none: that peer is skipped
+  try {
+    py_script = sim::io::data_path("tools/sac_pytorch.py");
+  } catch (const sim::io::DataNotFound&) {
+  }
   const TempDir tmp_dir("qmp-bench");  // the children's JSON and logs, and the trainer runs
   const std::string& tmp = tmp_dir.path();
   Runner runner(bench_dir, tmp, mode);

@@ -19,6 +19,7 @@
 #include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
 #include "tools/qmp/progress.hpp"
+#include "tools/qmp/registry_help.hpp"
 #include "tools/qmp/spawn.hpp"
 
 namespace qmp::cli {
@@ -132,8 +133,8 @@ rl::TrainConfig config_of(const TrainOptions& o, std::optional<uint64_t> seed) {
     cfg.train.threads = o.threads;
     return cfg;
   }
-  if (o.env.empty()) throw std::invalid_argument("--env is required (maze, reacher or point)");
-  if (o.method.empty()) throw std::invalid_argument("--method is required");
+  if (o.env.empty()) throw std::invalid_argument("--env is required (one of: " + env_names() + ")");
+  if (o.method.empty()) throw std::invalid_argument("--method is required (one of: " + method_names() + ")");
   std::vector<std::string> sets = o.sets;
   if (seed) sets.push_back("train.seed=" + std::to_string(*seed));
   if (o.env_steps > 0) sets.push_back("train.env_steps=" + std::to_string(o.env_steps));
@@ -176,9 +177,9 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
 void add_train_command(CLI::App& app) {
   auto o = std::make_shared<TrainOptions>();
   CLI::App* c = app.add_subcommand("train", "train one method on one env (one seed, or --seeds A-B side by side)");
-  c->add_option("--env", o->env, "env family: maze, reacher, point");
-  c->add_option("--method", o->method,
-                "separated, shared, shared-multihead, dnc, dnc-reg, qmp, qmp-uniform, qmp-domain, qmp-multihead");
+  c->add_option("--env", o->env, "env family: " + env_names());
+  c->add_option("--method", o->method, "method: " + method_names());
+  c->footer(envs_and_methods_footer());
   c->add_option("--seed", o->seed, "seed (default 0, or the preset's train.seed)")->check(seed_number())->each([o](const std::string&) { o->seed_given = true; });
   c->add_option("--seeds", o->seeds,
                 "seeds A-B, or a list such as 0-4,7: one run per seed, in --out/seed<s>, side by side on the cores");
@@ -190,7 +191,7 @@ void add_train_command(CLI::App& app) {
       ->check(CLI::PositiveNumber);
   c->add_option("--threads", o->threads, "threads (with --seeds: runs at a time; with --batch-seeds: threads per batch)")->check(CLI::NonNegativeNumber);
   c->add_option("--set", o->sets, "override a config field, KEY=VALUE (e.g. sac.batch_size=64); repeatable");
-  c->add_option("--preset", o->preset, "preset name (e.g. authors -> rl/presets/<env>-authors.toml) or a TOML path");
+  c->add_option("--preset", o->preset, "preset name (e.g. authors -> presets/<env>-authors.toml in share/qmp) or a TOML path");
   c->add_option("--out", o->out, "run directory")->required()->check(non_empty());
   c->add_flag("--resume", o->resume, "continue the run in --out from its last checkpoint");
   c->add_flag("--allow-backend-change", o->allow_backend_change,
