@@ -93,7 +93,6 @@ TEST(TrainCli, TrainsSeedsAndReports) {
 // --batch-seeds: the seeds in one process (or, with more seeds than a batch, one process per
 // batch) write the same run directories as one process per seed.
 TEST(TrainCli, BatchedSeedsWriteTheSameRunsAsOneProcessPerSeed) {
-  if (!have_binary()) GTEST_SKIP() << "qmp not built";
   const std::string out = tmp("batched");
   const std::string common = " --env point --method qmp --env-steps 800 --set sac.hidden=[16,16]"
                              " --set sac.batch_size=16 --set train.min_buffer=32 --set train.steps_per_update=8"
