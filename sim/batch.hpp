@@ -33,6 +33,10 @@ struct BatchSpec {
   int act_dim = 0;            // actions are in [-1, 1]^act_dim
   int n_task = 0;
   int max_episode_steps = 0;  // truncation (time-out, bootstraps)
+  // For users outside the trainer (the Python API's env.spec). Left empty by a family, BatchEnv
+  // fills them: task names "task0", "task1", ...; observation bounds -inf..inf.
+  std::vector<std::string> task_names;  // (n_task)
+  std::vector<float> obs_low, obs_high;  // (obs_dim) each
 };
 
 class BatchEnv {

@@ -3,6 +3,10 @@ file(GLOB QMP_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/qmp/*.cp
 add_executable(qmp ${QMP_CLI_SOURCES})
 target_link_libraries(qmp PRIVATE qmp_rl qmp_sim qmp_kernels CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_include_directories(qmp PRIVATE ${PROJECT_SOURCE_DIR})
+# `qmp model check` compares against MuJoCo when the build has it (QMP_HAVE_MUJOCO).
+if(TARGET qmp_sim_mujoco)
+  target_link_libraries(qmp PRIVATE qmp_sim_mujoco)
+endif()
 target_compile_definitions(qmp PRIVATE QMP_VERSION_STRING="${PROJECT_VERSION}")
 # The commit the build was configured from, for the records sweeps keep (sweep.json).
 execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty --abbrev=12
@@ -13,3 +17,7 @@ endif()
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/qmp/sweep.cpp PROPERTIES
                             COMPILE_DEFINITIONS QMP_BUILD_COMMIT="${QMP_BUILD_COMMIT}")
 set_target_properties(qmp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# The Python package (pybind11), when pybind11-dev is found.
+add_subdirectory(python)
+set(QMP_HAVE_PYTHON ${QMP_HAVE_PYTHON} PARENT_SCOPE)

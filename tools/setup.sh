@@ -18,6 +18,9 @@ build_pkgs=(
   libfmt-dev
   libpugixml-dev       # MJCF models
   libxxhash-dev        # checkpoint checksums
+  pybind11-dev         # the qmp Python module (tools/python), for Debian's /usr/bin/python3
+  python3-dev          # the headers the module is compiled against
+  python3-numpy python3-pytest  # its arrays and its tests (tests/tools/python)
   openmpi-bin          # tests/tools/sweep_mpirun.sh: qmp sweep under mpirun (qmp itself needs no MPI)
   python3-matplotlib   # tools/plot_report.py (Debian's /usr/bin/python3)
   python3-scipy        # tests/tools/report_scipy_check.py checks qmp report against scipy

@@ -1,5 +1,7 @@
 #include "sim/reacher/reacher.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -12,7 +14,21 @@ namespace qmp::sim::reacher {
 
 namespace {
 BatchSpec reacher_spec(const ReacherConfig& cfg, const kernels::ArticulatedModel& m) {
-  return BatchSpec{"reacher", m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0), m.nu, kReacherTasks, cfg.max_episode_steps};
+  BatchSpec s;
+  s.name = "reacher";
+  s.obs_dim = m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0);
+  s.act_dim = m.nu;
+  s.n_task = kReacherTasks;
+  s.max_episode_steps = cfg.max_episode_steps;
+  for (int k = 0; k < kReacherTasks; ++k) {
+    std::string name = fmt::format("T{}", k);
+    if (k == cfg.stay_task) name += ": stay at the start";
+    else if (k < static_cast<int>(cfg.task_subgoals.size()))
+      name += fmt::format(": subgoals {}-{}-{}{}", cfg.task_subgoals[k][0], cfg.task_subgoals[k][1], cfg.task_subgoals[k][2],
+                          k == cfg.sparse_task ? ", sparse" : "");
+    s.task_names.push_back(name);
+  }
+  return s;
 }
 
 std::unique_ptr<articulated::Engine> load_engine(const ReacherConfig& cfg) {

@@ -48,5 +48,8 @@ void add_train_command(CLI::App& app);
 void add_report_command(CLI::App& app);
 // `qmp sweep`: a grid of runs from a TOML spec, resumable after any interruption.
 void add_sweep_command(CLI::App& app);
+// `qmp model`: info (the tree, joints, masses, actuators of an MJCF file) and check (our
+// dynamics against MuJoCo on it, when built with MuJoCo).
+void add_model_command(CLI::App& app);
 
 }  // namespace qmp::cli

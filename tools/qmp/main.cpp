@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   qmp::cli::add_train_command(app);
   qmp::cli::add_report_command(app);
   qmp::cli::add_sweep_command(app);
+  qmp::cli::add_model_command(app);
 
   // CLI11 reports a mistyped command as "a subcommand is required"; name it instead.
   if (argc > 1 && argv[1][0] != '-') {
