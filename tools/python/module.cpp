@@ -13,6 +13,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -159,10 +160,15 @@ class Env : public std::enable_shared_from_this<Env> {
     auto c = py::array_t<float, py::array::c_style>::ensure(arr);  // copies only a strided array
     const float* p = c.data();
     const py::ssize_t d = env_->act_dim(), total = static_cast<py::ssize_t>(n_) * d;
-    for (py::ssize_t j = 0; j < total; ++j)
-      if (!std::isfinite(p[j]))
-        throw py::value_error(std::string(where) + ": actions[" + std::to_string(j / d) + ", " + std::to_string(j % d) +
-                              "] is " + (std::isnan(p[j]) ? "nan" : "inf") + "; actions must be finite (the env clips them to [-1, 1])");
+    // Branch-free over the exponent bits (all ones: inf or nan), so it vectorises; the index
+    // of the first bad entry is looked for only when there is one.
+    uint32_t bad = 0;
+    for (py::ssize_t j = 0; j < total; ++j) bad |= (std::bit_cast<uint32_t>(p[j]) & 0x7f800000u) == 0x7f800000u;
+    if (bad)
+      for (py::ssize_t j = 0; j < total; ++j)
+        if (!std::isfinite(p[j]))
+          throw py::value_error(std::string(where) + ": actions[" + std::to_string(j / d) + ", " + std::to_string(j % d) +
+                                "] is " + (std::isnan(p[j]) ? "nan" : "inf") + "; actions must be finite (the env clips them to [-1, 1])");
     return c;
   }
 

@@ -40,8 +40,8 @@ void print_info(const std::string& file) {
     depth[i] = m.parent[i] < 0 ? 0 : depth[m.parent[i]] + 1;
     total_mass += m.inertia[i].m;
   }
-  std::printf("model %s: %d links (one joint each; jointless bodies welded to their parent), %d sites, %d actuators\n",
-              file.c_str(), m.nlink, m.nsite, m.nu);
+  std::printf("model %s: %d links (one joint each; jointless bodies welded to their parent), %d site%s, %d actuator%s\n",
+              file.c_str(), m.nlink, m.nsite, m.nsite == 1 ? "" : "s", m.nu, m.nu == 1 ? "" : "s");
   std::printf("timestep %g s, gravity (%g, %g, %g), total moving mass %.6g kg\n", m.timestep, m.gravity[0], m.gravity[1],
               m.gravity[2], total_mass);
   std::printf("tree (link: joint, type, mass, centre of mass in the link frame):\n");
@@ -57,11 +57,11 @@ void print_info(const std::string& file) {
     for (int k : children[i]) self(self, k);
   };
   for (int r : children[m.nlink]) print_link(print_link, r);
-  std::printf("joints:\n  %-4s %-16s %-6s %10s %10s %10s %-24s\n", "dof", "name", "type", "ref", "damping", "armature", "range");
+  std::printf("joints:\n  %-4s %-16s %-6s %10s %10s %10s %s\n", "dof", "name", "type", "ref", "damping", "armature", "range");
   for (int i = 0; i < m.nlink; ++i) {
     char range[64] = "unlimited";
     if (m.limited[i]) std::snprintf(range, sizeof(range), "[%.4g, %.4g]", m.range_lo[i], m.range_hi[i]);
-    std::printf("  %-4d %-16s %-6s %10.4g %10.4g %10.4g %-24s\n", i, m.joint_name[i].c_str(), joint_type_name(m.joint_type[i]),
+    std::printf("  %-4d %-16s %-6s %10.4g %10.4g %10.4g %s\n", i, m.joint_name[i].c_str(), joint_type_name(m.joint_type[i]),
                 m.qpos0[i], m.damping[i], m.armature[i], range);
   }
   std::printf("sites:\n");
