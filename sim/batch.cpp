@@ -16,13 +16,6 @@ BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t s
     if (task_[i] < 0 || task_[i] >= spec_.n_task)
       throw std::invalid_argument("BatchEnv '" + spec_.name + "': instance " + std::to_string(i) + " has task " +
                                   std::to_string(task_[i]) + ", expected 0.." + std::to_string(spec_.n_task - 1));
-  if (spec_.task_names.empty())
-    for (int k = 0; k < spec_.n_task; ++k) spec_.task_names.push_back("task" + std::to_string(k));
-  if (spec_.obs_low.empty()) spec_.obs_low.assign(spec_.obs_dim, -std::numeric_limits<float>::infinity());
-  if (spec_.obs_high.empty()) spec_.obs_high.assign(spec_.obs_dim, std::numeric_limits<float>::infinity());
-  if (static_cast<int>(spec_.task_names.size()) != spec_.n_task || static_cast<int>(spec_.obs_low.size()) != spec_.obs_dim ||
-      static_cast<int>(spec_.obs_high.size()) != spec_.obs_dim)
-    throw std::invalid_argument("BatchEnv '" + spec_.name + "': task_names must have n_task entries and obs_low/obs_high obs_dim");
   const size_t n = task_.size();
   obs_.assign(n * spec_.obs_dim, 0.0f);
   final_obs_.assign(n * spec_.obs_dim, 0.0f);
@@ -33,9 +26,24 @@ BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t s
   invalid_.assign(n, 0);
   elapsed_.assign(n, 0);
   done_mask_.assign(n, 0);
+  describe({});
   rng_.resize(n);
   for (size_t i = 0; i < n; ++i)
     rng_[i] = kernels::RngStream(seed_, kernels::make_stream(static_cast<uint32_t>(RngDomain::kEnvInstance), static_cast<uint32_t>(i)));
+}
+
+void BatchEnv::describe(std::vector<std::string> task_names, std::vector<float> obs_low, std::vector<float> obs_high) {
+  if (task_names.empty())
+    for (int k = 0; k < spec_.n_task; ++k) task_names.push_back("task" + std::to_string(k));
+  if (obs_low.empty()) obs_low.assign(spec_.obs_dim, -std::numeric_limits<float>::infinity());
+  if (obs_high.empty()) obs_high.assign(spec_.obs_dim, std::numeric_limits<float>::infinity());
+  if (static_cast<int>(task_names.size()) != spec_.n_task || static_cast<int>(obs_low.size()) != spec_.obs_dim ||
+      static_cast<int>(obs_high.size()) != spec_.obs_dim)
+    throw std::invalid_argument("BatchEnv '" + spec_.name + "': describe() takes n_task = " + std::to_string(spec_.n_task) +
+                                " task names and obs_dim = " + std::to_string(spec_.obs_dim) + " bounds");
+  task_names_ = std::move(task_names);
+  obs_low_ = std::move(obs_low);
+  obs_high_ = std::move(obs_high);
 }
 
 void BatchEnv::reset_all() {

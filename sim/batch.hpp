@@ -33,10 +33,6 @@ struct BatchSpec {
   int act_dim = 0;            // actions are in [-1, 1]^act_dim
   int n_task = 0;
   int max_episode_steps = 0;  // truncation (time-out, bootstraps)
-  // For users outside the trainer (the Python API's env.spec). Left empty by a family, BatchEnv
-  // fills them: task names "task0", "task1", ...; observation bounds -inf..inf.
-  std::vector<std::string> task_names;  // (n_task)
-  std::vector<float> obs_low, obs_high;  // (obs_dim) each
 };
 
 class BatchEnv {
@@ -78,7 +74,16 @@ class BatchEnv {
 
   uint64_t seed() const { return seed_; }
 
+  // For users outside the trainer (the Python API's env.spec): one name per task ("task<k>"
+  // unless the family names them) and the observation's bounds (-inf..inf unless it gives them).
+  const std::vector<std::string>& task_names() const { return task_names_; }
+  std::span<const float> obs_low() const { return obs_low_; }    // (obs_dim)
+  std::span<const float> obs_high() const { return obs_high_; }  // (obs_dim)
+
  protected:
+  // Called by a family's constructor; sizes must be n_task and obs_dim (empty bounds: unbounded).
+  void describe(std::vector<std::string> task_names, std::vector<float> obs_low = {}, std::vector<float> obs_high = {});
+
   // Advance all instances by one env step. Writes obs_, reward_, terminated_, success_.
   virtual void physics_step(const float* actions) = 0;
   // Reset the masked instances: new initial state, drawn from rng(i); writes column i of obs_.
@@ -101,6 +106,8 @@ class BatchEnv {
  private:
   std::vector<kernels::RngStream> rng_;  // (n_env)
   std::vector<uint8_t> done_mask_;       // (n_env) scratch
+  std::vector<std::string> task_names_;  // (n_task)
+  std::vector<float> obs_low_, obs_high_;  // (obs_dim)
   uint64_t seed_;
   int64_t blowup_count_ = 0;
 };

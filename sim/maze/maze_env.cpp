@@ -183,24 +183,15 @@ std::vector<std::pair<int, int>> maze_shard_ranges(int n_env, int shard_size) {
   return ranges;
 }
 
-namespace {
-BatchSpec maze_spec(const MazeModel* m) {
-  BatchSpec s;
-  s.name = "maze";
-  s.obs_dim = kMazeObsDim;
-  s.act_dim = kMazeActDim;
-  s.n_task = m ? m->n_task() : 0;
-  s.max_episode_steps = m ? m->physics.max_episode_steps : 0;
-  if (m)
-    for (const MazeTask& t : m->tasks)  // cells as (row, col) of the layout
-      s.task_names.push_back(fmt::format("({},{}) -> ({},{})", t.start.row, t.start.col, t.goal.row, t.goal.col));
-  return s;
-}
-}  // namespace
-
 MazeEnv::MazeEnv(std::shared_ptr<const MazeModel> model, std::vector<int> task_of_instance, uint64_t seed, int shard_size)
-    : BatchEnv(maze_spec(model.get()), std::move(task_of_instance), seed),
+    : BatchEnv(BatchSpec{"maze", kMazeObsDim, kMazeActDim, model ? model->n_task() : 0,
+                         model ? model->physics.max_episode_steps : 0},
+               std::move(task_of_instance), seed),
       model_(std::move(model)) {
+  std::vector<std::string> names;  // cells as (row, col) of the layout
+  for (const MazeTask& t : model_->tasks)
+    names.push_back(fmt::format("({},{}) -> ({},{})", t.start.row, t.start.col, t.goal.row, t.goal.col));
+  describe(std::move(names));
   const int n = n_env();
   body_.reserve(n);
   for (const auto& [first, count] : maze_shard_ranges(n, shard_size)) {

@@ -29,26 +29,13 @@ void PointModel::validate() const {
   demand(start_half_width >= 0 && start_half_width <= 1, "start_half_width", "in [0, 1]");
 }
 
-namespace {
-BatchSpec point_spec(const PointModel& m) {
-  BatchSpec s;
-  s.name = "point";
-  s.obs_dim = 2;
-  s.act_dim = 2;
-  s.n_task = m.n_task;
-  s.max_episode_steps = m.max_episode_steps;
-  for (int k = 0; k < m.n_task; ++k)
-    s.task_names.push_back("goal (" + fmt::format("{:.2f}, {:.2f}", m.goal_x(k), m.goal_y(k)) + ")");
-  s.obs_low = {-1.0f, -1.0f};  // the square the point lives in
-  s.obs_high = {1.0f, 1.0f};
-  return s;
-}
-}  // namespace
-
 PointEnv::PointEnv(const PointModel& model, std::vector<int> task_of_instance, uint64_t seed)
-    : BatchEnv(point_spec(model), std::move(task_of_instance), seed),
+    : BatchEnv(BatchSpec{"point", 2, 2, model.n_task, model.max_episode_steps}, std::move(task_of_instance), seed),
       model_(model) {
   model_.validate();
+  std::vector<std::string> names;
+  for (int k = 0; k < model_.n_task; ++k) names.push_back(fmt::format("goal ({:.2f}, {:.2f})", model_.goal_x(k), model_.goal_y(k)));
+  describe(std::move(names), {-1.0f, -1.0f}, {1.0f, 1.0f});  // the square the point lives in
   gx_.resize(n_env());
   gy_.resize(n_env());
   for (int i = 0; i < n_env(); ++i) {

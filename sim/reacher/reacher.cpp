@@ -14,21 +14,7 @@ namespace qmp::sim::reacher {
 
 namespace {
 BatchSpec reacher_spec(const ReacherConfig& cfg, const kernels::ArticulatedModel& m) {
-  BatchSpec s;
-  s.name = "reacher";
-  s.obs_dim = m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0);
-  s.act_dim = m.nu;
-  s.n_task = kReacherTasks;
-  s.max_episode_steps = cfg.max_episode_steps;
-  for (int k = 0; k < kReacherTasks; ++k) {
-    std::string name = fmt::format("T{}", k);
-    if (k == cfg.stay_task) name += ": stay at the start";
-    else if (k < static_cast<int>(cfg.task_subgoals.size()))
-      name += fmt::format(": subgoals {}-{}-{}{}", cfg.task_subgoals[k][0], cfg.task_subgoals[k][1], cfg.task_subgoals[k][2],
-                          k == cfg.sparse_task ? ", sparse" : "");
-    s.task_names.push_back(name);
-  }
-  return s;
+  return BatchSpec{"reacher", m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0), m.nu, kReacherTasks, cfg.max_episode_steps};
 }
 
 std::unique_ptr<articulated::Engine> load_engine(const ReacherConfig& cfg) {
@@ -51,6 +37,16 @@ ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, 
   stay_count_.assign(n, 0);
   final_stage_.assign(n, 0);
   stay_target_.assign(n, {0, 0, 0});
+  std::vector<std::string> names;
+  for (int k = 0; k < kReacherTasks; ++k) {
+    std::string name = fmt::format("T{}", k);
+    if (k == cfg_.stay_task) name += ": stay at the start";
+    else if (k < static_cast<int>(cfg_.task_subgoals.size()))
+      name += fmt::format(": subgoals {}-{}-{}{}", cfg_.task_subgoals[k][0], cfg_.task_subgoals[k][1],
+                          cfg_.task_subgoals[k][2], k == cfg_.sparse_task ? ", sparse" : "");
+    names.push_back(std::move(name));
+  }
+  describe(std::move(names));
 }
 
 std::array<float, 3> ReacherEnv::hand(int i) const {

@@ -55,6 +55,22 @@ struct Spec {
 
 class Env;
 
+// One call at a time per env: the GIL is released while it steps, so a second Python thread
+// could otherwise step it, or rebuild it under the first one's feet. Checked and set under the GIL.
+class InUse {
+ public:
+  InUse(bool& busy, const char* where) : busy_(busy) {
+    if (busy_) throw std::runtime_error(std::string(where) + ": the env is in use by another thread (one call at a time per env)");
+    busy_ = true;
+  }
+  ~InUse() { busy_ = false; }
+  InUse(const InUse&) = delete;
+  InUse& operator=(const InUse&) = delete;
+
+ private:
+  bool& busy_;
+};
+
 // An expert bound to one Env. The Env tells it about every step (observe_step) and rebuilds it
 // when reset(seed=...) rebuilds the C++ env.
 struct ExpertSlot {
@@ -77,8 +93,10 @@ class Env : public std::enable_shared_from_this<Env> {
   int threads() const { return threads_; }
   uint64_t seed() const { return env_->seed(); }
   bool was_reset() const { return was_reset_; }
+  bool& busy() { return busy_; }
 
   py::tuple reset(std::optional<uint64_t> seed) {
+    InUse guard(busy_, "Env.reset");
     if (seed) build(*seed);  // the streams restart from the seed: a new C++ env
     {
       py::gil_scoped_release nogil;
@@ -93,6 +111,7 @@ class Env : public std::enable_shared_from_this<Env> {
   py::tuple step(const py::handle& actions) {
     if (!was_reset_) throw std::runtime_error("Env.step: call env.reset() before the first step()");
     py::array_t<float, py::array::c_style> a = checked_actions(actions, "Env.step");
+    InUse guard(busy_, "Env.step");
     {
       py::gil_scoped_release nogil;
       env_->step(a.data());
@@ -109,9 +128,9 @@ class Env : public std::enable_shared_from_this<Env> {
 
   Spec spec() const {
     const sim::BatchSpec& s = env_->spec();
-    Spec out{s.name, n_, s.obs_dim, s.act_dim, s.n_task, s.max_episode_steps, s.task_names, {}, {}, {}, {}, options_};
-    out.obs_low = py::array_t<float>(s.obs_dim, s.obs_low.data());
-    out.obs_high = py::array_t<float>(s.obs_dim, s.obs_high.data());
+    Spec out{s.name, n_, s.obs_dim, s.act_dim, s.n_task, s.max_episode_steps, env_->task_names(), {}, {}, {}, {}, options_};
+    out.obs_low = py::array_t<float>(s.obs_dim, env_->obs_low().data());
+    out.obs_high = py::array_t<float>(s.obs_dim, env_->obs_high().data());
     // The batch interface's action box (sim/batch.hpp).
     const std::vector<float> lo(s.act_dim, -1.0f), hi(s.act_dim, 1.0f);
     out.act_low = py::array_t<float>(s.act_dim, lo.data());
@@ -128,6 +147,7 @@ class Env : public std::enable_shared_from_this<Env> {
       throw py::value_error("Env._cxx_loop: blocks must have shape (K, num_envs, act_dim)");
     const float* p = blocks.data();
     const py::ssize_t k = blocks.shape(0);
+    InUse guard(busy_, "Env._cxx_loop");
     py::gil_scoped_release nogil;
     const auto t0 = std::chrono::steady_clock::now();
     for (int s = 0; s < steps; ++s) env_->step(p + (s % k) * per);
@@ -216,6 +236,7 @@ class Env : public std::enable_shared_from_this<Env> {
   sim::EnvOptions options_;
   std::shared_ptr<sim::BatchEnv> env_;
   bool was_reset_ = false;
+  bool busy_ = false;
   std::vector<std::weak_ptr<ExpertSlot>> experts_;
   py::array obs_, final_obs_, reward_, terminated_, truncated_, success_, invalid_, task_id_, elapsed_;
 };
@@ -227,6 +248,7 @@ class Expert {
   explicit Expert(std::shared_ptr<Env> env) : env_(std::move(env)), slot_(env_->add_expert()) {}
   py::array_t<float> act() {
     if (!env_->was_reset()) throw std::runtime_error("expert: call env.reset() before asking the expert for actions");
+    InUse guard(env_->busy(), "expert");
     const sim::BatchEnv& e = env_->env();
     py::array_t<float> out({static_cast<py::ssize_t>(e.n_env()), static_cast<py::ssize_t>(e.act_dim())});
     float* p = out.mutable_data();

@@ -144,3 +144,28 @@ def test_options_reach_the_family():
     assert qmp.make("point", num_envs=4, max_steps=7).spec.max_episode_steps == 7
     assert qmp.make("reacher", num_envs=2, obs_hand=True).spec.obs_dim == qmp.make("reacher", num_envs=2).spec.obs_dim + 3
     assert sorted(qmp.env_names()) == sorted(FAMILIES)
+
+
+def test_threads_step_envs_concurrently_and_one_env_is_guarded():
+    import threading
+    envs = [qmp.make("maze", num_envs=256, seed=s) for s in range(2)]
+    zero = np.zeros((256, 2), np.float32)
+    for e in envs:
+        e.reset()
+    errors = []
+
+    def work(e):
+        try:
+            for _ in range(50):
+                e.step(zero)
+        except Exception as ex:  # noqa: BLE001 - collected and checked below
+            errors.append(ex)
+
+    ts = [threading.Thread(target=work, args=(e,)) for e in envs]  # one env each: no error
+    [t.start() for t in ts]
+    [t.join() for t in ts]
+    assert errors == []
+    ts = [threading.Thread(target=work, args=(envs[0],)) for _ in range(4)]  # one env shared
+    [t.start() for t in ts]
+    [t.join() for t in ts]
+    assert all(isinstance(e, RuntimeError) and "in use by another thread" in str(e) for e in errors)

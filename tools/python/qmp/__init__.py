@@ -21,7 +21,8 @@ inside the same step(), as in qmp's trainer):
 threads=T: the env's own OpenMP loops run on T threads (a num_threads clause on each loop;
 omp_set_num_threads and the rest of the process are untouched). 0: OpenMP's default, i.e.
 OMP_NUM_THREADS or every core. The GIL is released while the env steps, so Python threads
-may step different envs at once.
+may step different envs at once; one env takes one call at a time (a second thread's call
+raises RuntimeError instead of racing).
 """
 
 import json
