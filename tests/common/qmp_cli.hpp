@@ -2,10 +2,12 @@
 #pragma once
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -39,6 +41,11 @@ inline std::string slurp(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+// A temporary file's path, one per process: ctest runs tests in parallel, other checkouts too.
+inline std::string temp_file(const std::string& name) {
+  return (std::filesystem::temp_directory_path() / ("qmp_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
 inline void spit(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }

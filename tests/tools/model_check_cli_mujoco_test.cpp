@@ -12,6 +12,8 @@
 namespace qmp {
 namespace {
 
+using test::temp_file;
+
 namespace fs = std::filesystem;
 
 TEST(ModelCheckCli, PassesOnTheRepositoryModels) {
@@ -30,7 +32,7 @@ TEST(ModelCheckCli, PassesOnTheRepositoryModels) {
 
 TEST(ModelCheckCli, PassesOnTheTestModels) {
   for (const test::NamedModel& nm : {test::NamedModel{"tree", test::kTree}, test::NamedModel{"arm7", test::kArm7}}) {
-    const std::string p = (fs::temp_directory_path() / ("qmp_model_check_" + nm.name + ".xml")).string();
+    const std::string p = temp_file("model_check_" + nm.name + ".xml");
     test::spit(p, nm.xml);
     const test::QmpOut o = test::run_qmp("model check " + p);
     EXPECT_EQ(o.code, 0) << o.text;
@@ -40,7 +42,7 @@ TEST(ModelCheckCli, PassesOnTheTestModels) {
 TEST(ModelCheckCli, FailsWhereTheEnginesDiffer) {
   // arm7's fullinertia is diagonalised by MuJoCo to ~1e-8: held to 1e-11 the double measures
   // fail, and the check says which and where.
-  const std::string p = (fs::temp_directory_path() / "qmp_model_check_arm7_strict.xml").string();
+  const std::string p = temp_file("model_check_arm7_strict.xml");
   test::spit(p, test::kArm7);
   const test::QmpOut o = test::run_qmp("model check " + p + " --tol-double 1e-11");
   EXPECT_EQ(o.code, 1) << o.text;
@@ -55,7 +57,7 @@ TEST(ModelCheckCli, RefusesAModelOurLoaderCannotRepresent) {
   const size_t j = xml.find("<joint");
   ASSERT_NE(j, std::string::npos);
   xml.insert(j, "<joint name=\"extra\" axis=\"1 0 0\"/>");
-  const std::string p = (fs::temp_directory_path() / "qmp_model_check_two_joints.xml").string();
+  const std::string p = temp_file("model_check_two_joints.xml");
   test::spit(p, xml);
   const test::QmpOut o = test::run_qmp("model check " + p);
   EXPECT_NE(o.code, 0) << o.text;

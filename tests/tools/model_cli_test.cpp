@@ -10,6 +10,8 @@
 namespace qmp {
 namespace {
 
+using test::temp_file;
+
 const std::string kArm6 = std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6.xml";
 
 TEST(ModelInfo, PrintsTreeJointsMassesActuators) {
@@ -22,7 +24,7 @@ TEST(ModelInfo, PrintsTreeJointsMassesActuators) {
 }
 
 TEST(ModelInfo, UnsupportedAttributeIsNamedWithItsLine) {
-  const std::string p = (std::filesystem::temp_directory_path() / "qmp_model_info_bad.xml").string();
+  const std::string p = temp_file("model_info_bad.xml");
   test::spit(p, "<mujoco>\n  <worldbody>\n    <body>\n      <joint stiffness=\"3\"/>\n"
                 "      <geom type=\"sphere\" size=\"0.1\"/>\n    </body>\n  </worldbody>\n</mujoco>\n");
   for (const char* sub : {"info", "check"}) {
