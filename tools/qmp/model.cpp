@@ -104,6 +104,7 @@ int run_check(const ModelOptions& o) {
     failed += !m.ok();
   }
   if (failed) {
+    std::fflush(stdout);  // the table first, then the verdict, also when both go to one file
     std::fprintf(stderr, "qmp model check: error: %s: %d of %zu measures above tolerance: ours and MuJoCo's dynamics differ\n",
                  o.file.c_str(), failed, c.measures.size());
     return 1;
