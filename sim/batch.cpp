@@ -2,6 +2,7 @@
 #include "kernels/rng_streams.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -26,9 +27,24 @@ BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t s
   invalid_.assign(n, 0);
   elapsed_.assign(n, 0);
   done_mask_.assign(n, 0);
+  describe({});
   rng_.resize(n);
   for (size_t i = 0; i < n; ++i)
     rng_[i] = kernels::RngStream(seed_, kernels::streams::kEnvInstance(i));
+}
+
+void BatchEnv::describe(std::vector<std::string> task_names, std::vector<float> obs_low, std::vector<float> obs_high) {
+  if (task_names.empty())
+    for (int k = 0; k < spec_.n_task; ++k) task_names.push_back("task" + std::to_string(k));
+  if (obs_low.empty()) obs_low.assign(spec_.obs_dim, -std::numeric_limits<float>::infinity());
+  if (obs_high.empty()) obs_high.assign(spec_.obs_dim, std::numeric_limits<float>::infinity());
+  if (static_cast<int>(task_names.size()) != spec_.n_task || static_cast<int>(obs_low.size()) != spec_.obs_dim ||
+      static_cast<int>(obs_high.size()) != spec_.obs_dim)
+    throw std::invalid_argument("BatchEnv '" + spec_.name + "': describe() takes n_task = " + std::to_string(spec_.n_task) +
+                                " task names and obs_dim = " + std::to_string(spec_.obs_dim) + " bounds");
+  task_names_ = std::move(task_names);
+  obs_low_ = std::move(obs_low);
+  obs_high_ = std::move(obs_high);
 }
 
 void BatchEnv::reset_all() {

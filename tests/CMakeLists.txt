@@ -47,6 +47,12 @@ qmp_layer_tests(kernels qmp_kernels)
 qmp_layer_tests(sim qmp_sim)
 qmp_layer_tests(rl qmp_rl)
 qmp_layer_tests(tools qmp_rl)
+# Whether the qmp binary has `model check` (tests/tools/model_cli_test.cpp).
+if(TARGET qmp_sim_mujoco)
+  target_compile_definitions(qmp_test_tools PRIVATE QMP_CLI_WITH_MUJOCO=1)
+else()
+  target_compile_definitions(qmp_test_tools PRIVATE QMP_CLI_WITH_MUJOCO=0)
+endif()
 
 # `qmp bench --quick` as CI runs it (about a minute; label bench): its own binary, so that the
 # tools tests above stay quick.
@@ -69,8 +75,12 @@ if(QMP_HAVE_MUJOCO)
   file(GLOB_RECURSE mj_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_mujoco_test.cpp)
   if(mj_srcs)
     add_executable(qmp_test_mujoco ${mj_srcs})
-    target_link_libraries(qmp_test_mujoco PRIVATE qmp_sim qmp_mujoco GTest::gtest GTest::gtest_main)
-    target_compile_definitions(qmp_test_mujoco PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    target_link_libraries(qmp_test_mujoco PRIVATE qmp_sim_mujoco qmp_sim qmp_mujoco GTest::gtest GTest::gtest_main)
+    target_include_directories(qmp_test_mujoco PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_compile_definitions(qmp_test_mujoco PRIVATE QMP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                                       QMP_BINARY_DIR="${PROJECT_BINARY_DIR}"
+                                                       QMP_BINARY="$<TARGET_FILE:qmp>")
+    add_dependencies(qmp_test_mujoco qmp)
     qmp_discover(qmp_test_mujoco LABELS mujoco)
   endif()
 endif()
@@ -112,3 +122,26 @@ if(QMP_DPKG_DEB)
 else()
   message(STATUS "dpkg-deb not found: the .deb test is skipped (it is part of Debian's dpkg)")
 endif()
+
+# The Python package (tools/python) with Debian's /usr/bin/python3 and python3-pytest, one ctest
+# per test file, labelled python. QMP_BINARY: the CLI its experts are compared against.
+file(GLOB QMP_PYTHON_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/python/test_*.py)
+foreach(test_file ${QMP_PYTHON_TESTS})
+  get_filename_component(stem ${test_file} NAME_WE)
+  set(name Python.${stem})
+  if(QMP_HAVE_PYTHON)
+    add_test(NAME ${name} COMMAND ${QMP_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${test_file})
+    set_tests_properties(${name} PROPERTIES TIMEOUT 600 ENVIRONMENT
+                         "PYTHONPATH=${PROJECT_BINARY_DIR}/python;QMP_BINARY=$<TARGET_FILE:qmp>")
+  else()
+    # Reported as skipped, with the reason, rather than left out.
+    if(QMP_SANITIZE)
+      set(why "the sanitize preset does not build the Python module (an ASan module needs the ASan runtime preloaded into python)")
+    else()
+      set(why "the Python module was not built: needs pybind11-dev and ${QMP_PYTHON_EXECUTABLE} (tools/setup.sh)")
+    endif()
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -E echo "skipped: ${why}")
+    set_tests_properties(${name} PROPERTIES SKIP_REGULAR_EXPRESSION "skipped: ")
+  endif()
+  set_tests_properties(${name} PROPERTIES LABELS python)
+endforeach()

@@ -3,6 +3,8 @@
 #include <box2d/box2d.h>
 #include <omp.h>
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -188,6 +190,10 @@ MazeEnv::MazeEnv(std::shared_ptr<const MazeModel> model, std::vector<int> task_o
                          model ? model->physics.max_episode_steps : 0},
                std::move(task_of_instance), seed),
       model_(std::move(model)) {
+  std::vector<std::string> names;  // cells as (row, col) of the layout
+  for (const MazeTask& t : model_->tasks)
+    names.push_back(fmt::format("({},{}) -> ({},{})", t.start.row, t.start.col, t.goal.row, t.goal.col));
+  describe(std::move(names));
   const int n = n_env();
   body_.reserve(n);
   for (const auto& [first, count] : maze_shard_ranges(n, shard_size)) {

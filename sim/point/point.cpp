@@ -1,5 +1,7 @@
 #include "sim/point/point.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -31,6 +33,9 @@ PointEnv::PointEnv(const PointModel& model, std::vector<int> task_of_instance, u
     : BatchEnv(BatchSpec{"point", 2, 2, model.n_task, model.max_episode_steps}, std::move(task_of_instance), seed),
       model_(model) {
   model_.validate();
+  std::vector<std::string> names;
+  for (int k = 0; k < model_.n_task; ++k) names.push_back(fmt::format("goal ({:.2f}, {:.2f})", model_.goal_x(k), model_.goal_y(k)));
+  describe(std::move(names), {-1.0f, -1.0f}, {1.0f, 1.0f});  // the square the point lives in
   gx_.resize(n_env());
   gy_.resize(n_env());
   for (int i = 0; i < n_env(); ++i) {

@@ -1,5 +1,7 @@
 #include "sim/reacher/reacher.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -37,6 +39,16 @@ ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, 
   stay_count_.assign(n, 0);
   final_stage_.assign(n, 0);
   stay_target_.assign(n, {0, 0, 0});
+  std::vector<std::string> names;
+  for (int k = 0; k < kReacherTasks; ++k) {
+    std::string name = fmt::format("T{}", k);
+    if (k == cfg_.stay_task) name += ": stay at the start";
+    else if (k < static_cast<int>(cfg_.task_subgoals.size()))
+      name += fmt::format(": subgoals {}-{}-{}{}", cfg_.task_subgoals[k][0], cfg_.task_subgoals[k][1],
+                          cfg_.task_subgoals[k][2], k == cfg_.sparse_task ? ", sparse" : "");
+    names.push_back(std::move(name));
+  }
+  describe(std::move(names));
 }
 
 std::array<float, 3> ReacherEnv::hand(int i) const {

@@ -60,5 +60,8 @@ void add_sweep_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 // `qmp profile`: a short training run, timed by stage, inside the update, and per thread.
 void add_profile_command(CLI::App& app);
+// `qmp model`: info (the tree, joints, masses, actuators of an MJCF file) and check (our
+// dynamics against MuJoCo on it, when built with MuJoCo).
+void add_model_command(CLI::App& app);
 
 }  // namespace qmp::cli
