@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <numeric>
 #include <sstream>
 #include <stdexcept>
 
@@ -218,32 +219,41 @@ class Trainer {
     if (due.empty()) return;
     Trainer& lead = *due[0];
     const int G = lead.cfg_.train.grad_steps * (lead.method_.variant == NetVariant::kShared ? lead.T_ : 1);
-    std::vector<Sac*> sacs;
-    std::vector<std::span<const ReplayBuffer>> replay;
-    std::vector<ActorLossTerm<float>*> extra;
-    std::vector<double> sample0;
-    for (Trainer* r : due) {
-      sacs.push_back(r->sac_.get());
-      replay.emplace_back(r->replay_);
-      extra.push_back(r->kl_.get());
-      sample0.push_back(r->sac_->stage_times().sample);
+    // The runs go in chunks, each through all G steps before the next: a chunk's units fill
+    // whole rounds of one unit per thread (T = 5 on 2 threads: 2 runs), and each thread's
+    // networks stay as few as one run alone would keep in its caches. Every run's steps are its
+    // own, so the order between runs changes nothing.
+    const int units = lead.sac_->n_units(), threads = std::max(1, lead.threads_);
+    const size_t chunk = size_t(threads / std::gcd(units, threads));
+    for (size_t c0 = 0; c0 < due.size(); c0 += chunk) {
+      const std::span<Trainer* const> part = due.subspan(c0, std::min(chunk, due.size() - c0));
+      std::vector<Sac*> sacs;
+      std::vector<std::span<const ReplayBuffer>> replay;
+      std::vector<ActorLossTerm<float>*> extra;
+      std::vector<double> sample0;
+      for (Trainer* r : part) {
+        sacs.push_back(r->sac_.get());
+        replay.emplace_back(r->replay_);
+        extra.push_back(r->kl_.get());
+        sample0.push_back(r->sac_->stage_times().sample);
+      }
+      Stopwatch clock;
+      for (int g = 0; g < G; ++g) {
+        Sac::update_together(sacs, replay, extra);
+        for (Trainer* r : part) r->record_metrics(r->sac_->last_metrics());
+      }
+      // Replay sampling runs inside the update, one unit per thread: its summed unit time over
+      // the threads estimates its wall share. A joint update's wall time is shared evenly.
+      const double wall = clock.lap() / double(part.size());
+      for (size_t k = 0; k < part.size(); ++k) {
+        Trainer& r = *part[k];
+        const int n = units * int(part.size());
+        const double sample = (r.sac_->stage_times().sample - sample0[k]) / std::max(1, std::min(threads, n));
+        r.times_.replay += sample;
+        r.times_.update += wall - sample;
+      }
     }
-    Stopwatch clock;
-    for (int g = 0; g < G; ++g) {
-      Sac::update_together(sacs, replay, extra);
-      for (Trainer* r : due) r->record_metrics(r->sac_->last_metrics());
-    }
-    // Replay sampling runs inside the update, one unit per thread: its summed unit time over
-    // the threads estimates its wall share. A joint update's wall time is shared evenly.
-    const double wall = clock.lap() / double(due.size());
-    for (size_t k = 0; k < due.size(); ++k) {
-      Trainer& r = *due[k];
-      const int units = r.sac_->n_units() * int(due.size());
-      const double sample = (r.sac_->stage_times().sample - sample0[k]) / std::max(1, std::min(r.threads_, units));
-      r.times_.replay += sample;
-      r.times_.update += wall - sample;
-      r.distill_if_due();
-    }
+    for (Trainer* r : due) r->distill_if_due();
   }
 
  private:

@@ -91,7 +91,8 @@ struct RunRequest {
 
 // Several seeds of one config in one process (`qmp train --batch-seeds`): the runs step in
 // lockstep on one thread pool, their collection steps run side by side, and the gradient steps
-// of every seed's learners form one parallel batch (Sac::update_together). Each run's random
+// of the seeds' learners run as parallel batches (Sac::update_together), a few seeds at a time so
+// that their units fill whole rounds of one unit per thread. Each run's random
 // streams are its own, so each run directory ends exactly as train() alone would leave it
 // (tests/rl/trainer/batch_seeds_test.cpp). The configs must be the same but for train.seed
 // (resumed runs: their config.toml), and the batch runs on the first request's

@@ -52,11 +52,14 @@ TEST(TrainCli, ErrorsAreOneLineNamingTheProblem) {
   }
 }
 
+// A point run of 800 env steps with tiny networks: a second or so.
+constexpr const char* kTinyPointRun =
+    " --env point --env-steps 800 --set sac.hidden=[16,16] --set sac.batch_size=16 --set train.min_buffer=32"
+    " --set train.steps_per_update=8 --set train.grad_steps=1 --set eval.interval=400 --set eval.episodes=2 --quiet";
+
 TEST(TrainCli, TrainsSeedsAndReports) {
   const std::string out = tmp("runs");
-  const std::string common = " --env point --env-steps 800 --set sac.hidden=[16,16] --set sac.batch_size=16"
-                             " --set train.min_buffer=32 --set train.steps_per_update=8 --set train.grad_steps=1"
-                             " --set eval.interval=400 --set eval.episodes=2 --quiet";
+  const std::string common = kTinyPointRun;
   Out o = run("train --method qmp --seeds 0-1 --threads 2 --out " + out + "/qmp" + common);
   ASSERT_EQ(o.code, 0) << o.text;
   o = run("train --method separated --seed 3 --out " + out + "/separated" + common);
@@ -94,9 +97,7 @@ TEST(TrainCli, TrainsSeedsAndReports) {
 // batch) write the same run directories as one process per seed.
 TEST(TrainCli, BatchedSeedsWriteTheSameRunsAsOneProcessPerSeed) {
   const std::string out = tmp("batched");
-  const std::string common = " --env point --method qmp --env-steps 800 --set sac.hidden=[16,16]"
-                             " --set sac.batch_size=16 --set train.min_buffer=32 --set train.steps_per_update=8"
-                             " --set train.grad_steps=1 --set eval.interval=400 --set eval.episodes=2 --quiet";
+  const std::string common = std::string(" --method qmp") + kTinyPointRun;
   Out o = run("train --seeds 0-3 --threads 2 --out " + out + "/alone" + common);
   ASSERT_EQ(o.code, 0) << o.text;
   o = run("train --seeds 0-3 --batch-seeds 4 --threads 2 --out " + out + "/one" + common);
