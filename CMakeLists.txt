@@ -129,7 +129,7 @@ endif()
 # One list, <path under share/qmp>=<path in the sources>, used twice: links in the build tree's
 # share/qmp (so a built binary finds its data as an installed one does, edits included), and the
 # install rules. sim/io/data_path.hpp documents the lookup.
-set(QMP_DATA_TREE presets=rl/presets maze=sim/data/maze models=sim/data/models tools/plot_report.py=tools/plot_report.py
+set(QMP_DATA_TREE presets=rl/presets maze=sim/data/maze manipulation=sim/data/manipulation models=sim/data/models tools/plot_report.py=tools/plot_report.py
     tools/sac_pytorch.py=bench/peers/sac_pytorch.py)
 foreach(entry IN LISTS QMP_DATA_TREE)
   string(REPLACE "=" ";" pair ${entry})
