@@ -590,7 +590,7 @@ int expert_target(Task task, const float obs[kObsDim], float t[3], float* gain) 
       set(door, 0, 0, 0);  // push the handle toward the hinge side: the door swings open
       return 2;
     }
-    case Task::kDoorClose:  // sawyer_door_close_v2_policy.py:27-54: straight to the goal
+    case Task::kDoorClose:  // sawyer_door_close_v2_policy.py:28, 54: straight to the goal
       *gain = 25.0f;
       set(goal, 0, 0, 0);
       return 0;

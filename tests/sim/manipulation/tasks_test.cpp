@@ -256,6 +256,24 @@ TEST(ManipulationObservation, DoorQuaternionIsMetaWorldsHandleFrameInScipyOrder)
   EXPECT_NEAR(std::abs(dot), 1.0f, 1e-5);
 }
 
+TEST(ManipulationObservation, DoorHandleMatchesMuJoCoOnMetaWorldsDoor) {
+  // MuJoCo 2.2.2 on Meta-World's door_link (doorlockB.xml: hinge, mesh geom "handle"), door body at
+  // (0, 0.9, 0.15), theta = -1: geom_xpos and geom_xmat (row-major) of "handle".
+  const float want_pos[3] = {-0.07215f, 0.42595f, 0.15004f};
+  const float want_mat[9] = {0.000670f, -0.990119f, 0.140227f, 0.000430f, -0.140226f, -0.990119f, 1.0f, 0.000724f, 0.000332f};
+  TaskConfig cfg = config(Task::kDoorOpen);
+  cfg.door_pos[0] = 0.0f, cfg.door_pos[1] = 0.9f, cfg.door_pos[2] = 0.15f;
+  const SceneState s = make_state(cfg, cfg.hand0, -1.0f, 0.0f);
+  float obs[kObsDim];
+  observation(data(), Task::kDoorOpen, cfg, s, obs);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(obs[4 + i], want_pos[i], 2e-5) << i;
+  const float x = obs[7], y = obs[8], z = obs[9], w = obs[10];
+  const float m[9] = {1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                      2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                      2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)};
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(m[i], want_mat[i], 2e-5) << i;
+}
+
 // ---- rewards and success ----
 
 float reward_at(Task t, const TaskConfig& cfg, const SceneState& s, float grab = 1.0f, bool* success = nullptr) {
