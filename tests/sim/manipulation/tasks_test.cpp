@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -188,7 +187,9 @@ TEST(ManipulationConfigs, FiftyPerTaskWithinRangeDeterministicDifferentPerTask) 
     }
     // They spread over the range (50 uniform draws cover most of it).
     for (int i = 0; i < 3; ++i) {
-      if (l.object_high[i] > l.object_low[i]) EXPECT_GT(hi[i] - lo[i], 0.8f * (l.object_high[i] - l.object_low[i]));
+      if (l.object_high[i] > l.object_low[i]) {
+        EXPECT_GT(hi[i] - lo[i], 0.8f * (l.object_high[i] - l.object_low[i]));
+      }
     }
   }
   // Each task draws from its own seed: door-open's doors are not door-close's.
@@ -492,8 +493,9 @@ TEST(ManipulationExpert, DoorOpenWaypoints) {
 
 TEST(ManipulationExpert, DoorCloseGoesStraightToTheGoal) {
   const float obj[3] = {-0.3f, 0.8f, 0.15f}, goal[3] = {0.15f, 0.7f, 0.15f};
-  for (const float* hand : {std::array<float, 3>{0.0f, 0.6f, 0.2f}.data(), std::array<float, 3>{-0.5f, 0.6f, 0.23f}.data()})
-    expect_target(Task::kDoorClose, hand, obj, goal, 0, goal, 25.0f);
+  const float right[3] = {0.0f, 0.6f, 0.2f}, left[3] = {-0.5f, 0.6f, 0.23f};
+  expect_target(Task::kDoorClose, right, obj, goal, 0, goal, 25.0f);
+  expect_target(Task::kDoorClose, left, obj, goal, 0, goal, 25.0f);
 }
 
 void expect_waypoint(const float hand[3], const float obj[3], const float goal[3], int phase, const float want[3]) {
