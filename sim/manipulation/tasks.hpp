@@ -28,8 +28,18 @@ const char* task_name(Task task);
 inline bool is_door_task(Task task) { return task == Task::kDoorOpen || task == Task::kDoorClose; }
 
 // What the physics gives, per instance per step, world frame, metres/radians.
-// The two handle points are Meta-World's, not necessarily a geom's centre: door_handle_point()
-// and drawer_handle_point() below compute them from the joint values.
+// The two handle points are Meta-World's task points, not a collision geom's centre; compute
+// them with door_handle_point() / drawer_handle_point() below (or put the sites there):
+//   door:   in the door_link (hinge) frame (0.3757, -0.1071, 0), Meta-World's geom "handle", which
+//           MuJoCo recentres on the handle mesh's centroid; the bars' centres are at y = -0.12.
+//   drawer: drawer_link origin + (0, -0.16, 0), 1 cm in front of the bar's centre line.
+// A point elsewhere moves the success windows (a handle at the bar's centre (0.381, -0.12)
+// makes door-open's [-1.776, -1.354] instead of [-1.816, -1.383]; a drawer point at the bar
+// leaves drawer-open unreachable, its error then 0.20 + q against 0.03).
+// Where our scene differs from Meta-World: its hand is a mocap-welded body whose *target* moves
+// by clip(a, -1, 1) * 0.01 and is clipped to the hand box; ours is on slide joints tracking such
+// a target. hand is the hand's position, not the target's, in both. The hand starts at hand0
+// unclipped (door-close's x = -0.6 is outside the box; the first step's target is clipped).
 struct SceneState {
   float hand[3];                 // site "hand" (Meta-World: body "hand", obs[0:3])
   float tcp[3];                  // tool centre point: between the pads, 4.5 cm below the hand
