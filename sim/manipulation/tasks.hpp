@@ -30,8 +30,8 @@ inline bool is_door_task(Task task) { return task == Task::kDoorOpen || task == 
 // What the physics gives, per instance per step, world frame, metres/radians.
 // The two handle points are Meta-World's task points, not a collision geom's centre; compute
 // them with door_handle_point() / drawer_handle_point() below (or put the sites there):
-//   door:   in the door_link (hinge) frame (0.3757, -0.1071, 0), Meta-World's geom "handle", which
-//           MuJoCo recentres on the handle mesh's centroid; the bars' centres are at y = -0.12.
+//   door:   in the door_link (hinge) frame (0.3757, -0.1071, 0): Meta-World's mesh geom "handle",
+//           whose frame MuJoCo moves to the mesh's inertial frame; the bars' centres are at y = -0.12.
 //   drawer: drawer_link origin + (0, -0.16, 0), 1 cm in front of the bar's centre line.
 // A point elsewhere moves the success windows (a handle at the bar's centre (0.381, -0.12)
 // makes door-open's [-1.776, -1.354] instead of [-1.816, -1.383]; a drawer point at the bar
