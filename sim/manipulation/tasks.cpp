@@ -175,6 +175,7 @@ TaskData parse_task_data(const std::string& text, const std::string& source) {
     Table t = top.sub("common");
     d.value_at_margin = num(t, "value_at_margin", 1e-6, 1.0 - 1e-6);
     d.gripper_distance_scale = num(t, "gripper_distance_scale", 1e-6, 10.0);
+    d.gripper_distance_offset = num(t, "gripper_distance_offset", 0.0, 1.0);
     t.vec("hand_low", d.hand_low, 3, -kPos, kPos);
     t.vec("hand_high", d.hand_high, 3, -kPos, kPos);
     d.action_scale = num(t, "action_scale", 0.0, 1.0);
@@ -458,7 +459,8 @@ EpisodeInit episode_init(const TaskData& data, Task task, const TaskConfig& cfg,
 
 void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s, float obs[kObsDim]) {
   copy3(obs, s.hand);
-  obs[3] = static_cast<float>(std::clamp(dist3(s.pad_r, s.pad_l) / data.gripper_distance_scale, 0.0, 1.0));
+  obs[3] = static_cast<float>(
+      std::clamp((dist3(s.pad_r, s.pad_l) + data.gripper_distance_offset) / data.gripper_distance_scale, 0.0, 1.0));
   float door[7], drawer[7];
   copy3(door, s.door_handle);
   float qh[4];

@@ -43,7 +43,7 @@ inline bool is_door_task(Task task) { return task == Task::kDoorOpen || task == 
 struct SceneState {
   float hand[3];                 // site "hand" (Meta-World: body "hand", obs[0:3])
   float tcp[3];                  // tool centre point: between the pads, 4.5 cm below the hand
-  float pad_r[3], pad_l[3];      // the finger pads (Meta-World's rightpad / leftpad)
+  float pad_r[3], pad_l[3];      // the finger pads' centres (Meta-World's bodies rightpad / leftpad)
   float door_handle[3]; float door_quat[4];    // door handle point; the door link's orientation (w,x,y,z)
   float door_angle;              // hinge "door_hinge", range [-2, 0]
   float drawer_handle[3]; float drawer_quat[4];  // drawer handle point; the drawer link's orientation (w,x,y,z)
@@ -142,7 +142,8 @@ struct TaskData {
   std::string source;            // the file it was read from
   std::string metaworld_commit, metaworld_policy_commit;
   float value_at_margin;         // tolerance() is this at `margin` beyond the bounds
-  float gripper_distance_scale;  // obs[3] = clip(|pad_r - pad_l| / scale, 0, 1)
+  float gripper_distance_scale;  // obs[3] = clip((|pad_r - pad_l| + offset) / scale, 0, 1)
+  float gripper_distance_offset; // Meta-World measures the claws, 3 mm outside each pad
   float hand_low[3], hand_high[3];  // the mocap target box
   float action_scale;            // mocap delta per step = clip(a, -1, 1) * action_scale
   int max_path_length;
@@ -182,10 +183,11 @@ struct EpisodeInit {
 };
 EpisodeInit episode_init(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& first);
 
-// The 25 numbers: [0:3] hand, [3] gripper opening, [4:7] the task's object handle point,
+// The 25 numbers: [0:3] hand, [3] gripper opening (0.3 closed, 1 open), [4:7] the task's object handle point,
 // [7:11] its quaternion, [11:14] the other object's handle point, [14:18] its quaternion,
 // [18:21] goal, [21:25] zeros. Door quaternion: Meta-World's, scipy's (x, y, z, w) of the handle
-// geom's frame; drawer quaternion: the drawer link's (w, x, y, z), as Meta-World has them.
+// geom's frame; drawer quaternion: the drawer link's (w, x, y, z), as the authors' env has them
+// in all four tasks (Meta-World's own drawer-close reports zeros there).
 void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s, float obs[kObsDim]);
 
 struct StepResult {

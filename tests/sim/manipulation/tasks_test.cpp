@@ -26,7 +26,8 @@ const TaskData& data() {
 }
 
 constexpr Task kAll[kTasks] = {Task::kDoorOpen, Task::kDoorClose, Task::kDrawerOpen, Task::kDrawerClose};
-constexpr float kPadHalfOpen = 0.044f, kPadHalfClosed = 0.009f;  // the spec's pad gaps, 88 and 18 mm
+// Pad centres half apart: the spec's pad gaps (88 and 18 mm) plus the 3 mm pads.
+constexpr float kPadHalfOpen = 0.047f, kPadHalfClosed = 0.012f;
 
 // A state from the bodies' placement, the hand and the joints, as our scene would report it.
 SceneState make_state(const TaskConfig& cfg, const float hand[3], float angle, float q, bool open = false) {
@@ -212,7 +213,7 @@ TEST(ManipulationObservation, LayoutObjectOfInterestFirst) {
     std::fill(obs, obs + kObsDim, 99.0f);
     observation(data(), t, cfg, s, obs);
     for (int i = 0; i < 3; ++i) EXPECT_EQ(obs[i], hand[i]);
-    EXPECT_NEAR(obs[3], 2 * kPadHalfOpen / 0.1f, 1e-6);  // 0.88
+    EXPECT_NEAR(obs[3], 1.0f, 1e-6);  // Meta-World's claws 0.1 apart
     const float* door = is_door_task(t) ? obs + 4 : obs + 11;
     const float* drawer = is_door_task(t) ? obs + 11 : obs + 4;
     for (int i = 0; i < 3; ++i) {
@@ -226,8 +227,14 @@ TEST(ManipulationObservation, LayoutObjectOfInterestFirst) {
     EXPECT_NEAR(n, 1.0f, 1e-6);
     for (int i = 21; i < 25; ++i) EXPECT_EQ(obs[i], 0.0f);
   }
-  // The gripper opening is clipped to [0, 1].
+  // Closed: the claws 0.03 apart, 0.3.
   const TaskConfig cfg = config(Task::kDoorOpen);
+  {
+    float obs[kObsDim];
+    observation(data(), Task::kDoorOpen, cfg, first_state(cfg), obs);
+    EXPECT_NEAR(obs[3], 0.3f, 1e-6);
+  }
+  // The gripper opening is clipped to [0, 1].
   SceneState s = first_state(cfg);
   s.pad_r[1] = s.pad_l[1] + 0.2f;
   float obs[kObsDim];
