@@ -25,6 +25,18 @@ int ArticulatedModel::link_id(const std::string& name) const {
   throw std::out_of_range("articulated model: no body named '" + name + "'");
 }
 
+namespace {
+int index_of(const std::vector<std::string>& names, const std::string& name, const char* kind) {
+  for (size_t i = 0; i < names.size(); ++i)
+    if (names[i] == name) return static_cast<int>(i);
+  throw std::out_of_range(std::string("articulated model: no ") + kind + " named '" + name + "'");
+}
+}  // namespace
+
+int ArticulatedModel::geom_id(const std::string& name) const { return index_of(geom_name, name, "geom"); }
+int ArticulatedModel::actuator_id(const std::string& name) const { return index_of(actuator_name, name, "actuator"); }
+int ArticulatedModel::top_id(const std::string& name) const { return index_of(top_name, name, "top-level body"); }
+
 RefData::RefData(const ArticulatedModel& model) {
   const size_t n = model.nlink;
   X_up.resize(n);
@@ -202,13 +214,19 @@ double potential_energy(const ArticulatedModel& model, RefData& data, std::span<
   return U;
 }
 
-void actuator_force(const ArticulatedModel& model, std::span<const double> ctrl, std::span<double> tau) {
+void actuator_force(const ArticulatedModel& model, std::span<const double> q, std::span<const double> ctrl,
+                    std::span<double> tau) {
+  check_size(q, model.nq(), "q");
   check_size(ctrl, model.nu, "ctrl");
+  check_size(tau, model.nv(), "tau");
   std::fill(tau.begin(), tau.end(), 0.0);
   for (int k = 0; k < model.nu; ++k) {
     double u = ctrl[k];
     if (model.ctrllimited[k]) u = std::clamp(u, model.ctrl_lo[k], model.ctrl_hi[k]);
-    tau[model.actuator_link[k]] += model.gear[k] * u;
+    const int j = model.actuator_link[k];
+    double s = model.actuator_gain[k] * u + model.actuator_bias_q[k] * (model.gear[k] * q[j]);
+    if (model.forcelimited[k]) s = std::clamp(s, model.force_lo[k], model.force_hi[k]);
+    tau[j] += model.gear[k] * s;
   }
 }
 
@@ -217,7 +235,7 @@ void step_reference(const ArticulatedModel& model, RefData& data, std::span<doub
   const int n = model.nv();
   const double h = model.timestep;
   std::vector<double> tau(n), hD(n), qacc(n);
-  actuator_force(model, ctrl, tau);
+  actuator_force(model, q, ctrl, tau);  // explicit: at the q the step starts from
   for (int i = 0; i < n; ++i) {
     tau[i] -= model.damping[i] * qvel[i];
     hD[i] = h * model.damping[i];

@@ -53,13 +53,18 @@ double kinetic_energy(const ArticulatedModel& model, RefData& data, std::span<co
                       std::span<const double> qvel);
 double potential_energy(const ArticulatedModel& model, RefData& data, std::span<const double> q);
 
-// One semi-implicit Euler step as MuJoCo 2.2 takes it: damping implicit,
-//   (M + h diag(damping)) qacc = gear*ctrl - damping*qvel - bias;  qvel += h qacc;  qpos += h qvel;
+// One semi-implicit Euler step as MuJoCo 2.2 takes it: damping implicit, actuator forces
+// explicit (at the q the step starts from),
+//   (M + h diag(damping)) qacc = tau_act(q, ctrl) - damping*qvel - bias;  qvel += h qacc;  qpos += h qvel;
 // then joint limits by projection (when enforce_limits). ctrl is clamped if ctrllimited.
 // qacc_out (nv, may be empty) receives the acceleration used.
 void step_reference(const ArticulatedModel& model, RefData& data, std::span<double> q, std::span<double> qvel,
                     std::span<const double> ctrl, bool enforce_limits, std::span<double> qacc_out = {});
-// Generalized force of the actuators: gear * clamp(ctrl) per joint (nv).
-void actuator_force(const ArticulatedModel& model, std::span<const double> ctrl, std::span<double> tau);
+// Generalized force of the actuators (nv), as model.hpp states it: per actuator
+// s = gain * clamp(ctrl) + bias_q * gear * q[joint] (then clamped to the force range when
+// forcelimited), joint force += gear * s. A motor gives gear * ctrl; a position servo
+// gear * kp * (ctrl - gear * q).
+void actuator_force(const ArticulatedModel& model, std::span<const double> q, std::span<const double> ctrl,
+                    std::span<double> tau);
 
 }  // namespace qmp::kernels

@@ -120,7 +120,7 @@ class Comparer {
       random_state(gen, q, v, u);
       set_mj(q, v, u);
       mj_forward(m_.get(), d_.get());
-      kernels::actuator_force(model_, u, tau);
+      kernels::actuator_force(model_, q, u, tau);
       for (int i = 0; i < model_.nv(); ++i) tau[i] -= model_.damping[i] * v[i];
       kernels::aba(model_, data, q, v, tau, qacc);
       for (int i = 0; i < model_.nv(); ++i) w.see(rel(qacc[i], d_->qacc[i]), "state " + std::to_string(trial) + ", " + dof(i));

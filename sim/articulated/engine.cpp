@@ -81,7 +81,9 @@ Engine::Engine(kernels::ArticulatedModel model) : model_(checked(std::move(model
   for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
 }
 
-// Stage 1, actuation: qfrc = gear * clamp(ctrl) - damping * qvel.
+// Stage 1, actuation: qfrc = gear * s - damping * qvel, with the actuator's scalar force
+// s = gain * clamp(ctrl) + bias_q * gear * q, clamped to the force range when forcelimited
+// (a motor: gain 1, bias_q 0; a position servo: kp, -kp). Explicit: q at the step's start.
 void Engine::block_forces(BatchData& d, int b) const {
   const size_t st = d.n_pad, off = size_t(b) * kLanes;
   for (int j = 0; j < model_.nv(); ++j)
@@ -95,8 +97,19 @@ void Engine::block_forces(BatchData& d, int b) const {
       u = u < lo ? lo : u;
       u = u > hi ? hi : u;
     }
-    float* f = d.qfrc_.data() + model_.actuator_link[k] * st + off;
-    kernels::lanes_store(f, kernels::lanes_load(f) + u * static_cast<float>(model_.gear[k]));
+    const int j = model_.actuator_link[k];
+    const float gear = static_cast<float>(model_.gear[k]);
+    Lanes s = u * static_cast<float>(model_.actuator_gain[k]);
+    if (model_.actuator_bias_q[k] != 0.0)
+      s = s + kernels::lanes_load(d.qpos_.data() + j * st + off) * static_cast<float>(model_.actuator_bias_q[k] * model_.gear[k]);
+    if (model_.forcelimited[k]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.force_lo[k]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.force_hi[k]));
+      s = s < lo ? lo : s;
+      s = s > hi ? hi : s;
+    }
+    float* f = d.qfrc_.data() + j * st + off;
+    kernels::lanes_store(f, kernels::lanes_load(f) + s * gear);
   }
 }
 

@@ -4,7 +4,7 @@
 // Engine holds the constants (loaded once, shared); BatchData holds the per-instance state and
 // results as struct-of-arrays. step() is a fixed list of stages, as MuJoCo's mj_step with the
 // Euler integrator:
-//   1. actuation   qfrc = gear * clamp(ctrl) - damping * qvel
+//   1. actuation   qfrc = gear * (gain * clamp(ctrl) + bias_q * gear * q) - damping * qvel
 //   2. dynamics    qacc = (M + h diag(damping))^-1 (qfrc - bias)     (ABA; damping implicit)
 //   3. integrate   qvel += h qacc;  qpos += h qvel                    (semi-implicit Euler)
 //   4. limits      a limited joint past its range is put back on it and loses the velocity into

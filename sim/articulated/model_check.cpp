@@ -80,7 +80,19 @@ void check_model(const kernels::ArticulatedModel& m) {
   sized("ctrllimited", m.ctrllimited.size(), m.nu);
   sized("ctrl_lo", m.ctrl_lo.size(), m.nu);
   sized("ctrl_hi", m.ctrl_hi.size(), m.nu);
+  sized("actuator_type", m.actuator_type.size(), m.nu);
+  sized("actuator_gain", m.actuator_gain.size(), m.nu);
+  sized("actuator_bias_q", m.actuator_bias_q.size(), m.nu);
+  sized("forcelimited", m.forcelimited.size(), m.nu);
+  sized("force_lo", m.force_lo.size(), m.nu);
+  sized("force_hi", m.force_hi.size(), m.nu);
   for (int k = 0; k < m.nu; ++k) {
+    check_value(at("actuator_gain", k), std::abs(m.actuator_gain[k]), 0.0, kMaxGain);
+    check_value(at("actuator_bias_q", k), std::abs(m.actuator_bias_q[k]), 0.0, kMaxGain);
+    check_value(at("force_lo", k), std::abs(m.force_lo[k]), 0.0, kMaxForce);
+    check_value(at("force_hi", k), std::abs(m.force_hi[k]), 0.0, kMaxForce);
+    if (m.forcelimited[k] && !(m.force_lo[k] < m.force_hi[k]))
+      fail(at("forcerange", k), fmt::format("[{}, {}], expected lower < upper", m.force_lo[k], m.force_hi[k]));
     if (m.actuator_link[k] < 0 || m.actuator_link[k] >= n)
       fail(at("actuator_link", k), fmt::format("{}, expected 0 to {}", m.actuator_link[k], n - 1));
     check_value(at("gear", k), std::abs(m.gear[k]), 0.0, kMaxGear);
@@ -88,6 +100,53 @@ void check_model(const kernels::ArticulatedModel& m) {
     check_value(at("ctrl_hi", k), std::abs(m.ctrl_hi[k]), 0.0, kMaxCtrl);
     if (m.ctrllimited[k] && !(m.ctrl_lo[k] < m.ctrl_hi[k]))
       fail(at("ctrlrange", k), fmt::format("[{}, {}], expected lower < upper", m.ctrl_lo[k], m.ctrl_hi[k]));
+  }
+  // Geoms, placements and contact pairs: only sizes, indices and finiteness (the loader checks
+  // each value against its line).
+  if (m.ngeom < 0 || m.ngeom > kMaxGeoms) fail("ngeom", fmt::format("{}, expected 0 to {}", m.ngeom, kMaxGeoms));
+  sized("geom_type", m.geom_type.size(), m.ngeom);
+  sized("geom_link", m.geom_link.size(), m.ngeom);
+  sized("geom_pos", m.geom_pos.size(), m.ngeom);
+  sized("geom_R", m.geom_R.size(), m.ngeom);
+  sized("geom_size", m.geom_size.size(), m.ngeom);
+  sized("geom_friction", m.geom_friction.size(), m.ngeom);
+  sized("geom_margin", m.geom_margin.size(), m.ngeom);
+  sized("geom_contype", m.geom_contype.size(), m.ngeom);
+  sized("geom_conaffinity", m.geom_conaffinity.size(), m.ngeom);
+  sized("geom_name", m.geom_name.size(), m.ngeom);
+  sized("geom_top", m.geom_top.size(), m.ngeom);
+  for (int g = 0; g < m.ngeom; ++g) {
+    if (m.geom_link[g] < -1 || m.geom_link[g] >= n) fail(at("geom_link", g), fmt::format("{}, expected -1 to {}", m.geom_link[g], n - 1));
+    if (m.geom_top[g] < -1 || m.geom_top[g] >= m.ntop)
+      fail(at("geom_top", g), fmt::format("{}, expected -1 to {}", m.geom_top[g], m.ntop - 1));
+    check_finite(at("geom_pos", g), m.geom_pos[g]);
+    check_finite(at("geom_R", g), m.geom_R[g]);
+    check_finite(at("geom_size", g), m.geom_size[g]);
+    check_value(at("geom_friction", g), m.geom_friction[g], 0.0, kMaxFriction);
+    check_value(at("geom_margin", g), m.geom_margin[g], 0.0, kMaxLength);
+  }
+  sized("top_name", m.top_name.size(), m.ntop);
+  sized("top_pos", m.top_pos.size(), m.ntop);
+  sized("link_top", m.link_top.size(), n);
+  sized("site_top", m.site_top.size(), m.nsite);
+  for (int t = 0; t < m.ntop; ++t) check_finite(at("top_pos", t), m.top_pos[t]);
+  for (int i = 0; i < n; ++i)
+    if (m.link_top[i] < 0 || m.link_top[i] >= m.ntop) fail(at("link_top", i), fmt::format("{}, expected 0 to {}", m.link_top[i], m.ntop - 1));
+  for (int s = 0; s < m.nsite; ++s)
+    if (m.site_top[s] < -1 || m.site_top[s] >= m.ntop)
+      fail(at("site_top", s), fmt::format("{}, expected -1 to {}", m.site_top[s], m.ntop - 1));
+  sized("pair_geom1", m.pair_geom1.size(), m.npair);
+  sized("pair_geom2", m.pair_geom2.size(), m.npair);
+  sized("pair_friction", m.pair_friction.size(), m.npair);
+  sized("pair_margin", m.pair_margin.size(), m.npair);
+  sized("pair_condim", m.pair_condim.size(), m.npair);
+  for (int p = 0; p < m.npair; ++p) {
+    if (m.pair_geom1[p] < 0 || m.pair_geom1[p] >= m.ngeom || m.pair_geom2[p] < 0 || m.pair_geom2[p] >= m.ngeom ||
+        m.pair_geom1[p] == m.pair_geom2[p])
+      fail(at("pair", p), fmt::format("geoms {} and {}, expected two different geoms 0 to {}", m.pair_geom1[p], m.pair_geom2[p],
+                                      m.ngeom - 1));
+    check_value(at("pair_friction", p), m.pair_friction[p], 0.0, kMaxFriction);
+    check_value(at("pair_margin", p), m.pair_margin[p], 0.0, kMaxLength);
   }
   check_value("timestep", m.timestep, kMinTimestep, kMaxTimestep);
   check_finite("gravity", m.gravity);

@@ -57,17 +57,21 @@ const std::map<std::string, std::set<std::string>>& allowed_attributes() {
   static const std::map<std::string, std::set<std::string>> a = {
       {"mujoco", {"model"}},
       {"compiler", {"angle", "eulerseq", "inertiafromgeom", "autolimits", "coordinate"}},
-      {"option", {"timestep", "gravity", "integrator"}},
+      {"option", {"timestep", "gravity", "integrator", "cone", "solver", "iterations", "tolerance", "noslip_iterations"}},
       {"default", {"class"}},
       {"worldbody", {}},
       {"body", {"name", "pos", "quat", "euler", "axisangle", "childclass"}},
       {"joint", {"name", "class", "type", "axis", "pos", "range", "limited", "damping", "armature", "ref"}},
       {"geom", {"name", "class", "type", "size", "fromto", "pos", "quat", "euler", "axisangle", "density", "mass", "rgba",
-                "contype", "conaffinity", "group"}},
+                "contype", "conaffinity", "condim", "friction", "margin", "group"}},
       {"inertial", {"pos", "quat", "euler", "axisangle", "mass", "diaginertia", "fullinertia"}},
       {"site", {"name", "class", "type", "size", "pos", "quat", "euler", "axisangle", "rgba", "group"}},
       {"actuator", {}},
-      {"motor", {"name", "class", "joint", "gear", "ctrlrange", "ctrllimited"}},
+      {"motor", {"name", "class", "joint", "gear", "ctrlrange", "ctrllimited", "forcerange", "forcelimited"}},
+      {"position", {"name", "class", "joint", "kp", "gear", "ctrlrange", "ctrllimited", "forcerange", "forcelimited"}},
+      {"contact", {}},
+      {"pair", {"name", "geom1", "geom2", "friction", "margin", "condim"}},
+      {"exclude", {"name", "body1", "body2"}},
   };
   return a;
 }
@@ -87,16 +91,20 @@ class Loader {
     for (pugi::xml_node n : root.children()) {
       if (n.type() != pugi::node_element) continue;
       const std::string name = n.name();
-      if (name != "compiler" && name != "option" && name != "default" && name != "worldbody" && name != "actuator")
+      if (name != "compiler" && name != "option" && name != "default" && name != "worldbody" && name != "actuator" &&
+          name != "contact")
         fail(n, "unsupported element <" + one_line(name) + ">");
     }
     for (pugi::xml_node n : root.children("compiler")) read_compiler(n);
     classes_["main"] = {};
+    names_["body"].insert("world");  // MuJoCo's name of body 0 (an <exclude> may name it)
     for (pugi::xml_node n : root.children("default")) read_default(n, "main", true, 1);
     for (pugi::xml_node n : root.children("option")) read_option(n);
     for (pugi::xml_node wb : root.children("worldbody")) read_worldbody(wb);
     finalize_inertias();
     for (pugi::xml_node act : root.children("actuator")) read_actuator(act);
+    for (pugi::xml_node c : root.children("contact")) read_contact(c);
+    build_pairs(root);
     // The backstop: the model as the engine will see it (never fires for a model the checks
     // above let through; it names no line).
     try {
@@ -278,6 +286,13 @@ class Loader {
     m_.timestep = in_range(n, "timestep", number(n, a, "timestep", m_.timestep), lim::kMinTimestep, lim::kMaxTimestep);
     m_.gravity = vec3(n, a, "gravity", m_.gravity);  // finite in float; no other bound
     word(n, a, "integrator", "Euler", {"Euler"});
+    // The contact solver's settings: read so a file MuJoCo runs loads, checked, and otherwise
+    // without effect (our contact solver is not MuJoCo's).
+    word(n, a, "cone", "pyramidal", {"pyramidal", "elliptic"});
+    word(n, a, "solver", "Newton", {"PGS", "CG", "Newton"});
+    in_range(n, "iterations", number(n, a, "iterations", 100), 0, 1e6);
+    in_range(n, "tolerance", number(n, a, "tolerance", 1e-8), 0, 1);
+    in_range(n, "noslip_iterations", number(n, a, "noslip_iterations", 0), 0, 1e6);
   }
 
   void read_default(const pugi::xml_node& n, const std::string& parent_class, bool top, int depth) {
@@ -298,11 +313,13 @@ class Loader {
         read_default(c, cls, false, depth + 1);
         continue;
       }
-      if (kind != "joint" && kind != "geom" && kind != "site" && kind != "motor")
+      if (kind != "joint" && kind != "geom" && kind != "site" && kind != "motor" && kind != "position")
         fail(c, "unsupported element <" + one_line(kind) + "> in <default>");
       check_attributes(c);
       if (c.attribute("class")) fail(c, "attribute 'class' is not allowed inside <default>");
-      for (pugi::xml_attribute at : c.attributes()) classes_[cls][kind][at.name()] = at.value();
+      // <motor> and <position> share one actuator default, as in MuJoCo (a motor ignores kp).
+      const std::string stored = kind == "motor" || kind == "position" ? "actuator" : kind;
+      for (pugi::xml_attribute at : c.attributes()) classes_[cls][stored][at.name()] = at.value();
       for (pugi::xml_node cc : c.children())
         if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
     }
@@ -311,7 +328,7 @@ class Loader {
   void read_worldbody(const pugi::xml_node& wb) {
     check_attributes(wb);
     // The world: link -1, body frame = world frame.
-    BodyCtx world{-1, Pose{}, "main"};
+    BodyCtx world{-1, Pose{}, "main", /*body=*/0, /*top=*/-1};
     read_body_contents(wb, world, /*is_world=*/true, 0);
   }
 
@@ -325,6 +342,8 @@ class Loader {
     int link;        // the link this body's contents belong to (-1 = world)
     Pose X_LB;       // this body's frame in that link's frame
     std::string childclass;
+    int body = 0;    // the MJCF body (0 = world), for <exclude>
+    int top = -1;    // the top-level body it is under (-1 = the world body itself)
   };
 
   // A link's mass properties accumulated from its (welded) bodies' geoms or inertials.
@@ -381,6 +400,15 @@ class Loader {
     if (a.count("name")) unique_name(n, "body", a["name"]);
     const std::string body_name = a.count("name") ? a["name"] : "body" + std::to_string(body_count_);
     ++body_count_;
+    ctx.body = static_cast<int>(body_names_.size());
+    body_names_.push_back(body_name);
+    if (parent.top < 0) {  // a direct child of <worldbody>: a placement of its own
+      ctx.top = m_.ntop++;
+      m_.top_name.push_back(body_name);
+      m_.top_pos.push_back(X_PB.p);
+    } else {
+      ctx.top = parent.top;
+    }
 
     std::vector<pugi::xml_node> joints;
     for (pugi::xml_node j : n.children("joint")) joints.push_back(j);
@@ -426,6 +454,7 @@ class Loader {
       m_.range_hi.push_back(range.empty() ? 0.0 : range[1] * unit);
       m_.link_name.push_back(body_name);
       m_.joint_name.push_back(ja.count("name") ? ja.at("name") : "joint" + std::to_string(link));
+      m_.link_top.push_back(ctx.top);
       m_.inertia.emplace_back();
       accum_.emplace_back();
       link_node_.push_back(n);
@@ -459,7 +488,8 @@ class Loader {
     for (pugi::xml_node cc : n.children())
       if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
     const AttrMap a = resolve(n, "geom", ctx.childclass);
-    const std::string type = word(n, a, "type", "sphere", {"sphere", "capsule", "cylinder", "box"});
+    if (a.count("name")) unique_name(n, "geom", a.at("name"));
+    const std::string type = word(n, a, "type", "sphere", {"plane", "sphere", "capsule", "cylinder", "box"});
     std::vector<double> size = numbers(n, a, "size", 3);
     Pose X_BG = frame(n, a);
     if (a.count("fromto")) {
@@ -477,10 +507,17 @@ class Loader {
       size.resize(2);
       size[1] = 0.5 * d.norm();
     }
-    const size_t need = type == "sphere" ? 1 : type == "box" ? 3 : 2;
-    if (size.size() < need) fail(n, "geom type '" + type + "' needs " + std::to_string(need) + " size values");
-    for (size_t k = 0; k < need; ++k) positive(n, "size", size[k], lim::kMaxLength);
-    if (is_world) return;  // world geoms are fixed: no dynamic effect
+    if (type == "plane") {
+      // MuJoCo's rule: a plane is static. Its size is (half-x, half-y, grid spacing), 0 = infinite.
+      if (ctx.link >= 0) fail(n, "a plane geom must be in <worldbody> or a body welded to it (no joint above it)");
+      for (double x : size) in_range(n, "size", x, 0.0, lim::kMaxLength);
+    } else {
+      const size_t need = type == "sphere" ? 1 : type == "box" ? 3 : 2;
+      if (size.size() < need) fail(n, "geom type '" + type + "' needs " + std::to_string(need) + " size values");
+      for (size_t k = 0; k < need; ++k) positive(n, "size", size[k], lim::kMaxLength);
+    }
+    record_geom(n, a, type, size, ctx, ctx.X_LB * X_BG);
+    if (is_world || type == "plane") return;  // world geoms are fixed: no dynamic effect
 
     // Volume and unit-density inertia about the geom centre, in the geom frame.
     double vol = 0.0;
@@ -512,6 +549,124 @@ class Loader {
     const Pose X_LG = ctx.X_LB * X_BG;
     const Mat3 Ic = X_LG.R * (mass * I1).asDiagonal() * X_LG.R.transpose();
     out.push_back({mass, X_LG.p, Ic});
+  }
+
+  // The geom as contacts see it (model.hpp's geom_* fields).
+  void record_geom(const pugi::xml_node& n, const AttrMap& a, const std::string& type, const std::vector<double>& size,
+                   const BodyCtx& ctx, const Pose& X_LG) {
+    using kernels::GeomType;
+    m_.geom_type.push_back(type == "plane"    ? GeomType::kPlane
+                           : type == "sphere" ? GeomType::kSphere
+                           : type == "capsule" ? GeomType::kCapsule
+                           : type == "box"    ? GeomType::kBox
+                                              : GeomType::kCylinder);
+    m_.geom_link.push_back(ctx.link);
+    m_.geom_top.push_back(ctx.top);
+    m_.geom_pos.push_back(X_LG.p);
+    m_.geom_R.push_back(X_LG.R);
+    Vec3 sz = Vec3::Zero();
+    for (size_t k = 0; k < std::min<size_t>(size.size(), 3); ++k) sz[k] = size[k];
+    if (type == "sphere") sz[1] = sz[2] = 0.0;
+    if (type == "capsule" || type == "cylinder") sz[2] = 0.0;
+    m_.geom_size.push_back(sz);
+    const std::vector<double> friction = numbers(n, a, "friction", 3);
+    if (a.count("friction") && friction.empty()) fail(n, "attribute 'friction' needs 1 to 3 numbers");
+    m_.geom_friction.push_back(friction.empty() ? 1.0 : in_range(n, "friction", friction[0], 0.0, lim::kMaxFriction));
+    m_.geom_margin.push_back(in_range(n, "margin", number(n, a, "margin", 0.0), 0.0, lim::kMaxLength));
+    m_.geom_contype.push_back(bitmask(n, a, "contype"));
+    m_.geom_conaffinity.push_back(bitmask(n, a, "conaffinity"));
+    geom_condim_.push_back(condim(n, a));
+    geom_body_.push_back(ctx.body);
+    m_.geom_name.push_back(a.count("name") ? a.at("name") : "geom" + std::to_string(m_.ngeom));
+    ++m_.ngeom;
+  }
+  // contype / conaffinity: a non-negative int (MuJoCo's type), default 1.
+  unsigned bitmask(const pugi::xml_node& n, const AttrMap& a, const std::string& key) const {
+    const double v = in_range(n, key, number(n, a, key, 1.0), 0.0, 2147483647.0);
+    if (v != std::floor(v)) fail(n, fmt::format("attribute '{}' = {} must be an integer", key, v));
+    return static_cast<unsigned>(v);
+  }
+  int condim(const pugi::xml_node& n, const AttrMap& a) const {
+    const double v = number(n, a, "condim", 3.0);
+    if (v != 1.0 && v != 3.0 && v != 4.0 && v != 6.0) fail(n, fmt::format("attribute 'condim' = {} must be 1, 3, 4 or 6", v));
+    return static_cast<int>(v);
+  }
+
+  // ---- <contact>: explicit pairs and body-pair excludes -----------------------------------
+  int geom_by_name(const pugi::xml_node& n, const AttrMap& a, const std::string& key) const {
+    if (!a.count(key)) fail(n, "needs attribute '" + key + "'");
+    for (int g = 0; g < m_.ngeom; ++g)
+      if (m_.geom_name[g] == a.at(key)) return g;
+    fail(n, "attribute '" + key + "' names unknown geom " + quoted(a.at(key)));
+  }
+  int body_by_name(const pugi::xml_node& n, const AttrMap& a, const std::string& key) const {
+    if (!a.count(key)) fail(n, "needs attribute '" + key + "'");
+    for (size_t b = 0; b < body_names_.size(); ++b)
+      if (body_names_[b] == a.at(key)) return static_cast<int>(b);
+    fail(n, "attribute '" + key + "' names unknown body " + quoted(a.at(key)));
+  }
+
+  void read_contact(const pugi::xml_node& c) {
+    check_attributes(c);
+    for (pugi::xml_node n : c.children()) {
+      if (n.type() != pugi::node_element) continue;
+      const std::string kind = n.name();
+      if (kind != "pair" && kind != "exclude") fail(n, "unsupported element <" + one_line(kind) + "> in <contact> (only <pair>, <exclude>)");
+      check_attributes(n);
+      for (pugi::xml_node cc : n.children())
+        if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
+      AttrMap a;
+      for (pugi::xml_attribute at : n.attributes()) a[at.name()] = at.value();
+      if (kind == "exclude") {
+        const int b1 = body_by_name(n, a, "body1"), b2 = body_by_name(n, a, "body2");
+        excludes_.insert({std::min(b1, b2), std::max(b1, b2)});
+        continue;
+      }
+      if (m_.npair >= lim::kMaxPairs) fail(n, "more than " + std::to_string(lim::kMaxPairs) + " contact pairs");
+      const int g1 = geom_by_name(n, a, "geom1"), g2 = geom_by_name(n, a, "geom2");
+      if (g1 == g2) fail(n, "geom1 and geom2 name the same geom " + quoted(a.at("geom1")));
+      // MuJoCo's pair friction has 5 values (2 sliding, torsional, 2 rolling); we use the first.
+      const std::vector<double> friction = numbers(n, a, "friction", 5);
+      if (a.count("friction") && friction.empty()) fail(n, "attribute 'friction' needs 1 to 5 numbers");
+      add_pair(g1, g2, friction.empty() ? std::max(m_.geom_friction[g1], m_.geom_friction[g2])
+                                        : in_range(n, "friction", friction[0], 0.0, lim::kMaxFriction),
+               a.count("margin") ? in_range(n, "margin", number(n, a, "margin", 0.0), 0.0, lim::kMaxLength)
+                                 : std::max(m_.geom_margin[g1], m_.geom_margin[g2]),
+               a.count("condim") ? condim(n, a) : std::max(geom_condim_[g1], geom_condim_[g2]));
+    }
+  }
+
+  void add_pair(int g1, int g2, double friction, double margin, int condim) {
+    m_.pair_geom1.push_back(g1);
+    m_.pair_geom2.push_back(g2);
+    m_.pair_friction.push_back(friction);
+    m_.pair_margin.push_back(margin);
+    m_.pair_condim.push_back(condim);
+    ++m_.npair;
+  }
+
+  // The filtered pairs after the explicit ones (model.hpp states the rule; MuJoCo 2.2's
+  // filterBodyPair and filterBitmask in engine_collision_driver.c).
+  void build_pairs(const pugi::xml_node& root) {
+    std::set<std::pair<int, int>> explicit_pairs;
+    for (int p = 0; p < m_.npair; ++p)
+      explicit_pairs.insert({std::min(m_.pair_geom1[p], m_.pair_geom2[p]), std::max(m_.pair_geom1[p], m_.pair_geom2[p])});
+    for (int g1 = 0; g1 < m_.ngeom; ++g1) {
+      for (int g2 = g1 + 1; g2 < m_.ngeom; ++g2) {
+        if (!((m_.geom_contype[g1] & m_.geom_conaffinity[g2]) || (m_.geom_contype[g2] & m_.geom_conaffinity[g1]))) continue;
+        const int l1 = m_.geom_link[g1], l2 = m_.geom_link[g2];
+        if (l1 == l2) continue;  // welded together (the world's geoms among themselves too)
+        if (l1 >= 0 && l2 >= 0 && (m_.parent[l1] == l2 || m_.parent[l2] == l1)) continue;
+        const int b1 = geom_body_[g1], b2 = geom_body_[g2];
+        if (excludes_.count({std::min(b1, b2), std::max(b1, b2)})) continue;
+        if (explicit_pairs.count({g1, g2})) continue;
+        if (m_.npair >= lim::kMaxPairs)
+          fail(root, "more than " + std::to_string(lim::kMaxPairs) +
+                         " contact pairs: set contype/conaffinity so fewer geoms collide, or use an explicit <pair> list");
+        add_pair(g1, g2, std::max(m_.geom_friction[g1], m_.geom_friction[g2]), std::max(m_.geom_margin[g1], m_.geom_margin[g2]),
+                 std::max(geom_condim_[g1], geom_condim_[g2]));
+      }
+    }
   }
 
   void read_inertial(const pugi::xml_node& n, const BodyCtx& ctx) {
@@ -559,6 +714,7 @@ class Loader {
     all_in_range(n, "size", numbers(n, a, "size", 3), lim::kMaxLength);
     const Pose X_LS = ctx.X_LB * frame(n, a);
     m_.site_link.push_back(ctx.link);
+    m_.site_top.push_back(ctx.top);
     m_.site_pos.push_back(X_LS.p);
     m_.site_R.push_back(X_LS.R);
     m_.site_name.push_back(a.count("name") ? a.at("name") : "site" + std::to_string(m_.nsite));
@@ -569,35 +725,51 @@ class Loader {
     check_attributes(act);
     for (pugi::xml_node n : act.children()) {
       if (n.type() != pugi::node_element) continue;
-      if (std::string(n.name()) != "motor") fail(n, "unsupported actuator <" + one_line(n.name()) + "> (only <motor>)");
+      const std::string kind = n.name();
+      if (kind != "motor" && kind != "position")
+        fail(n, "unsupported actuator <" + one_line(kind) + "> (only <motor>, <position>)");
       check_attributes(n);
       for (pugi::xml_node cc : n.children())
         if (cc.type() == pugi::node_element) fail(cc, "unexpected child element <" + one_line(cc.name()) + ">");
       if (m_.nu >= lim::kMaxActuators) fail(n, "more than " + std::to_string(lim::kMaxActuators) + " actuators");
-      const AttrMap a = resolve(n, "motor", "main");
-      if (a.count("name")) unique_name(n, "motor", a.at("name"));
-      if (!a.count("joint")) fail(n, "motor needs a joint");
+      const AttrMap a = resolve(n, "actuator", "main");
+      if (n.attribute("name")) unique_name(n, "actuator", n.attribute("name").value());
+      if (!a.count("joint")) fail(n, kind + " needs a joint");
       const std::string jname = a.at("joint");
       int link = -1;
       for (int i = 0; i < m_.nlink; ++i)
         if (m_.joint_name[i] == jname) link = i;
-      if (link < 0) fail(n, "motor names unknown joint " + quoted(jname));
+      if (link < 0) fail(n, kind + " names unknown joint " + quoted(jname));
       const std::vector<double> gear = numbers(n, a, "gear", 6);
       if (!gear.empty()) in_range(n, "gear", gear[0], -lim::kMaxGear, lim::kMaxGear);
       if (gear.size() > 1)
         for (size_t k = 1; k < gear.size(); ++k)
-          if (gear[k] != 0.0) fail(n, "only the first gear component is supported for a joint motor");
+          if (gear[k] != 0.0) fail(n, "only the first gear component is supported for a joint " + kind);
       const std::vector<double> range = numbers_n(n, a, "ctrlrange", 2);
       all_in_range(n, "ctrlrange", range, lim::kMaxCtrl);
       const bool limited = tristate(n, a, "ctrllimited", "ctrlrange");
-      if (limited && range.empty()) fail(n, "ctrllimited motor without a ctrlrange");
+      if (limited && range.empty()) fail(n, "ctrllimited " + kind + " without a ctrlrange");
       if (limited && !(range[0] < range[1])) fail(n, "ctrlrange must have lower < upper");
+      const std::vector<double> frange = numbers_n(n, a, "forcerange", 2);
+      all_in_range(n, "forcerange", frange, lim::kMaxForce);
+      const bool flimited = tristate(n, a, "forcelimited", "forcerange");
+      if (flimited && frange.empty()) fail(n, "forcelimited " + kind + " without a forcerange");
+      if (flimited && !(frange[0] < frange[1])) fail(n, "forcerange must have lower < upper");
+      // MuJoCo's <position>: gainprm = [kp], biasprm = [0, -kp, 0]; kp defaults to 1.
+      const bool position = kind == "position";
+      const double kp = position ? in_range(n, "kp", number(n, a, "kp", 1.0), 0.0, lim::kMaxGain) : 0.0;
       m_.actuator_link.push_back(link);
+      m_.actuator_type.push_back(position ? kernels::ActuatorType::kPosition : kernels::ActuatorType::kMotor);
       m_.gear.push_back(gear.empty() ? 1.0 : gear[0]);
+      m_.actuator_gain.push_back(position ? kp : 1.0);
+      m_.actuator_bias_q.push_back(position ? -kp : 0.0);
       m_.ctrllimited.push_back(limited);
       m_.ctrl_lo.push_back(range.empty() ? 0.0 : range[0]);
       m_.ctrl_hi.push_back(range.empty() ? 0.0 : range[1]);
-      m_.actuator_name.push_back(a.count("name") ? a.at("name") : "motor" + std::to_string(m_.nu));
+      m_.forcelimited.push_back(flimited);
+      m_.force_lo.push_back(frange.empty() ? 0.0 : frange[0]);
+      m_.force_hi.push_back(frange.empty() ? 0.0 : frange[1]);
+      m_.actuator_name.push_back(n.attribute("name") ? n.attribute("name").value() : kind + std::to_string(m_.nu));
       ++m_.nu;
     }
   }
@@ -624,6 +796,10 @@ class Loader {
   std::vector<MassAccum> accum_;                                   // (nlink)
   std::vector<pugi::xml_node> link_node_;                          // (nlink) the <body> of each link
   std::map<std::string, std::set<std::string>> names_;             // kind -> names given so far
+  std::vector<std::string> body_names_{"world"};                   // (nbody) MJCF bodies, 0 = the world
+  std::vector<int> geom_body_;                                     // (ngeom) the MJCF body of each geom
+  std::vector<int> geom_condim_;                                   // (ngeom)
+  std::set<std::pair<int, int>> excludes_;                         // body pairs, (lower, higher)
   bool degrees_ = true;
   bool autolimits_ = true;
   std::string eulerseq_ = "xyz";

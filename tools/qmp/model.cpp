@@ -70,14 +70,35 @@ void print_info(const std::string& file) {
     std::printf("  %-16s on %-16s at (%.4g, %.4g, %.4g)\n", m.site_name[s].c_str(),
                 m.site_link[s] < 0 ? "world" : m.link_name[m.site_link[s]].c_str(), m.site_pos[s][0], m.site_pos[s][1],
                 m.site_pos[s][2]);
-  std::printf("actuators (motors, force = gear * ctrl):\n");
+  std::printf("actuators (motor: force = gear * ctrl; position: gear * kp * (ctrl - gear * q)):\n");
   if (m.nu == 0) std::printf("  (none)\n");
   for (int k = 0; k < m.nu; ++k) {
     char range[64] = "unlimited";
     if (m.ctrllimited[k]) std::snprintf(range, sizeof(range), "[%.4g, %.4g]", m.ctrl_lo[k], m.ctrl_hi[k]);
-    std::printf("  %-16s joint %-16s gear %-8.4g ctrlrange %s\n", m.actuator_name[k].c_str(),
-                m.joint_name[m.actuator_link[k]].c_str(), m.gear[k], range);
+    const bool pos = m.actuator_type[k] == kernels::ActuatorType::kPosition;
+    char kp[32] = "";
+    if (pos) std::snprintf(kp, sizeof(kp), " kp %.4g", m.actuator_gain[k]);
+    std::printf("  %-16s %-8s joint %-16s gear %-8.4g ctrlrange %s%s\n", m.actuator_name[k].c_str(), pos ? "position" : "motor",
+                m.joint_name[m.actuator_link[k]].c_str(), m.gear[k], range, kp);
   }
+  std::printf("top-level bodies (placements):\n");
+  for (int t = 0; t < m.ntop; ++t) {
+    int nl = 0, ng = 0;
+    for (int i = 0; i < m.nlink; ++i) nl += m.link_top[i] == t;
+    for (int g = 0; g < m.ngeom; ++g) ng += m.geom_top[g] == t;
+    std::printf("  %-16s at (%.4g, %.4g, %.4g): %d link%s, %d geom%s\n", m.top_name[t].c_str(), m.top_pos[t][0], m.top_pos[t][1],
+                m.top_pos[t][2], nl, nl == 1 ? "" : "s", ng, ng == 1 ? "" : "s");
+  }
+  static const char* kGeomType[] = {"plane", "sphere", "capsule", "box", "cylinder"};
+  std::printf("geoms: %d\n", m.ngeom);
+  for (int g = 0; g < m.ngeom; ++g)
+    std::printf("  %-24s %-8s on %-16s size (%.4g, %.4g, %.4g) friction %.3g\n", m.geom_name[g].c_str(),
+                kGeomType[int(m.geom_type[g])], m.geom_link[g] < 0 ? "world" : m.link_name[m.geom_link[g]].c_str(),
+                m.geom_size[g][0], m.geom_size[g][1], m.geom_size[g][2], m.geom_friction[g]);
+  std::printf("contact pairs: %d\n", m.npair);
+  for (int p = 0; p < m.npair; ++p)
+    std::printf("  %-24s %-24s friction %.3g margin %.3g\n", m.geom_name[m.pair_geom1[p]].c_str(),
+                m.geom_name[m.pair_geom2[p]].c_str(), m.pair_friction[p], m.pair_margin[p]);
 }
 
 int run_check(const ModelOptions& o) {

@@ -51,9 +51,15 @@ ArticulatedModel random_tree(int n, unsigned seed, bool chain = false) {
     m.nu++;
     m.actuator_link.push_back(i);
     m.gear.push_back(1.0 + i);
+    m.actuator_type.push_back(ActuatorType::kMotor);
+    m.actuator_gain.push_back(1.0);
+    m.actuator_bias_q.push_back(0.0);
     m.ctrllimited.push_back(0);
     m.ctrl_lo.push_back(0);
     m.ctrl_hi.push_back(0);
+    m.forcelimited.push_back(0);
+    m.force_lo.push_back(0);
+    m.force_hi.push_back(0);
     m.actuator_name.push_back("m" + std::to_string(i));
   }
   for (int i = 0; i < n; ++i) {

@@ -10,13 +10,23 @@
 #include <filesystem>
 #include <fstream>
 
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <memory>
+#include <set>
+
+#include "kernels/articulated/reference.hpp"
 #include "sim/articulated/compare_mujoco.hpp"
+#include "sim/mjcf/mjcf.hpp"
 #include "test_models.hpp"
 
 namespace qmp {
 namespace {
 
 namespace art = sim::articulated;
+
+std::string door_drawer_path() { return std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"; }
 
 struct Case {
   std::string name;
@@ -29,6 +39,7 @@ std::vector<Case> cases() {
       std::filesystem::temp_directory_path() / ("qmp_articulated_mj_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::vector<Case> out{{"arm6", test::arm6_path()}};
+  out.push_back({"door_drawer", door_drawer_path()});
   for (const test::NamedModel& nm : std::vector<test::NamedModel>{
            {"arm7", test::kArm7}, {"tree", test::kTree}, {"slides", test::kSlideChain}}) {
     const std::string p = (dir / (nm.name + ".xml")).string();
@@ -57,15 +68,101 @@ TEST_P(VsMujoco, EveryMeasureWithinTolerance) {
 // The fullinertia really is the reason for arm7's relaxed bound: at the diaginertia defaults
 // the double measures fail, the float ones (bounded by float rounding) still pass.
 TEST(VsMujocoTolerances, FullinertiaNeedsTheRelaxedDoubleBound) {
-  const Case c = cases()[1];
+  const Case c = cases()[2];
   ASSERT_EQ(c.name, "arm7");
   const art::MujocoComparison res = art::compare_with_mujoco(c.path, art::MujocoTolerances{});
   EXPECT_FALSE(res.ok());
   EXPECT_FALSE(res.measures[0].ok()) << res.measures[0].what;
 }
 
+struct MjModelDeleter {
+  void operator()(mjModel* m) const { mj_deleteModel(m); }
+};
+using MjModelPtr = std::unique_ptr<mjModel, MjModelDeleter>;
+
+MjModelPtr mj_load(const std::string& path) {
+  char err[1000] = "";
+  MjModelPtr m(mj_loadXML(path.c_str(), nullptr, err, sizeof(err)));
+  EXPECT_TRUE(m) << path << ": " << err;
+  return m;
+}
+
+// The scene as MuJoCo compiles it: the masses the spec derives (door 2.23 kg, 0.150 kg m^2
+// about the hinge, as the joint-space inertia at q = 0 shows it), the servo gains, the 50
+// explicit pairs; and our loader's numbers equal MuJoCo's.
+TEST(DoorDrawerInMujoco, CompilesWithTheSpecsNumbers) {
+  const MjModelPtr m = mj_load(door_drawer_path());
+  ASSERT_TRUE(m);
+  const kernels::ArticulatedModel ours = sim::mjcf::load_mjcf_file(door_drawer_path());
+  EXPECT_EQ(m->nq, 7);
+  EXPECT_EQ(m->npair, 50);
+  EXPECT_EQ(m->npair, ours.npair);
+  EXPECT_NEAR(m->opt.timestep, 0.0025, 1e-15);
+  EXPECT_EQ(m->opt.cone, mjCONE_ELLIPTIC);
+  EXPECT_EQ(m->opt.solver, mjSOL_NEWTON);
+  EXPECT_EQ(m->opt.iterations, 50);
+  const int door = mj_name2id(m.get(), mjOBJ_BODY, "door_link");
+  const int drawer = mj_name2id(m.get(), mjOBJ_BODY, "drawer_link");
+  ASSERT_GE(door, 0);
+  ASSERT_GE(drawer, 0);
+  std::printf("MuJoCo: door_link %.4f kg, drawer_link %.4f kg\n", m->body_mass[door], m->body_mass[drawer]);
+  EXPECT_NEAR(m->body_mass[door], 2.23, 0.005);
+  EXPECT_NEAR(m->body_mass[drawer], 0.38, 1e-12);
+  mjData* d = mj_makeData(m.get());
+  mj_forward(m.get(), d);
+  std::vector<mjtNum> M(size_t(m->nv) * m->nv);
+  mj_fullM(m.get(), M.data(), d->qM);
+  const int hinge = m->jnt_dofadr[mj_name2id(m.get(), mjOBJ_JOINT, "door_hinge")];
+  const double I_hinge = M[size_t(hinge) * m->nv + hinge] - m->dof_armature[hinge];
+  std::printf("MuJoCo: door inertia about the hinge %.5f kg m^2\n", I_hinge);
+  EXPECT_NEAR(I_hinge, 0.150, 0.002);
+  // Our mass matrix agrees.
+  kernels::RefData rd(ours);
+  Eigen::MatrixXd Mo;
+  kernels::crba(ours, rd, std::vector<double>(ours.nq(), 0.0), Mo);
+  for (int i = 0; i < m->nv; ++i)
+    for (int j = 0; j < m->nv; ++j) EXPECT_NEAR(Mo(i, j), M[size_t(i) * m->nv + j], 1e-12) << i << " " << j;
+  for (int k = 0; k < m->nu; ++k) {
+    EXPECT_EQ(m->actuator_biastype[k], mjBIAS_AFFINE) << k;
+    EXPECT_DOUBLE_EQ(m->actuator_gainprm[k * mjNGAIN], ours.actuator_gain[k]) << k;
+    EXPECT_DOUBLE_EQ(m->actuator_biasprm[k * mjNBIAS + 1], ours.actuator_bias_q[k]) << k;
+  }
+  mj_deleteData(d);
+}
+
+// Our pair list is the set of geom pairs MuJoCo 2.2 generates contacts for, on a model where
+// every candidate pair overlaps: contype/conaffinity, welded bodies, parent-child, the world,
+// <exclude> and explicit pairs.
+TEST(ContactPairsVsMujoco, SameGeomPairsAsMujocoCollides) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_pairs_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "filter.xml").string();
+  std::ofstream(path) << test::kContactFilter;
+  const MjModelPtr m = mj_load(path);
+  ASSERT_TRUE(m);
+  mjData* d = mj_makeData(m.get());
+  mj_forward(m.get(), d);
+  std::set<std::pair<std::string, std::string>> mj_pairs, our_pairs;
+  for (int c = 0; c < d->ncon; ++c) {
+    std::string a = mj_id2name(m.get(), mjOBJ_GEOM, d->contact[c].geom1), b = mj_id2name(m.get(), mjOBJ_GEOM, d->contact[c].geom2);
+    if (b < a) std::swap(a, b);
+    mj_pairs.insert({a, b});
+  }
+  mj_deleteData(d);
+  const kernels::ArticulatedModel ours = sim::mjcf::load_mjcf_file(path);
+  for (int p = 0; p < ours.npair; ++p) {
+    std::string a = ours.geom_name[ours.pair_geom1[p]], b = ours.geom_name[ours.pair_geom2[p]];
+    if (b < a) std::swap(a, b);
+    our_pairs.insert({a, b});
+  }
+  std::printf("MuJoCo collides %zu geom pairs; our list has %d\n", mj_pairs.size(), ours.npair);
+  EXPECT_EQ(our_pairs, mj_pairs);
+  std::filesystem::remove_all(dir);
+}
+
 std::string case_name(const ::testing::TestParamInfo<int>& info) { return cases()[info.param].name; }
-INSTANTIATE_TEST_SUITE_P(Models, VsMujoco, ::testing::Range(0, 4), case_name);
+INSTANTIATE_TEST_SUITE_P(Models, VsMujoco, ::testing::Range(0, 5), case_name);
 
 }  // namespace
 }  // namespace qmp

@@ -2,6 +2,7 @@
 // under full torque, flags blow-ups per instance, and gives the same result for any thread count.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -44,6 +45,57 @@ TEST(Engine, StepMatchesReferencePerInstanceWithLimits) {
       }
   }
   std::printf("float engine vs double reference, 50 steps with limits: max |dq| %.3g\n", worst);
+}
+
+// Position servos (gear 2, one with a force range) on slides and a hinge: the float engine
+// against the double reference, step by step, with the force taken at the step's start.
+TEST(Engine, PositionServosMatchReference) {
+  const Engine engine(mjcf::load_mjcf_string(R"(
+<mujoco>
+  <option timestep="0.0025"/>
+  <worldbody>
+    <body><joint name="x" type="slide" axis="1 0 0" damping="100"/><geom type="box" size="0.1 0.1 0.1" mass="1"/>
+      <body><joint name="z" type="slide" axis="0 0 1" damping="10"/><geom size="0.05" mass="0.5"/>
+        <body pos="0 0 -0.1"><joint name="h" axis="0 1 0" damping="0.1"/><geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02"/></body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <position joint="x" kp="400" gear="2"/>
+    <position joint="z" kp="200" forcerange="-30 30"/>
+    <position joint="h" kp="5" ctrlrange="-1 1"/>
+    <motor joint="h" gear="0.5"/>
+  </actuator>
+</mujoco>)"));
+  const kernels::ArticulatedModel& m = engine.model();
+  constexpr int kN = 19;
+  BatchData bd(engine, kN);
+  kernels::RefData rd(m);
+  std::mt19937 g(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<std::vector<double>> Q(kN, std::vector<double>(3)), V = Q, U(kN, std::vector<double>(4));
+  for (int i = 0; i < kN; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      Q[i][j] = static_cast<float>(0.3 * u(g));
+      V[i][j] = static_cast<float>(u(g));
+    }
+    for (int k = 0; k < 4; ++k) U[i][k] = static_cast<float>(1.5 * u(g));
+    bd.set_state(i, Q[i], V[i]);
+    bd.set_ctrl(i, U[i]);
+  }
+  double worst = 0;
+  for (int step = 0; step < 200; ++step) {
+    for (int i = 0; i < kN; ++i) kernels::step_reference(m, rd, Q[i], V[i], U[i], true);
+    engine.step(bd, true);
+    for (int i = 0; i < kN; ++i)
+      for (int j = 0; j < 3; ++j) {
+        worst = std::max(worst, double(std::abs(bd.qpos(j, i) - Q[i][j])));
+        ASSERT_NEAR(bd.qpos(j, i), Q[i][j], 1e-4) << "step " << step << " instance " << i << " joint " << j;
+      }
+  }
+  // The servos pull to their targets: x to ctrl / gear (0.5 s = many time constants).
+  for (int i = 0; i < kN; ++i) EXPECT_NEAR(Q[i][0], U[i][0] / 2.0, 0.02) << i;
+  std::printf("position servos, float engine vs double reference, 200 steps: max |dq| %.3g\n", worst);
 }
 
 TEST(Engine, LimitsHoldUnderFullTorque) {
