@@ -3,6 +3,9 @@
 // site world positions, and 100-step trajectories, with the double reference and the float SIMD
 // engine, each within the tolerances stated in compare_mujoco.hpp. arm7 has a fullinertia,
 // which MuJoCo diagonalises to about 1e-8, so its double bounds are relaxed to 1e-7.
+// door_drawer (the Manipulation scene, position servos) is compared too, contact-free; MuJoCo
+// compiles it with the spec's masses; and our contact pair list equals the geom pairs MuJoCo
+// generates contacts for on a model where every candidate pair overlaps.
 #include <gtest/gtest.h>
 #include <unistd.h>
 

@@ -98,6 +98,28 @@ TEST(Engine, PositionServosMatchReference) {
   std::printf("position servos, float engine vs double reference, 200 steps: max |dq| %.3g\n", worst);
 }
 
+// The door_drawer hand (no contacts): the servos bring the hand to its target within a few
+// time constants (tau = 0.02 s), z sagging by m g / kp = 3.9 mm, and ctrl (+1, -1) closes the
+// fingers onto their limits (0.04, -0.03) within 0.5 s.
+TEST(Engine, DoorDrawerHandTracksItsTarget) {
+  const Engine engine(mjcf::load_mjcf_file(std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"));
+  const kernels::ArticulatedModel& m = engine.model();
+  BatchData bd(engine, 1);
+  const std::vector<double> target{0.1, 0.6, 0.2};
+  const std::vector<double> ctrl{target[0], target[1], target[2], 1.0, -1.0};
+  bd.set_ctrl(0, ctrl);
+  engine.step(bd, true, 1, 60);  // 0.15 s = 7.5 tau: critically damped, a 0.6 m step is then 3 mm off
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(bd.qpos(j, 0), target[j], 0.01) << m.joint_name[j];
+  engine.step(bd, true, 1, 140);  // 0.5 s in all
+  EXPECT_NEAR(bd.qpos(0, 0), target[0], 1e-4);
+  EXPECT_NEAR(bd.qpos(1, 0), target[1], 1e-4);
+  EXPECT_NEAR(bd.qpos(2, 0), target[2] - 1.0 * 9.81 / 2500.0, 1e-4);  // the sag
+  EXPECT_NEAR(bd.qpos(3, 0), 0.04, 1e-3);
+  EXPECT_NEAR(bd.qpos(4, 0), -0.03, 1e-3);
+  std::printf("door_drawer hand after 0.5 s: (%.5f, %.5f, %.5f), fingers (%.4f, %.4f)\n", bd.qpos(0, 0), bd.qpos(1, 0),
+              bd.qpos(2, 0), bd.qpos(3, 0), bd.qpos(4, 0));
+}
+
 TEST(Engine, LimitsHoldUnderFullTorque) {
   const Engine engine(mjcf::load_mjcf_file(test::arm6_path()));
   const kernels::ArticulatedModel& m = engine.model();
