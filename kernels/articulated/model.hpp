@@ -63,7 +63,10 @@ struct ArticulatedModel {
 
   // ---- top-level bodies (ntop): each direct child of <worldbody> is a placement ----
   // The env may translate one whole top-level body per instance (the door, the drawer): its
-  // world-welded geoms and its links and sites, by top_pos(new) - top_pos.
+  // world-welded geoms and its links and sites, by top_pos(new) - top_pos. Moving a subtree
+  // whose root link hangs from the world changes none of its joint-space dynamics (gravity is
+  // uniform), so one model serves every placement: add the offset to the world positions of
+  // the geoms and sites with that top (through link_top for those on links).
   int ntop = 0;
   std::vector<std::string> top_name;           // (ntop) the body's name (or "body<k>")
   std::vector<spatial::Vec3> top_pos;          // (ntop) its pos in the world, as in the file

@@ -1,6 +1,6 @@
 // Small MJCF models written inline, shared by the articulated tests (ours-only and vs MuJoCo).
-// Every model keeps contacts out of the picture (contype/conaffinity 0) so both engines integrate
-// the same smooth dynamics.
+// Every dynamics model keeps contacts out of the picture (contype/conaffinity 0) so both engines
+// integrate the same smooth dynamics; kContactFilter, for the contact pair list, is the exception.
 #pragma once
 
 #include <string>
