@@ -1,0 +1,87 @@
+// The contact narrow phase over kLanes instances: for one pair of geoms, one contact candidate
+// per lane, the single deepest point. Branch-free per lane (candidates computed, picked with lane
+// masks); the branches on geom type and size are uniform, as every lane holds the same pair.
+//
+// Conventions (MuJoCo's):
+//   sphere: radius; capsule: radius and half_length of its segment, the segment along geom z;
+//   box: half-sizes along geom x, y, z; plane: normal = geom z, infinite.
+//   dist:   signed distance between the surfaces, < 0 when penetrating (the depth);
+//   pos:    the contact point, midway between the two surfaces:
+//             p1 = pos - normal * dist / 2 is geom 1's deepest point (its support in +normal),
+//             p2 = pos + normal * dist / 2 is geom 2's deepest point (its support in -normal);
+//   normal: unit, from geom 1 toward geom 2 (the direction geom 2 must move to separate).
+// Every function is exact (to float rounding) for every dist < 0 and every dist >= 0, except
+// box-box when separated (see collide_box_box). "Exact" for penetration means the minimum
+// translation distance for box-box and the sign-distance of the deepest point for the others.
+// The scalar double twins are in narrow_phase_reference.hpp; the tests state the tolerances.
+#pragma once
+
+#include "kernels/articulated/lanes.hpp"
+
+namespace qmp::kernels::contact {
+
+// One contact candidate per lane.
+struct ContactLanes {
+  Lanes dist;       // (kLanes) signed distance, < 0: penetration depth
+  Lanes pos[3];     // (3 x kLanes) contact point in world, midway between the surfaces
+  Lanes normal[3];  // (3 x kLanes) unit normal in world, from geom 1 toward geom 2
+};
+
+// A geom's world pose for one block of lanes.
+struct PoseLanes {
+  Lanes p[3];  // (3 x kLanes) position in world
+  Lanes R[9];  // (9 x kLanes) R_WG row-major: column k is the geom's axis k in world
+};
+
+// Geom types, in the order the dispatcher expects (pairs come in either order). The lead
+// reconciles this with kernels/articulated/model.hpp once the loader has geoms.
+enum class GeomType : unsigned char { kPlane, kSphere, kCapsule, kBox };
+
+// Plane-sphere: exact for any dist.
+ContactLanes collide_plane_sphere(const PoseLanes& plane, const PoseLanes& s, float radius);
+// Plane-capsule: the deeper end of the segment (the first end, -half_length, on a tie); exact.
+ContactLanes collide_plane_capsule(const PoseLanes& plane, const PoseLanes& c, float radius, float half_length);
+// Plane-box: the deepest vertex; exact. When a box axis is within 1e-5 of parallel to the plane
+// (|cos| < 1e-5), pos is the centre of the deepest edge or face instead of one of its corners.
+ContactLanes collide_plane_box(const PoseLanes& plane, const PoseLanes& b, const float half[3]);
+
+// Sphere-sphere: exact; concentric spheres get normal +z.
+ContactLanes collide_sphere_sphere(const PoseLanes& s1, float r1, const PoseLanes& s2, float r2);
+// Sphere-capsule: the centre's closest point on the segment; exact.
+ContactLanes collide_sphere_capsule(const PoseLanes& s, float radius, const PoseLanes& c, float c_radius,
+                                    float c_half_length);
+// Sphere-box: the centre's closest box point when outside; when inside (or within 1e-6 m of the
+// surface) the normal is the box face of least penetration. Exact.
+ContactLanes collide_sphere_box(const PoseLanes& s, float radius, const PoseLanes& b, const float half[3]);
+
+// Capsule-capsule: the closest points of the two segments (golden-section search on the first
+// segment's parameter, 40 steps: the distance to a segment is convex), exact to float rounding
+// including parallel segments (pos is then one of the closest pairs).
+ContactLanes collide_capsule_capsule(const PoseLanes& c1, float r1, float half_length1, const PoseLanes& c2,
+                                     float r2, float half_length2);
+// Capsule-box: the segment point of least signed distance to the box (golden-section search,
+// 40 steps: a box's signed distance is convex, so it is along a segment), then as sphere-box at
+// that point: the closest box point when outside, the face of least penetration when inside.
+// Exact to float rounding for any dist.
+ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_length, const PoseLanes& b,
+                                 const float half[3]);
+// Box-box: separating axis test over the 15 axes (3 + 3 face normals, 9 edge-edge cross products;
+// a cross product shorter than 1e-3, near-parallel edges, is skipped); the axis of largest
+// separation (least penetration) gives normal and dist. Penetrating: dist is the exact
+// penetration depth (minimum translation distance). Separated: dist is the SAT separation, a
+// lower bound on the true distance (equal to it when the closest features are a face and a
+// vertex or two edges; smaller near edge-vertex and vertex-vertex approaches).
+// pos: for a face axis, the incident box's deepest vertex (the centre of its deepest edge or
+// face when within 1e-5 of a tie), moved along the normal to midway; for an edge axis, the
+// midpoint of the closest points of the two support edges. An edge axis must beat the best face
+// axis by 1e-6 of the summed half-sizes, so rounding cannot pick it for face contacts.
+ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const PoseLanes& b2, const float half2[3]);
+
+// The pair (type1, type2) in either order: the arguments are swapped and the normal flipped when
+// the pair comes as (box, plane) etc. size: MuJoCo's geom_size, sphere {radius}, capsule {radius,
+// half_length}, box {half x, y, z}; a plane's is unused. Throws std::invalid_argument for
+// plane-plane.
+ContactLanes collide(GeomType type1, const float size1[3], const PoseLanes& g1, GeomType type2, const float size2[3],
+                     const PoseLanes& g2);
+
+}  // namespace qmp::kernels::contact
