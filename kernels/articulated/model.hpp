@@ -80,8 +80,9 @@ struct ArticulatedModel {
   // (contype2 & conaffinity1), except pairs on one link (welded, the world's included:
   // world-world never collides), pairs of a link and its parent link unless that parent is the
   // world, and pairs whose MJCF bodies are named by a <contact><exclude>. A filtered pair that
-  // repeats an explicit one is dropped. friction and margin, when the pair does not give them,
-  // are the max of the two geoms' values (MuJoCo's rule for equal priority).
+  // repeats an explicit one is dropped. An explicit pair's friction, margin and condim are its
+  // own (MuJoCo 2.2's pair defaults 1, 0, 3 when not given: not the geoms' values); a filtered
+  // pair takes the max of the two geoms' values (MuJoCo's rule for equal priority).
   int npair = 0;
   std::vector<int> pair_geom1, pair_geom2;     // (npair)
   std::vector<double> pair_friction;           // (npair) sliding friction

@@ -628,11 +628,10 @@ class Loader {
       // MuJoCo's pair friction has 5 values (2 sliding, torsional, 2 rolling); we use the first.
       const std::vector<double> friction = numbers(n, a, "friction", 5);
       if (a.count("friction") && friction.empty()) fail(n, "attribute 'friction' needs 1 to 5 numbers");
-      add_pair(g1, g2, friction.empty() ? std::max(m_.geom_friction[g1], m_.geom_friction[g2])
-                                        : in_range(n, "friction", friction[0], 0.0, lim::kMaxFriction),
-               a.count("margin") ? in_range(n, "margin", number(n, a, "margin", 0.0), 0.0, lim::kMaxLength)
-                                 : std::max(m_.geom_margin[g1], m_.geom_margin[g2]),
-               a.count("condim") ? condim(n, a) : std::max(geom_condim_[g1], geom_condim_[g2]));
+      // MuJoCo 2.2 gives a <pair> its own defaults (friction 1, margin 0, condim 3), not the
+      // geoms' values: checked against mj_loadXML (tests/sim/articulated/articulated_mujoco_test.cpp).
+      add_pair(g1, g2, friction.empty() ? 1.0 : in_range(n, "friction", friction[0], 0.0, lim::kMaxFriction),
+               in_range(n, "margin", number(n, a, "margin", 0.0), 0.0, lim::kMaxLength), condim(n, a));
     }
   }
 

@@ -16,6 +16,7 @@
 #include <mujoco/mujoco.h>
 
 #include <algorithm>
+#include <map>
 #include <memory>
 #include <set>
 
@@ -125,7 +126,23 @@ TEST(DoorDrawerInMujoco, CompilesWithTheSpecsNumbers) {
   kernels::crba(ours, rd, std::vector<double>(ours.nq(), 0.0), Mo);
   for (int i = 0; i < m->nv; ++i)
     for (int j = 0; j < m->nv; ++j) EXPECT_NEAR(Mo(i, j), M[size_t(i) * m->nv + j], 1e-12) << i << " " << j;
+  // Geom, site and actuator ids are MuJoCo's too (each body lists its geoms before its children).
+  ASSERT_EQ(m->ngeom, ours.ngeom);
+  for (int g = 0; g < m->ngeom; ++g) EXPECT_EQ(mj_id2name(m.get(), mjOBJ_GEOM, g), ours.geom_name[g]) << g;
+  ASSERT_EQ(m->nsite, ours.nsite);
+  for (int s = 0; s < m->nsite; ++s) EXPECT_EQ(mj_id2name(m.get(), mjOBJ_SITE, s), ours.site_name[s]) << s;
+  // The same pairs with the same friction and margin (MuJoCo sorts them by body pair; ours keep
+  // the file's order).
+  std::map<std::pair<int, int>, std::pair<double, double>> mj_pairs, our_pairs;
+  for (int p = 0; p < m->npair; ++p)
+    mj_pairs[{std::min(m->pair_geom1[p], m->pair_geom2[p]), std::max(m->pair_geom1[p], m->pair_geom2[p])}] = {
+        m->pair_friction[5 * p], m->pair_margin[p]};
+  for (int p = 0; p < ours.npair; ++p)
+    our_pairs[{std::min(ours.pair_geom1[p], ours.pair_geom2[p]), std::max(ours.pair_geom1[p], ours.pair_geom2[p])}] = {
+        ours.pair_friction[p], ours.pair_margin[p]};
+  EXPECT_EQ(mj_pairs, our_pairs);
   for (int k = 0; k < m->nu; ++k) {
+    EXPECT_EQ(mj_id2name(m.get(), mjOBJ_ACTUATOR, k), ours.actuator_name[k]) << k;
     EXPECT_EQ(m->actuator_biastype[k], mjBIAS_AFFINE) << k;
     EXPECT_DOUBLE_EQ(m->actuator_gainprm[k * mjNGAIN], ours.actuator_gain[k]) << k;
     EXPECT_DOUBLE_EQ(m->actuator_biasprm[k * mjNBIAS + 1], ours.actuator_bias_q[k]) << k;
@@ -161,6 +178,39 @@ TEST(ContactPairsVsMujoco, SameGeomPairsAsMujocoCollides) {
   }
   std::printf("MuJoCo collides %zu geom pairs; our list has %d\n", mj_pairs.size(), ours.npair);
   EXPECT_EQ(our_pairs, mj_pairs);
+  std::filesystem::remove_all(dir);
+}
+
+// An explicit pair's friction, margin and condim: its own, or MuJoCo 2.2's pair defaults, never
+// the geoms' values (which the filtered pairs take).
+TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
+  const char* xml = R"(
+<mujoco><worldbody>
+  <geom name="a" size="0.1" friction="0.5" margin="0.001" condim="1" contype="0" conaffinity="0"/>
+  <body><joint/><geom name="b" size="0.1" friction="1.5 0.1" margin="0.003" condim="4" contype="0" conaffinity="0"/></body>
+  <body><joint/><geom name="c" size="0.1" friction="0.2" condim="6" contype="0" conaffinity="0"/></body>
+</worldbody><contact>
+  <pair geom1="a" geom2="b"/>
+  <pair geom1="a" geom2="c" friction="0.9 0.9 0.01 0.001 0.001" margin="0.02" condim="1"/>
+</contact></mujoco>)";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_pairparams_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "pairs.xml").string();
+  std::ofstream(path) << xml;
+  const MjModelPtr m = mj_load(path);
+  ASSERT_TRUE(m);
+  const kernels::ArticulatedModel ours = sim::mjcf::load_mjcf_file(path);
+  ASSERT_EQ(m->npair, 2);
+  ASSERT_EQ(ours.npair, 2);
+  for (int p = 0; p < 2; ++p) {
+    // MuJoCo may reorder pairs; match by geom2 (b, c are distinct).
+    const std::string g2 = mj_id2name(m.get(), mjOBJ_GEOM, m->pair_geom2[p]);
+    const int q = ours.geom_name[ours.pair_geom2[0]] == g2 ? 0 : 1;
+    EXPECT_DOUBLE_EQ(ours.pair_friction[q], m->pair_friction[5 * p]) << g2;
+    EXPECT_DOUBLE_EQ(ours.pair_margin[q], m->pair_margin[p]) << g2;
+    EXPECT_EQ(ours.pair_condim[q], m->pair_dim[p]) << g2;
+  }
   std::filesystem::remove_all(dir);
 }
 

@@ -153,21 +153,30 @@ TEST(MjcfPairs, FilteringAsMuJoCo) {
   EXPECT_EQ(m.pair_condim[1], 3);
 }
 
-TEST(MjcfPairs, FrictionAndMarginDefaultToTheGeomsMax) {
+// Filtered pairs take the max of the geoms' friction, margin and condim; explicit pairs have
+// their own values, MuJoCo 2.2's pair defaults (1, 0, 3) when not given (checked against
+// mj_loadXML in tests/sim/articulated/articulated_mujoco_test.cpp).
+TEST(MjcfPairs, FrictionMarginCondim) {
   const ArticulatedModel m = load_mjcf_string(R"(
 <mujoco>
   <worldbody>
-    <geom name="a" size="0.1" friction="0.5" margin="0.001" contype="0" conaffinity="0"/>
-    <body><joint/><geom name="b" size="0.1" friction="1.5 0.1" margin="0.003" contype="0" conaffinity="0"/></body>
-    <body><joint/><geom name="c" size="0.1" friction="0.2"/></body>
+    <geom name="a" size="0.1" friction="0.5" margin="0.001" condim="1" contype="0" conaffinity="0"/>
+    <body><joint/><geom name="b" size="0.1" friction="1.5 0.1" margin="0.003" condim="4"/></body>
+    <body><joint/><geom name="c" size="0.1" friction="0.2" condim="6"/></body>
   </worldbody>
-  <contact><pair geom1="a" geom2="b"/><pair geom1="b" geom2="c" friction="0.9 0.9 0.01 0.001 0.001"/></contact>
+  <contact><pair geom1="a" geom2="b"/><pair geom1="a" geom2="c" friction="0.9 0.9 0.01 0.001 0.001" margin="0.02" condim="1"/></contact>
 </mujoco>)");
-  ASSERT_EQ(m.npair, 2);  // c collides with nothing else: a and b have contype/conaffinity 0
-  EXPECT_DOUBLE_EQ(m.pair_friction[0], 1.5);
-  EXPECT_DOUBLE_EQ(m.pair_margin[0], 0.003);
+  ASSERT_EQ(m.npair, 3);  // the two explicit ones, then b-c (a has contype/conaffinity 0)
+  EXPECT_DOUBLE_EQ(m.pair_friction[0], 1.0);
+  EXPECT_DOUBLE_EQ(m.pair_margin[0], 0.0);
+  EXPECT_EQ(m.pair_condim[0], 3);
   EXPECT_DOUBLE_EQ(m.pair_friction[1], 0.9);
-  EXPECT_DOUBLE_EQ(m.pair_margin[1], 0.003);
+  EXPECT_DOUBLE_EQ(m.pair_margin[1], 0.02);
+  EXPECT_EQ(m.pair_condim[1], 1);
+  EXPECT_EQ(m.geom_name[m.pair_geom1[2]], "b");
+  EXPECT_DOUBLE_EQ(m.pair_friction[2], 1.5);
+  EXPECT_DOUBLE_EQ(m.pair_margin[2], 0.003);
+  EXPECT_EQ(m.pair_condim[2], 6);
 }
 
 TEST(MjcfPairs, Errors) {

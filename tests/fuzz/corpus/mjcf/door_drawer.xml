@@ -10,7 +10,8 @@
 
   Contacts: every geom has contype = conaffinity = 0, so only the explicit <pair> list collides,
   in both engines: the five hand geoms against the door panel and handle, the drawer front and
-  handle, and the table.
+  handle, and the table. A <pair> has its own friction (MuJoCo 2.2 does not take the geoms'),
+  so the pads' pairs say friction 2; the others keep the default 1.
 -->
 <mujoco model="door_drawer">
   <compiler angle="radian"/>
@@ -176,27 +177,27 @@
     <pair geom1="claw_l" geom2="drawer_handle_support_r"/>
     <pair geom1="claw_l" geom2="table"/>
 
-    <pair geom1="pad_r" geom2="door_panel"/>
-    <pair geom1="pad_r" geom2="door_handle_base"/>
-    <pair geom1="pad_r" geom2="door_handle_stem"/>
-    <pair geom1="pad_r" geom2="door_handle_bar1"/>
-    <pair geom1="pad_r" geom2="door_handle_bar2"/>
-    <pair geom1="pad_r" geom2="drawer_front"/>
-    <pair geom1="pad_r" geom2="drawer_handle_bar"/>
-    <pair geom1="pad_r" geom2="drawer_handle_support_l"/>
-    <pair geom1="pad_r" geom2="drawer_handle_support_r"/>
-    <pair geom1="pad_r" geom2="table"/>
+    <pair geom1="pad_r" geom2="door_panel" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="door_handle_base" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="door_handle_stem" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="door_handle_bar1" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="door_handle_bar2" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="drawer_front" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="drawer_handle_bar" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="drawer_handle_support_l" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="drawer_handle_support_r" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_r" geom2="table" friction="2 2 0.005 0.0001 0.0001"/>
 
-    <pair geom1="pad_l" geom2="door_panel"/>
-    <pair geom1="pad_l" geom2="door_handle_base"/>
-    <pair geom1="pad_l" geom2="door_handle_stem"/>
-    <pair geom1="pad_l" geom2="door_handle_bar1"/>
-    <pair geom1="pad_l" geom2="door_handle_bar2"/>
-    <pair geom1="pad_l" geom2="drawer_front"/>
-    <pair geom1="pad_l" geom2="drawer_handle_bar"/>
-    <pair geom1="pad_l" geom2="drawer_handle_support_l"/>
-    <pair geom1="pad_l" geom2="drawer_handle_support_r"/>
-    <pair geom1="pad_l" geom2="table"/>
+    <pair geom1="pad_l" geom2="door_panel" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="door_handle_base" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="door_handle_stem" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="door_handle_bar1" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="door_handle_bar2" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="drawer_front" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="drawer_handle_bar" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="drawer_handle_support_l" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="drawer_handle_support_r" friction="2 2 0.005 0.0001 0.0001"/>
+    <pair geom1="pad_l" geom2="table" friction="2 2 0.005 0.0001 0.0001"/>
 
     <pair geom1="gripper_base" geom2="door_panel"/>
     <pair geom1="gripper_base" geom2="door_handle_base"/>
