@@ -25,6 +25,7 @@ BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t s
   truncated_.assign(n, 0);
   success_.assign(n, 0);
   invalid_.assign(n, 0);
+  blown_.assign(n, 0);
   elapsed_.assign(n, 0);
   done_mask_.assign(n, 0);
   describe({});
@@ -67,7 +68,8 @@ void BatchEnv::step(const float* actions) {
   const int d = spec_.obs_dim;
   bool any_done = false;
   for (int i = 0; i < n; ++i) {
-    bool finite = std::isfinite(reward_[i]);
+    bool finite = !blown_[i] && std::isfinite(reward_[i]);
+    blown_[i] = 0;
     const float* o = obs_.data() + static_cast<size_t>(i) * d;
     for (int k = 0; k < d; ++k) finite = finite && std::isfinite(o[k]);
     invalid_[i] = !finite;

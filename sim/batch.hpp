@@ -9,7 +9,7 @@
 //   step(actions):
 //     1. derived physics_step() advances every instance and writes obs, reward, terminated,
 //        success for the *transition* just taken;
-//     2. non-finite observations or rewards flag the instance `invalid` (counted in
+//     2. a blow-up the family reports (blown_) or non-finite observations or rewards flag the instance `invalid` (counted in
 //        blowup_count()); its transition must not be stored; it is reset;
 //     3. elapsed steps are counted; truncated = (elapsed == max_episode_steps) && !terminated;
 //     4. final_obs <- obs for every instance (the s' the replay buffer needs);
@@ -101,6 +101,9 @@ class BatchEnv {
   std::vector<float> reward_;      // (n_env)
   std::vector<uint8_t> terminated_, truncated_, success_, invalid_;  // (n_env)
   std::vector<int> elapsed_;       // (n_env)
+  // (n_env) set by physics_step() for an instance whose physics blew up: step() flags it invalid,
+  // counts it and resets it, as it does for a non-finite observation or reward.
+  std::vector<uint8_t> blown_;
   int threads_ = 0;
 
  private:

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "sim/io/text_file.hpp"
+#include "sim/manipulation/manipulation_env.hpp"
 #include "sim/maze/maze_env.hpp"
 #include "sim/point/point.hpp"
 #include "sim/reacher/reacher.hpp"
@@ -18,6 +19,7 @@ const std::vector<EnvFamily>& env_families() {
     std::vector<EnvFamily> f;
     f.push_back(maze_family());
     f.push_back(reacher::reacher_family());
+    f.push_back(manipulation::manipulation_family());
     f.push_back(point_family());  // the small built-in task the learners are tested on
     return f;
   }();

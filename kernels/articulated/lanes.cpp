@@ -287,32 +287,54 @@ void aba_lanes(const LanesModel& m, const float* q, const float* qvel, const flo
   if (kinetic) lanes_store(kinetic, ke);
 }
 
-void site_positions_lanes(const LanesModel& m, const ArticulatedModel& model, const float* q, size_t stride,
-                          float* site_xpos) {
+void link_frames_lanes(const LanesModel& m, const float* q, size_t stride, const float* root_offset,
+                       const int* root_group, LinkFramesLanes& out) {
   const int n = m.nlink;
-  M3 E_LW[kMaxLanesLinks];  // R_LW
-  V3 p_WL[kMaxLanesLinks];
+  assert(n <= kMaxLanesLinks);
   for (int i = 0; i < n; ++i) {
     M3 E;
     V3 r;
     joint_frame(m, i, lanes_load(q + i * stride) - m.qpos0[i], E, r);
     const int p = m.parent[i];
+    L* R = out.R_LW[i];
+    L* x = out.p_WL[i];
     if (p < 0) {
-      E_LW[i] = E;
-      p_WL[i] = r;
+      for (int j = 0; j < 9; ++j) R[j] = E.m[j];
+      x[0] = r.x, x[1] = r.y, x[2] = r.z;
+      if (root_offset && root_group && root_group[i] >= 0)
+        for (int k = 0; k < 3; ++k) x[k] += lanes_load(root_offset + (3 * root_group[i] + k) * stride);
     } else {
       // X_LW = X_i X_PW:  E = E_i E_PW;  p_WL = p_WP + E_PW^T r
+      const L* RP = out.R_LW[p];
+      const L* xp = out.p_WL[p];
       for (int a = 0; a < 3; ++a)
-        for (int c = 0; c < 3; ++c)
-          E_LW[i].m[3 * a + c] = E.m[3 * a] * E_LW[p].m[c] + E.m[3 * a + 1] * E_LW[p].m[3 + c] + E.m[3 * a + 2] * E_LW[p].m[6 + c];
-      p_WL[i] = add(p_WL[p], mul_t(E_LW[p], r));
+        for (int c = 0; c < 3; ++c) R[3 * a + c] = E.m[3 * a] * RP[c] + E.m[3 * a + 1] * RP[3 + c] + E.m[3 * a + 2] * RP[6 + c];
+      x[0] = xp[0] + (RP[0] * r.x + RP[3] * r.y + RP[6] * r.z);
+      x[1] = xp[1] + (RP[1] * r.x + RP[4] * r.y + RP[7] * r.z);
+      x[2] = xp[2] + (RP[2] * r.x + RP[5] * r.y + RP[8] * r.z);
     }
   }
+}
+
+void site_positions_lanes(const LanesModel& m, const ArticulatedModel& model, const float* q, size_t stride,
+                          float* site_xpos, const float* top_offset) {
+  LinkFramesLanes f;
+  link_frames_lanes(m, q, stride, top_offset, top_offset ? model.link_top.data() : nullptr, f);
   for (int st = 0; st < model.nsite; ++st) {
     const int l = model.site_link[st];
     const V3 ps = {lanes_splat(static_cast<float>(model.site_pos[st][0])), lanes_splat(static_cast<float>(model.site_pos[st][1])),
                    lanes_splat(static_cast<float>(model.site_pos[st][2]))};
-    const V3 x = l < 0 ? ps : add(p_WL[l], mul_t(E_LW[l], ps));
+    V3 x = ps;
+    if (l < 0 && top_offset && model.site_top[st] >= 0) {
+      const float* o = top_offset + 3 * model.site_top[st] * stride;
+      x = {x.x + lanes_load(o), x.y + lanes_load(o + stride), x.z + lanes_load(o + 2 * stride)};
+    }
+    if (l >= 0) {
+      const L* R = f.R_LW[l];
+      const L* p = f.p_WL[l];
+      x = {p[0] + (R[0] * ps.x + R[3] * ps.y + R[6] * ps.z), p[1] + (R[1] * ps.x + R[4] * ps.y + R[7] * ps.z),
+           p[2] + (R[2] * ps.x + R[5] * ps.y + R[8] * ps.z)};
+    }
     lanes_store(site_xpos + (3 * st + 0) * stride, x.x);
     lanes_store(site_xpos + (3 * st + 1) * stride, x.y);
     lanes_store(site_xpos + (3 * st + 2) * stride, x.z);

@@ -62,9 +62,23 @@ inline constexpr int kMaxLanesLinks = 32;
 void aba_lanes(const LanesModel& m, const float* q, const float* qvel, const float* tau, float* qacc, size_t stride,
                const float* extra_diag, float* kinetic);
 
+// World frames of every link for one block, from the joint values q (nv x stride):
+// R_LW[i] (row-major; its rows are link i's axes in world coordinates) and p_WL[i] (link i's
+// origin in world). root_offset (may be null) translates whole trees per instance: a root link i
+// (parent -1) with root_group[i] >= 0 is shifted by lanes (3 * root_group[i] + k) * stride of
+// root_offset, and its descendants with it.
+struct LinkFramesLanes {
+  Lanes R_LW[kMaxLanesLinks][9];
+  Lanes p_WL[kMaxLanesLinks][3];
+};
+void link_frames_lanes(const LanesModel& m, const float* q, size_t stride, const float* root_offset,
+                       const int* root_group, LinkFramesLanes& out);
+
 // World positions of the given sites for one block: site_xpos is (nsite x 3 x stride):
 // element (s, k, lane) at site_xpos[(3 * s + k) * stride + lane].
+// top_offset (ntop x 3 x stride, may be null) places the model's top-level bodies per instance
+// (ArticulatedModel::link_top, site_top), as in link_frames_lanes.
 void site_positions_lanes(const LanesModel& m, const ArticulatedModel& model, const float* q, size_t stride,
-                          float* site_xpos);
+                          float* site_xpos, const float* top_offset = nullptr);
 
 }  // namespace qmp::kernels

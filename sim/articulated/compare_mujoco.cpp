@@ -179,6 +179,7 @@ class Comparer {
   void float_engine(const MujocoTolerances& tol, MujocoComparison& out) {
     constexpr int kN = 37;  // not a multiple of the lane width: exercises the padded tail
     Engine engine(model_);
+    engine.contact.enabled = false;  // as MuJoCo's contacts are off here
     BatchData bd(engine, kN);
     std::mt19937_64 gen(seed_ + 3);
     std::vector<std::vector<double>> Q(kN), V(kN), U(kN);

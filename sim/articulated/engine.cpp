@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <new>
 #include <stdexcept>
 #include <string>
@@ -50,6 +51,12 @@ BatchData::BatchData(const Engine& engine, int n_env) {
   qacc_ = AlignedFloats(size_t(nv) * n_pad);
   site_xpos_ = AlignedFloats(size_t(std::max(nsite, 1)) * 3 * n_pad);
   kinetic_ = AlignedFloats(n_pad);
+  npair = m.npair;
+  ntop = m.ntop;
+  top_offset_ = AlignedFloats(size_t(std::max(ntop, 1)) * 3 * n_pad);
+  lambda_ = AlignedFloats(size_t(std::max(npair, 1)) * 3 * n_pad);
+  contact_dist_ = AlignedFloats(size_t(std::max(npair, 1)) * n_pad);
+  std::fill(contact_dist_.data(), contact_dist_.data() + contact_dist_.size(), std::numeric_limits<float>::infinity());
   blown.assign(n_pad, 0);
   for (int j = 0; j < nq; ++j)
     for (int i = 0; i < n_pad; ++i) qpos(j, i) = static_cast<float>(m.qpos0[j]);
@@ -60,7 +67,18 @@ void BatchData::set_state(int i, std::span<const double> q, std::span<const doub
   if (int(q.size()) != nq || int(v.size()) != nv) throw std::invalid_argument("BatchData::set_state: wrong sizes");
   for (int j = 0; j < nq; ++j) qpos(j, i) = static_cast<float>(q[j]);
   for (int j = 0; j < nv; ++j) qvel(j, i) = static_cast<float>(v[j]);
+  // A new state starts without contact history: warm-starting it from the old one would be wrong.
+  for (int r = 0; r < 3 * npair; ++r) lambda_[size_t(r) * n_pad + i] = 0.0f;
   blown[i] = 0;
+}
+
+void BatchData::set_top_offset(int i, int top, float dx, float dy, float dz) {
+  if (i < 0 || i >= n) throw std::out_of_range("BatchData::set_top_offset: instance out of range");
+  if (top < 0 || top >= ntop) throw std::out_of_range("BatchData::set_top_offset: top-level body out of range");
+  top_offset_[size_t(3 * top) * n_pad + i] = dx;
+  top_offset_[size_t(3 * top + 1) * n_pad + i] = dy;
+  top_offset_[size_t(3 * top + 2) * n_pad + i] = dz;
+  for (int r = 0; r < 3 * npair; ++r) lambda_[size_t(r) * n_pad + i] = 0.0f;
 }
 
 void BatchData::set_ctrl(int i, std::span<const double> u) {
@@ -77,7 +95,16 @@ kernels::ArticulatedModel checked(kernels::ArticulatedModel model) {
 }
 }  // namespace
 
-Engine::Engine(kernels::ArticulatedModel model) : model_(checked(std::move(model))), lanes_(model_) {
+namespace {
+kernels::LanesModel without_gravity(const kernels::ArticulatedModel& model) {
+  kernels::LanesModel m(model);
+  m.gravity[0] = m.gravity[1] = m.gravity[2] = 0.0f;
+  return m;
+}
+}  // namespace
+
+Engine::Engine(kernels::ArticulatedModel model)
+    : model_(checked(std::move(model))), lanes_(model_), lanes_no_gravity_(without_gravity(model_)), contact_model_(model_) {
   for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
 }
 
@@ -144,6 +171,84 @@ void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
     if (!ok[l]) d.blown[off + l] = 1;
 }
 
+void Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {
+  const int nv = model_.nv();
+  const size_t off = size_t(b) * kLanes;
+  float q[kernels::kMaxLanesLinks * kLanes], zero[kernels::kMaxLanesLinks * kLanes] = {},
+      e[kernels::kMaxLanesLinks * kLanes] = {}, col[kernels::kMaxLanesLinks * kLanes];
+  for (int j = 0; j < nv; ++j) std::copy_n(d.qpos_.data() + size_t(j) * d.n_pad + off, kLanes, q + j * kLanes);
+  for (int j = 0; j < nv; ++j) {
+    std::fill_n(e + j * kLanes, kLanes, 1.0f);
+    kernels::aba_lanes(lanes_no_gravity_, q, zero, e, col, kLanes, h_damping_.data(), nullptr);
+    std::fill_n(e + j * kLanes, kLanes, 0.0f);
+    for (int i = 0; i < nv; ++i) A_inv[i * nv + j] = kernels::lanes_load(col + i * kLanes);
+  }
+}
+
+kernels::LanesI Engine::block_positions(BatchData& d, int b, bool enforce_limits) const {
+  const size_t st = d.n_pad, off = size_t(b) * kLanes;
+  float* q = d.qpos_.data() + off;
+  float* v = d.qvel_.data() + off;
+  const float h = static_cast<float>(model_.timestep);
+  kernels::LanesI ok = kernels::LanesI{} == 0;
+  for (int j = 0; j < model_.nv(); ++j) {
+    Lanes vj = kernels::lanes_load(v + j * st);
+    Lanes qj = kernels::lanes_load(q + j * st) + h * vj;
+    if (enforce_limits && model_.limited[j]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.range_lo[j]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.range_hi[j]));
+      const auto below = qj < lo, above = qj > hi;
+      vj = below ? (vj > 0.0f ? vj : Lanes{}) : vj;
+      vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
+      qj = below ? lo : (above ? hi : qj);
+    }
+    ok = ok & ((qj - qj) == 0.0f) & ((vj - vj) == 0.0f);
+    kernels::lanes_store(v + j * st, vj);
+    kernels::lanes_store(q + j * st, qj);
+  }
+  return ok;
+}
+
+// One control step of one block with contacts (the stages in engine.hpp).
+void Engine::block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const {
+  const size_t st = d.n_pad, off = size_t(b) * kLanes;
+  const int nv = model_.nv();
+  float* q = d.qpos_.data() + off;
+  float* v = d.qvel_.data() + off;
+  float* a = d.qacc_.data() + off;
+  float* lambda = d.lambda_.data() + off;
+  const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
+  thread_local ContactScratch scratch;
+  thread_local std::vector<Lanes> A_inv;
+  {
+    const kernels::profile::Region region("arm.collision");
+    collide_block(model_, lanes_, contact_model_, contact, q, top, st, lambda, d.contact_dist_.data() + off, scratch);
+    if (scratch.n_active > 0) {
+      A_inv.resize(size_t(nv) * nv);
+      block_inverse_mass(d, b, A_inv.data());
+      effective_masses(scratch, nv, A_inv.data());
+    }
+  }
+  const float h = static_cast<float>(model_.timestep);
+  kernels::LanesI ok = kernels::LanesI{} == 0;
+  for (int k = 0; k < n_steps; ++k) {
+    block_forces(d, b);
+    kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
+    for (int j = 0; j < nv; ++j)
+      kernels::lanes_store(v + j * st, kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st));
+    if (scratch.n_active > 0) {
+      warm_start_block(scratch, nv, lambda, st, v);
+      for (int it = 0; it < contact.iterations; ++it) solve_block(scratch, contact, nv, h, true, q, lambda, st, v);
+    }
+    ok = ok & block_positions(d, b, enforce_limits);
+    if (scratch.n_active > 0)
+      for (int it = 0; it < contact.relax_iterations; ++it) solve_block(scratch, contact, nv, h, false, q, lambda, st, v);
+    ok = ok & (kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy);
+  }
+  for (int l = 0; l < kLanes; ++l)
+    if (!ok[l]) d.blown[off + l] = 1;
+}
+
 void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
@@ -153,7 +258,10 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;
-    for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
+    if (model_.npair > 0 && contact.enabled)
+      block_step_contact(d, b, enforce_limits, n_steps);
+    else
+      for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
   }
 }
 
@@ -176,7 +284,8 @@ void Engine::site_positions(BatchData& d, int threads) const {
 #pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const size_t off = size_t(b) * kLanes;
-    kernels::site_positions_lanes(lanes_, model_, d.qpos_.data() + off, d.n_pad, d.site_xpos_.data() + off);
+    kernels::site_positions_lanes(lanes_, model_, d.qpos_.data() + off, d.n_pad, d.site_xpos_.data() + off,
+                                  d.ntop > 0 ? d.top_offset_.data() + off : nullptr);
   }
 }
 

@@ -19,6 +19,7 @@
 
 #include "kernels/articulated/lanes.hpp"
 #include "kernels/articulated/model.hpp"
+#include "sim/articulated/contact.hpp"
 
 namespace qmp::sim::articulated {
 
@@ -43,12 +44,18 @@ class AlignedFloats {
 
 class Engine;
 
+// With contacts (a model with a pair list, sim/articulated/contact.hpp), one step() call is one
+// control step: collision once, then n_steps substeps of
+//   velocities (stages 1-2, then qvel += h qacc), warm start, contact solve with bias,
+//   positions (qpos += h qvel, stage 4's limits), relax (contact solve without bias), blow-up.
+// Without a pair list the stages are exactly the ones above (the Reacher's results are unchanged).
+
 // Per-instance state, struct-of-arrays; (rows x n_pad) arrays with instance i in column i.
 struct BatchData {
   BatchData(const Engine& engine, int n_env);
   int n = 0;       // instances
   int n_pad = 0;   // n rounded up to kLanes; padding lanes hold a valid resting state
-  int nq = 0, nv = 0, nu = 0, nsite = 0;
+  int nq = 0, nv = 0, nu = 0, nsite = 0, npair = 0, ntop = 0;
   AlignedFloats qpos_;       // (nq x n_pad)
   AlignedFloats qvel_;       // (nv x n_pad)
   AlignedFloats ctrl_;       // (nu x n_pad)
@@ -56,6 +63,9 @@ struct BatchData {
   AlignedFloats qacc_;       // (nv x n_pad) acceleration of the last step / forward()
   AlignedFloats site_xpos_;  // (nsite x 3 x n_pad) after site_positions()
   AlignedFloats kinetic_;    // (n_pad) kinetic energy at the start of the last step
+  AlignedFloats top_offset_;    // (ntop x 3 x n_pad) per-instance shift of each top-level body from its MJCF place
+  AlignedFloats lambda_;        // (npair x 3 x n_pad) contact impulses (normal, tangent 1, tangent 2), warm start
+  AlignedFloats contact_dist_;  // (npair x n_pad) signed distance of each pair at the last collision (+inf: far)
   std::vector<uint8_t> blown;  // (n_pad) set by step() for lanes that blew up; cleared by set_state
 
   float& qpos(int j, int i) { return qpos_[size_t(j) * n_pad + i]; }
@@ -65,6 +75,10 @@ struct BatchData {
   float site_pos(int s, int k, int i) const { return site_xpos_[(size_t(3 * s + k)) * n_pad + i]; }
   void set_state(int i, std::span<const double> q, std::span<const double> v);
   void set_ctrl(int i, std::span<const double> u);
+  // Places top-level body `top` of instance i at its MJCF position + offset; clears its impulses.
+  void set_top_offset(int i, int top, float dx, float dy, float dz);
+  float contact_dist(int pair, int i) const { return contact_dist_[size_t(pair) * n_pad + i]; }
+  float contact_impulse(int pair, int row, int i) const { return lambda_[size_t(3 * pair + row) * n_pad + i]; }
 };
 
 class Engine {
@@ -85,13 +99,22 @@ class Engine {
 
   // Kinetic energy (J) above which an instance counts as blown up.
   float max_kinetic_energy = 1e5f;
+  // The contact solver's settings (used only when the model has a pair list).
+  ContactOptions contact;
 
  private:
   void block_step(BatchData& d, int b, bool enforce_limits) const;
+  void block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const;
   void block_forces(BatchData& d, int b) const;
+  // Columns of (M + h diag(damping))^-1 at the block's q: nv ABA solves without gravity or velocity.
+  void block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
+  // Positions from velocities, then the joint limits; returns the lanes whose state is finite.
+  kernels::LanesI block_positions(BatchData& d, int b, bool enforce_limits) const;
 
   kernels::ArticulatedModel model_;
   kernels::LanesModel lanes_;
+  kernels::LanesModel lanes_no_gravity_;  // for the inverse mass matrix
+  ContactModel contact_model_;
   std::vector<float> h_damping_;  // (nv) h * damping
 };
 

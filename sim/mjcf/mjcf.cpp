@@ -577,6 +577,7 @@ class Loader {
     m_.geom_conaffinity.push_back(bitmask(n, a, "conaffinity"));
     geom_condim_.push_back(condim(n, a));
     geom_body_.push_back(ctx.body);
+    geom_node_.push_back(n);
     m_.geom_name.push_back(a.count("name") ? a.at("name") : "geom" + std::to_string(m_.ngeom));
     ++m_.ngeom;
   }
@@ -625,6 +626,12 @@ class Loader {
       if (m_.npair >= lim::kMaxPairs) fail(n, "more than " + std::to_string(lim::kMaxPairs) + " contact pairs");
       const int g1 = geom_by_name(n, a, "geom1"), g2 = geom_by_name(n, a, "geom2");
       if (g1 == g2) fail(n, "geom1 and geom2 name the same geom " + quoted(a.at("geom1")));
+      for (int g : {g1, g2})
+        if (m_.geom_type[g] == kernels::GeomType::kCylinder)
+          fail(n, "geom " + quoted(m_.geom_name[g]) + " is a cylinder: our contact engine collides planes, spheres, "
+                  "capsules and boxes (make it a capsule)");
+      if (m_.geom_type[g1] == kernels::GeomType::kPlane && m_.geom_type[g2] == kernels::GeomType::kPlane)
+        fail(n, "two planes cannot collide");
       // MuJoCo's pair friction has 5 values (2 sliding, torsional, 2 rolling); we use the first.
       const std::vector<double> friction = numbers(n, a, "friction", 5);
       if (a.count("friction") && friction.empty()) fail(n, "attribute 'friction' needs 1 to 5 numbers");
@@ -659,6 +666,11 @@ class Loader {
         const int b1 = geom_body_[g1], b2 = geom_body_[g2];
         if (excludes_.count({std::min(b1, b2), std::max(b1, b2)})) continue;
         if (explicit_pairs.count({g1, g2})) continue;
+        for (int g : {g1, g2})
+          if (m_.geom_type[g] == kernels::GeomType::kCylinder)
+            fail(geom_node_[g], "cylinder geom " + quoted(m_.geom_name[g]) +
+                                    " would collide (contype/conaffinity): our contact engine collides planes, spheres, "
+                                    "capsules and boxes (make it a capsule, or set contype=\"0\" conaffinity=\"0\")");
         if (m_.npair >= lim::kMaxPairs)
           fail(root, "more than " + std::to_string(lim::kMaxPairs) +
                          " contact pairs: set contype/conaffinity so fewer geoms collide, or use an explicit <pair> list");
@@ -797,6 +809,7 @@ class Loader {
   std::map<std::string, std::set<std::string>> names_;             // kind -> names given so far
   std::vector<std::string> body_names_{"world"};                   // (nbody) MJCF bodies, 0 = the world
   std::vector<int> geom_body_;                                     // (ngeom) the MJCF body of each geom
+  std::vector<pugi::xml_node> geom_node_;                          // (ngeom) its element, for errors
   std::vector<int> geom_condim_;                                   // (ngeom)
   std::set<std::pair<int, int>> excludes_;                         // body pairs, (lower, higher)
   bool degrees_ = true;

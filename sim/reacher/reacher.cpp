@@ -123,8 +123,8 @@ void ReacherEnv::physics_step(const float* actions) {
     terminated_[i] = done;
     success_[i] = done;
     write_obs(i);
-    // A blown-up instance gets a non-finite observation: BatchEnv flags, counts and resets it.
-    if (data_.blown[i]) obs_col(i)[0] = std::numeric_limits<float>::quiet_NaN();
+    // BatchEnv flags, counts and resets a blown-up instance.
+    if (data_.blown[i]) blown_[i] = 1;
   }
 }
 

@@ -93,6 +93,10 @@ const FamilyBench kFamilies[] = {
     {"reacher", "BM_ReacherEnvStep", "BM_MujocoArmStep", "/steps:4", 4.0,
      "MuJoCo 2.2.2 (Debian, SSE2) mj_step x 4 (the frame skip) on arm6.xml, physics only, one mjData per thread",
      "reacher", 5},
+    {"manipulation", "BM_ManipulationEnvStep", "BM_MujocoManipulationStep", "", 1.0,
+     "MuJoCo 2.2.2 (Debian, SSE2) mj_step x 5 (the frame skip) on door_drawer.xml with its contacts, physics only, "
+     "one mjData per thread, warm start kept per instance",
+     "manipulation", 4},
     {"point", "BM_PointEnvStep", "", "", 1.0, "", "", 4},
 };
 

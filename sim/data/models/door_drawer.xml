@@ -24,12 +24,15 @@
     <default class="handle">
       <geom type="capsule" rgba="0.3 0.3 0.3 1"/>
     </default>
+    <!-- Claws and pads: Meta-World's boxes (0.045, 0.003, 0.015) in its hand frame, whose x
+         points down: in the world 3 cm along x, 6 mm along y, 9 cm tall, centred at the hand's
+         height, so the fingers reach 4.5 cm below the hand (the tool centre) and 4.5 cm above. -->
     <default class="claw">
-      <geom type="box" size="0.045 0.003 0.015" rgba="0.2 0.2 0.2 1"/>
+      <geom type="box" size="0.015 0.003 0.045" rgba="0.2 0.2 0.2 1"/>
     </default>
-    <!-- Pads: 2 mm thick, just inside the claws; their inner faces make the pad gap. -->
+    <!-- Pads: the claws' size, 3 mm inside them (Meta-World's rightpad / leftpad). -->
     <default class="pad">
-      <geom type="box" size="0.035 0.002 0.012" friction="2 0.005 0.0001" rgba="0.5 0.2 0.2 1"/>
+      <geom type="box" size="0.015 0.003 0.045" friction="2 0.005 0.0001" rgba="0.5 0.2 0.2 1"/>
     </default>
   </default>
 
@@ -63,7 +66,9 @@
           <site name="hand" pos="0 0 0" size="0.01"/>
           <!-- The tool centre point is tcp_base + (0, (q_r + q_l) / 2, 0): the mid-point of the pads. -->
           <site name="tcp_base" pos="0 0 -0.045" size="0.005"/>
-          <geom name="gripper_base" type="box" pos="0 0 -0.018" size="0.03 0.06 0.012"/>
+          <!-- The gripper base: Meta-World's "rail", the bar the fingers ride on, 5 cm above the
+               hand. (Its gripper housing, 9-12 cm above the hand, is left out: no task reaches it.) -->
+          <geom name="gripper_base" type="box" pos="0 0 0.05" size="0.005 0.055 0.005"/>
           <!--
             Fingers close along world y: a3 = +1 sends ctrl (+1, -1), finger_r moves toward +y
             and finger_l toward -y. Pad inner faces at hand y - 0.044 + q_r and hand y + 0.044 + q_l:
@@ -73,17 +78,18 @@
           -->
           <body name="finger_r" pos="0 0 0">
             <joint name="finger_r" type="slide" axis="0 1 0" range="0 0.04" limited="true" armature="100" damping="1000"/>
-            <inertial pos="0 -0.05 -0.045" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>
-            <geom name="claw_r" class="claw" pos="0 -0.051 -0.045"/>
-            <geom name="pad_r" class="pad" pos="0 -0.046 -0.045"/>
-            <site name="pad_r_site" pos="0 -0.046 -0.045" size="0.004"/>
+            <inertial pos="0 -0.05 0" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>
+            <geom name="claw_r" class="claw" pos="0 -0.05 0"/>
+            <geom name="pad_r" class="pad" pos="0 -0.047 0"/>
+            <!-- At the pad's centre line, at the finger tips: where Meta-World's tool centre is. -->
+            <site name="pad_r_site" pos="0 -0.047 -0.045" size="0.004"/>
           </body>
           <body name="finger_l" pos="0 0 0">
             <joint name="finger_l" type="slide" axis="0 1 0" range="-0.03 0" limited="true" armature="100" damping="1000"/>
-            <inertial pos="0 0.05 -0.045" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>
-            <geom name="claw_l" class="claw" pos="0 0.051 -0.045"/>
-            <geom name="pad_l" class="pad" pos="0 0.046 -0.045"/>
-            <site name="pad_l_site" pos="0 0.046 -0.045" size="0.004"/>
+            <inertial pos="0 0.05 0" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>
+            <geom name="claw_l" class="claw" pos="0 0.05 0"/>
+            <geom name="pad_l" class="pad" pos="0 0.047 0"/>
+            <site name="pad_l_site" pos="0 0.047 -0.045" size="0.004"/>
           </body>
         </body>
       </body>
@@ -106,8 +112,8 @@
         <!-- Handle: base disc and stem along -y from the panel, two bars along x 0.12 in front. -->
         <geom name="door_handle_base" class="handle" fromto="0.325 0.006 0 0.325 -0.018 0" size="0.028" mass="0.059112"/>
         <geom name="door_handle_stem" class="handle" fromto="0.325 -0.018 0 0.325 -0.112 0" size="0.013" mass="0.049907"/>
-        <geom name="door_handle_bar1" class="handle" fromto="0.306 -0.12 0 0.456 -0.12 0" size="0.019" mass="0.170117"/>
-        <geom name="door_handle_bar2" class="handle" fromto="0.341 -0.12 0 0.449 -0.12 0" size="0.023" mass="0.179485"/>
+        <geom name="door_handle_bar1" class="handle" fromto="0.325 -0.12 0 0.437 -0.12 0" size="0.019" mass="0.170117"/>
+        <geom name="door_handle_bar2" class="handle" fromto="0.364 -0.12 0 0.426 -0.12 0" size="0.023" mass="0.179485"/>
         <!--
           What Meta-World observes as the door handle is the handle mesh geom's position: its
           volume centroid (MuJoCo puts a mesh geom's origin there), (0.380, -0.112, 0) from the

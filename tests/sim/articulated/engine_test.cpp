@@ -53,6 +53,7 @@ TEST(Engine, PositionServosMatchReference) {
   const Engine engine(mjcf::load_mjcf_string(R"(
 <mujoco>
   <option timestep="0.0025"/>
+  <default><geom contype="0" conaffinity="0"/></default>
   <worldbody>
     <body><joint name="x" type="slide" axis="1 0 0" damping="100"/><geom type="box" size="0.1 0.1 0.1" mass="1"/>
       <body><joint name="z" type="slide" axis="0 0 1" damping="10"/><geom size="0.05" mass="0.5"/>

@@ -68,7 +68,7 @@ TEST(MjcfGeoms, EveryGeomInTheLinkFrameSitesUse) {
         <site name="block_site" pos="0.1 0.2 0.3" euler="10 20 30"/>
         <geom name="rod" type="capsule" fromto="0 0 0 0 0.3 0" size="0.02"/>
         <geom name="ball" size="0.03" pos="0 0 0.1"/>
-        <geom name="drum" type="cylinder" size="0.04 0.05"/>
+        <geom name="drum" type="cylinder" size="0.04 0.05" contype="0" conaffinity="0"/>
       </body>
     </body>
   </worldbody>
@@ -327,10 +327,10 @@ TEST(DoorDrawer, NamesAndStructure) {
   EXPECT_DOUBLE_EQ(m.geom_friction[m.geom_id("pad_l")], 2.0);
   for (int p = 0; p < m.npair; ++p)
     EXPECT_DOUBLE_EQ(m.pair_friction[p], m.geom_name[m.pair_geom1[p]].rfind("pad", 0) == 0 ? 2.0 : 1.0);
-  EXPECT_TRUE(m.geom_size[m.geom_id("claw_r")].isApprox(Vec3(0.045, 0.003, 0.015)));
+  EXPECT_TRUE(m.geom_size[m.geom_id("claw_r")].isApprox(Vec3(0.015, 0.003, 0.045)));
   EXPECT_TRUE(m.geom_size[m.geom_id("door_panel")].isApprox(Vec3(0.18, 0.01, 0.123)));
-  EXPECT_TRUE(m.geom_size[m.geom_id("door_handle_bar1")].isApprox(Vec3(0.019, 0.075, 0)));
-  EXPECT_TRUE(m.geom_size[m.geom_id("door_handle_bar2")].isApprox(Vec3(0.023, 0.054, 0)));
+  EXPECT_TRUE(m.geom_size[m.geom_id("door_handle_bar1")].isApprox(Vec3(0.019, 0.056, 0)));
+  EXPECT_TRUE(m.geom_size[m.geom_id("door_handle_bar2")].isApprox(Vec3(0.023, 0.031, 0)));
   EXPECT_TRUE(m.geom_size[m.geom_id("door_handle_stem")].isApprox(Vec3(0.013, 0.047, 0)));
   EXPECT_TRUE(m.geom_size[m.geom_id("door_handle_base")].isApprox(Vec3(0.028, 0.012, 0)));
 }
@@ -403,6 +403,40 @@ TEST(DoorDrawer, MassesAsTheSpecDerives) {
     moved = mass;
     EXPECT_NEAR(m.actuator_gain[m.actuator_id(axis)], mass / (tau * tau), 1e-9) << axis;
     EXPECT_NEAR(m.damping[j], 2 * mass / tau, 1e-9) << axis;
+  }
+}
+
+TEST(MjcfGeoms, CylinderContactsAreRefusedWithTheirLine) {
+  // Our contact engine has no cylinder narrow phase: a pair that would need one is an error
+  // naming its line, for an explicit <pair> and for a contype/conaffinity pair alike.
+  const char* explicit_pair = R"(<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>
+    <body><joint type="slide" axis="0 0 1"/><geom name="drum" type="cylinder" size="0.04 0.05" contype="0" conaffinity="0"/></body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="drum"/></contact>
+</mujoco>)";
+  try {
+    load_mjcf_string(explicit_pair, "pairs.xml");
+    FAIL() << "expected an error";
+  } catch (const MjcfError& e) {
+    EXPECT_NE(std::string(e.what()).find("pairs.xml:6:"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'drum' is a cylinder"), std::string::npos) << e.what();
+  }
+  const char* filtered = R"(<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.1"/>
+    <body><joint type="slide" axis="0 0 1"/>
+      <geom name="drum" type="cylinder" size="0.04 0.05"/>
+    </body>
+  </worldbody>
+</mujoco>)";
+  try {
+    load_mjcf_string(filtered, "filtered.xml");
+    FAIL() << "expected an error";
+  } catch (const MjcfError& e) {
+    EXPECT_NE(std::string(e.what()).find("filtered.xml:5:"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("cylinder geom 'drum' would collide"), std::string::npos) << e.what();
   }
 }
 

@@ -5,7 +5,7 @@ import pytest
 
 import qmp
 
-FAMILIES = ["maze", "reacher", "point"]
+FAMILIES = ["maze", "reacher", "manipulation", "point"]
 
 
 def data_ptr(a):

@@ -12,9 +12,9 @@ def run(*args):
 
 def test_example_prints_success_for_every_family():
     out = run(os.path.join(ROOT, "tools/python/examples/random_and_expert.py"), "--episodes", "2")
-    for name in ("maze", "reacher", "point"):
+    for name in ("maze", "reacher", "manipulation", "point"):
         assert f"{name}:" in out
-    assert out.count("mean") == 3
+    assert out.count("mean") == 4
 
 
 def test_benchmark_prints_both_loops():

@@ -1,0 +1,361 @@
+#pragma GCC optimize("fp-contract=fast")
+
+#include "sim/articulated/contact.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+#include "kernels/contact/narrow_phase.hpp"
+
+namespace qmp::sim::articulated {
+
+using kernels::kLanes;
+using kernels::Lanes;
+using kernels::lanes_load;
+using kernels::lanes_splat;
+using kernels::lanes_store;
+namespace kc = kernels::contact;
+
+namespace {
+
+float bounding_radius(kernels::GeomType type, const kernels::spatial::Vec3& size) {
+  switch (type) {
+    case kernels::GeomType::kPlane: return 0.0f;
+    case kernels::GeomType::kSphere: return static_cast<float>(size[0]);
+    case kernels::GeomType::kCapsule: return static_cast<float>(size[0] + size[1]);
+    case kernels::GeomType::kCylinder: return static_cast<float>(std::hypot(size[0], size[1]));
+    case kernels::GeomType::kBox: return static_cast<float>(size.norm());
+  }
+  return std::numeric_limits<float>::infinity();
+}
+
+// The narrow phase's own enum (kernels/contact stays below the articulated model).
+kc::GeomType narrow_type(kernels::GeomType t) {
+  switch (t) {
+    case kernels::GeomType::kPlane: return kc::GeomType::kPlane;
+    case kernels::GeomType::kSphere: return kc::GeomType::kSphere;
+    case kernels::GeomType::kCapsule: return kc::GeomType::kCapsule;
+    case kernels::GeomType::kBox: return kc::GeomType::kBox;
+    case kernels::GeomType::kCylinder: break;
+  }
+  throw std::logic_error("narrow_type: cylinder pairs are refused when the contact model is built");
+}
+
+struct V3 {
+  Lanes x, y, z;
+};
+inline Lanes dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+
+inline Lanes lanes_sqrt(Lanes x) {
+  Lanes r;
+  for (int l = 0; l < kLanes; ++l) r[l] = std::sqrt(x[l]);
+  return r;
+}
+
+// The point of a box (pose B, half-sizes h) closest to x.
+V3 closest_on_box(const kc::PoseLanes& B, const float h[3], const V3& x) {
+  const V3 d{x.x - B.p[0], x.y - B.p[1], x.z - B.p[2]};
+  Lanes loc[3];
+  for (int k = 0; k < 3; ++k) {  // R^T d: column k of R_WG is the box's axis k
+    Lanes u = B.R[k] * d.x + B.R[3 + k] * d.y + B.R[6 + k] * d.z;
+    u = u > h[k] ? lanes_splat(h[k]) : u;
+    u = u < -h[k] ? lanes_splat(-h[k]) : u;
+    loc[k] = u;
+  }
+  return {B.p[0] + B.R[0] * loc[0] + B.R[1] * loc[1] + B.R[2] * loc[2],
+          B.p[1] + B.R[3] * loc[0] + B.R[4] * loc[1] + B.R[5] * loc[2],
+          B.p[2] + B.R[6] * loc[0] + B.R[7] * loc[1] + B.R[8] * loc[2]};
+}
+
+// Separated boxes: the narrow phase's separating-axis value is only a lower bound on their
+// distance, and a speculative contact built on it is a ghost: its plane is the face's infinite
+// plane, so a box sliding past a face (apart along another axis) is stopped as if it hit it.
+// Alternating projections between the two boxes converge (from above) to the closest points;
+// in separated lanes the contact becomes those points, their distance and their direction.
+void refine_separated_boxes(const kc::PoseLanes& A, const float* ha, const kc::PoseLanes& B, const float* hb,
+                            kc::ContactLanes& c) {
+  constexpr int kIterations = 12;
+  V3 b{B.p[0], B.p[1], B.p[2]};
+  V3 a = closest_on_box(A, ha, b);
+  for (int it = 0; it < kIterations; ++it) {
+    b = closest_on_box(B, hb, a);
+    a = closest_on_box(A, ha, b);
+  }
+  const V3 d{b.x - a.x, b.y - a.y, b.z - a.z};
+  const Lanes len = lanes_sqrt(dot(d, d));
+  const auto use = (c.dist > 0.0f) & (len > 1e-6f);
+  const Lanes inv = 1.0f / (use ? len : lanes_splat(1.0f));
+  c.dist = use ? len : c.dist;
+  const Lanes n[3] = {d.x * inv, d.y * inv, d.z * inv};
+  const Lanes m[3] = {0.5f * (a.x + b.x), 0.5f * (a.y + b.y), 0.5f * (a.z + b.z)};
+  for (int k = 0; k < 3; ++k) {
+    c.normal[k] = use ? n[k] : c.normal[k];
+    c.pos[k] = use ? m[k] : c.pos[k];
+  }
+}
+
+// World pose of geom g in one block.
+kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactModel& cm,
+                        const kernels::LinkFramesLanes& f, const float* top_offset, size_t stride, int g) {
+  const float* loc = &cm.local[12 * g];
+  kc::PoseLanes P;
+  const int l = model.geom_link[g];
+  if (l < 0) {
+    for (int j = 0; j < 9; ++j) P.R[j] = lanes_splat(loc[j]);
+    for (int k = 0; k < 3; ++k) P.p[k] = lanes_splat(loc[9 + k]);
+    const int top = model.geom_top[g];
+    if (top_offset && top >= 0)
+      for (int k = 0; k < 3; ++k) P.p[k] += lanes_load(top_offset + (3 * top + k) * stride);
+    return P;
+  }
+  // R_WG = R_LW^T R_LG;  p_WG = p_WL + R_LW^T p_LG
+  const Lanes* R = f.R_LW[l];
+  for (int a = 0; a < 3; ++a)
+    for (int c = 0; c < 3; ++c) P.R[3 * a + c] = R[a] * loc[c] + R[3 + a] * loc[3 + c] + R[6 + a] * loc[6 + c];
+  for (int a = 0; a < 3; ++a) P.p[a] = f.p_WL[l][a] + (R[a] * loc[9] + R[3 + a] * loc[10] + R[6 + a] * loc[11]);
+  return P;
+}
+
+// A lower bound on the distance between two geoms' surfaces from their bounding spheres (and a
+// plane's half-space): when it exceeds the speculative distance in every lane, the narrow phase
+// is skipped for the block.
+Lanes bound_gap(const kernels::ArticulatedModel& model, const ContactModel& cm, int g1, const kc::PoseLanes& P1, int g2,
+                const kc::PoseLanes& P2) {
+  const bool plane1 = model.geom_type[g1] == kernels::GeomType::kPlane;
+  const bool plane2 = model.geom_type[g2] == kernels::GeomType::kPlane;
+  if (plane1 || plane2) {
+    const kc::PoseLanes& pl = plane1 ? P1 : P2;
+    const kc::PoseLanes& o = plane1 ? P2 : P1;
+    const float r = cm.bound_radius[plane1 ? g2 : g1];
+    // The plane's normal is its z axis: column 2 of R_WG.
+    const V3 n{pl.R[2], pl.R[5], pl.R[8]};
+    const V3 d{o.p[0] - pl.p[0], o.p[1] - pl.p[1], o.p[2] - pl.p[2]};
+    return dot(n, d) - r;
+  }
+  const V3 d{P2.p[0] - P1.p[0], P2.p[1] - P1.p[1], P2.p[2] - P1.p[2]};
+  Lanes len;
+  const Lanes d2 = dot(d, d);
+  for (int l = 0; l < kLanes; ++l) len[l] = std::sqrt(d2[l]);
+  return len - (cm.bound_radius[g1] + cm.bound_radius[g2]);
+}
+
+
+// Adds sign * (d . column_j(point)) to J for every joint that moves link `link`.
+void add_jacobian(const ContactModel& cm, const kernels::LinkFramesLanes& f, int link, const V3& d, const V3& point,
+                  float sign, const kernels::ArticulatedModel& model, Lanes* J) {
+  if (link < 0) return;
+  for (int j : cm.chain[link]) {
+    const Lanes* R = f.R_LW[j];
+    const V3 axis{R[6], R[7], R[8]};  // row 2 of R_LW: link j's z (its joint axis) in world
+    Lanes c;
+    if (model.joint_type[j] == kernels::JointType::kHinge) {
+      const V3 r{point.x - f.p_WL[j][0], point.y - f.p_WL[j][1], point.z - f.p_WL[j][2]};
+      c = dot(d, cross(axis, r));
+    } else {
+      c = dot(d, axis);
+    }
+    J[j] += sign * c;
+  }
+}
+
+}  // namespace
+
+ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model.npair), nv(model.nv()) {
+  for (int p = 0; p < model.npair; ++p)
+    for (int g : {model.pair_geom1[p], model.pair_geom2[p]})
+      if (model.geom_type[g] == kernels::GeomType::kCylinder)
+        throw std::invalid_argument("contact pair " + std::to_string(p) + ": geom '" + model.geom_name[g] +
+                                    "' is a cylinder; the contact engine collides planes, spheres, capsules and boxes "
+                                    "(use a capsule)");
+  for (int p = 0; p < model.npair; ++p)
+    if (model.geom_type[model.pair_geom1[p]] == kernels::GeomType::kPlane &&
+        model.geom_type[model.pair_geom2[p]] == kernels::GeomType::kPlane)
+      throw std::invalid_argument("contact pair " + std::to_string(p) + ": two planes ('" +
+                                  model.geom_name[model.pair_geom1[p]] + "', '" + model.geom_name[model.pair_geom2[p]] +
+                                  "') cannot collide");
+  chain.resize(model.nlink);
+  for (int i = 0; i < model.nlink; ++i) {
+    for (int j = i; j >= 0; j = model.parent[j]) chain[i].push_back(j);
+    std::reverse(chain[i].begin(), chain[i].end());
+  }
+  for (int g = 0; g < model.ngeom; ++g) {
+    bound_radius.push_back(bounding_radius(model.geom_type[g], model.geom_size[g]));
+    for (int k = 0; k < 3; ++k) size.push_back(static_cast<float>(model.geom_size[g][k]));
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) local.push_back(static_cast<float>(model.geom_R[g](a, c)));
+    for (int k = 0; k < 3; ++k) local.push_back(static_cast<float>(model.geom_pos[g][k]));
+  }
+}
+
+void ContactScratch::reserve(int npair, int nv) {
+  if (static_cast<int>(pair.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
+  pair.assign(npair, 0);
+  rows.assign(size_t(npair) * 3 * 2 * nv, Lanes{});
+  inv_mass.assign(size_t(npair) * 3, Lanes{});
+  s_const.assign(npair, Lanes{});
+  mu.assign(npair, Lanes{});
+}
+
+void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
+                   const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
+                   float* dist_out, ContactScratch& s) {
+  const int nv = cm.nv;
+  s.reserve(cm.npair, nv);
+  s.n_active = 0;
+  kernels::LinkFramesLanes f;
+  kernels::link_frames_lanes(lanes, q, stride, top_offset, model.link_top.data(), f);
+  const Lanes spec = lanes_splat(opt.speculative_distance);
+  for (int p = 0; p < cm.npair; ++p) {
+    const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
+    const kc::PoseLanes P1 = geom_pose(model, cm, f, top_offset, stride, g1);
+    const kc::PoseLanes P2 = geom_pose(model, cm, f, top_offset, stride, g2);
+    float* lam = lambda + size_t(3 * p) * stride;
+    Lanes dist = bound_gap(model, cm, g1, P1, g2, P2);
+    bool any = false;
+    for (int l = 0; l < kLanes; ++l) any |= dist[l] < opt.speculative_distance;
+    kc::ContactLanes c{};
+    if (any) {
+      c = kc::collide(narrow_type(model.geom_type[g1]), &cm.size[3 * g1], P1, narrow_type(model.geom_type[g2]),
+                      &cm.size[3 * g2], P2);
+      if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox)
+        refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
+      dist = c.dist;
+      any = false;
+      for (int l = 0; l < kLanes; ++l) any |= c.dist[l] < opt.speculative_distance;
+    } else {
+      dist = lanes_splat(std::numeric_limits<float>::infinity());
+    }
+    if (dist_out) lanes_store(dist_out + size_t(p) * stride, dist);
+    const auto near = c.dist < spec;  // lane mask (all false when !any)
+    for (int r = 0; r < 3; ++r) {
+      float* lr = lam + r * stride;
+      lanes_store(lr, any ? (near ? lanes_load(lr) : Lanes{}) : Lanes{});
+    }
+    if (!any) continue;
+
+    const int e = s.n_active++;
+    s.pair[e] = p;
+    const V3 n{c.normal[0], c.normal[1], c.normal[2]};
+    // Tangent basis, branch-free: cross n with the world axis it is least aligned with.
+    Lanes ax;
+    for (int l = 0; l < kLanes; ++l) ax[l] = std::fabs(n.x[l]);
+    const auto use_z = ax >= 0.57735f;
+    V3 t1{use_z ? n.y : Lanes{}, use_z ? -n.x : n.z, use_z ? Lanes{} : -n.y};
+    const Lanes inv_len = 1.0f / lanes_sqrt(dot(t1, t1));
+    t1 = {t1.x * inv_len, t1.y * inv_len, t1.z * inv_len};
+    const V3 t2 = cross(n, t1);
+    const V3 point{c.pos[0], c.pos[1], c.pos[2]};
+    const V3 dirs[3] = {n, t1, t2};
+    const Lanes active = near ? lanes_splat(1.0f) : Lanes{};
+    Lanes q_dot_J = {};
+    for (int r = 0; r < 3; ++r) {
+      Lanes* J = &s.rows[(size_t(e) * 3 + r) * 2 * nv];
+      std::fill(J, J + nv, Lanes{});
+      add_jacobian(cm, f, model.geom_link[g2], dirs[r], point, 1.0f, model, J);
+      add_jacobian(cm, f, model.geom_link[g1], dirs[r], point, -1.0f, model, J);
+      for (int j = 0; j < nv; ++j) J[j] *= active;  // lanes out of contact get empty rows
+      if (r == 0)
+        for (int j = 0; j < nv; ++j) q_dot_J += J[j] * lanes_load(q + j * stride);
+    }
+    s.s_const[e] = c.dist - q_dot_J;
+    // condim 1 is frictionless; 3 (and 4, 6: torsional and rolling friction are not modelled) slide.
+    s.mu[e] = active * (model.pair_condim[p] == 1 ? 0.0f : static_cast<float>(model.pair_friction[p]));
+  }
+}
+
+void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
+  for (int e = 0; e < s.n_active; ++e)
+    for (int r = 0; r < 3; ++r) {
+      Lanes* J = &s.rows[(size_t(e) * 3 + r) * 2 * nv];
+      Lanes* W = J + nv;
+      Lanes k = {};
+      for (int i = 0; i < nv; ++i) {
+        Lanes w = {};
+        for (int j = 0; j < nv; ++j) w += A_inv[i * nv + j] * J[j];
+        W[i] = w;
+        k += J[i] * w;
+      }
+      const auto ok = k > 1e-12f;
+      s.inv_mass[size_t(e) * 3 + r] = ok ? 1.0f / (ok ? k : lanes_splat(1.0f)) : Lanes{};
+    }
+}
+
+namespace {
+inline Lanes row_dot(const Lanes* J, int nv, const float* x, size_t stride) {
+  Lanes acc = {};
+  for (int j = 0; j < nv; ++j) acc += J[j] * lanes_load(x + j * stride);
+  return acc;
+}
+inline void row_apply(const Lanes* W, int nv, Lanes dlambda, float* v, size_t stride) {
+  for (int j = 0; j < nv; ++j) lanes_store(v + j * stride, lanes_load(v + j * stride) + W[j] * dlambda);
+}
+}  // namespace
+
+void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
+  for (int e = 0; e < s.n_active; ++e)
+    for (int r = 0; r < 3; ++r) {
+      const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * nv] + nv;
+      row_apply(W, nv, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride), qvel, stride);
+    }
+}
+
+void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
+                 float* lambda, size_t stride, float* qvel) {
+  // Box2D's soft constraint (b2MakeSoft): a spring-damper of contact_hertz and damping_ratio,
+  // integrated implicitly over h.
+  const float omega = 2.0f * std::numbers::pi_v<float> * opt.contact_hertz;
+  const float a1 = 2.0f * opt.damping_ratio + h * omega;
+  const float a2 = h * omega * a1;
+  const float a3 = 1.0f / (1.0f + a2);
+  const float bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3;
+  const float inv_h = 1.0f / h;
+  for (int e = 0; e < s.n_active; ++e) {
+    const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * nv];
+    const Lanes* Wn = Jn + nv;
+    float* ln_p = lambda + size_t(3 * s.pair[e]) * stride;
+    // Normal: lambda_n >= 0.
+    const Lanes sep = s.s_const[e] + row_dot(Jn, nv, q, stride);
+    const auto apart = sep > 0.0f;
+    Lanes bias = apart ? sep * inv_h : Lanes{};
+    Lanes ms = lanes_splat(1.0f), is = Lanes{};
+    if (use_bias) {
+      Lanes soft = sep * bias_rate;
+      soft = soft < -opt.max_push_velocity ? lanes_splat(-opt.max_push_velocity) : soft;
+      bias = apart ? bias : soft;
+      ms = apart ? ms : lanes_splat(mass_scale);
+      is = apart ? is : lanes_splat(impulse_scale);
+    }
+    const Lanes vn = row_dot(Jn, nv, qvel, stride);
+    const Lanes ln = lanes_load(ln_p);
+    Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
+    ln_new = ln_new > 0.0f ? ln_new : Lanes{};
+    lanes_store(ln_p, ln_new);
+    row_apply(Wn, nv, ln_new - ln, qvel, stride);
+
+    // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
+    const Lanes* J1 = Jn + 2 * nv;
+    const Lanes* J2 = Jn + 4 * nv;
+    float* l1_p = ln_p + stride;
+    float* l2_p = ln_p + 2 * stride;
+    const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
+    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * row_dot(J1, nv, qvel, stride);
+    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * row_dot(J2, nv, qvel, stride);
+    const Lanes limit = s.mu[e] * ln_new;
+    const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
+    const auto over = norm > limit;
+    const Lanes scale = over ? limit / (over ? norm : lanes_splat(1.0f)) : lanes_splat(1.0f);
+    n1 *= scale;
+    n2 *= scale;
+    lanes_store(l1_p, n1);
+    lanes_store(l2_p, n2);
+    row_apply(J1 + nv, nv, n1 - l1, qvel, stride);
+    row_apply(J2 + nv, nv, n2 - l2, qvel, stride);
+  }
+}
+
+}  // namespace qmp::sim::articulated

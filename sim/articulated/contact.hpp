@@ -1,0 +1,84 @@
+// Contacts for the batched articulated engine: the collision and constraint stages, as free
+// functions over one block of kLanes instances (one SIMD lane per instance).
+//
+// The solver is Box2D v3's soft step carried into reduced (joint) coordinates:
+//   collision (once per env step):  every pair of the model's fixed pair list is run through the
+//     narrow phase (kernels/contact); a pair whose surfaces are closer than the speculative
+//     distance in some lane of the block becomes an active entry with three rows (normal and
+//     two tangents). A row's Jacobian J (nv) maps qvel to the relative velocity of geom 2's
+//     material point at the contact against geom 1's along the row's direction; W = A^-1 J^T
+//     with A = M + h diag(damping), the matrix the implicit-damping velocity update inverts, and
+//     the row's effective mass is 1 / (J W). The separation is kept as s = s0 + J_n (q - q0),
+//     linear in q, so each substep sees how far the bodies have moved since the collision.
+//   per substep: velocities from the forces; warm start (apply the accumulated impulses);
+//     `iterations` passes with the soft bias; positions; joint limits; `relax_iterations`
+//     passes without bias (which removes the bias's energy). Impulses stay in fixed per-pair
+//     slots, so the next env step warm-starts from them.
+//   A row's impulse: normal lambda_n >= 0, soft (spring-damper of contact_hertz and
+//   damping_ratio) when penetrating, speculative (s / h) when apart; friction on each tangent
+//   with the pair's friction coefficient, clamped to the elliptic cone |lambda_t| <= mu lambda_n.
+// Why this and not penalty contact: the drawer weighs 0.38 kg against 100-400 N of finger and
+// hand force; holding penetration under 2 mm with a spring needs about 1e5 N/m and h < 1 ms.
+// Why one point per pair: every body that can touch another here moves on slides or on a hinge
+// whose axis is the contact plane's normal (the door), so no face-on-face rotation needs a
+// manifold; the pair list is data, and a pair of rotating bodies would need more.
+#pragma once
+
+#include <vector>
+
+#include "kernels/articulated/lanes.hpp"
+#include "kernels/articulated/model.hpp"
+
+namespace qmp::sim::articulated {
+
+struct ContactOptions {
+  bool enabled = true;                 // false: the pair list is ignored (contact-free dynamics)
+  float speculative_distance = 0.02f;  // m: larger than any body's travel in one env step (no tunnelling)
+  float contact_hertz = 100.0f;        // soft-contact stiffness, at most a quarter of the substep rate (Box2D)
+  float damping_ratio = 10.0f;         // Box2D's default: heavily damped, no bounce
+  float max_push_velocity = 3.0f;      // m/s: cap on the velocity that pushes penetrating bodies apart
+  int iterations = 2;                  // solver passes per substep, with bias
+  int relax_iterations = 1;            // passes per substep without bias
+};
+
+// The constants the contact stages need, derived once from the model.
+struct ContactModel {
+  explicit ContactModel(const kernels::ArticulatedModel& model);
+  int npair = 0, nv = 0;
+  std::vector<std::vector<int>> chain;  // (nlink) the joints whose motion moves link i: its ancestors and itself
+  std::vector<float> bound_radius;      // (ngeom) bounding-sphere radius about the geom centre (planes: 0)
+  std::vector<float> size;              // (ngeom x 3) geom sizes, float
+  std::vector<float> local;             // (ngeom x 12) R_LG row-major then p_LG, float
+};
+
+// Per-block scratch: the active entries of one block, valid from collide_block to the end of its
+// env step. Each thread keeps one (grown once, never shrunk) so a step does not allocate.
+struct ContactScratch {
+  int n_active = 0;
+  std::vector<int> pair;                 // (npair) the pair of each active entry
+  std::vector<kernels::Lanes> rows;      // (npair x 3 x 2nv) J then W per row
+  std::vector<kernels::Lanes> inv_mass;  // (npair x 3) 1 / (J W), 0 where the row is inactive
+  std::vector<kernels::Lanes> s_const;   // (npair) s0 - J_n q0
+  std::vector<kernels::Lanes> mu;        // (npair) friction coefficient, 0 in inactive lanes
+  void reserve(int npair, int nv);
+};
+
+// Runs the narrow phase for every pair of one block and builds its active entries' Jacobians.
+//   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the
+//   model's top-level bodies (may be null); lambda: (npair x 3 x stride) accumulated impulses,
+//   zeroed for lanes not in contact; dist_out: (npair x stride) each pair's signed distance, or
+//   +inf where the bounding spheres are apart (may be null).
+void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
+                   const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
+                   float* dist_out, ContactScratch& s);
+// W = A^-1 J^T and the effective masses of the active rows. A_inv: (nv x nv) lanes, element (i, j)
+// at A_inv[i * nv + j]; called only when s.n_active > 0.
+void effective_masses(ContactScratch& s, int nv, const kernels::Lanes* A_inv);
+
+// Adds W lambda of every active row to qvel (the warm start).
+void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel);
+// One sequential-impulse pass over the active entries. use_bias: the soft position correction.
+void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
+                 float* lambda, size_t stride, float* qvel);
+
+}  // namespace qmp::sim::articulated

@@ -1,0 +1,231 @@
+#include "sim/manipulation/manipulation_env.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "sim/io/data_path.hpp"
+#include "sim/mjcf/mjcf.hpp"
+
+namespace qmp::sim::manipulation {
+
+namespace {
+
+const char* const kTaskNames[kTasks] = {"door-open", "door-close", "drawer-open", "drawer-close"};
+
+std::string model_path_of(const ManipulationConfig& cfg) {
+  return cfg.model_path.empty() ? io::data_path("models/door_drawer.xml") : cfg.model_path;
+}
+
+std::unique_ptr<articulated::Engine> load_engine(const ManipulationConfig& cfg) {
+  return std::make_unique<articulated::Engine>(mjcf::load_mjcf_file(model_path_of(cfg)));
+}
+
+// A named part the scene must have; the error names the file, the kind and the name.
+int find_named(const std::vector<std::string>& names, const std::string& name, const char* kind, const std::string& path) {
+  const auto it = std::find(names.begin(), names.end(), name);
+  if (it == names.end())
+    throw std::invalid_argument(fmt::format("manipulation: {} has no {} '{}' (a manipulation scene needs the joints "
+                                            "hand_x hand_y hand_z finger_r finger_l door_hinge drawer_slide, the position "
+                                            "actuators hand_x hand_y hand_z finger_r finger_l, the sites hand tcp_base "
+                                            "pad_r_site pad_l_site, and the top-level bodies door and drawer)",
+                                            path, kind, name));
+  return static_cast<int>(it - names.begin());
+}
+
+}  // namespace
+
+void advance_target(const ManipulationConfig& cfg, std::array<float, 3>& target, const float* action) {
+  for (int k = 0; k < 3; ++k)
+    target[k] = std::clamp(target[k] + std::clamp(action[k], -1.0f, 1.0f) * cfg.action_scale, cfg.target_lo[k],
+                           cfg.target_hi[k]);
+}
+
+float gravity_sag(const kernels::ArticulatedModel& m, const std::string& path) {
+  const int z = find_named(m.joint_name, "hand_z", "joint", path);
+  const int act = find_named(m.actuator_name, "hand_z", "actuator", path);
+  double carried = 0;
+  for (int l = z; l < m.nlink; ++l) {
+    int a = l;
+    while (a >= 0 && a != z) a = m.parent[a];
+    if (a == z) carried += m.inertia[l].m;
+  }
+  const double kp = -m.actuator_bias_q[act];
+  if (!(kp > 0) || m.actuator_link[act] != z)
+    throw std::invalid_argument(fmt::format("manipulation: {}: actuator hand_z must be a position actuator (kp > 0) on joint hand_z", path));
+  return static_cast<float>(carried * -m.gravity[2] / kp);
+}
+
+ManipulationEnv::ManipulationEnv(ManipulationConfig config, std::vector<int> task_of_instance, uint64_t seed)
+    : BatchEnv(BatchSpec{"manipulation", kObsDim, kActDim, kTasks, config.max_episode_steps}, std::move(task_of_instance),
+               seed),
+      cfg_(std::move(config)),
+      engine_(load_engine(cfg_)),
+      data_(*engine_, n_env()),
+      tasks_(load_task_data(cfg_.tasks_path.empty() ? io::data_path("manipulation/tasks.toml") : cfg_.tasks_path)) {
+  if (cfg_.frame_skip < 1) throw std::invalid_argument("manipulation: frame_skip must be at least 1");
+  const kernels::ArticulatedModel& m = engine_->model();
+  const std::string path = model_path_of(cfg_);
+  auto joint = [&](const char* name) { return find_named(m.joint_name, name, "joint", path); };
+  auto actuator = [&](const char* name) { return find_named(m.actuator_name, name, "actuator", path); };
+  auto site = [&](const char* name) { return find_named(m.site_name, name, "site", path); };
+  auto top = [&](const char* name) { return find_named(m.top_name, name, "top-level body", path); };
+  id_ = {joint("hand_x"), joint("hand_y"), joint("hand_z"), joint("finger_r"), joint("finger_l"), joint("door_hinge"),
+         joint("drawer_slide"), actuator("hand_x"), actuator("hand_y"), actuator("hand_z"), actuator("finger_r"),
+         actuator("finger_l"), site("hand"), site("tcp_base"), site("pad_r_site"), site("pad_l_site"),
+         top("door"), top("drawer")};
+  sag_ = gravity_sag(m, path);
+
+  for (int t = 0; t < kTasks; ++t) configs_[t] = task_configs(tasks_, static_cast<Task>(t));
+  const int n = n_env();
+  target_.assign(n, {0, 0, 0});
+  next_config_.assign(n, 0);
+  config_.assign(n, 0);
+  init_.resize(n);
+  std::array<int, kTasks> rank{};
+  for (int i = 0; i < n; ++i) {
+    const int t = task_[i];
+    next_config_[i] = rank[t]++ % static_cast<int>(configs_[t].size());
+  }
+  describe(std::vector<std::string>(kTaskNames, kTaskNames + kTasks));
+}
+
+const TaskConfig& ManipulationEnv::episode_config(int i) const { return configs_[task_[i]][config_[i]]; }
+
+SceneState ManipulationEnv::scene_state(int i) const {
+  SceneState s{};
+  auto site = [&](int id, float* out) {
+    for (int k = 0; k < 3; ++k) out[k] = data_.site_pos(id, k, i);
+  };
+  const size_t np = data_.n_pad;
+  site(id_.site_hand, s.hand);
+  site(id_.site_tcp_base, s.tcp);
+  const float q_r = data_.qpos_[size_t(id_.finger_r) * np + i], q_l = data_.qpos_[size_t(id_.finger_l) * np + i];
+  s.tcp[1] += 0.5f * (q_r + q_l);  // the fingers slide along world y; the tool centre is between them
+  site(id_.site_pad_r, s.pad_r);
+  site(id_.site_pad_l, s.pad_l);
+  s.door_angle = data_.qpos_[size_t(id_.door_hinge) * np + i];
+  s.drawer_q = data_.qpos_[size_t(id_.drawer_slide) * np + i];
+  // Meta-World's handle points, from the placement and the joints (tasks.hpp), so that both
+  // engines report the same point for the same state.
+  const TaskConfig& c = episode_config(i);
+  door_handle_point(tasks_, c.door_pos, s.door_angle, s.door_handle);
+  door_link_quat(s.door_angle, s.door_quat);
+  drawer_handle_point(tasks_, c.drawer_pos, s.drawer_q, s.drawer_handle);
+  s.drawer_quat[0] = 1.0f;
+  s.drawer_quat[1] = s.drawer_quat[2] = s.drawer_quat[3] = 0.0f;
+  return s;
+}
+
+void ManipulationEnv::physics_step(const float* actions) {
+  const int n = n_env();
+  const size_t np = data_.n_pad;
+  // Stage: actions -> the mocap target and the finger commands.
+  for (int i = 0; i < n; ++i) {
+    const float* a = actions + size_t(i) * kActDim;
+    advance_target(cfg_, target_[i], a);
+    const float grip = std::clamp(a[3], -1.0f, 1.0f);
+    data_.ctrl_[size_t(id_.act_x) * np + i] = target_[i][0];
+    data_.ctrl_[size_t(id_.act_y) * np + i] = target_[i][1];
+    data_.ctrl_[size_t(id_.act_z) * np + i] = target_[i][2] + sag_;
+    data_.ctrl_[size_t(id_.act_finger_r) * np + i] = grip;
+    data_.ctrl_[size_t(id_.act_finger_l) * np + i] = -grip;
+  }
+  // Stage: physics, frame_skip substeps with one collision pass.
+  engine_->step(data_, /*enforce_limits=*/true, threads_, cfg_.frame_skip);
+  engine_->site_positions(data_, threads_);
+  // Stage: observation, reward, success.
+  for (int i = 0; i < n; ++i) {
+    const SceneState s = scene_state(i);
+    const Task t = static_cast<Task>(task_[i]);
+    const TaskConfig& c = episode_config(i);
+    float a[kActDim];
+    for (int k = 0; k < kActDim; ++k) a[k] = std::clamp(actions[size_t(i) * kActDim + k], -1.0f, 1.0f);
+    const StepResult r = manipulation::reward(tasks_, t, c, init_[i], s, a);
+    observation(tasks_, t, c, s, obs_col(i));
+    reward_[i] = r.reward;
+    success_[i] = r.success;
+    terminated_[i] = 0;
+    if (data_.blown[i]) blown_[i] = 1;
+  }
+}
+
+void ManipulationEnv::reset_instances(std::span<const uint8_t> mask) {
+  const kernels::ArticulatedModel& m = engine_->model();
+  const size_t np = data_.n_pad;
+  bool any = false;
+  std::vector<double> q(m.nq(), 0.0), v(m.nv(), 0.0);
+  for (int i = 0; i < n_env(); ++i) {
+    if (!mask[i]) continue;
+    any = true;
+    const int t = task_[i];
+    config_[i] = next_config_[i];
+    next_config_[i] = (next_config_[i] + 1) % static_cast<int>(configs_[t].size());
+    const TaskConfig& c = configs_[t][config_[i]];
+    for (int j = 0; j < m.nq(); ++j) q[j] = m.qpos0[j];
+    q[id_.hand_x] = c.hand0[0];
+    q[id_.hand_y] = c.hand0[1];
+    q[id_.hand_z] = c.hand0[2];
+    q[id_.finger_r] = 0.0;
+    q[id_.finger_l] = 0.0;
+    q[id_.door_hinge] = c.door_angle0;
+    q[id_.drawer_slide] = c.drawer_q0;
+    data_.set_state(i, q, v);
+    const auto& door0 = m.top_pos[id_.top_door];
+    const auto& drawer0 = m.top_pos[id_.top_drawer];
+    data_.set_top_offset(i, id_.top_door, c.door_pos[0] - float(door0[0]), c.door_pos[1] - float(door0[1]),
+                         c.door_pos[2] - float(door0[2]));
+    data_.set_top_offset(i, id_.top_drawer, c.drawer_pos[0] - float(drawer0[0]), c.drawer_pos[1] - float(drawer0[1]),
+                         c.drawer_pos[2] - float(drawer0[2]));
+    target_[i] = {c.hand0[0], c.hand0[1], c.hand0[2]};
+    for (int k = 0; k < m.nu; ++k) data_.ctrl_[size_t(k) * np + i] = 0.0f;
+  }
+  if (!any) return;
+  engine_->site_positions(data_, threads_);
+  for (int i = 0; i < n_env(); ++i) {
+    if (!mask[i]) continue;
+    const SceneState s = scene_state(i);
+    const Task t = static_cast<Task>(task_[i]);
+    const TaskConfig& c = episode_config(i);
+    init_[i] = episode_init(tasks_, t, c, s);
+    observation(tasks_, t, c, s, obs_col(i));
+  }
+}
+
+EnvFamily manipulation_family() {
+  EnvFamily f;
+  f.name = "manipulation";
+  f.description = "Manipulation: door open/close and drawer open/close in one scene (Meta-World v2 rewards), "
+                  "qmp's articulated engine with contacts, 4 tasks";
+  f.make = [](int n_env, uint64_t seed, const EnvOptions& options) -> std::unique_ptr<BatchEnv> {
+    ManipulationConfig cfg;
+    for (const auto& [key, value] : options) {
+      if (key == "model") cfg.model_path = value;
+      else if (key == "tasks") cfg.tasks_path = value;
+      else throw std::invalid_argument("manipulation: unknown env option '" + key + "' (expected model, tasks)");
+    }
+    return std::make_unique<ManipulationEnv>(cfg, round_robin_tasks(n_env, kTasks), seed);
+  };
+  f.make_expert = [](const BatchEnv& env) { return make_manipulation_expert(env); };
+  return f;
+}
+
+namespace {
+class ManipulationExpert final : public BatchPolicy {
+ public:
+  void act(const BatchEnv& env, float* actions) override {
+    for (int i = 0; i < env.n_env(); ++i)
+      expert_action(static_cast<Task>(env.task_ids()[i]), env.obs() + size_t(i) * kObsDim, actions + size_t(i) * kActDim);
+  }
+};
+}  // namespace
+
+std::unique_ptr<BatchPolicy> make_manipulation_expert(const BatchEnv& env) {
+  if (!dynamic_cast<const ManipulationEnv*>(&env))
+    throw std::invalid_argument("the manipulation expert needs a manipulation env, not '" + env.spec().name + "'");
+  return std::make_unique<ManipulationExpert>();
+}
+
+}  // namespace qmp::sim::manipulation

@@ -1,0 +1,192 @@
+// The engine with contacts, checked against physics: resting contact holds penetration under
+// 2 mm with no drift and no energy gain, speculative contacts stop a fast body at a thin wall,
+// Coulomb friction holds below mu m g and slides with (F - mu m g) / m above it, a hinged body
+// comes to rest on the floor (the hinge's lever arm in the Jacobian), top-level bodies can be
+// placed per instance, and the result is the same for 1 and 2 threads.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "sim/articulated/engine.hpp"
+#include "sim/mjcf/mjcf.hpp"
+
+namespace qmp::sim::articulated {
+namespace {
+
+constexpr int kSubsteps = 5;  // one env step of the manipulation scene: 5 x 2.5 ms
+
+// A 10 cm cube (1 kg) on a vertical slide above a floor; qpos = the cube centre's height.
+const char* kBoxOnPlane = R"(
+<mujoco model="box_on_plane">
+  <option timestep="0.0025" gravity="0 0 -9.81"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1"/>
+    <body name="box">
+      <joint name="z" type="slide" axis="0 0 1"/>
+      <geom name="b" type="box" size="0.05 0.05 0.05" mass="1"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="b" friction="0.5"/></contact>
+</mujoco>)";
+
+// The cube on x and z slides, pushed along x by a motor (gear 1: ctrl is the force in N).
+const char* kSlidingBox = R"(
+<mujoco model="sliding_box">
+  <option timestep="0.0025" gravity="0 0 -9.81"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1"/>
+    <body name="carriage">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <inertial pos="0 0 0" mass="0.001" diaginertia="1e-6 1e-6 1e-6"/>
+      <body name="box">
+        <joint name="z" type="slide" axis="0 0 1"/>
+        <geom name="b" type="box" size="0.05 0.05 0.05" mass="1"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator><motor name="push" joint="x" gear="1"/></actuator>
+  <contact><pair geom1="floor" geom2="b" friction="0.5"/></contact>
+</mujoco>)";
+
+// A 2 cm thick wall at x = 0.3 and a 4 cm cube flying at it along x (no gravity).
+const char* kWall = R"(
+<mujoco model="wall">
+  <option timestep="0.0025" gravity="0 0 0"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="wall" type="box" size="0.01 0.2 0.2" pos="0.3 0 0"/>
+    <body name="box">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <geom name="b" type="box" size="0.02 0.02 0.02" mass="0.5"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="b" geom2="wall"/></contact>
+</mujoco>)";
+
+// A 30 cm bar hinged about y at 20 cm height, falling onto the floor.
+const char* kHingedBar = R"(
+<mujoco model="hinged_bar">
+  <option timestep="0.0025" gravity="0 0 -9.81"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1"/>
+    <body name="bar" pos="0 0 0.2">
+      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.01"/>
+      <geom name="g" type="box" size="0.15 0.02 0.02" pos="0.15 0 0" mass="0.5"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="g"/></contact>
+</mujoco>)";
+
+Engine load(const char* xml) { return Engine(mjcf::load_mjcf_string(xml, "inline")); }
+
+TEST(Contact, RestingBoxHoldsPenetrationWithoutDriftOrEnergyGain) {
+  const Engine engine = load(kBoxOnPlane);
+  ASSERT_EQ(engine.model().npair, 1);
+  BatchData d(engine, 1);
+  d.qpos(0, 0) = 0.10f;  // 5 cm above rest
+  float worst_pen = 0, max_up_speed = 0;
+  for (int step = 0; step < 400; ++step) {  // 5 s
+    engine.step(d, true, 1, kSubsteps);
+    if (step > 40) {
+      worst_pen = std::max(worst_pen, 0.05f - d.qpos(0, 0));
+      max_up_speed = std::max(max_up_speed, d.qvel(0, 0));
+    }
+  }
+  EXPECT_LE(worst_pen, 2e-3f) << "resting penetration";
+  EXPECT_GE(d.qpos(0, 0), 0.048f);
+  EXPECT_LE(d.qpos(0, 0), 0.0501f);
+  EXPECT_LT(std::abs(d.qvel(0, 0)), 1e-3f);
+  // At rest the kinetic energy must not grow: no upward creep.
+  EXPECT_LT(max_up_speed, 2e-3f);
+  EXPECT_EQ(d.blown[0], 0);
+  // The normal impulse per substep balances gravity: lambda = m g h.
+  EXPECT_NEAR(d.contact_impulse(0, 0, 0), 1.0f * 9.81f * 0.0025f, 0.05f * 9.81f * 0.0025f);
+  EXPECT_NEAR(d.contact_dist(0, 0), d.qpos(0, 0) - 0.05f, 1e-4f);
+  std::printf("resting cube: penetration %.3g mm, height %.5f m\n", 1e3 * worst_pen, d.qpos(0, 0));
+}
+
+TEST(Contact, CoulombFrictionHoldsBelowAndSlidesAbove) {
+  const Engine engine = load(kSlidingBox);
+  const float mu = 0.5f, g = 9.81f, m = 1.001f;
+  BatchData d(engine, 2);
+  for (int i = 0; i < 2; ++i) d.qpos(1, i) = 0.05f;  // resting on the floor
+  for (int step = 0; step < 40; ++step) engine.step(d, true, 1, kSubsteps);  // settle
+  const float x0 = d.qpos(0, 1);
+  d.ctrl(0, 0) = 0.8f * mu * 1.0f * g;  // below the friction limit
+  d.ctrl(0, 1) = 2.0f * mu * 1.0f * g;  // above it
+  const int steps = 80;                 // 1 s
+  for (int step = 0; step < steps; ++step) engine.step(d, true, 1, kSubsteps);
+  const float t = steps * kSubsteps * 0.0025f;
+  EXPECT_LT(std::abs(d.qvel(0, 0)), 1e-3f) << "static friction must hold";
+  // Sliding: a = (F - mu m_box g) / m (the carriage carries no weight).
+  const float a = (2.0f * mu * g - mu * 1.0f * g) / m;
+  EXPECT_NEAR(d.qvel(0, 1), a * t, 0.03f * a * t);
+  EXPECT_NEAR(d.qpos(0, 1) - x0, 0.5f * a * t * t, 0.05f * 0.5f * a * t * t);
+}
+
+TEST(Contact, FastBodyDoesNotTunnelThroughAThinWall) {
+  const Engine engine = load(kWall);
+  BatchData d(engine, 1);
+  // 1.2 m/s: 1.5 cm per env step, more than the hand's top speed (1 cm per step) and close to the
+  // 2 cm speculative distance; the wall is 2 cm thick.
+  d.qvel(0, 0) = 1.2f;
+  for (int step = 0; step < 60; ++step) {
+    engine.step(d, true, 1, kSubsteps);
+    ASSERT_LE(d.qpos(0, 0), 0.3f - 0.01f - 0.02f + 2e-3f) << "step " << step;
+  }
+  EXPECT_LE(d.qvel(0, 0), 1e-3f);
+}
+
+TEST(Contact, HingedBarComesToRestOnTheFloor) {
+  const Engine engine = load(kHingedBar);
+  BatchData d(engine, 1);
+  d.qpos(0, 0) = -0.3f;  // tipped up; positive angle about +y lowers the free end
+  for (int step = 0; step < 400; ++step) engine.step(d, true, 1, kSubsteps);
+  // At rest the bar's lower far edge (x = 0.3 from the hinge, 2 cm below its axis) touches z = 0:
+  // sin(theta) 0.3 + cos(theta) 0.02 = 0.2.
+  const float th = d.qpos(0, 0);
+  const float lowest = 0.2f - (0.3f * std::sin(th) + 0.02f * std::cos(th));
+  EXPECT_GT(th, 0.5f);
+  EXPECT_NEAR(lowest, 0.0f, 2e-3f) << "theta " << th;
+  EXPECT_LT(std::abs(d.qvel(0, 0)), 1e-2f);
+}
+
+TEST(Contact, TopLevelOffsetsPlaceBodiesPerInstance) {
+  const Engine engine = load(kWall);
+  ASSERT_EQ(engine.model().ntop, 1);  // the box; the wall is a worldbody geom
+  BatchData d(engine, 2);
+  d.set_top_offset(1, 0, -0.1f, 0.0f, 0.0f);  // instance 1's box starts 10 cm further from the wall
+  d.qvel(0, 0) = d.qvel(0, 1) = 1.0f;
+  for (int step = 0; step < 60; ++step) engine.step(d, true, 1, kSubsteps);
+  // Both stop at the wall, so instance 1's joint travelled 10 cm further.
+  EXPECT_NEAR(d.qpos(0, 1) - d.qpos(0, 0), 0.1f, 3e-3f);
+}
+
+TEST(Contact, SameResultForOneAndTwoThreads) {
+  const Engine engine = load(kSlidingBox);
+  constexpr int kN = 300;  // enough lane blocks for the parallel path
+  BatchData d1(engine, kN), d2(engine, kN);
+  std::mt19937 g(5);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (int i = 0; i < kN; ++i) {
+    const float z = 0.04f + 0.1f * u(g), f = 12.0f * u(g);
+    d1.qpos(1, i) = d2.qpos(1, i) = z;
+    d1.ctrl(0, i) = d2.ctrl(0, i) = f;
+  }
+  for (int step = 0; step < 50; ++step) {
+    engine.step(d1, true, 1, kSubsteps);
+    engine.step(d2, true, 2, kSubsteps);
+  }
+  EXPECT_EQ(std::memcmp(d1.qpos_.data(), d2.qpos_.data(), sizeof(float) * d1.qpos_.size()), 0);
+  EXPECT_EQ(std::memcmp(d1.qvel_.data(), d2.qvel_.data(), sizeof(float) * d1.qvel_.size()), 0);
+  EXPECT_EQ(std::memcmp(d1.lambda_.data(), d2.lambda_.data(), sizeof(float) * d1.lambda_.size()), 0);
+}
+
+}  // namespace
+}  // namespace qmp::sim::articulated
