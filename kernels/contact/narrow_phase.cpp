@@ -133,11 +133,12 @@ inline L golden_min(F f, int steps) {
   return sel(f1 < f2, x1, x2);
 }
 
-// Whether to take a closed-form step t -> t_new after a golden search on f (a squared distance,
-// >= 0 where the step applies): near the minimum f is flat and its float values are noise, so
-// "not worse" means within 1e-6 of f (relative). A step computed on the wrong piece of f lands
-// where f (evaluated exactly, clamps and all) is clearly worse, and is refused.
-inline M refine_ok(L f_t, L f_new) { return f_new <= f_t * 1.000001f + 1e-14f; }
+// Whether to take a closed-form step t -> t_new after a golden search on f (a squared distance
+// |v|^2, >= 0 where the step applies): near the minimum f is flat and its float values are noise
+// (about 2 |v| times a coordinate's rounding, 1e-7 m within a metre or two of the origin), so
+// "not worse" means within 1e-6 |v|. A step computed on the wrong piece of f lands where f
+// (evaluated exactly, clamps and all) is clearly worse, and is refused.
+inline M refine_ok(L f_t, L f_new) { return f_new <= f_t + 1e-6f * vsqrt(f_t) + 1e-14f; }
 
 // The segment point closest to x: parameter in [0, 1] along a + t d.
 inline L segment_param(const V3& a, const V3& d, const V3& x) {

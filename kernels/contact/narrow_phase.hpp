@@ -55,14 +55,20 @@ ContactLanes collide_sphere_capsule(const PoseLanes& s, float radius, const Pose
 ContactLanes collide_sphere_box(const PoseLanes& s, float radius, const PoseLanes& b, const float half[3]);
 
 // Capsule-capsule: the closest points of the two segments (golden-section search on the first
-// segment's parameter, 40 steps: the distance to a segment is convex), exact to float rounding
+// segment's parameter, 40 steps: the distance to a segment is convex; then a closed-form step
+// on the piece it ended on and two alternating projections), exact in dist to float rounding
 // including parallel segments (pos is then one of the closest pairs).
 ContactLanes collide_capsule_capsule(const PoseLanes& c1, float r1, float half_length1, const PoseLanes& c2,
                                      float r2, float half_length2);
-// Capsule-box: the segment point of least signed distance to the box (golden-section search,
-// 40 steps: a box's signed distance is convex, so it is along a segment), then as sphere-box at
-// that point: the closest box point when outside, the face of least penetration when inside.
-// Exact to float rounding for any dist.
+// Capsule-box. Segment apart from the box (by more than 1e-6 m): its point of least distance to
+// the box (golden-section search, 40 steps, on the box's distance, which is convex along a
+// segment, then a closed-form step and two alternating projections) and the closest box point:
+// exact. Segment touching or crossing the box: the exact penetration depth of segment and box
+// by the separating axis test over the 3 box faces and the 3 cross products of the segment with
+// the box axes (near-parallel ones, shorter than 1e-3, skipped), plus the radius; normal along
+// that axis (a box face unless an edge axis is better by 1e-6 of the sizes); pos: the segment's
+// deepest end (its centre when within 1e-5 of parallel) clamped into the box, or for an edge
+// axis the midpoint of the closest points of segment and box edge, moved midway along normal.
 ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_length, const PoseLanes& b,
                                  const float half[3]);
 // Box-box: separating axis test over the 15 axes (3 + 3 face normals, 9 edge-edge cross products;
@@ -72,9 +78,12 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
 // lower bound on the true distance (equal to it when the closest features are a face and a
 // vertex or two edges; smaller near edge-vertex and vertex-vertex approaches).
 // pos: for a face axis, the incident box's deepest vertex (the centre of its deepest edge or
-// face when within 1e-5 of a tie), moved along the normal to midway; for an edge axis, the
-// midpoint of the closest points of the two support edges. An edge axis must beat the best face
-// axis by 1e-6 of the summed half-sizes, so rounding cannot pick it for face contacts.
+// face when within 1e-5 of a tie) clamped into the reference box, moved along the normal to
+// midway; for an edge axis, the midpoint of the closest points of the two support edges. Ties
+// between parallel faces go to the larger face as reference (a later face axis must win by 2e-7
+// of the summed half-sizes), so a small box flat on a large one gets the small face's centre; an
+// edge axis must beat the best face axis by 1e-6 of the summed half-sizes, so rounding cannot
+// pick it for face contacts. dist may be off by those biases (at most 1e-6 * summed half-sizes).
 ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const PoseLanes& b2, const float half2[3]);
 
 // The pair (type1, type2) in either order: the arguments are swapped and the normal flipped when

@@ -5,9 +5,8 @@
 // the largest error measured on these cases (the tests print the measured maxima):
 //   dist: kTolDist (2e-6) for every pair; box-box near-parallel edges kTolDistParallel (see there);
 //   normal: |n - n_ref| <= kTolNormal (1e-4) where the reference's normal is isolated
-//           (kTolNormalSearch, 2e-3, for capsule-capsule and capsule-box);
-//   pos: |pos - pos_ref| <= kTolPos (2e-5) where the deepest point is isolated, except capsule-box
-//        and capsule-capsule (kTolPosSearch: the point minimises a distance, flat at its minimum);
+//           (kTolNormalSearch, 1e-3, for capsule-capsule and capsule-box);
+//   pos: |pos - pos_ref| <= kTolPos (2e-5) where the deepest point is isolated;
 //   everywhere: p1 = pos - n dist/2 is geom 1's support point along n and p2 = pos + n dist/2 geom
 //   2's along -n, to kTolSupport (5e-6; kTolSupportSearch, 2e-4, for capsule-capsule and
 //   capsule-box).
@@ -33,12 +32,12 @@ using spatial::Vec3;
 constexpr double kTolDist = 2e-6;
 constexpr double kTolNormal = 1e-4;
 constexpr double kTolPos = 2e-5;
-constexpr double kTolPosSearch = 2e-4;
 constexpr double kTolSupport = 5e-6;
 // Capsule-capsule and capsule-box when separated: the closest pair comes from a search on a
 // function that is flat at its minimum, refined by a closed-form step; dist stays at kTolDist but
-// the direction is measured to about 1e-3 at worst (1e-4 of support).
-constexpr double kTolNormalSearch = 2e-3;
+// the direction is measured to 4e-4 at worst (near-parallel segments; 2e-5 on random poses),
+// the support points to 8e-5.
+constexpr double kTolNormalSearch = 1e-3;
 constexpr double kTolSupportSearch = 2e-4;
 
 // One geom of a test case, for both sides: the float pose the lanes get and the same values in
@@ -236,8 +235,7 @@ Errors run_batch(GeomType ta, GeomType tb, Placement placement, unsigned seed, i
       const ContactRef ref = reference(ga[i], gb[i]);
       const LaneResult r = lane(got, i);
       const std::string where = pair_name(ta, tb) + " block " + std::to_string(blk) + " lane " + std::to_string(i);
-      const bool search = (ta == GeomType::kCapsule && tb != GeomType::kSphere);
-      check(ga[i], gb[i], r, ref, kTolDist, search ? kTolPosSearch : kTolPos, e, where);
+      check(ga[i], gb[i], r, ref, kTolDist, kTolPos, e, where);
       if (extra) extra(ga[i], gb[i], r, ref);
     }
   }
