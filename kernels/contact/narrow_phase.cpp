@@ -114,7 +114,11 @@ inline L box_phi(const V3& a, const V3& d, L t, const float h[3]) {
 
 // Golden-section search for the minimum of a convex (so unimodal) f on [0, 1]: each step keeps
 // the part of the bracket holding the smaller of two interior values and evaluates one new
-// point. After n steps the bracket is 0.618^n wide (40 steps: 4e-9); returns the better point.
+// point. After n steps the bracket is 0.618^n wide (30 steps: 5e-7); returns the better point.
+// 0.618^30 = 5e-7 of the segment: the closed-form step that follows each search is exact once
+// the search has found the right piece, and a search that has not is within 5e-7 of the length
+// of the minimum in t, so within about that much in distance.
+inline constexpr int kGoldenSteps = 30;
 template <class F>
 inline L golden_min(F f, int steps) {
   const float rho = 0.6180339887f;
@@ -261,7 +265,7 @@ ContactLanes collide_capsule_capsule(const PoseLanes& c1, float r1, float half_l
     const V3 v = sub(q, x);
     return dot(v, v);
   };
-  L t = golden_min(f, 40);
+  L t = golden_min(f, kGoldenSteps);
   // The search pins the distance but, the function being flat at its minimum, t only to about
   // sqrt(rounding). On the piece of f it ended on, f is a quadratic in t (segment 2's point
   // interior: distance to its line; clamped: distance to that end), whose minimum is one step
@@ -314,7 +318,7 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
   // 1. Separated: the segment point of least distance to the box, polished by alternating
   //    projections as in capsule-capsule, so q is the box point closest to x.
   auto phi = [&](L tt) { return box_phi(a, d, tt, half); };
-  L t = golden_min(phi, 40);
+  L t = golden_min(phi, kGoldenSteps);
   // As in capsule-capsule: on the piece the search ended on (the coordinates that are outside
   // the box fixed), the squared distance is a quadratic in t; one step to its minimum, kept
   // where it does not make phi worse (twice: the first may change piece).

@@ -55,13 +55,13 @@ ContactLanes collide_sphere_capsule(const PoseLanes& s, float radius, const Pose
 ContactLanes collide_sphere_box(const PoseLanes& s, float radius, const PoseLanes& b, const float half[3]);
 
 // Capsule-capsule: the closest points of the two segments (golden-section search on the first
-// segment's parameter, 40 steps: the distance to a segment is convex; then a closed-form step
+// segment's parameter, 30 steps: the distance to a segment is convex; then a closed-form step
 // on the piece it ended on and two alternating projections), exact in dist to float rounding
 // including parallel segments (pos is then one of the closest pairs).
 ContactLanes collide_capsule_capsule(const PoseLanes& c1, float r1, float half_length1, const PoseLanes& c2,
                                      float r2, float half_length2);
 // Capsule-box. Segment apart from the box (by more than 1e-6 m): its point of least distance to
-// the box (golden-section search, 40 steps, on the box's distance, which is convex along a
+// the box (golden-section search, 30 steps, on the box's distance, which is convex along a
 // segment, then a closed-form step and two alternating projections) and the closest box point:
 // exact. Segment touching or crossing the box: the exact penetration depth of segment and box
 // by the separating axis test over the 3 box faces and the 3 cross products of the segment with
