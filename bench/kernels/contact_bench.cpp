@@ -1,6 +1,8 @@
 // The contact narrow phase (kernels/contact/narrow_phase.hpp), one pair type per benchmark, one
-// thread: each iteration runs the pair on a pool of 64 blocks of kLanes random poses (geom 2
-// within reach of geom 1, about half of them penetrating), sizes as the Manipulation scene's.
+// thread: each iteration runs the pair on a pool of 64 blocks of kLanes random poses (geom 2's
+// centre within 6 cm of geom 1's per axis), sizes as the Manipulation scene's. The kernels are
+// branch-free, so the time does not depend on how many lanes touch; the counter `penetrating`
+// says what share of the pool does.
 //
 //   BM_Contact/<pair>   items = contacts (one per lane); contacts/s is the same rate.
 #include <benchmark/benchmark.h>
@@ -51,6 +53,11 @@ void BM_Contact(benchmark::State& state, GeomType t1, GeomType t2) {
     random_pose(g1[b], g, 0.5f, nullptr);
     random_pose(g2[b], g, 0.06f, &g1[b]);
   }
+  int penetrating = 0;
+  for (int b = 0; b < kPool; ++b) {
+    const ContactLanes c = collide(t1, s1, g1[b], t2, s2, g2[b]);
+    for (int i = 0; i < kLanes; ++i) penetrating += c.dist[i] < 0;
+  }
   Lanes acc{};
   for (auto _ : state) {
     for (int b = 0; b < kPool; ++b) {
@@ -61,6 +68,7 @@ void BM_Contact(benchmark::State& state, GeomType t1, GeomType t2) {
   }
   const int64_t contacts = int64_t(state.iterations()) * kPool * kLanes;
   state.SetItemsProcessed(contacts);
+  state.counters["penetrating"] = double(penetrating) / (kPool * kLanes);
   state.counters["contacts/s"] = benchmark::Counter(double(contacts), benchmark::Counter::kIsRate);
 }
 
