@@ -340,6 +340,34 @@ TEST(NarrowPhaseKnown, CapsulePressedIntoBoxFace) {
   EXPECT_LE(std::abs(r.pos.x() - 0.01), 0.05 + 1e-6);  // anywhere along the segment
 }
 
+TEST(NarrowPhaseKnown, HandleBarParallelToClawEdge) {
+  // The scene's case: a claw (box, half-sizes (0.045, 0.003, 0.015)) and a door-handle bar
+  // (capsule r 0.019, half-length 0.075) along x, exactly parallel to the claw's x edges.
+  const PoseLanes claw = pose_all(Vec3::Zero(), Mat3::Identity());
+  const float half[3] = {0.045f, 0.003f, 0.015f};
+  const float r = 0.019f, hl = 0.075f;
+  const Mat3 along_x = rot(Vec3::UnitY(), M_PI / 2);
+  // Beside the +y face, 2 mm apart, then 1 mm into it: normal -y (from the bar into the claw),
+  // pos midway between the bar's surface and the face, anywhere along the claw's length.
+  for (const double gap : {0.002, -0.001}) {
+    const LaneResult c = lane(collide_capsule_box(pose_all(Vec3(0.01, 0.003 + r + gap, 0), along_x), r, hl, claw, half), 0);
+    EXPECT_NEAR(c.dist, gap, 1e-6);
+    EXPECT_LE((c.normal + Vec3::UnitY()).norm(), 1e-5);
+    EXPECT_NEAR(c.pos.y(), 0.003 + gap / 2, 1e-6);
+    EXPECT_NEAR(c.pos.z(), 0.0, 1e-6);
+    EXPECT_LE(std::abs(c.pos.x()), 0.045 + 1e-6);
+  }
+  // Over the claw's top +y edge (y 0.003, z 0.015), diagonally, 1 mm from it: the edge is the
+  // closest feature, normal -(0, 1, 1)/sqrt 2, pos 0.5 mm out from the edge.
+  const double a = (r + 0.001) / std::sqrt(2.0);
+  const Vec3 diag = Vec3(0, 1, 1) / std::sqrt(2.0);
+  const LaneResult c = lane(collide_capsule_box(pose_all(Vec3(0.02, 0.003 + a, 0.015 + a), along_x), r, hl, claw, half), 0);
+  EXPECT_NEAR(c.dist, 0.001, 1e-6);
+  EXPECT_LE((c.normal + diag).norm(), 1e-5);
+  EXPECT_LE((Vec3(0, c.pos.y(), c.pos.z()) - (Vec3(0, 0.003, 0.015) + 0.0005 * diag)).norm(), 1e-6);
+  EXPECT_LE(std::abs(c.pos.x()), 0.045 + 1e-6);
+}
+
 TEST(NarrowPhaseKnown, BoxBoxFaceContacts) {
   // Box 1: half 0.5 at the origin. Box 2: half 0.1, above it at (0.1, -0.05).
   const PoseLanes b1 = pose_all(Vec3::Zero(), Mat3::Identity());
