@@ -47,6 +47,25 @@ inline V3 neg(const V3& a) { return {-a.x, -a.y, -a.z}; }
 inline L dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 
+// a*b + c with one rounding, per lane (a loop GCC turns into one vfmadd where the ISA has it).
+inline L fma_exact(L a, L b, L c) {
+  L r;
+  for (int i = 0; i < kLanes; ++i) r[i] = __builtin_fmaf(a[i], b[i], c[i]);
+  return r;
+}
+// a*b - c*d to within about one rounding of the result (Kahan's difference of products): the
+// cross product of two nearly parallel unit axes is such a difference, and in plain float its
+// direction would carry an error of 1e-7 / |a x b|.
+inline L diff_of_products(L a, L b, L c, L d) {
+  const L w = c * d;
+  const L e = fma_exact(-c, d, w);  // the rounding error of w
+  return fma_exact(a, b, -w) + e;
+}
+inline V3 cross_accurate(const V3& a, const V3& b) {
+  return {diff_of_products(a.y, b.z, a.z, b.y), diff_of_products(a.z, b.x, a.x, b.z),
+          diff_of_products(a.x, b.y, a.y, b.x)};
+}
+
 inline V3 position(const PoseLanes& g) { return {g.p[0], g.p[1], g.p[2]}; }
 // Column k of R_WG: the geom's axis k in world.
 inline V3 axis(const PoseLanes& g, int k) { return {g.R[k], g.R[3 + k], g.R[6 + k]}; }
@@ -459,7 +478,7 @@ ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const Po
   LanesI ie = {}, je = {};
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) {
-      const V3 L_ij = cross(A[i], B[j]);
+      const V3 L_ij = cross_accurate(A[i], B[j]);
       const L len2 = dot(L_ij, L_ij);
       const V3 u = mul(L_ij, 1.0f / vsqrt(vmax(len2, splat(1e-30f))));
       const V3 on = mul(u, sgn(dot(C, u)));

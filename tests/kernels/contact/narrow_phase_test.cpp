@@ -3,7 +3,8 @@
 //
 // Tolerances (metres, scene within 1 m of the origin, sizes 3 mm to 0.3 m), each a few times
 // the largest error measured on these cases (the tests print the measured maxima):
-//   dist: kTolDist (2e-6) for every pair; box-box near-parallel edges kTolDistParallel (see there);
+//   dist: kTolDist (2e-6) for every pair (box-box measured to 6e-7 with near-parallel edges: its
+//         biases towards face axes are at most 1e-6 of the summed half-sizes);
 //   normal: |n - n_ref| <= kTolNormal (1e-4) where the reference's normal is isolated
 //           (kTolNormalSearch, 1e-3, for capsule-capsule and capsule-box);
 //   pos: |pos - pos_ref| <= kTolPos (2e-5) where the deepest point is isolated;
