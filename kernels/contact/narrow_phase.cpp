@@ -47,6 +47,25 @@ inline V3 neg(const V3& a) { return {-a.x, -a.y, -a.z}; }
 inline L dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 
+// a*b + c with one rounding, per lane (a loop GCC turns into one vfmadd where the ISA has it).
+inline L fma_exact(L a, L b, L c) {
+  L r;
+  for (int i = 0; i < kLanes; ++i) r[i] = __builtin_fmaf(a[i], b[i], c[i]);
+  return r;
+}
+// a*b - c*d to within about one rounding of the result (Kahan's difference of products): the
+// cross product of two nearly parallel unit axes is such a difference, and in plain float its
+// direction would carry an error of 1e-7 / |a x b|.
+inline L diff_of_products(L a, L b, L c, L d) {
+  const L w = c * d;
+  const L e = fma_exact(-c, d, w);  // the rounding error of w
+  return fma_exact(a, b, -w) + e;
+}
+inline V3 cross_accurate(const V3& a, const V3& b) {
+  return {diff_of_products(a.y, b.z, a.z, b.y), diff_of_products(a.z, b.x, a.x, b.z),
+          diff_of_products(a.x, b.y, a.y, b.x)};
+}
+
 inline V3 position(const PoseLanes& g) { return {g.p[0], g.p[1], g.p[2]}; }
 // Column k of R_WG: the geom's axis k in world.
 inline V3 axis(const PoseLanes& g, int k) { return {g.R[k], g.R[3 + k], g.R[6 + k]}; }
@@ -114,7 +133,11 @@ inline L box_phi(const V3& a, const V3& d, L t, const float h[3]) {
 
 // Golden-section search for the minimum of a convex (so unimodal) f on [0, 1]: each step keeps
 // the part of the bracket holding the smaller of two interior values and evaluates one new
-// point. After n steps the bracket is 0.618^n wide (40 steps: 4e-9); returns the better point.
+// point. After n steps the bracket is 0.618^n wide (30 steps: 5e-7); returns the better point.
+// 0.618^30 = 5e-7 of the segment: the closed-form step that follows each search is exact once
+// the search has found the right piece, and a search that has not is within 5e-7 of the length
+// of the minimum in t, so within about that much in distance.
+inline constexpr int kGoldenSteps = 30;
 template <class F>
 inline L golden_min(F f, int steps) {
   const float rho = 0.6180339887f;
@@ -133,11 +156,12 @@ inline L golden_min(F f, int steps) {
   return sel(f1 < f2, x1, x2);
 }
 
-// Whether to take a closed-form step t -> t_new after a golden search on f (a squared distance,
-// >= 0 where the step applies): near the minimum f is flat and its float values are noise, so
-// "not worse" means within 1e-6 of f (relative). A step computed on the wrong piece of f lands
-// where f (evaluated exactly, clamps and all) is clearly worse, and is refused.
-inline M refine_ok(L f_t, L f_new) { return f_new <= f_t * 1.000001f + 1e-14f; }
+// Whether to take a closed-form step t -> t_new after a golden search on f (a squared distance
+// |v|^2, >= 0 where the step applies): near the minimum f is flat and its float values are noise
+// (about 2 |v| times a coordinate's rounding, 1e-7 m within a metre or two of the origin), so
+// "not worse" means within 1e-6 |v|. A step computed on the wrong piece of f lands where f
+// (evaluated exactly, clamps and all) is clearly worse, and is refused.
+inline M refine_ok(L f_t, L f_new) { return f_new <= f_t + 1e-6f * vsqrt(f_t) + 1e-14f; }
 
 // The segment point closest to x: parameter in [0, 1] along a + t d.
 inline L segment_param(const V3& a, const V3& d, const V3& x) {
@@ -260,7 +284,7 @@ ContactLanes collide_capsule_capsule(const PoseLanes& c1, float r1, float half_l
     const V3 v = sub(q, x);
     return dot(v, v);
   };
-  L t = golden_min(f, 40);
+  L t = golden_min(f, kGoldenSteps);
   // The search pins the distance but, the function being flat at its minimum, t only to about
   // sqrt(rounding). On the piece of f it ended on, f is a quadratic in t (segment 2's point
   // interior: distance to its line; clamped: distance to that end), whose minimum is one step
@@ -313,7 +337,7 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
   // 1. Separated: the segment point of least distance to the box, polished by alternating
   //    projections as in capsule-capsule, so q is the box point closest to x.
   auto phi = [&](L tt) { return box_phi(a, d, tt, half); };
-  L t = golden_min(phi, 40);
+  L t = golden_min(phi, kGoldenSteps);
   // As in capsule-capsule: on the piece the search ended on (the coordinates that are outside
   // the box fixed), the squared distance is a quadratic in t; one step to its minimum, kept
   // where it does not make phi worse (twice: the first may change piece).
@@ -454,7 +478,7 @@ ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const Po
   LanesI ie = {}, je = {};
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) {
-      const V3 L_ij = cross(A[i], B[j]);
+      const V3 L_ij = cross_accurate(A[i], B[j]);
       const L len2 = dot(L_ij, L_ij);
       const V3 u = mul(L_ij, 1.0f / vsqrt(vmax(len2, splat(1e-30f))));
       const V3 on = mul(u, sgn(dot(C, u)));

@@ -3,11 +3,11 @@
 //
 // Tolerances (metres, scene within 1 m of the origin, sizes 3 mm to 0.3 m), each a few times
 // the largest error measured on these cases (the tests print the measured maxima):
-//   dist: kTolDist (2e-6) for every pair; box-box near-parallel edges kTolDistParallel (see there);
+//   dist: kTolDist (2e-6) for every pair (box-box measured to 6e-7 with near-parallel edges: its
+//         biases towards face axes are at most 1e-6 of the summed half-sizes);
 //   normal: |n - n_ref| <= kTolNormal (1e-4) where the reference's normal is isolated
-//           (kTolNormalSearch, 2e-3, for capsule-capsule and capsule-box);
-//   pos: |pos - pos_ref| <= kTolPos (2e-5) where the deepest point is isolated, except capsule-box
-//        and capsule-capsule (kTolPosSearch: the point minimises a distance, flat at its minimum);
+//           (kTolNormalSearch, 1e-3, for capsule-capsule and capsule-box);
+//   pos: |pos - pos_ref| <= kTolPos (2e-5) where the deepest point is isolated;
 //   everywhere: p1 = pos - n dist/2 is geom 1's support point along n and p2 = pos + n dist/2 geom
 //   2's along -n, to kTolSupport (5e-6; kTolSupportSearch, 2e-4, for capsule-capsule and
 //   capsule-box).
@@ -33,12 +33,12 @@ using spatial::Vec3;
 constexpr double kTolDist = 2e-6;
 constexpr double kTolNormal = 1e-4;
 constexpr double kTolPos = 2e-5;
-constexpr double kTolPosSearch = 2e-4;
 constexpr double kTolSupport = 5e-6;
 // Capsule-capsule and capsule-box when separated: the closest pair comes from a search on a
 // function that is flat at its minimum, refined by a closed-form step; dist stays at kTolDist but
-// the direction is measured to about 1e-3 at worst (1e-4 of support).
-constexpr double kTolNormalSearch = 2e-3;
+// the direction is measured to 4e-4 at worst (near-parallel segments; 2e-5 on random poses),
+// the support points to 8e-5.
+constexpr double kTolNormalSearch = 1e-3;
 constexpr double kTolSupportSearch = 2e-4;
 
 // One geom of a test case, for both sides: the float pose the lanes get and the same values in
@@ -236,8 +236,7 @@ Errors run_batch(GeomType ta, GeomType tb, Placement placement, unsigned seed, i
       const ContactRef ref = reference(ga[i], gb[i]);
       const LaneResult r = lane(got, i);
       const std::string where = pair_name(ta, tb) + " block " + std::to_string(blk) + " lane " + std::to_string(i);
-      const bool search = (ta == GeomType::kCapsule && tb != GeomType::kSphere);
-      check(ga[i], gb[i], r, ref, kTolDist, search ? kTolPosSearch : kTolPos, e, where);
+      check(ga[i], gb[i], r, ref, kTolDist, kTolPos, e, where);
       if (extra) extra(ga[i], gb[i], r, ref);
     }
   }
@@ -340,6 +339,34 @@ TEST(NarrowPhaseKnown, CapsulePressedIntoBoxFace) {
   EXPECT_NEAR(r.pos.y(), 0.175, 2e-6);
   EXPECT_NEAR(r.pos.z(), 0.0, 2e-6);
   EXPECT_LE(std::abs(r.pos.x() - 0.01), 0.05 + 1e-6);  // anywhere along the segment
+}
+
+TEST(NarrowPhaseKnown, HandleBarParallelToClawEdge) {
+  // The scene's case: a claw (box, half-sizes (0.045, 0.003, 0.015)) and a door-handle bar
+  // (capsule r 0.019, half-length 0.075) along x, exactly parallel to the claw's x edges.
+  const PoseLanes claw = pose_all(Vec3::Zero(), Mat3::Identity());
+  const float half[3] = {0.045f, 0.003f, 0.015f};
+  const float r = 0.019f, hl = 0.075f;
+  const Mat3 along_x = rot(Vec3::UnitY(), M_PI / 2);
+  // Beside the +y face, 2 mm apart, then 1 mm into it: normal -y (from the bar into the claw),
+  // pos midway between the bar's surface and the face, anywhere along the claw's length.
+  for (const double gap : {0.002, -0.001}) {
+    const LaneResult c = lane(collide_capsule_box(pose_all(Vec3(0.01, 0.003 + r + gap, 0), along_x), r, hl, claw, half), 0);
+    EXPECT_NEAR(c.dist, gap, 1e-6);
+    EXPECT_LE((c.normal + Vec3::UnitY()).norm(), 1e-5);
+    EXPECT_NEAR(c.pos.y(), 0.003 + gap / 2, 1e-6);
+    EXPECT_NEAR(c.pos.z(), 0.0, 1e-6);
+    EXPECT_LE(std::abs(c.pos.x()), 0.045 + 1e-6);
+  }
+  // Over the claw's top +y edge (y 0.003, z 0.015), diagonally, 1 mm from it: the edge is the
+  // closest feature, normal -(0, 1, 1)/sqrt 2, pos 0.5 mm out from the edge.
+  const double a = (r + 0.001) / std::sqrt(2.0);
+  const Vec3 diag = Vec3(0, 1, 1) / std::sqrt(2.0);
+  const LaneResult c = lane(collide_capsule_box(pose_all(Vec3(0.02, 0.003 + a, 0.015 + a), along_x), r, hl, claw, half), 0);
+  EXPECT_NEAR(c.dist, 0.001, 1e-6);
+  EXPECT_LE((c.normal + diag).norm(), 1e-5);
+  EXPECT_LE((Vec3(0, c.pos.y(), c.pos.z()) - (Vec3(0, 0.003, 0.015) + 0.0005 * diag)).norm(), 1e-6);
+  EXPECT_LE(std::abs(c.pos.x()), 0.045 + 1e-6);
 }
 
 TEST(NarrowPhaseKnown, BoxBoxFaceContacts) {
