@@ -148,27 +148,21 @@ void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
   block_forces(d, b);
   // Stage 2, dynamics: damping enters implicitly through h * damping on M's diagonal.
   kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
-  // Stages 3 and 4: semi-implicit Euler, then limits.
-  const float h = static_cast<float>(model_.timestep);
-  // Stage 5 is folded in: x - x == 0 fails exactly for NaN and Inf.
-  auto ok = kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy;  // false for NaN
-  for (int j = 0; j < model_.nv(); ++j) {
-    Lanes vj = kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st);
-    Lanes qj = kernels::lanes_load(q + j * st) + h * vj;
-    if (enforce_limits && model_.limited[j]) {
-      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.range_lo[j]));
-      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.range_hi[j]));
-      const auto below = qj < lo, above = qj > hi;
-      vj = below ? (vj > 0.0f ? vj : Lanes{}) : vj;
-      vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
-      qj = below ? lo : (above ? hi : qj);
-    }
-    ok = ok & ((qj - qj) == 0.0f) & ((vj - vj) == 0.0f);
-    kernels::lanes_store(v + j * st, vj);
-    kernels::lanes_store(q + j * st, qj);
-  }
+  // Stages 3 and 4: semi-implicit Euler, then limits; stage 5, the blow-up check.
+  block_velocities(d, b);
+  const auto ok = (kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy) &  // false for NaN
+                  block_positions(d, b, enforce_limits);
   for (int l = 0; l < kLanes; ++l)
     if (!ok[l]) d.blown[off + l] = 1;
+}
+
+void Engine::block_velocities(BatchData& d, int b) const {
+  const size_t st = d.n_pad, off = size_t(b) * kLanes;
+  float* v = d.qvel_.data() + off;
+  const float* a = d.qacc_.data() + off;
+  const float h = static_cast<float>(model_.timestep);
+  for (int j = 0; j < model_.nv(); ++j)
+    kernels::lanes_store(v + j * st, kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st));
 }
 
 void Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {
@@ -234,8 +228,7 @@ void Engine::block_step_contact(BatchData& d, int b, bool enforce_limits, int n_
   for (int k = 0; k < n_steps; ++k) {
     block_forces(d, b);
     kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
-    for (int j = 0; j < nv; ++j)
-      kernels::lanes_store(v + j * st, kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st));
+    block_velocities(d, b);
     if (scratch.n_active > 0) {
       warm_start_block(scratch, nv, lambda, st, v);
       for (int it = 0; it < contact.iterations; ++it) solve_block(scratch, contact, nv, h, true, q, lambda, st, v);

@@ -108,7 +108,10 @@ class Engine {
   void block_forces(BatchData& d, int b) const;
   // Columns of (M + h diag(damping))^-1 at the block's q: nv ABA solves without gravity or velocity.
   void block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
-  // Positions from velocities, then the joint limits; returns the lanes whose state is finite.
+  // Velocities from the accelerations: qvel += h qacc.
+  void block_velocities(BatchData& d, int b) const;
+  // Positions from velocities (x - x == 0 fails exactly for NaN and Inf), then the joint limits;
+  // returns the lanes whose state is finite.
   kernels::LanesI block_positions(BatchData& d, int b, bool enforce_limits) const;
 
   kernels::ArticulatedModel model_;

@@ -5,6 +5,7 @@
 // trajectories are the same for 1 and 2 threads.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -127,6 +128,54 @@ TEST(Manipulation, HandPressedOntoTheDrawerHandlePenetratesAtMostTwoMillimetres)
   EXPECT_LE(closest, 1e-3f) << "the hand must be resting on something";
   EXPECT_GT(s.hand[2], 0.12f) << "the bar must hold the hand up";
   EXPECT_LE(worst, 2e-3f);
+}
+
+TEST(Manipulation, DoorAtRestAgainstTheHandGainsNoEnergy) {
+  // Door-close's expert pushes the open door until the hand touches the panel; then the target is
+  // put back on the hand and held. The door, resting against the hand, must not gain energy
+  // (a contact solver that adds energy shows up as a door that creeps or starts to swing).
+  ManipulationEnv env(ManipulationConfig{}, {1}, 7);
+  env.reset_all();
+  auto expert = make_manipulation_expert(env);
+  const auto& d = env.data();
+  const kernels::ArticulatedModel& m = env.engine().model();
+  const int door = int(std::find(m.joint_name.begin(), m.joint_name.end(), "door_hinge") - m.joint_name.begin());
+  const int panel = m.geom_id("door_panel");
+  auto touching = [&] {
+    for (int p = 0; p < d.npair; ++p)
+      if ((m.pair_geom1[p] == panel || m.pair_geom2[p] == panel) && d.contact_dist(p, 0) < 1e-3f) return true;
+    return false;
+  };
+  std::vector<float> a(kActDim);
+  int step = 0;
+  for (; step < 300 && !touching(); ++step) {
+    expert->act(env, a.data());
+    env.step(a.data());
+  }
+  ASSERT_LT(step, 300) << "the hand never reached the door";
+  // Back onto the hand, then hold: let the push's momentum die out first.
+  const SceneState s0 = env.scene_state(0);
+  for (int k = 0; k < 3; ++k) a[k] = (s0.hand[k] - env.target(0)[k]) / env.config().action_scale;
+  a[3] = 1.0f;
+  env.step(a.data());
+  std::fill(a.begin(), a.begin() + 3, 0.0f);
+  for (int k = 0; k < 40; ++k) env.step(a.data());
+  // Two windows of 100 steps (1.25 s each): the door's top speed must not grow from the first to
+  // the second, and in the second it must be still.
+  float top[2] = {0, 0}, th[2] = {0, 0};
+  for (int w = 0; w < 2; ++w) {
+    th[w] = d.qpos_[size_t(door) * d.n_pad];
+    for (int k = 0; k < 100; ++k) {
+      env.step(a.data());
+      top[w] = std::max(top[w], std::abs(d.qvel_[size_t(door) * d.n_pad]));
+    }
+  }
+  const float drift = std::abs(d.qpos_[size_t(door) * d.n_pad] - th[1]);
+  std::printf("door at rest against the hand: top speed %.2g then %.2g rad/s, drift in the second window %.2g rad\n",
+              top[0], top[1], drift);
+  EXPECT_LE(top[1], top[0] + 1e-4f) << "the door gained energy";
+  EXPECT_LT(top[1], 5e-3f);
+  EXPECT_LT(drift, 1e-3f);
 }
 
 TEST(Manipulation, BlowUpIsFlaggedCountedAndResetOnItsOwnInstance) {
