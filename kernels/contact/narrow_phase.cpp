@@ -527,6 +527,8 @@ ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const Po
 
 ContactLanes collide(GeomType type1, const float size1[3], const PoseLanes& g1, GeomType type2, const float size2[3],
                      const PoseLanes& g2) {
+  if (type1 == GeomType::kCylinder || type2 == GeomType::kCylinder)
+    throw std::invalid_argument("contact::collide: cylinders have no narrow phase (the loader refuses them in pairs)");
   // Canonical order: plane < sphere < capsule < box.
   if (type1 > type2) return flipped(collide(type2, size2, g2, type1, size1, g1));
   switch (type1) {
@@ -535,7 +537,8 @@ ContactLanes collide(GeomType type1, const float size1[3], const PoseLanes& g1, 
         case GeomType::kSphere: return collide_plane_sphere(g1, g2, size2[0]);
         case GeomType::kCapsule: return collide_plane_capsule(g1, g2, size2[0], size2[1]);
         case GeomType::kBox: return collide_plane_box(g1, g2, size2);
-        case GeomType::kPlane: break;
+        case GeomType::kPlane:
+        case GeomType::kCylinder: break;
       }
       throw std::invalid_argument("contact::collide: plane-plane is not a contact pair");
     case GeomType::kSphere:
@@ -548,6 +551,7 @@ ContactLanes collide(GeomType type1, const float size1[3], const PoseLanes& g1, 
       if (type2 == GeomType::kCapsule) return collide_capsule_capsule(g1, size1[0], size1[1], g2, size2[0], size2[1]);
       return collide_capsule_box(g1, size1[0], size1[1], g2, size2);
     case GeomType::kBox: return collide_box_box(g1, size1, g2, size2);
+    case GeomType::kCylinder: break;
   }
   throw std::invalid_argument("contact::collide: unknown geom type");
 }

@@ -33,9 +33,9 @@ struct PoseLanes {
   Lanes R[9];  // (9 x kLanes) R_WG row-major: column k is the geom's axis k in world
 };
 
-// Geom types, in the order the dispatcher expects (pairs come in either order). The lead
-// reconciles this with kernels/articulated/model.hpp once the loader has geoms.
-enum class GeomType : unsigned char { kPlane, kSphere, kCapsule, kBox };
+// The model's geom types (kernels/articulated/model.hpp); the dispatcher handles all but
+// kCylinder, which the loader refuses in a contact pair.
+using GeomType = kernels::GeomType;
 
 // Plane-sphere: exact for any dist.
 ContactLanes collide_plane_sphere(const PoseLanes& plane, const PoseLanes& s, float radius);

@@ -33,18 +33,6 @@ float bounding_radius(kernels::GeomType type, const kernels::spatial::Vec3& size
   return std::numeric_limits<float>::infinity();
 }
 
-// The narrow phase's own enum (kernels/contact stays below the articulated model).
-kc::GeomType narrow_type(kernels::GeomType t) {
-  switch (t) {
-    case kernels::GeomType::kPlane: return kc::GeomType::kPlane;
-    case kernels::GeomType::kSphere: return kc::GeomType::kSphere;
-    case kernels::GeomType::kCapsule: return kc::GeomType::kCapsule;
-    case kernels::GeomType::kBox: return kc::GeomType::kBox;
-    case kernels::GeomType::kCylinder: break;
-  }
-  throw std::logic_error("narrow_type: cylinder pairs are refused when the contact model is built");
-}
-
 struct V3 {
   Lanes x, y, z;
 };
@@ -220,8 +208,7 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
     for (int l = 0; l < kLanes; ++l) any |= dist[l] < opt.speculative_distance;
     kc::ContactLanes c{};
     if (any) {
-      c = kc::collide(narrow_type(model.geom_type[g1]), &cm.size[3 * g1], P1, narrow_type(model.geom_type[g2]),
-                      &cm.size[3 * g2], P2);
+      c = kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
       if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox)
         refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
       dist = c.dist;

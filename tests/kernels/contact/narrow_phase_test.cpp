@@ -62,7 +62,8 @@ double support(const Geom& g, const Vec3& u) {
       for (int k = 0; k < 3; ++k) s += g.size[k] * std::abs(u.dot(g.pose.R.col(k)));
       return s;
     }
-    case GeomType::kPlane: break;
+    case GeomType::kPlane:
+    case GeomType::kCylinder: break;  // no narrow phase: never generated here
   }
   return 0;
 }
@@ -100,7 +101,8 @@ double bounding_radius(const Geom& g) {
     case GeomType::kSphere: return g.size[0];
     case GeomType::kCapsule: return g.size[0] + g.size[1];
     case GeomType::kBox: return Vec3(g.size[0], g.size[1], g.size[2]).norm();
-    case GeomType::kPlane: return 0;
+    case GeomType::kPlane:
+    case GeomType::kCylinder: return 0;
   }
   return 0;
 }
@@ -121,6 +123,7 @@ ContactRef reference(const Geom& a, const Geom& b) {
         return collide_capsule_capsule_ref(p, a.size[0], a.size[1], q, b.size[0], b.size[1]);
       return collide_capsule_box_ref(p, a.size[0], a.size[1], q, b.size);
     case GeomType::kBox: return collide_box_box_ref(p, a.size, q, b.size);
+    case GeomType::kCylinder: break;
   }
   return {};
 }
