@@ -20,8 +20,9 @@ constexpr double kDoorOpenAngleTolerance = 0.27;  // rad
 constexpr double kDoorCloseAngleTolerance = 0.01;  // rad
 constexpr double kDrawerTolerance = 0.05;          // m
 // KNOWN GAP (issue 11 stays open for it): the door-open expert reaches about 0.35 in both
-// engines on this scene (tests/sim/manipulation/manipulation_env_test.cpp says why); the floor is
-// what both reach, so a regression fails; the target is 0.9.
+// engines in the authors' layout (tests/sim/manipulation/manipulation_env_test.cpp says why: the
+// layout, not the solver; in Meta-World's own layout it reaches 0.94); the floor is what both
+// reach, so a regression fails; the target is 0.9.
 constexpr double kDoorOpenFloor = 0.25;
 
 TEST(ManipulationMujoco, ExpertOutcomesAgree) {

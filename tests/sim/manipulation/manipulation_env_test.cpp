@@ -7,6 +7,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <unistd.h>
+#include <sstream>
+#include <fstream>
+#include <filesystem>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -53,14 +57,42 @@ TEST(Manipulation, ExpertSolvesEveryTask) {
   const std::vector<double> rate = episode_success(env, *expert);
   for (int t = 0; t < kTasks; ++t) {
     std::printf("expert, %s: success %.2f over 100 episodes\n", env.task_names()[t].c_str(), rate[t]);
-    // KNOWN GAP (issue 11 stays open for it): door-open reaches about 0.36. When it starts within
-    // 12 cm of the handle, the spec's policy skips its rise and heads diagonally for the slot
-    // behind the bar, and its closed claws jam on the bar's near end. The bound is the measured
-    // floor, so a regression still fails; the target is 0.9, as for the others.
+    // KNOWN GAP (issue 11 stays open for it): door-open reaches about 0.36 in the authors' layout
+    // (door x in [-0.1, 0]). When it starts within 12 cm of the handle, the spec's (Meta-World's)
+    // policy skips its rise and heads diagonally for the slot behind the bar, and its closed claws
+    // jam on the bar's near end; in Meta-World's own layout it reaches 0.94 (the test below). The
+    // bound is the measured floor, so a regression still fails; the target is 0.9.
     const double floor = t == static_cast<int>(Task::kDoorOpen) ? 0.3 : 0.9;
     EXPECT_GE(rate[t], floor) << env.task_names()[t];
   }
   EXPECT_EQ(env.blowup_count(), 0);
+}
+
+TEST(Manipulation, DoorOpenExpertSucceedsInMetaWorldsOwnLayout) {
+  // The same scene and policy with Meta-World's own door range (x in [0, 0.1] instead of the
+  // authors' [-0.1, 0]): the hand starts more than 12 cm from the handle, so the policy rises
+  // before it descends behind the bar, and it solves the task (Meta-World's own test expects 0.99).
+  std::ifstream in(std::string(QMP_SOURCE_DIR) + "/sim/data/manipulation/tasks.toml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::string lo = "object_low = [-0.1, 0.85, 0.15]", hi = "object_high = [0.0, 0.95, 0.15]";
+  ASSERT_NE(text.find(lo), std::string::npos);  // door-open's are the first of each
+  text.replace(text.find(lo), lo.size(), "object_low = [0.0, 0.85, 0.15]");
+  ASSERT_NE(text.find(hi), std::string::npos);
+  text.replace(text.find(hi), hi.size(), "object_high = [0.1, 0.95, 0.15]");
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("qmp_tasks_mw_" + std::to_string(::getpid()) + ".toml")).string();
+  std::ofstream(path) << text;
+  ManipulationConfig cfg;
+  cfg.tasks_path = path;
+  ManipulationEnv env(cfg, round_robin_tasks(4 * 100, kTasks), 1);
+  env.set_threads(2);
+  auto expert = make_manipulation_expert(env);
+  const std::vector<double> rate = episode_success(env, *expert);
+  std::filesystem::remove(path);
+  std::printf("expert, door-open in Meta-World's layout: success %.2f over 100 episodes\n", rate[0]);
+  EXPECT_GE(rate[0], 0.9);
 }
 
 TEST(Manipulation, RandomPolicyStaysNearZero) {
