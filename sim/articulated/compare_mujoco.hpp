@@ -1,7 +1,8 @@
 // Our articulated dynamics against MuJoCo 2.2 on one MJCF file, as numbers: accelerations at
 // random states and controls, site world positions and orientations, and 100-step trajectories,
 // with the double reference (kernels/articulated/reference.hpp) and with the float SIMD engine
-// (sim/articulated/engine.hpp). Contacts and limits are off in MuJoCo, as in our dynamics.
+// (sim/articulated/engine.hpp). Contacts and limits are off in both engines: this compares the
+// smooth dynamics (the contact solvers differ; sim/manipulation/expert_mujoco.hpp compares outcomes).
 // Used by `qmp model check` and tests/sim/articulated/articulated_mujoco_test.cpp. Built only
 // with MuJoCo (library qmp_sim_mujoco, QMP_HAVE_MUJOCO).
 #pragma once
