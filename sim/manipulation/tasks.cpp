@@ -578,19 +578,32 @@ int expert_target(Task task, const float obs[kObsDim], float t[3], float* gain) 
     t[2] = base[2] + dz;
   };
   switch (task) {
-    case Task::kDoorOpen: {  // sawyer_door_open_v2_policy.py:27-46
+    case Task::kDoorOpen: {  // sawyer_door_open_v2_policy.py:27-46, after one rule of ours
       *gain = 25.0f;
       const float door[3] = {obj[0] - 0.05f, obj[1], obj[2]};
+      // Ours: in the authors' layout (door x in [-0.1, 0]) the hand can start in front of the
+      // handle and within 12 cm of it, where Meta-World's chain skips its rise and the claws
+      // hit the bar on the way in. So while the hand is low, in front of the door point and on
+      // its -x side (where it starts, and never is once the door swings), it rises straight up first.
+      // (The x test keeps the rule out of the swing, where the hand trails the handle in +x.)
+      // Meta-World's own scene in MuJoCo 2.2, 50 doors in the authors' layout: 25/50 as written,
+      // 50/50 with this rule (tools/metaworld_door_open.cpp).
+      if (hand[0] < door[0] && hand[1] < door[1] - 0.03f && hand[2] < door[2] + 0.15f) {
+        t[0] = hand[0];
+        t[1] = hand[1];
+        t[2] = door[2] + 0.2f;
+        return 0;
+      }
       if (std::hypot(hand[0] - door[0], hand[1] - door[1]) > 0.12f) {
         set(door, 0.06f, 0.02f, 0.2f);  // above the gap between handle and door
-        return 0;
+        return 1;
       }
       if (std::abs(hand[2] - door[2]) > 0.04f) {
         set(door, 0.06f, 0.02f, 0.0f);  // drop into it
-        return 1;
+        return 2;
       }
       set(door, 0, 0, 0);  // push the handle toward the hinge side: the door swings open
-      return 2;
+      return 3;
     }
     case Task::kDoorClose:  // sawyer_door_close_v2_policy.py:28, 54: straight to the goal
       *gain = 25.0f;

@@ -198,7 +198,8 @@ StepResult reward(const TaskData& data, Task task, const TaskConfig& cfg, const 
                   const SceneState& s, const float action[kActDim]);
 
 // The Meta-World v2 scripted policies, on the observation; action unclipped (the env clips).
-// Door-open, drawer-open, drawer-close as the spec has them. Door-close is v2.0.0's policy,
+// Drawer-open and drawer-close as the spec has them; door-open the spec's with one rule first
+// (rise while in front of the handle and low; tasks.cpp says why). Door-close is v2.0.0's policy,
 // straight to the goal with p = 25: the spec's waypoint version (a later commit) never reaches
 // the door in our kinematic check (tasks.cpp says why); it is door_close_waypoint_target().
 void expert_action(Task task, const float obs[kObsDim], float action[kActDim]);

@@ -10,7 +10,7 @@ that carries what MuJoCo would give them.
 
 Expected: reward differences around 1e-6 (float against double), no success mismatch but
 drawer-open's within our 1 mm epsilon (handle error in (0.03, 0.031]), expert differences around
-1e-6. Exit status 1 when anything else differs."""
+1e-6 (door-open's where our rise rule fires are checked against that rule and counted). Exit status 1 when anything else differs."""
 import argparse
 import subprocess
 import sys
@@ -66,6 +66,12 @@ class Data:  # self.data.get_joint_qpos('doorjoint')
         return self.theta
 
 
+def rises_first(obs):
+    """qmp's door-open rule: hand low, in front of the door point and on its -x side: rise."""
+    hand, door = obs[0:3], obs[4:7] + np.array([-0.05, 0.0, 0.0])
+    return hand[0] < door[0] and hand[1] < door[1] - 0.03 and hand[2] < door[2] + 0.15
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--metaworld", required=True, help="Meta-World git directory")
@@ -93,7 +99,7 @@ def main():
     handle_frame = Rotation.from_quat([x, y, z, w])
 
     n, succ, bad = [0] * 4, [0] * 4, [0] * 4
-    d_rew, d_act, d_quat, eps_band = [0.0] * 4, [0.0] * 4, 0.0, 0
+    d_rew, d_act, d_quat, eps_band, n_rise = [0.0] * 4, [0.0] * 4, 0.0, 0, 0
     for line in open(args.states):
         v = line.split()
         t = int(v[0])
@@ -124,6 +130,9 @@ def main():
                 bad[t] += 1
         # The v2.0.0 door-close policy reads the goal as obs[-3:]: Meta-World's obs ends with it.
         pa = policies[t].get_action(obs[:21].copy() if t == 1 else obs.copy())
+        if t == 0 and rises_first(obs):  # our one rule before Meta-World's chain (tasks.cpp)
+            pa = np.array([0.0, 0.0, 25.0 * (obs[6] + 0.2 - obs[2]), 1.0])
+            n_rise += 1
         d_act[t] = max(d_act[t], float(np.max(np.abs(pa - act))))
         qd = obs[7:11] if t in (0, 1) else obs[14:18]
         want = Rotation.from_matrix((Rotation.from_rotvec([0, 0, theta]) * handle_frame).as_matrix()).as_quat()
@@ -135,6 +144,7 @@ def main():
               f"success mismatches {bad[t]}, max |expert action diff| {d_act[t]:.3g}")
         failed |= d_rew[t] > 1e-4 or bad[t] > 0 or d_act[t] > 1e-4
     print(f"drawer-open successes inside our epsilon only: {eps_band}")
+    print(f"door-open states where our rise rule replaces Meta-World's chain: {n_rise}")
     print(f"door quaternion against scipy's from_matrix: max diff {d_quat:.3g}")
     failed |= d_quat > 1e-5
     return 1 if failed else 0

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "sim/manipulation/expert_mujoco.hpp"
 
@@ -12,18 +13,15 @@ namespace qmp::sim::manipulation {
 namespace {
 
 // Measured on 2026-12-17 (printed below): mean |ours - MuJoCo| of the final joint over the 50
-// configurations was 0.18 rad for door-open (where both engines' experts jam on some configs and
-// stop at different angles), 0.002 rad for door-close, 2.0 cm for drawer-open and 3.3 cm for
-// drawer-close (the drawer runs on to its stop or not depending on the last push). The bounds
-// are about 1.5 times those.
-constexpr double kDoorOpenAngleTolerance = 0.27;  // rad
+// configurations was 0.23 rad for door-open, 0.002 rad for door-close, 2.0 cm for drawer-open and
+// 3.3 cm for drawer-close (the drawer runs on to its stop or not depending on the last push). The
+// bounds are about 1.5 times those. Door-open: MuJoCo on this scene holds every door at its -2 rad
+// stop (mean -2.01); ours stops at a median -1.83, and in 3 of 50 the hand slips off the bar after
+// success and the door creeps back (-0.48, -0.90, -1.44). Meta-World's own scene in MuJoCo 2.2
+// stops at -1.77 (-1.83 to -1.70; tools/metaworld_door_open.cpp), nearer ours than MuJoCo on ours.
+constexpr double kDoorOpenAngleTolerance = 0.35;  // rad
 constexpr double kDoorCloseAngleTolerance = 0.01;  // rad
 constexpr double kDrawerTolerance = 0.05;          // m
-// KNOWN GAP (issue 11 stays open for it): the door-open expert reaches about 0.35 in both
-// engines in the authors' layout (tests/sim/manipulation/manipulation_env_test.cpp says why: the
-// layout, not the solver; in Meta-World's own layout it reaches 0.94); the floor is what both
-// reach, so a regression fails; the target is 0.9.
-constexpr double kDoorOpenFloor = 0.25;
 
 TEST(ManipulationMujoco, ExpertOutcomesAgree) {
   const ManipulationConfig cfg;
@@ -35,12 +33,13 @@ TEST(ManipulationMujoco, ExpertOutcomesAgree) {
     double diff = 0;
     for (int e = 0; e < kEpisodes; ++e) diff += std::abs(double(ours[t].final_joint[e]) - mj[t].final_joint[e]);
     diff /= kEpisodes;
+    if (std::getenv("QMP_PRINT_FINALS"))
+      for (int e = 0; e < kEpisodes; ++e) std::printf("  %s ep %d ours %.3f mujoco %.3f\n", names[t], e, ours[t].final_joint[e], mj[t].final_joint[e]);
     std::printf("%-12s success ours %.2f MuJoCo %.2f; final joint mean |diff| %.4f\n", names[t], ours[t].success_rate(),
                 mj[t].success_rate(), diff);
     EXPECT_NEAR(ours[t].success_rate(), mj[t].success_rate(), 0.1) << names[t];
-    const double floor = t == 0 ? kDoorOpenFloor : 0.9;
-    EXPECT_GE(ours[t].success_rate(), floor) << names[t] << " (ours)";
-    EXPECT_GE(mj[t].success_rate(), floor) << names[t] << " (MuJoCo)";
+    EXPECT_GE(ours[t].success_rate(), 0.9) << names[t] << " (ours)";
+    EXPECT_GE(mj[t].success_rate(), 0.9) << names[t] << " (MuJoCo)";
     EXPECT_LE(diff, t == 0 ? kDoorOpenAngleTolerance : t == 1 ? kDoorCloseAngleTolerance : kDrawerTolerance) << names[t];
   }
 }

@@ -57,21 +57,15 @@ TEST(Manipulation, ExpertSolvesEveryTask) {
   const std::vector<double> rate = episode_success(env, *expert);
   for (int t = 0; t < kTasks; ++t) {
     std::printf("expert, %s: success %.2f over 100 episodes\n", env.task_names()[t].c_str(), rate[t]);
-    // KNOWN GAP (issue 11 stays open for it): door-open reaches about 0.36 in the authors' layout
-    // (door x in [-0.1, 0]). When it starts within 12 cm of the handle, the spec's (Meta-World's)
-    // policy skips its rise and heads diagonally for the slot behind the bar, and its closed claws
-    // jam on the bar's near end; in Meta-World's own layout it reaches 0.94 (the test below). The
-    // bound is the measured floor, so a regression still fails; the target is 0.9.
-    const double floor = t == static_cast<int>(Task::kDoorOpen) ? 0.3 : 0.9;
-    EXPECT_GE(rate[t], floor) << env.task_names()[t];
+    EXPECT_GE(rate[t], 0.9) << env.task_names()[t];
   }
   EXPECT_EQ(env.blowup_count(), 0);
 }
 
 TEST(Manipulation, DoorOpenExpertSucceedsInMetaWorldsOwnLayout) {
   // The same scene and policy with Meta-World's own door range (x in [0, 0.1] instead of the
-  // authors' [-0.1, 0]): the hand starts more than 12 cm from the handle, so the policy rises
-  // before it descends behind the bar, and it solves the task (Meta-World's own test expects 0.99).
+  // authors' [-0.1, 0]): the hand starts more than 12 cm from the handle, Meta-World's chain
+  // rises by itself, and our added rule (tasks.cpp) must not get in its way.
   std::ifstream in(std::string(QMP_SOURCE_DIR) + "/sim/data/manipulation/tasks.toml");
   std::stringstream ss;
   ss << in.rdbuf();

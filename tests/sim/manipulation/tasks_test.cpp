@@ -488,14 +488,23 @@ void expect_target(Task t, const float hand[3], const float obj[3], const float 
 TEST(ManipulationExpert, DoorOpenWaypoints) {
   const float obj[3] = {0.1f, 0.7f, 0.15f}, goal[3] = {-0.2f, 0.45f, 0.15f};
   const float door[3] = {0.05f, 0.7f, 0.15f};  // obj - (0.05, 0, 0)
-  const float far[3] = {0.0f, 0.5f, 0.2f};     // xy 0.206 from the door point
-  const float w0[3] = {door[0] + 0.06f, door[1] + 0.02f, door[2] + 0.2f};
-  expect_target(Task::kDoorOpen, far, obj, goal, 0, w0, 25.0f);
+  // Ours: in front of the door point (y below it by more than 3 cm) and low: straight up.
+  const float in_front[3] = {0.02f, 0.62f, 0.2f};  // within 0.12 in xy, where the chain would descend
+  const float up[3] = {in_front[0], in_front[1], door[2] + 0.2f};
+  expect_target(Task::kDoorOpen, in_front, obj, goal, 0, up, 25.0f);
+  const float in_front_high[3] = {0.0f, 0.5f, 0.31f};  // high enough: Meta-World's chain from here
+  const float w1[3] = {door[0] + 0.06f, door[1] + 0.02f, door[2] + 0.2f};
+  expect_target(Task::kDoorOpen, in_front_high, obj, goal, 1, w1, 25.0f);
+  const float far_behind[3] = {-0.1f, 0.75f, 0.2f};  // xy 0.158 from the door point, behind it
+  expect_target(Task::kDoorOpen, far_behind, obj, goal, 1, w1, 25.0f);
   const float above[3] = {0.1f, 0.72f, 0.35f};  // within 0.12 in xy, 0.2 high
-  const float w1[3] = {door[0] + 0.06f, door[1] + 0.02f, door[2]};
-  expect_target(Task::kDoorOpen, above, obj, goal, 1, w1, 25.0f);
+  const float w2[3] = {door[0] + 0.06f, door[1] + 0.02f, door[2]};
+  expect_target(Task::kDoorOpen, above, obj, goal, 2, w2, 25.0f);
+  // In front and low but on the +x side, as the hand trails the handle in the swing: no rise.
+  const float trailing[3] = {0.1f, 0.62f, 0.2f};
+  expect_target(Task::kDoorOpen, trailing, obj, goal, 2, w2, 25.0f);
   const float low[3] = {0.1f, 0.72f, 0.17f};
-  expect_target(Task::kDoorOpen, low, obj, goal, 2, door, 25.0f);
+  expect_target(Task::kDoorOpen, low, obj, goal, 3, door, 25.0f);
 }
 
 TEST(ManipulationExpert, DoorCloseGoesStraightToTheGoal) {
