@@ -10,13 +10,11 @@
 #include <mujoco/mujoco.h>
 #include <omp.h>
 
-#include <stdexcept>
-#include <string>
 #include <vector>
 
+#include "common/mujoco_peer.hpp"
 #include "common/peak.hpp"
 #include "kernels/rng.hpp"
-#include "sim/io/data_path.hpp"
 
 namespace {
 
@@ -26,12 +24,8 @@ void BM_MujocoArmStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   const int steps = static_cast<int>(state.range(2));  // mj_step calls per instance per swap-in
   bench::ThreadScope scope(threads);
-  const std::string path = sim::io::data_path("models/arm6.xml");
-  char err[1000] = "";
-  mjModel* m = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
-  if (!m) throw std::runtime_error(std::string("mj_loadXML: ") + err);
-  std::vector<mjData*> data(threads);
-  for (mjData*& d : data) d = mj_makeData(m);
+  const bench::MujocoPeer peer("models/arm6.xml", threads);
+  const mjModel* m = peer.m;
   const int nq = m->nq, nv = m->nv, nu = m->nu;
   std::vector<double> qpos(size_t(nq) * n, 0.0), qvel(size_t(nv) * n, 0.0);
   constexpr int kBlocks = 16;
@@ -41,7 +35,7 @@ void BM_MujocoArmStep(benchmark::State& state) {
     const float* a = pool.data() + size_t(nu) * n * (k % kBlocks);
 #pragma omp parallel num_threads(threads) if (threads > 1)
     {
-      mjData* d = data[omp_get_thread_num()];
+      mjData* d = peer.data[omp_get_thread_num()];
 #pragma omp for schedule(static)
       for (int i = 0; i < n; ++i) {
         for (int j = 0; j < nq; ++j) d->qpos[j] = qpos[size_t(i) * nq + j];
@@ -60,8 +54,6 @@ void BM_MujocoArmStep(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   state.SetItemsProcessed(state.iterations() * n * steps);
-  for (mjData* d : data) mj_deleteData(d);
-  mj_deleteModel(m);
 }
 BENCHMARK(BM_MujocoArmStep)
     ->ArgsProduct({{1, 64, 1024, 4096}, {1, 2}, {1, 4}})

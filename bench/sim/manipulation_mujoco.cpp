@@ -10,13 +10,11 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <stdexcept>
-#include <string>
 #include <vector>
 
+#include "common/mujoco_peer.hpp"
 #include "common/peak.hpp"
 #include "kernels/rng.hpp"
-#include "sim/io/data_path.hpp"
 
 namespace {
 
@@ -26,13 +24,9 @@ void BM_MujocoManipulationStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   constexpr int kFrameSkip = 5;
   bench::ThreadScope scope(threads);
-  const std::string path = sim::io::data_path("models/door_drawer.xml");
-  char err[1000] = "";
-  mjModel* m = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
-  if (!m) throw std::runtime_error(std::string("mj_loadXML: ") + err);
-  std::vector<mjData*> data(threads);
-  for (mjData*& d : data) d = mj_makeData(m);
-  const int nq = m->nq, nv = m->nv, nu = m->nu;
+  const bench::MujocoPeer peer("models/door_drawer.xml", threads);
+  const mjModel* m = peer.m;
+  const int nq = m->nq, nv = m->nv;
   auto qadr = [&](const char* name) { return m->jnt_qposadr[mj_name2id(m, mjOBJ_JOINT, name)]; };
   const int hand[3] = {qadr("hand_x"), qadr("hand_y"), qadr("hand_z")};
   const int act[3] = {mj_name2id(m, mjOBJ_ACTUATOR, "hand_x"), mj_name2id(m, mjOBJ_ACTUATOR, "hand_y"),
@@ -51,7 +45,7 @@ void BM_MujocoManipulationStep(benchmark::State& state) {
     const float* a = pool.data() + size_t(4) * n * (k % kBlocks);
 #pragma omp parallel num_threads(threads) if (threads > 1)
     {
-      mjData* d = data[omp_get_thread_num()];
+      mjData* d = peer.data[omp_get_thread_num()];
 #pragma omp for schedule(static)
       for (int i = 0; i < n; ++i) {
         std::copy_n(&qpos[size_t(i) * nq], nq, d->qpos);
@@ -79,9 +73,6 @@ void BM_MujocoManipulationStep(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * n);
   state.counters["physics_steps_per_env_step"] = kFrameSkip;
-  for (mjData* d : data) mj_deleteData(d);
-  mj_deleteModel(m);
-  (void)nu;
 }
 BENCHMARK(BM_MujocoManipulationStep)
     ->ArgsProduct({{64, 1024, 4096}, {1, 2}})

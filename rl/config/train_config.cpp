@@ -19,6 +19,7 @@
 #include "sim/io/data_path.hpp"
 #include "sim/io/text_file.hpp"
 #include "sim/registry.hpp"
+#include "sim/io/toml_text.hpp"
 
 namespace qmp::rl {
 
@@ -355,14 +356,8 @@ ConfigDifference first_difference(const TrainConfig& a, const TrainConfig& b, co
 
 void apply_toml(TrainConfig& cfg, const std::string& text, const std::string& source, const std::string& method) {
   toml::table t;
-  try {
-    t = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream os;
-    os << source << ":" << e.source().begin.line << ": ";
-    for (char c : std::string_view(e.description())) os << (c == '\n' || c == '\r' ? ' ' : c);  // one line: toml++ echoes the input
-    throw std::invalid_argument(os.str());
-  }
+  std::string syntax_error;
+  if (!sim::io::parse_toml(text, source, t, &syntax_error)) throw std::invalid_argument(syntax_error);
   apply_table(cfg, t, "", source, method, false);
 }
 

@@ -14,6 +14,7 @@
 #include "rl/io/run_lock.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "sim/io/text_file.hpp"
+#include "sim/io/toml_text.hpp"
 
 namespace qmp::rl::sweep {
 
@@ -124,11 +125,8 @@ std::string point_name(const std::vector<std::string>& sets) {
 
 SweepSpec parse_sweep_spec(const std::string& text, const std::string& source) {
   toml::table t;
-  try {
-    t = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    throw std::invalid_argument(fmt::format("{}:{}: {}", source, e.source().begin.line, e.description()));
-  }
+  std::string syntax_error;
+  if (!sim::io::parse_toml(text, source, t, &syntax_error)) throw std::invalid_argument(syntax_error);
   for (const auto& [k, v] : t) {
     const std::string key(k.str());
     if (key != "envs" && key != "methods" && key != "seeds" && key != "env_steps" && key != "preset" && key != "set" &&

@@ -11,6 +11,7 @@
 #include "kernels/rng.hpp"
 #include "sim/io/data_path.hpp"
 #include "sim/io/text_file.hpp"
+#include "sim/io/toml_text.hpp"
 
 namespace qmp::sim::manipulation {
 
@@ -155,12 +156,8 @@ float num(Table& t, const char* key, double lo = 0.0, double hi = 100.0) { retur
 
 TaskData parse_task_data(const std::string& text, const std::string& source) {
   toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    fail(source + ":" + std::to_string(e.source().begin.line) + ":" + std::to_string(e.source().begin.column) +
-         ": TOML syntax error: " + io::one_line(e.description()));
-  }
+  std::string syntax_error;
+  if (!io::parse_toml(text, source, root, &syntax_error)) fail(syntax_error);
   TaskData d;
   d.source = source;
   Table top(source, root, "");

@@ -9,6 +9,7 @@
 
 #include "sim/io/data_path.hpp"
 #include "sim/io/text_file.hpp"
+#include "sim/io/toml_text.hpp"
 
 namespace qmp::sim {
 
@@ -156,12 +157,8 @@ std::vector<int> maze_bfs_distances(const MazeModel& m, MazeCell from) {
 
 MazeModel parse_maze_model(std::string_view text, const std::string& source) {
   toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    fail(source + ":" + std::to_string(e.source().begin.line) + ":" + std::to_string(e.source().begin.column) +
-         ": TOML syntax error: " + io::one_line(e.description()));
-  }
+  std::string syntax_error;
+  if (!io::parse_toml(text, source, root, &syntax_error)) fail(syntax_error);
   MazeModel m;
   m.source = source;
 
