@@ -3,8 +3,7 @@
 //   policy inference  T actor forwards over all N states + sampling      (counter policy_ms)
 //   Q-switch          task i's critic on its instances' T proposals, argmax (qswitch_ms)
 //   simulation        env.step of the real env family with T tasks          (sim_ms)
-// T = 4: the point task with 4 tasks (no 4-task manipulation env yet); T = 5: reacher;
-// T = 10: maze. Networks are the paper's 2 x 256 tanh for actor and critics; scores use
+// T = 4: manipulation, and the point task with 4 tasks; T = 5: reacher; T = 10: maze. Networks are the paper's 2 x 256 tanh for actor and critics; scores use
 // min(Q1, Q2) on the sampled action (the defaults). `own_policy_ms` is the Separated step's
 // inference (each instance's own actor only), for the overhead QMP adds.
 #include <benchmark/benchmark.h>
@@ -74,7 +73,7 @@ void BM_QSwitchStep(benchmark::State& state, Case cs, int N, int threads, bool s
 }
 
 const bool registered = [] {
-  for (Case cs : {Case{"point", 4}, Case{"reacher", 5}, Case{"maze", 10}})
+  for (Case cs : {Case{"point", 4}, Case{"manipulation", 4}, Case{"reacher", 5}, Case{"maze", 10}})
     for (int N : {1024, 4096})
       for (int th : {1, 2})
         for (bool mn : {true, false})

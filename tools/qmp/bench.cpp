@@ -43,9 +43,11 @@ namespace {
 
 using nlohmann::json;
 
+constexpr const char* kDefaultFamilies = "maze,reacher,manipulation,point";
+
 struct BenchOptions {
   bool quick = false, full = false, markdown = false, no_peers = false;
-  std::string families = "maze,reacher,point", threads, json_path, bench_dir;
+  std::string families = kDefaultFamilies, threads, json_path, bench_dir;
 };
 
 // How much measuring each mode does. --full: the repetitions docs/PERFORMANCE.md quotes
@@ -383,7 +385,7 @@ void run(const BenchOptions& o) {
   Runner runner(bench_dir, tmp, mode);
   const std::string thr_re = "(" + join(threads, "|") + ")";
   std::string produced_by = std::string("Produced by `qmp bench") + (o.quick ? " --quick" : o.full ? " --full" : "") +
-                            " --markdown" + (o.families != "maze,reacher,point" ? " --families " + o.families : "") +
+                            " --markdown" + (o.families != kDefaultFamilies ? " --families " + o.families : "") +
                             (o.threads.empty() ? "" : " --threads " + o.threads) + "`, " + rl::io::utc_now() + ", " +
                             kernels::cpu_info().model + ".";
 
@@ -599,7 +601,7 @@ void add_bench_command(CLI::App& app) {
       "bench", "Throughput: env steps/s, SAC task-updates/s (% of peak), Q-switch share, trainer end to end, with peers");
   CLI::Option* quick = c->add_flag("--quick", o->quick, "about a minute on 2 cores: 3 short repetitions, 2 threads, headline peers");
   c->add_flag("--full", o->full, "the repetitions docs/PERFORMANCE.md quotes (5), 1 and 2 threads, every peer row")->excludes(quick);
-  c->add_option("--families", o->families, "comma-separated env families (default maze,reacher,point)");
+  c->add_option("--families", o->families, std::string("comma-separated env families (default ") + kDefaultFamilies + ")");
   c->add_option("--threads", o->threads, "comma-separated thread counts (default 2 with --quick, else 1,2)");
   c->add_option("--json", o->json_path, "also write every sample as JSON to FILE")->check(non_empty());
   c->add_flag("--markdown", o->markdown, "print the tables as markdown (docs/PERFORMANCE.md)");

@@ -35,6 +35,7 @@
 #include "tools/qmp/commands.hpp"
 #include "tools/qmp/run_timing.hpp"
 #include "tools/qmp/spawn.hpp"
+#include "tools/qmp/registry_help.hpp"
 
 namespace qmp::cli {
 
@@ -265,8 +266,8 @@ void add_profile_command(CLI::App& app) {
   auto o = std::make_shared<ProfileOptions>();
   CLI::App* c = app.add_subcommand(
       "profile", "Train briefly and print where the time goes: trainer stages, inside the update, per thread");
-  c->add_option("--env", o->env, "env family: maze, reacher, point")->required();
-  c->add_option("--method", o->method, "method, e.g. qmp, separated, shared")->required();
+  c->add_option("--env", o->env, "env family: " + env_names())->required();
+  c->add_option("--method", o->method, "method: " + method_names())->required();
   c->add_option("--env-steps", o->env_steps,
                 "env steps over all tasks (default: the replay warm-up of the preset and 3 update rounds)")
       ->check(CLI::Range(int64_t(1), int64_t(1) << 40));
