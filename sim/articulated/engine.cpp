@@ -3,6 +3,7 @@
 #include "sim/articulated/engine.hpp"
 
 #include "sim/articulated/model_check.hpp"
+#include "sim/articulated/stages.hpp"
 
 #include <omp.h>
 
@@ -108,139 +109,32 @@ Engine::Engine(kernels::ArticulatedModel model)
   for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
 }
 
-// Stage 1, actuation: qfrc = gear * s - damping * qvel, with the actuator's scalar force
-// s = gain * clamp(ctrl) + bias_q * gear * q, clamped to the force range when forcelimited
-// (a motor: gain 1, bias_q 0; a position servo: kp, -kp). Explicit: q at the step's start.
-void Engine::block_forces(BatchData& d, int b) const {
-  const size_t st = d.n_pad, off = size_t(b) * kLanes;
-  for (int j = 0; j < model_.nv(); ++j)
-    kernels::lanes_store(d.qfrc_.data() + j * st + off,
-                         kernels::lanes_load(d.qvel_.data() + j * st + off) * static_cast<float>(-model_.damping[j]));
-  for (int k = 0; k < model_.nu; ++k) {
-    Lanes u = kernels::lanes_load(d.ctrl_.data() + k * st + off);
-    if (model_.ctrllimited[k]) {
-      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.ctrl_lo[k]));
-      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.ctrl_hi[k]));
-      u = u < lo ? lo : u;
-      u = u > hi ? hi : u;
-    }
-    const int j = model_.actuator_link[k];
-    const float gear = static_cast<float>(model_.gear[k]);
-    Lanes s = u * static_cast<float>(model_.actuator_gain[k]);
-    if (model_.actuator_bias_q[k] != 0.0)
-      s = s + kernels::lanes_load(d.qpos_.data() + j * st + off) * static_cast<float>(model_.actuator_bias_q[k] * model_.gear[k]);
-    if (model_.forcelimited[k]) {
-      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.force_lo[k]));
-      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.force_hi[k]));
-      s = s < lo ? lo : s;
-      s = s > hi ? hi : s;
-    }
-    float* f = d.qfrc_.data() + j * st + off;
-    kernels::lanes_store(f, kernels::lanes_load(f) + s * gear);
-  }
+namespace {
+
+// One substep of one block without contacts.
+void substep(const Engine& e, BatchData& d, int b, bool enforce_limits) {
+  stage_forces(e, d, b);
+  stage_dynamics(e, d, b);
+  stage_velocities(e, d, b);
+  stage_checks(e, d, b, stage_positions(e, d, b, enforce_limits));
 }
 
-void Engine::block_step(BatchData& d, int b, bool enforce_limits) const {
-  const size_t st = d.n_pad, off = size_t(b) * kLanes;
-  float* q = d.qpos_.data() + off;
-  float* v = d.qvel_.data() + off;
-  float* a = d.qacc_.data() + off;
-  block_forces(d, b);
-  // Stage 2, dynamics: damping enters implicitly through h * damping on M's diagonal.
-  kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
-  // Stages 3 and 4: semi-implicit Euler, then limits; stage 5, the blow-up check.
-  block_velocities(d, b);
-  const auto ok = (kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy) &  // false for NaN
-                  block_positions(d, b, enforce_limits);
-  for (int l = 0; l < kLanes; ++l)
-    if (!ok[l]) d.blown[off + l] = 1;
-}
-
-void Engine::block_velocities(BatchData& d, int b) const {
-  const size_t st = d.n_pad, off = size_t(b) * kLanes;
-  float* v = d.qvel_.data() + off;
-  const float* a = d.qacc_.data() + off;
-  const float h = static_cast<float>(model_.timestep);
-  for (int j = 0; j < model_.nv(); ++j)
-    kernels::lanes_store(v + j * st, kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st));
-}
-
-void Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {
-  const int nv = model_.nv();
-  const size_t off = size_t(b) * kLanes;
-  float q[kernels::kMaxLanesLinks * kLanes], zero[kernels::kMaxLanesLinks * kLanes] = {},
-      e[kernels::kMaxLanesLinks * kLanes] = {}, col[kernels::kMaxLanesLinks * kLanes];
-  for (int j = 0; j < nv; ++j) std::copy_n(d.qpos_.data() + size_t(j) * d.n_pad + off, kLanes, q + j * kLanes);
-  for (int j = 0; j < nv; ++j) {
-    std::fill_n(e + j * kLanes, kLanes, 1.0f);
-    kernels::aba_lanes(lanes_no_gravity_, q, zero, e, col, kLanes, h_damping_.data(), nullptr);
-    std::fill_n(e + j * kLanes, kLanes, 0.0f);
-    for (int i = 0; i < nv; ++i) A_inv[i * nv + j] = kernels::lanes_load(col + i * kLanes);
-  }
-}
-
-kernels::LanesI Engine::block_positions(BatchData& d, int b, bool enforce_limits) const {
-  const size_t st = d.n_pad, off = size_t(b) * kLanes;
-  float* q = d.qpos_.data() + off;
-  float* v = d.qvel_.data() + off;
-  const float h = static_cast<float>(model_.timestep);
-  kernels::LanesI ok = kernels::LanesI{} == 0;
-  for (int j = 0; j < model_.nv(); ++j) {
-    Lanes vj = kernels::lanes_load(v + j * st);
-    Lanes qj = kernels::lanes_load(q + j * st) + h * vj;
-    if (enforce_limits && model_.limited[j]) {
-      const Lanes lo = kernels::lanes_splat(static_cast<float>(model_.range_lo[j]));
-      const Lanes hi = kernels::lanes_splat(static_cast<float>(model_.range_hi[j]));
-      const auto below = qj < lo, above = qj > hi;
-      vj = below ? (vj > 0.0f ? vj : Lanes{}) : vj;
-      vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
-      qj = below ? lo : (above ? hi : qj);
-    }
-    ok = ok & ((qj - qj) == 0.0f) & ((vj - vj) == 0.0f);
-    kernels::lanes_store(v + j * st, vj);
-    kernels::lanes_store(q + j * st, qj);
-  }
-  return ok;
-}
-
-// One control step of one block with contacts (the stages in engine.hpp).
-void Engine::block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const {
-  const size_t st = d.n_pad, off = size_t(b) * kLanes;
-  const int nv = model_.nv();
-  float* q = d.qpos_.data() + off;
-  float* v = d.qvel_.data() + off;
-  float* a = d.qacc_.data() + off;
-  float* lambda = d.lambda_.data() + off;
-  const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
+// One control step of one block with contacts: collision once, then the substeps.
+void control_step_with_contacts(const Engine& e, BatchData& d, int b, bool enforce_limits, int n_steps) {
   thread_local ContactScratch scratch;
-  thread_local std::vector<Lanes> A_inv;
-  {
-    const kernels::profile::Region region("arm.collision");
-    collide_block(model_, lanes_, contact_model_, contact, q, top, st, lambda, d.contact_dist_.data() + off, scratch);
-    if (scratch.n_active > 0) {
-      A_inv.resize(size_t(nv) * nv);
-      block_inverse_mass(d, b, A_inv.data());
-      effective_masses(scratch, nv, A_inv.data());
-    }
-  }
-  const float h = static_cast<float>(model_.timestep);
-  kernels::LanesI ok = kernels::LanesI{} == 0;
+  stage_collision(e, d, b, scratch);
   for (int k = 0; k < n_steps; ++k) {
-    block_forces(d, b);
-    kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
-    block_velocities(d, b);
-    if (scratch.n_active > 0) {
-      warm_start_block(scratch, nv, lambda, st, v);
-      for (int it = 0; it < contact.iterations; ++it) solve_block(scratch, contact, nv, h, true, q, lambda, st, v);
-    }
-    ok = ok & block_positions(d, b, enforce_limits);
-    if (scratch.n_active > 0)
-      for (int it = 0; it < contact.relax_iterations; ++it) solve_block(scratch, contact, nv, h, false, q, lambda, st, v);
-    ok = ok & (kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy);
+    stage_forces(e, d, b);
+    stage_dynamics(e, d, b);
+    stage_velocities(e, d, b);
+    stage_constraints(e, d, b, scratch, true);
+    const kernels::LanesI finite = stage_positions(e, d, b, enforce_limits);
+    stage_constraints(e, d, b, scratch, false);
+    stage_checks(e, d, b, finite);
   }
-  for (int l = 0; l < kLanes; ++l)
-    if (!ok[l]) d.blown[off + l] = 1;
 }
+
+}  // namespace
 
 void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
   const int nblock = d.n_pad / kLanes;
@@ -252,9 +146,9 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;
     if (model_.npair > 0 && contact.enabled)
-      block_step_contact(d, b, enforce_limits, n_steps);
+      control_step_with_contacts(*this, d, b, enforce_limits, n_steps);
     else
-      for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
+      for (int k = 0; k < n_steps; ++k) substep(*this, d, b, enforce_limits);
   }
 }
 
@@ -264,7 +158,7 @@ void Engine::forward(BatchData& d, bool implicit_damping, int threads) const {
 #pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const size_t off = size_t(b) * kLanes;
-    block_forces(d, b);
+    stage_forces(*this, d, b);
     kernels::aba_lanes(lanes_, d.qpos_.data() + off, d.qvel_.data() + off, d.qfrc_.data() + off, d.qacc_.data() + off,
                        d.n_pad, implicit_damping ? h_damping_.data() : nullptr, d.kinetic_.data() + off);
   }

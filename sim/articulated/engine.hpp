@@ -2,14 +2,13 @@
 // SIMD lane per instance (kernels/articulated/lanes.hpp), threads over blocks of lanes.
 //
 // Engine holds the constants (loaded once, shared); BatchData holds the per-instance state and
-// results as struct-of-arrays. step() is a fixed list of stages, as MuJoCo's mj_step with the
-// Euler integrator:
-//   1. actuation   qfrc = gear * (gain * clamp(ctrl) + bias_q * gear * q) - damping * qvel
-//   2. dynamics    qacc = (M + h diag(damping))^-1 (qfrc - bias)     (ABA; damping implicit)
-//   3. integrate   qvel += h qacc;  qpos += h qvel                    (semi-implicit Euler)
-//   4. limits      a limited joint past its range is put back on it and loses the velocity into
-//                  it (an inelastic stop; stable under any actuator torque)
-//   5. blow-up     a non-finite state or kinetic energy above max_kinetic_energy flags the lane
+// results as struct-of-arrays. step() runs the named stages of sim/articulated/stages.hpp over
+// each block. Without a pair list, each substep is MuJoCo's mj_step with the Euler integrator:
+//   forces      qfrc = gear * (gain * clamp(ctrl) + bias_q * gear * q) - damping * qvel
+//   dynamics    qacc = (M + h diag(damping))^-1 (qfrc - bias)     (ABA; damping implicit)
+//   velocities  qvel += h qacc                                    (semi-implicit Euler)
+//   positions   qpos += h qvel, then the joint limits (an inelastic stop)
+//   checks      a non-finite state or kinetic energy above max_kinetic_energy flags the lane
 #pragma once
 
 #include <cstdint>
@@ -45,10 +44,9 @@ class AlignedFloats {
 class Engine;
 
 // With contacts (a model with a pair list, sim/articulated/contact.hpp), one step() call is one
-// control step: collision once, then n_steps substeps of
-//   velocities (stages 1-2, then qvel += h qacc), warm start, contact solve with bias,
-//   positions (qpos += h qvel, stage 4's limits), relax (contact solve without bias), blow-up.
-// Without a pair list the stages are exactly the ones above (the Reacher's results are unchanged).
+// control step: collision once, then n_steps substeps of forces, dynamics, velocities,
+// constraints with bias (warm start, soft contact solve), positions, constraints without bias
+// (relax), checks.
 
 // Per-instance state, struct-of-arrays; (rows x n_pad) arrays with instance i in column i.
 struct BatchData {
@@ -102,23 +100,17 @@ class Engine {
   // The contact solver's settings (used only when the model has a pair list).
   ContactOptions contact;
 
- private:
-  void block_step(BatchData& d, int b, bool enforce_limits) const;
-  void block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const;
-  void block_forces(BatchData& d, int b) const;
-  // Columns of (M + h diag(damping))^-1 at the block's q: nv ABA solves without gravity or velocity.
-  void block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
-  // Velocities from the accelerations: qvel += h qacc.
-  void block_velocities(BatchData& d, int b) const;
-  // Positions from velocities (x - x == 0 fails exactly for NaN and Inf), then the joint limits;
-  // returns the lanes whose state is finite.
-  kernels::LanesI block_positions(BatchData& d, int b, bool enforce_limits) const;
+  // The constants the stages read (stages.hpp).
+  const kernels::LanesModel& lanes_no_gravity() const { return lanes_no_gravity_; }  // for the inverse mass
+  const ContactModel& contact_model() const { return contact_model_; }
+  const float* h_damping() const { return h_damping_.data(); }  // (nv) h * damping
 
+ private:
   kernels::ArticulatedModel model_;
   kernels::LanesModel lanes_;
-  kernels::LanesModel lanes_no_gravity_;  // for the inverse mass matrix
+  kernels::LanesModel lanes_no_gravity_;
   ContactModel contact_model_;
-  std::vector<float> h_damping_;  // (nv) h * damping
+  std::vector<float> h_damping_;
 };
 
 }  // namespace qmp::sim::articulated

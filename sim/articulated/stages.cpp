@@ -1,0 +1,146 @@
+#pragma GCC optimize("fp-contract=fast")
+
+#include "sim/articulated/stages.hpp"
+
+#include <algorithm>
+#include <vector>
+
+#include "kernels/profile.hpp"
+#include "sim/articulated/engine.hpp"
+
+namespace qmp::sim::articulated {
+
+using kernels::kLanes;
+using kernels::Lanes;
+
+namespace {
+
+size_t block_offset(int block) { return size_t(block) * kLanes; }
+
+// Columns of (M + h diag(damping))^-1 at the block's q: nv ABA solves without gravity or velocity.
+void inverse_mass(const Engine& e, const BatchData& d, int block, Lanes* A_inv) {
+  const kernels::ArticulatedModel& m = e.model();
+  const int nv = m.nv();
+  const size_t off = block_offset(block);
+  float q[kernels::kMaxLanesLinks * kLanes], zero[kernels::kMaxLanesLinks * kLanes] = {},
+      unit[kernels::kMaxLanesLinks * kLanes] = {}, col[kernels::kMaxLanesLinks * kLanes];
+  for (int j = 0; j < nv; ++j) std::copy_n(d.qpos_.data() + size_t(j) * d.n_pad + off, kLanes, q + j * kLanes);
+  for (int j = 0; j < nv; ++j) {
+    std::fill_n(unit + j * kLanes, kLanes, 1.0f);
+    kernels::aba_lanes(e.lanes_no_gravity(), q, zero, unit, col, kLanes, e.h_damping(), nullptr);
+    std::fill_n(unit + j * kLanes, kLanes, 0.0f);
+    for (int i = 0; i < nv; ++i) A_inv[i * nv + j] = kernels::lanes_load(col + i * kLanes);
+  }
+}
+
+}  // namespace
+
+void stage_forces(const Engine& e, BatchData& d, int block) {
+  const kernels::ArticulatedModel& m = e.model();
+  const size_t st = d.n_pad, off = block_offset(block);
+  for (int j = 0; j < m.nv(); ++j)
+    kernels::lanes_store(d.qfrc_.data() + j * st + off,
+                         kernels::lanes_load(d.qvel_.data() + j * st + off) * static_cast<float>(-m.damping[j]));
+  for (int k = 0; k < m.nu; ++k) {
+    Lanes u = kernels::lanes_load(d.ctrl_.data() + k * st + off);
+    if (m.ctrllimited[k]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(m.ctrl_lo[k]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(m.ctrl_hi[k]));
+      u = u < lo ? lo : u;
+      u = u > hi ? hi : u;
+    }
+    const int j = m.actuator_link[k];
+    const float gear = static_cast<float>(m.gear[k]);
+    Lanes s = u * static_cast<float>(m.actuator_gain[k]);
+    if (m.actuator_bias_q[k] != 0.0)
+      s = s + kernels::lanes_load(d.qpos_.data() + j * st + off) * static_cast<float>(m.actuator_bias_q[k] * m.gear[k]);
+    if (m.forcelimited[k]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(m.force_lo[k]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(m.force_hi[k]));
+      s = s < lo ? lo : s;
+      s = s > hi ? hi : s;
+    }
+    float* f = d.qfrc_.data() + j * st + off;
+    kernels::lanes_store(f, kernels::lanes_load(f) + s * gear);
+  }
+}
+
+void stage_dynamics(const Engine& e, BatchData& d, int block) {
+  const size_t off = block_offset(block);
+  kernels::aba_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, d.qfrc_.data() + off,
+                     d.qacc_.data() + off, d.n_pad, e.h_damping(), d.kinetic_.data() + off);
+}
+
+void stage_velocities(const Engine& e, BatchData& d, int block) {
+  const size_t st = d.n_pad, off = block_offset(block);
+  float* v = d.qvel_.data() + off;
+  const float* a = d.qacc_.data() + off;
+  const float h = static_cast<float>(e.model().timestep);
+  for (int j = 0; j < e.model().nv(); ++j)
+    kernels::lanes_store(v + j * st, kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st));
+}
+
+kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool enforce_limits) {
+  const kernels::ArticulatedModel& m = e.model();
+  const size_t st = d.n_pad, off = block_offset(block);
+  float* q = d.qpos_.data() + off;
+  float* v = d.qvel_.data() + off;
+  const float h = static_cast<float>(m.timestep);
+  kernels::LanesI ok = kernels::LanesI{} == 0;
+  for (int j = 0; j < m.nv(); ++j) {
+    Lanes vj = kernels::lanes_load(v + j * st);
+    Lanes qj = kernels::lanes_load(q + j * st) + h * vj;
+    if (enforce_limits && m.limited[j]) {
+      const Lanes lo = kernels::lanes_splat(static_cast<float>(m.range_lo[j]));
+      const Lanes hi = kernels::lanes_splat(static_cast<float>(m.range_hi[j]));
+      const auto below = qj < lo, above = qj > hi;
+      vj = below ? (vj > 0.0f ? vj : Lanes{}) : vj;
+      vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
+      qj = below ? lo : (above ? hi : qj);
+    }
+    ok = ok & ((qj - qj) == 0.0f) & ((vj - vj) == 0.0f);
+    kernels::lanes_store(v + j * st, vj);
+    kernels::lanes_store(q + j * st, qj);
+  }
+  return ok;
+}
+
+void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& scratch) {
+  const kernels::profile::Region region("arm.collision");
+  const int nv = e.model().nv();
+  const size_t off = block_offset(block);
+  const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
+  collide_block(e.model(), e.lanes_model(), e.contact_model(), e.contact, d.qpos_.data() + off, top, d.n_pad,
+                d.lambda_.data() + off, d.contact_dist_.data() + off, scratch);
+  if (scratch.n_active == 0) return;
+  thread_local std::vector<Lanes> A_inv;
+  A_inv.resize(size_t(nv) * nv);
+  inverse_mass(e, d, block, A_inv.data());
+  effective_masses(scratch, nv, A_inv.data());
+}
+
+void stage_constraints(const Engine& e, BatchData& d, int block, const ContactScratch& scratch, bool with_bias) {
+  if (scratch.n_active == 0) return;
+  const int nv = e.model().nv();
+  const size_t off = block_offset(block);
+  const float h = static_cast<float>(e.model().timestep);
+  float* q = d.qpos_.data() + off;
+  float* v = d.qvel_.data() + off;
+  float* lambda = d.lambda_.data() + off;
+  if (with_bias) {
+    warm_start_block(scratch, nv, lambda, d.n_pad, v);
+    for (int it = 0; it < e.contact.iterations; ++it) solve_block(scratch, e.contact, nv, h, true, q, lambda, d.n_pad, v);
+  } else {
+    for (int it = 0; it < e.contact.relax_iterations; ++it)
+      solve_block(scratch, e.contact, nv, h, false, q, lambda, d.n_pad, v);
+  }
+}
+
+void stage_checks(const Engine& e, BatchData& d, int block, kernels::LanesI finite) {
+  const size_t off = block_offset(block);
+  const auto ok = (kernels::lanes_load(d.kinetic_.data() + off) <= e.max_kinetic_energy) & finite;  // false for NaN
+  for (int l = 0; l < kLanes; ++l)
+    if (!ok[l]) d.blown[off + l] = 1;
+}
+
+}  // namespace qmp::sim::articulated
