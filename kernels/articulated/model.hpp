@@ -112,10 +112,11 @@ struct ArticulatedModel {
 
   int nq() const { return nlink; }
   int nv() const { return nlink; }
-  // Index of a site / link / geom / actuator / top-level body by name; throws
-  // std::out_of_range naming it.
+  // Index of a site / link / joint / geom / actuator / top-level body by name; throws
+  // std::out_of_range naming it. A joint's index is its link's (and its dof's).
   int site_id(const std::string& name) const;
   int link_id(const std::string& name) const;
+  int joint_id(const std::string& name) const;
   int geom_id(const std::string& name) const;
   int actuator_id(const std::string& name) const;
   int top_id(const std::string& name) const;

@@ -33,6 +33,7 @@ int index_of(const std::vector<std::string>& names, const std::string& name, con
 }
 }  // namespace
 
+int ArticulatedModel::joint_id(const std::string& name) const { return index_of(joint_name, name, "joint"); }
 int ArticulatedModel::geom_id(const std::string& name) const { return index_of(geom_name, name, "geom"); }
 int ArticulatedModel::actuator_id(const std::string& name) const { return index_of(actuator_name, name, "actuator"); }
 int ArticulatedModel::top_id(const std::string& name) const { return index_of(top_name, name, "top-level body"); }

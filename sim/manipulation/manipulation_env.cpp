@@ -19,20 +19,20 @@ std::string model_path_of(const ManipulationConfig& cfg) {
   return cfg.model_path.empty() ? io::data_path("models/door_drawer.xml") : cfg.model_path;
 }
 
-std::unique_ptr<articulated::Engine> load_engine(const ManipulationConfig& cfg) {
-  return std::make_unique<articulated::Engine>(mjcf::load_mjcf_file(model_path_of(cfg)));
-}
+using Lookup = int (kernels::ArticulatedModel::*)(const std::string&) const;
 
-// A named part the scene must have; the error names the file, the kind and the name.
-int find_named(const std::vector<std::string>& names, const std::string& name, const char* kind, const std::string& path) {
-  const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end())
+// A named part the scene must have, by the model's lookup; the error names the file, the kind
+// and the name, and lists what a scene needs (for `--set env.model=PATH` users).
+int scene_part(const kernels::ArticulatedModel& m, Lookup lookup, const char* kind, const char* name, const std::string& path) {
+  try {
+    return (m.*lookup)(name);
+  } catch (const std::out_of_range&) {
     throw std::invalid_argument(fmt::format("manipulation: {} has no {} '{}' (a manipulation scene needs the joints "
                                             "hand_x hand_y hand_z finger_r finger_l door_hinge drawer_slide, the position "
                                             "actuators hand_x hand_y hand_z finger_r finger_l, the sites hand tcp_base "
                                             "pad_r_site pad_l_site, and the top-level bodies door and drawer)",
                                             path, kind, name));
-  return static_cast<int>(it - names.begin());
+  }
 }
 
 }  // namespace
@@ -44,8 +44,8 @@ void advance_target(const ManipulationConfig& cfg, std::array<float, 3>& target,
 }
 
 float gravity_sag(const kernels::ArticulatedModel& m, const std::string& path) {
-  const int z = find_named(m.joint_name, "hand_z", "joint", path);
-  const int act = find_named(m.actuator_name, "hand_z", "actuator", path);
+  const int z = scene_part(m, &kernels::ArticulatedModel::joint_id, "joint", "hand_z", path);
+  const int act = scene_part(m, &kernels::ArticulatedModel::actuator_id, "actuator", "hand_z", path);
   double carried = 0;
   for (int l = z; l < m.nlink; ++l) {
     int a = l;
@@ -59,24 +59,27 @@ float gravity_sag(const kernels::ArticulatedModel& m, const std::string& path) {
 }
 
 ManipulationEnv::ManipulationEnv(ManipulationConfig config, std::vector<int> task_of_instance, uint64_t seed)
-    : BatchEnv(BatchSpec{"manipulation", kObsDim, kActDim, kTasks, config.max_episode_steps}, std::move(task_of_instance),
-               seed),
+    : ArticulatedEnv(mjcf::load_mjcf_file(model_path_of(config)),
+                     [&](const kernels::ArticulatedModel&) {
+                       return BatchSpec{"manipulation", kObsDim, kActDim, kTasks, config.max_episode_steps};
+                     },
+                     config.frame_skip, std::move(task_of_instance), seed),
       cfg_(std::move(config)),
-      engine_(load_engine(cfg_)),
-      data_(*engine_, n_env()),
       tasks_(load_task_data(cfg_.tasks_path.empty() ? io::data_path("manipulation/tasks.toml") : cfg_.tasks_path)) {
-  if (cfg_.frame_skip < 1) throw std::invalid_argument("manipulation: frame_skip must be at least 1");
-  const kernels::ArticulatedModel& m = engine_->model();
+  const kernels::ArticulatedModel& m = engine_.model();
   const std::string path = model_path_of(cfg_);
-  auto joint = [&](const char* name) { return find_named(m.joint_name, name, "joint", path); };
-  auto actuator = [&](const char* name) { return find_named(m.actuator_name, name, "actuator", path); };
-  auto site = [&](const char* name) { return find_named(m.site_name, name, "site", path); };
-  auto top = [&](const char* name) { return find_named(m.top_name, name, "top-level body", path); };
+  using Model = kernels::ArticulatedModel;
+  auto joint = [&](const char* name) { return scene_part(m, &Model::joint_id, "joint", name, path); };
+  auto actuator = [&](const char* name) { return scene_part(m, &Model::actuator_id, "actuator", name, path); };
+  auto site = [&](const char* name) { return scene_part(m, &Model::site_id, "site", name, path); };
+  auto top = [&](const char* name) { return scene_part(m, &Model::top_id, "top-level body", name, path); };
   id_ = {joint("hand_x"), joint("hand_y"), joint("hand_z"), joint("finger_r"), joint("finger_l"), joint("door_hinge"),
          joint("drawer_slide"), actuator("hand_x"), actuator("hand_y"), actuator("hand_z"), actuator("finger_r"),
          actuator("finger_l"), site("hand"), site("tcp_base"), site("pad_r_site"), site("pad_l_site"),
          top("door"), top("drawer")};
   sag_ = gravity_sag(m, path);
+  // Fingers: ctrl = [a3, -a3] (a3 = +1 closes); the hand's servos are drive_targets()'.
+  set_drives({{id_.act_finger_r, 3, 1.0f}, {id_.act_finger_l, 3, -1.0f}});
 
   for (int t = 0; t < kTasks; ++t) configs_[t] = task_configs(tasks_, static_cast<Task>(t));
   const int n = n_env();
@@ -97,7 +100,8 @@ const TaskConfig& ManipulationEnv::episode_config(int i) const { return configs_
 SceneState ManipulationEnv::scene_state(int i) const {
   SceneState s{};
   auto site = [&](int id, float* out) {
-    for (int k = 0; k < 3; ++k) out[k] = data_.site_pos(id, k, i);
+    const auto p = site_position(id, i);
+    std::copy(p.begin(), p.end(), out);
   };
   const size_t np = data_.n_pad;
   site(id_.site_hand, s.hand);
@@ -119,25 +123,18 @@ SceneState ManipulationEnv::scene_state(int i) const {
   return s;
 }
 
-void ManipulationEnv::physics_step(const float* actions) {
-  const int n = n_env();
+void ManipulationEnv::drive_targets(const float* actions) {
   const size_t np = data_.n_pad;
-  // Stage: actions -> the mocap target and the finger commands.
-  for (int i = 0; i < n; ++i) {
-    const float* a = actions + size_t(i) * kActDim;
-    advance_target(cfg_, target_[i], a);
-    const float grip = std::clamp(a[3], -1.0f, 1.0f);
+  for (int i = 0; i < n_env(); ++i) {
+    advance_target(cfg_, target_[i], actions + size_t(i) * kActDim);
     data_.ctrl_[size_t(id_.act_x) * np + i] = target_[i][0];
     data_.ctrl_[size_t(id_.act_y) * np + i] = target_[i][1];
     data_.ctrl_[size_t(id_.act_z) * np + i] = target_[i][2] + sag_;
-    data_.ctrl_[size_t(id_.act_finger_r) * np + i] = grip;
-    data_.ctrl_[size_t(id_.act_finger_l) * np + i] = -grip;
   }
-  // Stage: physics, frame_skip substeps with one collision pass.
-  engine_->step(data_, /*enforce_limits=*/true, threads_, cfg_.frame_skip);
-  engine_->site_positions(data_, threads_);
-  // Stage: observation, reward, success.
-  for (int i = 0; i < n; ++i) {
+}
+
+void ManipulationEnv::score_step(const float* actions) {
+  for (int i = 0; i < n_env(); ++i) {
     const SceneState s = scene_state(i);
     const Task t = static_cast<Task>(task_[i]);
     const TaskConfig& c = episode_config(i);
@@ -148,18 +145,15 @@ void ManipulationEnv::physics_step(const float* actions) {
     reward_[i] = r.reward;
     success_[i] = r.success;
     terminated_[i] = 0;
-    if (data_.blown[i]) blown_[i] = 1;
   }
 }
 
-void ManipulationEnv::reset_instances(std::span<const uint8_t> mask) {
-  const kernels::ArticulatedModel& m = engine_->model();
+void ManipulationEnv::start_episodes(std::span<const uint8_t> mask) {
+  const kernels::ArticulatedModel& m = engine_.model();
   const size_t np = data_.n_pad;
-  bool any = false;
   std::vector<double> q(m.nq(), 0.0), v(m.nv(), 0.0);
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
-    any = true;
     const int t = task_[i];
     config_[i] = next_config_[i];
     next_config_[i] = (next_config_[i] + 1) % static_cast<int>(configs_[t].size());
@@ -182,8 +176,9 @@ void ManipulationEnv::reset_instances(std::span<const uint8_t> mask) {
     target_[i] = {c.hand0[0], c.hand0[1], c.hand0[2]};
     for (int k = 0; k < m.nu; ++k) data_.ctrl_[size_t(k) * np + i] = 0.0f;
   }
-  if (!any) return;
-  engine_->site_positions(data_, threads_);
+}
+
+void ManipulationEnv::observe_start(std::span<const uint8_t> mask) {
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
     const SceneState s = scene_state(i);

@@ -20,8 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "sim/articulated/engine.hpp"
-#include "sim/batch.hpp"
+#include "sim/articulated/articulated_env.hpp"
 #include "sim/manipulation/tasks.hpp"
 #include "sim/registry.hpp"
 
@@ -44,13 +43,11 @@ void advance_target(const ManipulationConfig& cfg, std::array<float, 3>& target,
 // Throws naming the file when hand_z is not a joint driven by a position actuator of that name.
 float gravity_sag(const kernels::ArticulatedModel& m, const std::string& path);
 
-class ManipulationEnv final : public BatchEnv {
+class ManipulationEnv final : public articulated::ArticulatedEnv {
  public:
   ManipulationEnv(ManipulationConfig config, std::vector<int> task_of_instance, uint64_t seed);
 
   const ManipulationConfig& config() const { return cfg_; }
-  const articulated::Engine& engine() const { return *engine_; }
-  const articulated::BatchData& data() const { return data_; }
   const TaskData& task_data() const { return tasks_; }
   // The physics state of instance i as the task logic reads it (after the last step or reset).
   SceneState scene_state(int i) const;
@@ -59,13 +56,14 @@ class ManipulationEnv final : public BatchEnv {
   std::array<float, 3> target(int i) const { return target_[i]; }
 
  protected:
-  void physics_step(const float* actions) override;
-  void reset_instances(std::span<const uint8_t> mask) override;
+  // The hand's servos track the mocap target the actions move; the fingers are plain drives.
+  void drive_targets(const float* actions) override;
+  void score_step(const float* actions) override;
+  void start_episodes(std::span<const uint8_t> mask) override;
+  void observe_start(std::span<const uint8_t> mask) override;
 
  private:
   ManipulationConfig cfg_;
-  std::unique_ptr<articulated::Engine> engine_;
-  articulated::BatchData data_;
   TaskData tasks_;
   std::array<std::vector<TaskConfig>, kTasks> configs_;  // 50 per task
   // Indices into the model, looked up once by name.

@@ -18,22 +18,20 @@ BatchSpec reacher_spec(const ReacherConfig& cfg, const kernels::ArticulatedModel
   return BatchSpec{"reacher", m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0), m.nu, kReacherTasks, cfg.max_episode_steps};
 }
 
-std::unique_ptr<articulated::Engine> load_engine(const ReacherConfig& cfg) {
+kernels::ArticulatedModel load_arm(const ReacherConfig& cfg) {
   const std::string path = cfg.model_path.empty() ? io::data_path("models/arm6.xml") : cfg.model_path;
-  auto e = std::make_unique<articulated::Engine>(mjcf::load_mjcf_file(path));
-  if (e->model().nq() != 6 || e->model().nu != 6)
-    throw std::invalid_argument("reacher: " + path + " must have 6 joints and 6 motors");
-  return e;
+  kernels::ArticulatedModel m = mjcf::load_mjcf_file(path);
+  if (m.nq() != 6 || m.nu != 6) throw std::invalid_argument("reacher: " + path + " must have 6 joints and 6 motors");
+  return m;
 }
 }  // namespace
 
 ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, uint64_t seed)
-    : BatchEnv(reacher_spec(config, load_engine(config)->model()), std::move(task_of_instance), seed),
-      cfg_(std::move(config)),
-      engine_(load_engine(cfg_)),
-      data_(*engine_, n_env()) {
-  hand_site_ = engine_->model().site_id(cfg_.hand_site);
-  if (cfg_.frame_skip < 1) throw std::invalid_argument("reacher: frame_skip must be at least 1");
+    : ArticulatedEnv(load_arm(config), [&](const kernels::ArticulatedModel& m) { return reacher_spec(config, m); },
+                     config.frame_skip, std::move(task_of_instance), seed),
+      cfg_(std::move(config)) {
+  set_drives(articulated::one_action_per_actuator(engine_.model().nu));
+  hand_site_ = engine_.model().site_id(cfg_.hand_site);
   const int n = n_env();
   stage_.assign(n, 0);
   stay_count_.assign(n, 0);
@@ -51,21 +49,10 @@ ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, 
   describe(std::move(names));
 }
 
-std::array<float, 3> ReacherEnv::hand(int i) const {
-  return {data_.site_pos(hand_site_, 0, i), data_.site_pos(hand_site_, 1, i), data_.site_pos(hand_site_, 2, i)};
-}
-
 std::array<float, 3> ReacherEnv::target(int i) const {
   const int t = task_[i];
   if (t == cfg_.stay_task) return stay_target_[i];
   return cfg_.subgoals[cfg_.task_subgoals[t][std::min(stage_[i], kStages - 1)]];
-}
-
-void ReacherEnv::qpos(int i, double* out) const {
-  for (int j = 0; j < data_.nq; ++j) out[j] = data_.qpos_[size_t(j) * data_.n_pad + i];
-}
-void ReacherEnv::qvel(int i, double* out) const {
-  for (int j = 0; j < data_.nv; ++j) out[j] = data_.qvel_[size_t(j) * data_.n_pad + i];
 }
 
 void ReacherEnv::write_obs(int i) {
@@ -81,17 +68,10 @@ void ReacherEnv::write_obs(int i) {
   }
 }
 
-void ReacherEnv::physics_step(const float* actions) {
+void ReacherEnv::score_step(const float* /*actions*/) {
   const int n = n_env(), nu = data_.nu;
   const size_t np = data_.n_pad;
-  // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad), clipped to [-1, 1].
-  for (int i = 0; i < n; ++i)
-    for (int k = 0; k < nu; ++k) data_.ctrl_[k * np + i] = std::clamp(actions[size_t(i) * nu + k], -1.0f, 1.0f);
-  // Stage: physics, frame_skip steps with the action held (one parallel region for all of them).
-  engine_->step(data_, /*enforce_limits=*/true, threads_, cfg_.frame_skip);
-  // Stage: the hand.
-  engine_->site_positions(data_, threads_);
-  // Stage: rewards, stage logic, observations.
+  // Rewards, stage logic, observations; the control cost reads the clipped actions in ctrl.
   for (int i = 0; i < n; ++i) {
     const int t = task_[i];
     const auto h = hand(i), g = target(i);
@@ -123,13 +103,11 @@ void ReacherEnv::physics_step(const float* actions) {
     terminated_[i] = done;
     success_[i] = done;
     write_obs(i);
-    // BatchEnv flags, counts and resets a blown-up instance.
-    if (data_.blown[i]) blown_[i] = 1;
   }
 }
 
-void ReacherEnv::reset_instances(std::span<const uint8_t> mask) {
-  const kernels::ArticulatedModel& m = engine_->model();
+void ReacherEnv::start_episodes(std::span<const uint8_t> mask) {
+  const kernels::ArticulatedModel& m = engine_.model();
   const size_t np = data_.n_pad;
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
@@ -141,11 +119,12 @@ void ReacherEnv::reset_instances(std::span<const uint8_t> mask) {
       data_.qvel_[j * np + i] = g.uniform(-cfg_.qvel_noise, cfg_.qvel_noise);
       data_.qacc_[j * np + i] = 0.0f;
     }
-    data_.blown[i] = 0;
     stage_[i] = 0;
     stay_count_[i] = 0;
   }
-  engine_->site_positions(data_, threads_);
+}
+
+void ReacherEnv::observe_start(std::span<const uint8_t> mask) {
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
     stay_target_[i] = hand(i);

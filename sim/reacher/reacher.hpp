@@ -23,8 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "sim/articulated/engine.hpp"
-#include "sim/batch.hpp"
+#include "sim/articulated/articulated_env.hpp"
 #include "sim/registry.hpp"
 
 namespace qmp::sim::reacher {
@@ -56,34 +55,29 @@ struct ReacherConfig {
 inline constexpr int kReacherTasks = 5;
 inline constexpr int kStages = 3;
 
-class ReacherEnv final : public BatchEnv {
+class ReacherEnv final : public articulated::ArticulatedEnv {
  public:
   ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, uint64_t seed);
 
   const ReacherConfig& config() const { return cfg_; }
-  const articulated::Engine& engine() const { return *engine_; }
-  const articulated::BatchData& data() const { return data_; }
   int hand_site() const { return hand_site_; }
   // Per instance: current stage (0..3), the target it is reaching for, the hand position.
   int stage(int i) const { return stage_[i]; }
   std::array<float, 3> target(int i) const;
-  std::array<float, 3> hand(int i) const;
+  std::array<float, 3> hand(int i) const { return site_position(hand_site_, i); }
   // Stages completed in the episode that just ended for an instance reset in the last step()
   // (valid when terminated/truncated is set), for evaluation.
   int final_stages(int i) const { return final_stage_[i]; }
-  void qpos(int i, double* out) const;  // (nq)
-  void qvel(int i, double* out) const;  // (nv)
 
  protected:
-  void physics_step(const float* actions) override;
-  void reset_instances(std::span<const uint8_t> mask) override;
+  void score_step(const float* actions) override;
+  void start_episodes(std::span<const uint8_t> mask) override;
+  void observe_start(std::span<const uint8_t> mask) override;
 
  private:
   void write_obs(int i);
 
   ReacherConfig cfg_;
-  std::unique_ptr<articulated::Engine> engine_;
-  articulated::BatchData data_;
   int hand_site_ = 0;
   std::vector<int> stage_;                  // (n_env) 0..3
   std::vector<int> stay_count_;             // (n_env) T4 successful steps

@@ -113,10 +113,7 @@ TEST(Manipulation, JointsStayInRangeAndStateStaysFiniteUnderRandomActions) {
   env.reset_all();
   auto random = make_random_policy(9);
   const kernels::ArticulatedModel& m = env.engine().model();
-  auto joint = [&](const char* name) {
-    return int(std::find(m.joint_name.begin(), m.joint_name.end(), name) - m.joint_name.begin());
-  };
-  const int door = joint("door_hinge"), drawer = joint("drawer_slide");
+  const int door = m.joint_id("door_hinge"), drawer = m.joint_id("drawer_slide");
   std::vector<float> a(size_t(kActDim) * env.n_env());
   const auto& d = env.data();
   for (int step = 0; step < 245; ++step) {
@@ -171,7 +168,7 @@ TEST(Manipulation, DoorAtRestAgainstTheHandGainsNoEnergy) {
   auto expert = make_manipulation_expert(env);
   const auto& d = env.data();
   const kernels::ArticulatedModel& m = env.engine().model();
-  const int door = int(std::find(m.joint_name.begin(), m.joint_name.end(), "door_hinge") - m.joint_name.begin());
+  const int door = m.joint_id("door_hinge");
   const int panel = m.geom_id("door_panel");
   auto touching = [&] {
     for (int p = 0; p < d.npair; ++p)

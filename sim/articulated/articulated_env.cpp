@@ -1,0 +1,97 @@
+#include "sim/articulated/articulated_env.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "kernels/param_block.hpp"
+
+namespace qmp::sim::articulated {
+
+std::vector<ActuatorDrive> one_action_per_actuator(int nu) {
+  std::vector<ActuatorDrive> drives(nu);
+  for (int k = 0; k < nu; ++k) drives[k] = ActuatorDrive{k, k, 1.0f};
+  return drives;
+}
+
+ArticulatedEnv::ArticulatedEnv(kernels::ArticulatedModel model,
+                               const std::function<BatchSpec(const kernels::ArticulatedModel&)>& spec_of, int frame_skip,
+                               std::vector<int> task_of_instance, uint64_t seed)
+    : BatchEnv(spec_of(model), std::move(task_of_instance), seed),
+      engine_(std::move(model)),
+      data_(engine_, n_env()),
+      frame_skip_(frame_skip) {
+  if (frame_skip_ < 1) throw std::invalid_argument(spec_.name + ": frame_skip must be at least 1");
+}
+
+void ArticulatedEnv::set_drives(std::vector<ActuatorDrive> drives) {
+  std::vector<uint8_t> driven(engine_.model().nu, 0);
+  for (const ActuatorDrive& d : drives) {
+    if (d.actuator < 0 || d.actuator >= engine_.model().nu || driven[d.actuator]++)
+      throw std::invalid_argument(fmt::format("{}: actuator {} is out of range or driven twice", spec_.name, d.actuator));
+    if (d.action < 0 || d.action >= spec_.act_dim)
+      throw std::invalid_argument(fmt::format("{}: actuator {} reads action {}, expected 0..{}", spec_.name, d.actuator,
+                                              d.action, spec_.act_dim - 1));
+  }
+  drives_ = std::move(drives);
+}
+
+std::array<float, 3> ArticulatedEnv::site_position(int site, int i) const {
+  return {data_.site_pos(site, 0, i), data_.site_pos(site, 1, i), data_.site_pos(site, 2, i)};
+}
+
+void ArticulatedEnv::qpos(int i, double* out) const {
+  for (int j = 0; j < data_.nq; ++j) out[j] = data_.qpos_[size_t(j) * data_.n_pad + i];
+}
+void ArticulatedEnv::qvel(int i, double* out) const {
+  for (int j = 0; j < data_.nv; ++j) out[j] = data_.qvel_[size_t(j) * data_.n_pad + i];
+}
+
+uint64_t ArticulatedEnv::state_hash() const {
+  uint64_t h = 0xcbf29ce484222325ull;
+  // Each block is (rows x n_pad); only the first n columns are instances.
+  auto mix_rows = [&](const AlignedFloats& block, int rows) {
+    for (int r = 0; r < rows; ++r) h = kernels::hash_bytes(block.data() + size_t(r) * data_.n_pad, sizeof(float) * data_.n, h);
+  };
+  mix_rows(data_.qpos_, data_.nq);
+  mix_rows(data_.qvel_, data_.nv);
+  mix_rows(data_.lambda_, 3 * data_.npair);
+  mix_rows(data_.top_offset_, 3 * data_.ntop);
+  return h;
+}
+
+void ArticulatedEnv::physics_step(const float* actions) {
+  const int n = n_env(), act_dim = spec_.act_dim;
+  const size_t np = data_.n_pad;
+  // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad).
+  for (int i = 0; i < n; ++i) {
+    const float* a = actions + size_t(i) * act_dim;
+    for (const ActuatorDrive& d : drives_)
+      data_.ctrl_[size_t(d.actuator) * np + i] = d.scale * std::clamp(a[d.action], -1.0f, 1.0f);
+  }
+  drive_targets(actions);
+  // Stage: physics, frame_skip steps with the controls held (one parallel region for all of them;
+  // with contacts, one collision pass), then the sites the task logic reads.
+  engine_.step(data_, /*enforce_limits=*/true, threads_, frame_skip_);
+  engine_.site_positions(data_, threads_);
+  score_step(actions);
+  // BatchEnv::step() flags, counts and resets a blown-up instance.
+  for (int i = 0; i < n; ++i)
+    if (data_.blown[i]) blown_[i] = 1;
+}
+
+void ArticulatedEnv::reset_instances(std::span<const uint8_t> mask) {
+  bool any = false;
+  for (int i = 0; i < n_env(); ++i) {
+    if (!mask[i]) continue;
+    data_.blown[i] = 0;
+    any = true;
+  }
+  if (!any) return;
+  start_episodes(mask);
+  engine_.site_positions(data_, threads_);
+  observe_start(mask);
+}
+
+}  // namespace qmp::sim::articulated
