@@ -1,4 +1,4 @@
-// The articulated-env base on a small arm of its own: actions reach the controls through the
+// The articulated-env base on test_models.hpp's 7-DoF arm: actions reach the controls through the
 // drives (clipped, scaled) and the family's hook, a misdeclared drive is refused, an instance
 // whose physics blows up is flagged from BatchData::blown (its obs stays finite), counted and
 // reset alone while the others go on exactly as without it, and the state hash is the same for
@@ -12,57 +12,28 @@
 
 #include "sim/articulated/articulated_env.hpp"
 #include "sim/mjcf/mjcf.hpp"
+#include "test_models.hpp"
 
 namespace qmp::sim::articulated {
 namespace {
 
-// Three unlimited hinges: two motors and a position servo on the last one, a site at the tip.
-const char* kArm3 = R"(
-<mujoco model="arm3">
-  <option timestep="0.005"/>
-  <default>
-    <joint type="hinge" axis="0 1 0" damping="0.1" armature="0.01" limited="false"/>
-    <geom type="capsule" size="0.03" contype="0" conaffinity="0"/>
-  </default>
-  <worldbody>
-    <body name="l1" pos="0 0 0.1">
-      <joint name="a1"/>
-      <geom fromto="0 0 0 0 0 0.3"/>
-      <body name="l2" pos="0 0 0.3">
-        <joint name="a2"/>
-        <geom fromto="0 0 0 0 0 0.3"/>
-        <body name="l3" pos="0 0 0.3">
-          <joint name="a3"/>
-          <geom fromto="0 0 0 0 0 0.2"/>
-          <site name="tip" pos="0 0 0.2"/>
-        </body>
-      </body>
-    </body>
-  </worldbody>
-  <actuator>
-    <motor name="m1" joint="a1" gear="2"/>
-    <motor name="m2" joint="a2" gear="2"/>
-    <position name="servo" joint="a3" kp="20"/>
-  </actuator>
-</mujoco>
-)";
-
 constexpr int kActDim = 2;
-constexpr float kTargetRate = 0.1f;  // rad of servo target per unit of action 1
+constexpr float kTargetRate = 0.1f;  // motor 3 ctrl added per unit of action 1 and step
 
-// The family: obs = qpos only (so that a blow-up can only be seen through BatchData::blown),
-// actuator m1 <- a0, m2 <- -0.5 a1, the servo tracks a target that a1 integrates.
+// The family, on test_models.hpp's 7-DoF arm (unlimited joints, 4 motors, a site "tip"):
+// obs = qpos only (so that a blow-up can only be seen through BatchData::blown); motor 0 <- a0,
+// motor 1 <- -0.5 a1, motor 3 <- a target that a1 integrates; motor 2 is left at 0.
 class TestArm final : public ArticulatedEnv {
  public:
   TestArm(std::vector<int> tasks, uint64_t seed, int frame_skip = 2)
-      : ArticulatedEnv(mjcf::load_mjcf_string(kArm3, "arm3"),
-                       [](const kernels::ArticulatedModel& m) { return BatchSpec{"test-arm", m.nq(), kActDim, 2, 50}; },
+      : ArticulatedEnv(mjcf::load_mjcf_string(test::kArm7, "arm7"),
+                       [](const kernels::ArticulatedModel& m) { return BatchSpec{"test-arm7", m.nq(), kActDim, 2, 50}; },
                        frame_skip, std::move(tasks), seed) {
     set_drives({{0, 0, 1.0f}, {1, 1, -0.5f}});
     target_.assign(n_env(), 0.0f);
   }
   using ArticulatedEnv::set_drives;
-  float target(int i) const { return target_[i]; }
+  float target(int i) const { return target_[i]; }  // the integrated ctrl of motor 3
   int target_calls = 0;
 
  protected:
@@ -70,7 +41,7 @@ class TestArm final : public ArticulatedEnv {
     ++target_calls;
     for (int i = 0; i < n_env(); ++i) {
       target_[i] += kTargetRate * std::clamp(actions[size_t(i) * kActDim + 1], -1.0f, 1.0f);
-      data_.ctrl(2, i) = target_[i];
+      data_.ctrl(3, i) = target_[i];
     }
   }
   void score_step(const float*) override {
@@ -83,7 +54,7 @@ class TestArm final : public ArticulatedEnv {
   void start_episodes(std::span<const uint8_t> mask) override {
     for (int i = 0; i < n_env(); ++i) {
       if (!mask[i]) continue;
-      for (int j = 0; j < data_.nq; ++j) data_.qpos(j, i) = rng(i).uniform(-0.1f, 0.1f);
+      for (int j = 0; j < data_.nq; ++j) data_.qpos(j, i) = float(engine_.model().qpos0[j]) + rng(i).uniform(-0.1f, 0.1f);
       for (int j = 0; j < data_.nv; ++j) data_.qvel(j, i) = 0.0f;
       target_[i] = 0.0f;
     }
@@ -114,18 +85,20 @@ TEST(ArticulatedEnv, ActionsReachTheControlsThroughTheDrivesAndTheHook) {
     const float a0 = std::clamp(a[2 * i], -1.0f, 1.0f), a1 = std::clamp(a[2 * i + 1], -1.0f, 1.0f);
     EXPECT_EQ(d.ctrl(0, i), a0) << "instance " << i;
     EXPECT_EQ(d.ctrl(1, i), -0.5f * a1) << "instance " << i;
-    EXPECT_FLOAT_EQ(d.ctrl(2, i), 2 * kTargetRate * a1) << "instance " << i;
-    EXPECT_EQ(d.ctrl(2, i), env.target(i));
+    EXPECT_EQ(d.ctrl(2, i), 0.0f) << "instance " << i;
+    EXPECT_FLOAT_EQ(d.ctrl(3, i), 2 * kTargetRate * a1) << "instance " << i;
+    EXPECT_EQ(d.ctrl(3, i), env.target(i));
   }
   // The site positions are those of the state the step ended in.
-  const auto tip = env.site_position(env.engine().model().site_id("tip"), 1);
-  for (int k = 0; k < 3; ++k) EXPECT_EQ(tip[k], d.site_pos(0, k, 1));
+  const int tip = env.engine().model().site_id("tip");
+  const auto p = env.site_position(tip, 1);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(p[k], d.site_pos(tip, k, 1));
 }
 
 TEST(ArticulatedEnv, MisdeclaredDrivesAndFrameSkipAreRefused) {
   TestArm env({0}, 1);
   EXPECT_THROW(env.set_drives({{0, 0, 1.0f}, {0, 1, 1.0f}}), std::invalid_argument);  // actuator 0 twice
-  EXPECT_THROW(env.set_drives({{3, 0, 1.0f}}), std::invalid_argument);                // no actuator 3
+  EXPECT_THROW(env.set_drives({{4, 0, 1.0f}}), std::invalid_argument);                // no actuator 4
   EXPECT_THROW(env.set_drives({{1, 2, 1.0f}}), std::invalid_argument);                // no action 2
   EXPECT_NO_THROW(env.set_drives({}));                                                // every ctrl the family's
   EXPECT_THROW(TestArm({0}, 1, /*frame_skip=*/0), std::invalid_argument);
@@ -154,7 +127,7 @@ TEST(ArticulatedEnv, BlowUpIsFlaggedCountedAndResetOnItsOwnInstance) {
     for (int j = 0; j < env.obs_dim(); ++j) {
       const float o = env.obs()[size_t(i) * env.obs_dim() + j];
       EXPECT_TRUE(std::isfinite(o));
-      if (i == blown) EXPECT_LE(std::abs(o), 0.1f) << "not reset";
+      if (i == blown) EXPECT_LE(std::abs(o - float(env.engine().model().qpos0[j])), 0.1f) << "not reset";
       else EXPECT_EQ(o, twin.obs()[size_t(i) * twin.obs_dim() + j]) << "instance " << i << " was disturbed";
     }
   }
