@@ -245,11 +245,13 @@ struct Softness {
 // One sequential-impulse pass over the active contacts, in pair order: the normal row, then both
 // tangents from the same velocity, clamped together to the elliptic cone |lambda_t| <= mu lambda_n.
 void solve_pass(const std::vector<ActiveContact>& active, const ContactOptions& opt, const Softness& soft, double h,
-                bool use_bias, const Eigen::VectorXd& q, std::vector<double>& lambda, Eigen::VectorXd& qvel) {
+                bool use_bias, const Eigen::VectorXd& q, std::vector<double>& lambda, Eigen::VectorXd& qvel,
+                double& closest_to_touching) {
   for (const ActiveContact& e : active) {
     double* lam = &lambda[3 * e.pair];
     const Row& normal = e.rows[0];
     const double separation = e.s_const + normal.J.dot(q);
+    closest_to_touching = std::min(closest_to_touching, std::abs(separation));
     // Apart: speculative, the impulse may only remove the velocity that would close the gap in h.
     // Penetrating: with bias, the soft spring pushes out (at most max_push_velocity); without, rigid.
     double bias = 0, mass_scale = 1, impulse_scale = 0;
@@ -330,10 +332,10 @@ ContactStepReport step_contact_reference(const kernels::ArticulatedModel& model,
     for (const ActiveContact& e : active)  // warm start: the impulses carried in
       for (int r = 0; r < 3; ++r) v += e.rows[r].W * lambda[3 * e.pair + r];
     for (int it = 0; it < opt.iterations && !active.empty(); ++it)
-      solve_pass(active, opt, soft, h, true, q, lambda, v);
+      solve_pass(active, opt, soft, h, true, q, lambda, v, report.closest_to_touching);
     position_update(model, enforce_limits, q, v);
     for (int it = 0; it < opt.relax_iterations && !active.empty(); ++it)
-      solve_pass(active, opt, soft, h, false, q, lambda, v);
+      solve_pass(active, opt, soft, h, false, q, lambda, v, report.closest_to_touching);
   }
   std::copy(q.data(), q.data() + nv, qpos.begin());
   std::copy(v.data(), v.data() + nv, qvel.begin());

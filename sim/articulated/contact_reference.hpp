@@ -10,6 +10,7 @@
 // fixed 12 steps).
 #pragma once
 
+#include <limits>
 #include <vector>
 
 #include "kernels/articulated/model.hpp"
@@ -24,6 +25,10 @@ struct ContactStepReport {
   // (npair) the narrow phase says another contact point or normal would be as right (a face on a
   // face, an edge on a face: narrow_phase_reference.hpp), so a float run may pick another one.
   std::vector<unsigned char> pos_unique, normal_unique;
+  // The least |separation| any solver pass saw. The soft step switches at 0 (apart: speculative;
+  // penetrating: the soft spring, whose mass and impulse scales differ from 1 by 3%), and a
+  // speculative contact lands its bodies on 0, so near it float rounding picks the branch.
+  double closest_to_touching = std::numeric_limits<double>::infinity();
   // (npair) the rows J_n, J_t1, J_t2 (3 x nv, row-major) of each pair in contact; empty for the others.
   std::vector<std::vector<double>> jacobian;
 };

@@ -33,14 +33,17 @@ constexpr int kN = 64;        // four lane blocks
 // Every narrow-phase pair the manipulation scene lacks (plane-sphere, plane-capsule, sphere-box,
 // sphere-capsule... ) and boxes that rotate about two axes: a hinged capsule arm with a ball
 // sliding at its end; a crate on x, y, z slides with a spin and a tilt hinge; a floor and a
-// turned world block. One pair is frictionless (condim 1).
+// turned block welded to the world in its own top-level body (so the per-instance offsets move a
+// world geom too). One pair is frictionless (condim 1).
 const char* kMixedPairs = R"(
 <mujoco model="mixed_pairs">
   <option timestep="0.0025" gravity="0 0 -9.81"/>
   <default><geom contype="0" conaffinity="0"/></default>
   <worldbody>
     <geom name="floor" type="plane" size="0 0 1"/>
-    <geom name="block" type="box" pos="0.32 0 0.06" size="0.06 0.08 0.06" euler="0 0 0.3"/>
+    <body name="stand" pos="0.32 0 0.06">  <!-- no joint: a world geom that the top offsets move -->
+      <geom name="block" type="box" size="0.06 0.08 0.06" euler="0 0 0.3"/>
+    </body>
     <body name="arm" pos="0 0 0.15">
       <joint name="swing" type="hinge" axis="0 1 0" damping="0.05"/>
       <geom name="rod" type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="0.3"/>
@@ -139,43 +142,54 @@ double relative_error(const std::vector<double>& a, const std::vector<double>& b
   return err / scale;
 }
 
+// Worst relative errors of qpos, qvel and lambda over a set of instance steps.
+struct Errors {
+  double q = 0, v = 0, lambda = 0;
+  void add(const Errors& e) { q = std::max(q, e.q), v = std::max(v, e.v), lambda = std::max(lambda, e.lambda); }
+};
+
 struct Worst {
-  double q = 0, v = 0, lambda = 0, dist = 0, jacobian = 0;
-  int instances = 0, compared = 0, in_contact = 0, penetrating = 0, other_point = 0, unconverged_boxes = 0;
+  Errors away, at_switch;  // steps whose solver passes all stayed clear of separation 0, and the others
+  double dist = 0, jacobian = 0;
+  int instances = 0, compared = 0, in_contact = 0, penetrating = 0, switching = 0, other_point = 0,
+      unconverged_boxes = 0;
   void add(const Worst& w) {
-    q = std::max(q, w.q), v = std::max(v, w.v), lambda = std::max(lambda, w.lambda), dist = std::max(dist, w.dist);
-    jacobian = std::max(jacobian, w.jacobian);
+    away.add(w.away), at_switch.add(w.at_switch);
+    dist = std::max(dist, w.dist), jacobian = std::max(jacobian, w.jacobian);
     instances += w.instances, compared += w.compared, in_contact += w.in_contact, penetrating += w.penetrating;
-    other_point += w.other_point, unconverged_boxes += w.unconverged_boxes;
+    switching += w.switching, other_point += w.other_point, unconverged_boxes += w.unconverged_boxes;
   }
   void print(const char* what) const {
-    std::printf("%s: %d instance steps, %d compared (%d of them in contact, %d penetrating); left out: %d where the "
-                "float narrow phase took another equally right point, %d with unconverged separated boxes\n"
-                "  worst relative error qpos %.3g qvel %.3g lambda %.3g; worst |J| error %.3g, |dist| error %.3g m\n",
-                what, instances, compared, in_contact, penetrating, other_point, unconverged_boxes, q, v, lambda,
-                jacobian, dist);
+    std::printf("%s: %d instance steps, %d compared (%d in contact, %d penetrating, %d at the soft step's switch); "
+                "left out: %d where the float narrow phase took another equally right point, %d with unconverged "
+                "separated boxes\n  worst relative error qpos %.3g qvel %.3g lambda %.3g (at the switch: %.3g %.3g "
+                "%.3g); worst |J| error %.3g, |dist| error %.3g m\n",
+                what, instances, compared, in_contact, penetrating, switching, other_point, unconverged_boxes, away.q,
+                away.v, away.lambda, at_switch.q, at_switch.v, at_switch.lambda, jacobian, dist);
   }
 };
 
 // Tolerances on each vector's worst error relative to its largest entry (with a floor, so that a
 // state at rest does not ask for relative accuracy of nothing: 0.1 m or rad for qpos, 0.01 m/s for
 // qvel, 1e-3 N s, about the hand's weight over one substep, for lambda), measured (the printed
-// worst errors) and set about three times above them. Contact-free, the float engine is good to
-// a few float roundings. With contacts the errors are larger, for two measured reasons:
+// worst errors) and set a few times above them. Contact-free, the float engine is good to a few
+// float roundings (measured 1.3e-7, 3.7e-6). With contacts:
 //   - a speculative contact's separation s = s0 + J_n (q - q0) is a difference of terms of size
 //     |J_n| |q| (about 0.7 m here), so float holds it to about 4e-8 m, and its bias s / h turns
-//     that into 2e-5 m/s: an impulse error of about 1e-5 N s on the 1 kg hand, which is 1e-3 of a
-//     light touch (door_drawer's worst lambda: one pad on the drawer handle, 1.8e-3);
-//   - the solver's switches (apart / penetrating, where the soft step's mass scale jumps by 3%;
-//     a joint reaching its limit one substep earlier) flip on float rounding, and in the mixed
-//     scene the crate's light carriages (0.05 kg) make A = M + h D ill-conditioned, so float's
-//     A^-1 is good to about 1e-4 (mixed scene: qvel 2.3e-3, lambda 3.2e-3, qpos 1.1e-4).
+//     that into 2e-5 m/s: an impulse error of about 1e-5 N s on the 1 kg hand, 1e-3 of a light
+//     touch (measured worst: qpos 6e-6, qvel 1.3e-4, lambda 2e-3);
+//   - the soft step is discontinuous at separation 0 (apart: speculative, mass scale 1; touching:
+//     the spring, mass scale 0.97 and impulse scale 0.03), and a speculative contact lands its
+//     bodies on 0, so when a pass sees |s| < 1e-6 m (25 float roundings of s) rounding picks the
+//     branch: a few % of one pass's impulse, more in the friction that follows from it (measured
+//     worst, in 5-8% of the steps: qpos 1.2e-4, qvel 3.5e-2, lambda 0.14).
 // J and the distance are compared per pair (the rows to 1e-5, about 100 float roundings of a lever
 // arm; the distance to 1e-5 m).
 struct Tolerance {
   double q, v, lambda;
 };
-constexpr Tolerance kContactFree{1e-6, 2e-5, 0}, kManipulation{1e-5, 5e-4, 5e-3}, kMixed{5e-4, 1e-2, 1e-2};
+constexpr Tolerance kContactFree{1e-6, 2e-5, 0}, kAway{2e-5, 5e-4, 5e-3}, kAtSwitch{1e-3, 0.1, 0.3};
+constexpr double kSwitchBand = 1e-6;  // m
 constexpr double kTolDist = 1e-5, kTolJacobian = 1e-5;
 constexpr double kFloorQ = 0.1, kFloorV = 0.01, kFloorLambda = 1e-3;
 
@@ -218,7 +232,7 @@ double jacobian_error(std::vector<double> a, std::vector<double> b) {
 // reference flags these) and that moves a hinge's lever arm in J, or when the float's 12-step
 // refinement of separated boxes had not converged (its distance is then too large: a known gap,
 // reported). Any other difference in J or in the distance fails.
-Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn, const Tolerance& tol) {
+Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn) {
   const kernels::ArticulatedModel& m = engine.model();
   BatchData d(engine, kN);
   for (int i = 0; i < kN; ++i) write_state(d, i, drawn[i]);
@@ -263,9 +277,10 @@ Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn, c
       const State after = read_state(d, i);
       const double eq = relative_error(after.q, twin.q, kFloorQ), ev = relative_error(after.v, twin.v, kFloorV);
       const double el = relative_error(after.lambda, twin.lambda, kFloorLambda);
-      worst.q = std::max(worst.q, eq);
-      worst.v = std::max(worst.v, ev);
-      worst.lambda = std::max(worst.lambda, el);
+      const bool switching = report.closest_to_touching < kSwitchBand;
+      worst.switching += switching;
+      const Tolerance& tol = switching ? kAtSwitch : kAway;
+      (switching ? worst.at_switch : worst.away).add({eq, ev, el});
       EXPECT_LE(eq, tol.q) << "step " << step << " instance " << i;
       EXPECT_LE(ev, tol.v) << "step " << step << " instance " << i;
       EXPECT_LE(el, tol.lambda) << "step " << step << " instance " << i;
@@ -393,10 +408,10 @@ std::vector<State> draw_mixed(const kernels::ArticulatedModel& m, std::mt19937& 
 }
 
 void check_scene(const Engine& engine, const std::function<std::vector<State>(std::mt19937&)>& draw,
-                 const char* name, int rounds, const Tolerance& tol) {
+                 const char* name, int rounds) {
   std::mt19937 g(17);
   Worst total;
-  for (int round = 0; round < rounds; ++round) total.add(compare_with_twin(engine, draw(g), tol));
+  for (int round = 0; round < rounds; ++round) total.add(compare_with_twin(engine, draw(g)));
   total.print(name);
   // Most compared draws must touch or nearly touch, so the comparison cannot pass on free flight.
   EXPECT_GE(total.compared, total.instances / 2);
@@ -406,19 +421,20 @@ void check_scene(const Engine& engine, const std::function<std::vector<State>(st
   // KNOWN GAP: the float lanes refine separated boxes by 12 alternating projections, which near
   // parallel faces have not converged (measured: up to 1.3 cm too far, gripper_base 0.6 mm from
   // the door panel seen at 13 mm); those steps are left out above, with the equally-right-point
-  // ones. The bound is the measured count (door_drawer 104, mixed 66 of 1024) with some room, so
+  // ones. The bound is the measured count (door_drawer 104, mixed 81 of 1024) with some room, so
   // a regression that moves J or the distance of many contacts still fails.
   EXPECT_LE(total.other_point + total.unconverged_boxes, total.instances / 8);
+  EXPECT_LE(total.switching, total.compared / 4) << "the loose tolerance must stay the exception";
 }
 
 TEST(ContactReference, ManipulationSceneMatchesTheTwin) {
   const Engine engine(mjcf::load_mjcf_file(door_drawer_path()));
-  check_scene(engine, [&](std::mt19937& g) { return draw_manipulation(engine.model(), g); }, "door_drawer", 8, kManipulation);
+  check_scene(engine, [&](std::mt19937& g) { return draw_manipulation(engine.model(), g); }, "door_drawer", 8);
 }
 
 TEST(ContactReference, MixedPairsMatchTheTwin) {
   const Engine engine(mjcf::load_mjcf_string(kMixedPairs, "mixed_pairs"));
-  check_scene(engine, [&](std::mt19937& g) { return draw_mixed(engine.model(), g); }, "mixed pairs", 8, kMixed);
+  check_scene(engine, [&](std::mt19937& g) { return draw_mixed(engine.model(), g); }, "mixed pairs", 8);
 }
 
 // With contacts off the twin is the contact-free step: n_steps double reference steps
