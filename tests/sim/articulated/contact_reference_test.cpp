@@ -8,7 +8,8 @@
 // distances are compared pair by pair first (the float rows from collide_block); a step whose
 // contact the float narrow phase legitimately put elsewhere (non-unique points on the hinged door
 // or crate) or whose separated boxes the float lanes left unrefined is counted and left out.
-// And the twin's own check: with contacts off it is the contact-free engine step.
+// A ball sunk deep in the floor checks the cap on the push-out speed. And the twin's own check:
+// with contacts off it is the contact-free engine step.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -435,6 +436,35 @@ TEST(ContactReference, ManipulationSceneMatchesTheTwin) {
 TEST(ContactReference, MixedPairsMatchTheTwin) {
   const Engine engine(mjcf::load_mjcf_string(kMixedPairs, "mixed_pairs"));
   check_scene(engine, [&](std::mt19937& g) { return draw_mixed(engine.model(), g); }, "mixed pairs", 8);
+}
+
+// A 20 cm ball on a vertical slide sunk 11-19 cm into the floor: deep enough that the soft push
+// out (separation x 29 /s) passes max_push_velocity (3 m/s), which the shallow draws never reach.
+const char* kSunkBall = R"(
+<mujoco model="sunk_ball">
+  <option timestep="0.0025" gravity="0 0 -9.81"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1"/>
+    <body name="ball"><joint name="z" type="slide" axis="0 0 1"/><geom name="ball" size="0.2" mass="2"/></body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="ball"/></contact>
+</mujoco>)";
+
+TEST(ContactReference, DeepPenetrationIsPushedOutAtTheCappedSpeed) {
+  const Engine engine(mjcf::load_mjcf_string(kSunkBall, "sunk_ball"));
+  const kernels::ArticulatedModel& m = engine.model();
+  std::mt19937 g(29);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<State> drawn(kN, zero_state(m));
+  for (State& s : drawn) {
+    s.q[0] = 0.2 - (0.11 + 0.08 * u(g));
+    s.v[0] = -0.5 + u(g);
+  }
+  const Worst w = compare_with_twin(engine, drawn);
+  w.print("sunk ball");
+  EXPECT_EQ(w.compared, w.instances);
+  EXPECT_EQ(w.in_contact, w.instances);
 }
 
 // With contacts off the twin is the contact-free step: n_steps double reference steps
