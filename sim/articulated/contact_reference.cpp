@@ -209,7 +209,6 @@ std::vector<ActiveContact> collide(const kernels::ArticulatedModel& model, const
     Vec3 t1, t2;
     tangents(c.normal, t1, t2);
     const Vec3 dirs[3] = {c.normal, t1, t2};
-    report.jacobian[p].clear();
     for (int r = 0; r < 3; ++r) {
       Row& row = e.rows[r];
       row.J = contact_jacobian(f, g1, g2, dirs[r], c.pos);
