@@ -50,6 +50,15 @@ TEST(Cli, MissingSubcommandIsAnError) {
   EXPECT_EQ(count_lines(r.out), 1) << r.out;
 }
 
+TEST(Cli, MissingNestedSubcommandNamesTheChoices) {
+  const QmpRun r = run_qmp("model");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(count_lines(r.out), 1) << r.out;
+  EXPECT_NE(r.out.find("qmp model: error: a subcommand is required (one of: info, check)"), std::string::npos) << r.out;
+  const QmpRun info = run_qmp("model info");
+  EXPECT_NE(info.out.find("qmp model info: error:"), std::string::npos) << info.out;  // the whole command path
+}
+
 TEST(Cli, UnknownSubcommandIsNamed) {
   const QmpRun r = run_qmp("frobnicate");
   EXPECT_NE(r.exit_code, 0);

@@ -120,7 +120,8 @@ class Probe:
         return os.path.join(self.scratch, "out%d" % self.rng.randrange(1 << 30))
 
     def case(self):
-        cmd = self.rng.choice(["info", "eval", "train", "train", "train", "report", "report", "bogus", ""])
+        cmd = self.rng.choice(["info", "eval", "train", "train", "train", "report", "report", "model", "profile",
+                               "bench", "bogus", ""])
         args = [cmd] if cmd else []
         flags = {
             "info": ["--threads", "--seconds"],
@@ -129,6 +130,9 @@ class Probe:
                       "--resume", "--allow-backend-change", "--quiet", "--plain"],
             "report": ["--format", "--at-steps", "--reps", "--seed", "--confidence", "--threshold", "--compare",
                        "--group-by", "--plots"],
+            "model": ["--help", "--no-such-flag"],
+            "profile": ["--set", "--preset", "--no-such-flag"],
+            "bench": ["--threads", "--json", "--no-such-flag"],
         }.get(cmd, ["--help", "--version", "--no-such-flag"])
         bare = {"--resume", "--allow-backend-change", "--quiet", "--plain", "--help", "--version"}
         chosen = [self.rng.choice(flags) for _ in range(self.rng.randrange(0, 4))]
@@ -148,6 +152,14 @@ class Probe:
                      "--method", self.rng.choice(["qmp", "separated", "dnc", self.value()]), "--out", self.out_dir()]
         if cmd == "report":
             args += [self.rng.choice(self.paths) for _ in range(self.rng.randrange(1, 3))]
+        if cmd == "model":  # the probe's files are runs and damaged copies, never a model
+            args += [self.rng.choice(["info", "check", "bogus"])] if self.rng.random() < 0.9 else []
+            args += [self.rng.choice(self.paths + [self.value()])]
+        if cmd == "profile":
+            args += ["--env", self.rng.choice(["point", self.value()]), "--method",
+                     self.rng.choice(["qmp", self.value()]), "--env-steps", "400", "--threads", "1"]
+        if cmd == "bench":  # a family name that cannot exist: a real benchmark run is minutes
+            args += ["--families", "no-such-" + self.value()]
         for f in chosen:
             if f in bare:
                 args.append(f)

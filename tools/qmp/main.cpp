@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <new>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "rl/io/run_lock.hpp"
@@ -51,9 +52,19 @@ int main(int argc, char** argv) {
   // --bogus` "--out is required": an unknown argument at any level is named first.
   app.failure_message([](const CLI::App* failed, const CLI::Error& e) {
     const CLI::App* given = failed ? culprit(failed) : nullptr;
-    const std::string where = given && given->get_parent() ? "qmp " + given->get_name() : "qmp";
+    std::string where;  // the command path, e.g. "qmp model info"
+    for (const CLI::App* a = given; a && a->get_parent(); a = a->get_parent()) where = " " + a->get_name() + where;
+    where = "qmp" + where;
     const std::vector<std::string> extra = failed ? failed->remaining(/*recurse=*/true) : std::vector<std::string>{};
-    const std::string what = extra.empty() ? one_line(e.what()) : unknown_arguments(extra);
+    std::string what = extra.empty() ? one_line(e.what()) : unknown_arguments(extra);
+    // "A subcommand is required": say which (`qmp model` -> info, check).
+    const CLI::App* level = given ? given : failed;
+    if (extra.empty() && level && std::string_view(e.what()).find("subcommand is required") != std::string_view::npos) {
+      std::string names;
+      for (const CLI::App* sub : level->get_subcommands([](const CLI::App*) { return true; }))
+        names += (names.empty() ? "" : ", ") + sub->get_name();
+      if (!names.empty()) what = "a subcommand is required (one of: " + names + ")";
+    }
     return where + ": error: " + what + " (see '" + where + " --help')\n";
   });
   app.set_version_flag("--version", "qmp " QMP_VERSION_STRING);
