@@ -120,15 +120,40 @@ inline void point_box(const V3& l, const float h[3], L& s, V3& n) {
   n = sel(inside, n_face, mul(r, inv));
 }
 
-// phi(t) = sdf * |sdf| of the box at the box-frame point a + t d: monotone in the signed
-// distance, so it orders points as the distance does, without a square root.
-inline L box_phi(const V3& a, const V3& d, L t, const float h[3]) {
-  const V3 l = fma3(a, d, t);
-  const L px = vabs(l.x) - h[0], py = vabs(l.y) - h[1], pz = vabs(l.z) - h[2];
-  const L zero = splat(0.0f);
-  const L ox = vmax(px, zero), oy = vmax(py, zero), oz = vmax(pz, zero);
-  const L g = vmax(px, vmax(py, pz));
-  return sel(g > 0.0f, ox * ox + oy * oy + oz * oz, -g * g);
+// The parameter t in [0, 1] of the point of the box-frame segment a + t d closest to the box
+// (half-sizes h), in closed form. f(t) = sum_k o_k(t)^2, o_k the part of coordinate k outside
+// [-h_k, h_k], is convex and C1, and g = f'/2 = sum_k d_k o_k is nondecreasing and linear between
+// the <= 6 breakpoints where a coordinate crosses a face plane. With g sampled at the breakpoints
+// and the ends, no breakpoint lies strictly between the last sample with g <= 0 and the first
+// with g >= 0, so the root is one linear interpolation between those two. Where the segment
+// meets the box, g is 0 on the meeting interval and t lands in it (f = 0: the SAT path takes over).
+inline L segment_box_g(const V3& a, const V3& d, L t, const float h[3]) {
+  const V3 x = fma3(a, d, t);
+  const L ox = x.x - clamp(x.x, splat(-h[0]), splat(h[0]));
+  const L oy = x.y - clamp(x.y, splat(-h[1]), splat(h[1]));
+  const L oz = x.z - clamp(x.z, splat(-h[2]), splat(h[2]));
+  return d.x * ox + d.y * oy + d.z * oz;
+}
+inline L segment_box_param(const V3& a, const V3& d, const float h[3]) {
+  const L zero = splat(0.0f), one = splat(1.0f);
+  L lo = zero, g_lo = segment_box_g(a, d, zero, h);
+  L hi = one, g_hi = segment_box_g(a, d, one, h);
+  const L ac[3] = {a.x, a.y, a.z}, dc[3] = {d.x, d.y, d.z};
+  for (int k = 0; k < 3; ++k) {
+    const M moves = vabs(dc[k]) > 1e-30f;  // a coordinate that does not move has no breakpoint
+    const L inv = 1.0f / sel(moves, dc[k], one);
+    for (float side : {-1.0f, 1.0f}) {
+      const L b = sel(moves, clamp((side * h[k] - ac[k]) * inv, zero, one), zero);
+      const L g = segment_box_g(a, d, b, h);
+      const M to_lo = (g <= 0.0f) & (b > lo), to_hi = (g >= 0.0f) & (b < hi);
+      lo = sel(to_lo, b, lo), g_lo = sel(to_lo, g, g_lo);
+      hi = sel(to_hi, b, hi), g_hi = sel(to_hi, g, g_hi);
+    }
+  }
+  // g(0) >= 0: hi = 0 and t = lo = 0; g(1) <= 0: lo = 1 = t. Otherwise g_lo <= 0 <= g_hi.
+  const L den = g_hi - g_lo;
+  const L t = lo - g_lo * (hi - lo) / sel(den > 0.0f, den, one);
+  return clamp(sel(den > 0.0f, t, lo), zero, one);
 }
 
 // Golden-section search for the minimum of a convex (so unimodal) f on [0, 1]: each step keeps
@@ -334,26 +359,9 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
     return V3{clamp(l.x, -hv.x, hv.x), clamp(l.y, -hv.y, hv.y), clamp(l.z, -hv.z, hv.z)};
   };
 
-  // 1. Separated: the segment point of least distance to the box, polished by alternating
-  //    projections as in capsule-capsule, so q is the box point closest to x.
-  auto phi = [&](L tt) { return box_phi(a, d, tt, half); };
-  L t = golden_min(phi, kGoldenSteps);
-  // As in capsule-capsule: on the piece the search ended on (the coordinates that are outside
-  // the box fixed), the squared distance is a quadratic in t; one step to its minimum, kept
-  // where it does not make phi worse (twice: the first may change piece).
-  for (int pass = 0; pass < 2; ++pass) {
-    const V3 l = fma3(a, d, t);
-    L num = splat(0.0f), den = splat(0.0f);
-    const L lc[3] = {l.x, l.y, l.z}, ac[3] = {a.x, a.y, a.z}, dc[3] = {d.x, d.y, d.z};
-    for (int k = 0; k < 3; ++k) {
-      const M active = vabs(lc[k]) > half[k];
-      const L ck = sgn(lc[k]) * half[k];
-      num = sel(active, num + dc[k] * (ac[k] - ck), num);
-      den = sel(active, den + dc[k] * dc[k], den);
-    }
-    const L t_new = clamp(-num / vmax(den, splat(1e-30f)), splat(0.0f), splat(1.0f));
-    t = sel((den > 0.0f) & refine_ok(phi(t), phi(t_new)), t_new, t);
-  }
+  // 1. Separated: the segment point of least distance to the box (closed form below), polished
+  //    by alternating projections as in capsule-capsule, so q is the box point closest to x.
+  L t = segment_box_param(a, d, half);
   V3 x = fma3(a, d, t);
   V3 q = clamp_box(x);
   for (int it = 0; it < 2; ++it) {

@@ -61,9 +61,9 @@ ContactLanes collide_sphere_box(const PoseLanes& s, float radius, const PoseLane
 ContactLanes collide_capsule_capsule(const PoseLanes& c1, float r1, float half_length1, const PoseLanes& c2,
                                      float r2, float half_length2);
 // Capsule-box. Segment apart from the box (by more than 1e-6 m): its point of least distance to
-// the box (golden-section search, 30 steps, on the box's distance, which is convex along a
-// segment, then a closed-form step and two alternating projections) and the closest box point:
-// exact. Segment touching or crossing the box: the exact penetration depth of segment and box
+// the box (in closed form: the root of the squared distance's derivative, piecewise linear
+// between the segment's crossings of the box's face planes; then two alternating projections)
+// and the closest box point: exact. Segment touching or crossing the box: the exact penetration depth of segment and box
 // by the separating axis test over the 3 box faces and the 3 cross products of the segment with
 // the box axes (near-parallel ones, shorter than 1e-3, skipped), plus the radius; normal along
 // that axis (a box face unless an edge axis is better by 1e-6 of the sizes); pos: the segment's

@@ -6,8 +6,6 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
-#include <stdexcept>
-#include <string>
 
 #include "kernels/contact/narrow_phase.hpp"
 
@@ -154,18 +152,6 @@ void add_jacobian(const ContactModel& cm, const kernels::LinkFramesLanes& f, int
 }  // namespace
 
 ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model.npair), nv(model.nv()) {
-  for (int p = 0; p < model.npair; ++p)
-    for (int g : {model.pair_geom1[p], model.pair_geom2[p]})
-      if (model.geom_type[g] == kernels::GeomType::kCylinder)
-        throw std::invalid_argument("contact pair " + std::to_string(p) + ": geom '" + model.geom_name[g] +
-                                    "' is a cylinder; the contact engine collides planes, spheres, capsules and boxes "
-                                    "(use a capsule)");
-  for (int p = 0; p < model.npair; ++p)
-    if (model.geom_type[model.pair_geom1[p]] == kernels::GeomType::kPlane &&
-        model.geom_type[model.pair_geom2[p]] == kernels::GeomType::kPlane)
-      throw std::invalid_argument("contact pair " + std::to_string(p) + ": two planes ('" +
-                                  model.geom_name[model.pair_geom1[p]] + "', '" + model.geom_name[model.pair_geom2[p]] +
-                                  "') cannot collide");
   chain.resize(model.nlink);
   for (int i = 0; i < model.nlink; ++i) {
     for (int j = i; j >= 0; j = model.parent[j]) chain[i].push_back(j);
@@ -273,22 +259,36 @@ void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
 }
 
 namespace {
-inline Lanes row_dot(const Lanes* J, int nv, const float* x, size_t stride) {
+// The block's joint vectors in local arrays for the passes: no aliasing with lambda, so the
+// compiler keeps them in registers or L1 instead of reloading after every impulse store.
+struct LocalLanes {
+  Lanes v[kernels::kMaxLanesLinks];
+  void load(const float* x, int nv, size_t stride) {
+    for (int j = 0; j < nv; ++j) v[j] = lanes_load(x + j * stride);
+  }
+  void store(float* x, int nv, size_t stride) const {
+    for (int j = 0; j < nv; ++j) lanes_store(x + j * stride, v[j]);
+  }
+};
+inline Lanes row_dot(const Lanes* J, int nv, const Lanes* x) {
   Lanes acc = {};
-  for (int j = 0; j < nv; ++j) acc += J[j] * lanes_load(x + j * stride);
+  for (int j = 0; j < nv; ++j) acc += J[j] * x[j];
   return acc;
 }
-inline void row_apply(const Lanes* W, int nv, Lanes dlambda, float* v, size_t stride) {
-  for (int j = 0; j < nv; ++j) lanes_store(v + j * stride, lanes_load(v + j * stride) + W[j] * dlambda);
+inline void row_apply(const Lanes* W, int nv, Lanes dlambda, Lanes* v) {
+  for (int j = 0; j < nv; ++j) v[j] += W[j] * dlambda;
 }
 }  // namespace
 
 void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
+  LocalLanes v;
+  v.load(qvel, nv, stride);
   for (int e = 0; e < s.n_active; ++e)
     for (int r = 0; r < 3; ++r) {
       const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * nv] + nv;
-      row_apply(W, nv, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride), qvel, stride);
+      row_apply(W, nv, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride), v.v);
     }
+  v.store(qvel, nv, stride);
 }
 
 void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
@@ -301,12 +301,15 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
   const float a3 = 1.0f / (1.0f + a2);
   const float bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3;
   const float inv_h = 1.0f / h;
+  LocalLanes qq, v;
+  qq.load(q, nv, stride);
+  v.load(qvel, nv, stride);
   for (int e = 0; e < s.n_active; ++e) {
     const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * nv];
     const Lanes* Wn = Jn + nv;
     float* ln_p = lambda + size_t(3 * s.pair[e]) * stride;
     // Normal: lambda_n >= 0.
-    const Lanes sep = s.s_const[e] + row_dot(Jn, nv, q, stride);
+    const Lanes sep = s.s_const[e] + row_dot(Jn, nv, qq.v);
     const auto apart = sep > 0.0f;
     Lanes bias = apart ? sep * inv_h : Lanes{};
     Lanes ms = lanes_splat(1.0f), is = Lanes{};
@@ -317,12 +320,12 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
       ms = apart ? ms : lanes_splat(mass_scale);
       is = apart ? is : lanes_splat(impulse_scale);
     }
-    const Lanes vn = row_dot(Jn, nv, qvel, stride);
+    const Lanes vn = row_dot(Jn, nv, v.v);
     const Lanes ln = lanes_load(ln_p);
     Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
     ln_new = ln_new > 0.0f ? ln_new : Lanes{};
     lanes_store(ln_p, ln_new);
-    row_apply(Wn, nv, ln_new - ln, qvel, stride);
+    row_apply(Wn, nv, ln_new - ln, v.v);
 
     // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
     const Lanes* J1 = Jn + 2 * nv;
@@ -330,8 +333,8 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
     float* l1_p = ln_p + stride;
     float* l2_p = ln_p + 2 * stride;
     const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
-    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * row_dot(J1, nv, qvel, stride);
-    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * row_dot(J2, nv, qvel, stride);
+    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * row_dot(J1, nv, v.v);
+    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * row_dot(J2, nv, v.v);
     const Lanes limit = s.mu[e] * ln_new;
     const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
     const auto over = norm > limit;
@@ -340,9 +343,10 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
     n2 *= scale;
     lanes_store(l1_p, n1);
     lanes_store(l2_p, n2);
-    row_apply(J1 + nv, nv, n1 - l1, qvel, stride);
-    row_apply(J2 + nv, nv, n2 - l2, qvel, stride);
+    row_apply(J1 + nv, nv, n1 - l1, v.v);
+    row_apply(J2 + nv, nv, n2 - l2, v.v);
   }
+  v.store(qvel, nv, stride);
 }
 
 }  // namespace qmp::sim::articulated

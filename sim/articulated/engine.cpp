@@ -106,6 +106,41 @@ kernels::LanesModel without_gravity(const kernels::ArticulatedModel& model) {
 Engine::Engine(kernels::ArticulatedModel model)
     : model_(checked(std::move(model))), lanes_(model_), lanes_no_gravity_(without_gravity(model_)), contact_model_(model_) {
   for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
+  // Trees (a root link and its descendants) and whether their block of A is constant.
+  const int nv = model_.nv();
+  std::vector<int> root(nv);
+  std::vector<std::vector<int>> trees;
+  std::vector<int> tree_of(nv);
+  for (int i = 0; i < nv; ++i) {
+    root[i] = model_.parent[i] < 0 ? i : root[model_.parent[i]];
+    if (root[i] == i) trees.emplace_back();
+    tree_of[i] = root[i] == i ? int(trees.size()) - 1 : tree_of[root[i]];
+    trees[tree_of[i]].push_back(i);
+  }
+  std::vector<char> constant(trees.size());
+  for (size_t t = 0; t < trees.size(); ++t) {
+    bool slides = true;
+    for (int i : trees[t]) slides = slides && model_.joint_type[i] == kernels::JointType::kSlide;
+    constant[t] = trees[t].size() == 1 || slides;
+    if (!constant[t]) {
+      varying_trees_.push_back(trees[t]);
+      varying_solves_ = std::max(varying_solves_, int(trees[t].size()));
+    }
+  }
+  // The constant blocks, from ABA solves at qpos0 (all lanes alike).
+  inv_mass_const_.assign(size_t(nv) * nv, Lanes{});
+  if (nv > 0) {
+    std::vector<float> q(size_t(nv) * kLanes), zero(size_t(nv) * kLanes, 0.0f), e(size_t(nv) * kLanes, 0.0f),
+        col(size_t(nv) * kLanes);
+    for (int j = 0; j < nv; ++j) std::fill_n(q.data() + j * kLanes, kLanes, static_cast<float>(model_.qpos0[j]));
+    for (int j = 0; j < nv; ++j) {
+      if (!constant[tree_of[j]]) continue;
+      std::fill_n(e.data() + j * kLanes, kLanes, 1.0f);
+      kernels::aba_lanes(lanes_no_gravity_, q.data(), zero.data(), e.data(), col.data(), kLanes, h_damping_.data(), nullptr);
+      std::fill_n(e.data() + j * kLanes, kLanes, 0.0f);
+      for (int i : trees[tree_of[j]]) inv_mass_const_[size_t(i) * nv + j] = kernels::lanes_load(col.data() + i * kLanes);
+    }
+  }
 }
 
 // Stage 1, actuation: qfrc = gear * s - damping * qvel, with the actuator's scalar force
@@ -165,18 +200,26 @@ void Engine::block_velocities(BatchData& d, int b) const {
     kernels::lanes_store(v + j * st, kernels::lanes_load(v + j * st) + h * kernels::lanes_load(a + j * st));
 }
 
-void Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {
+const Lanes* Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {
+  if (varying_solves_ == 0) return inv_mass_const_.data();
   const int nv = model_.nv();
   const size_t off = size_t(b) * kLanes;
+  std::copy(inv_mass_const_.begin(), inv_mass_const_.end(), A_inv);
   float q[kernels::kMaxLanesLinks * kLanes], zero[kernels::kMaxLanesLinks * kLanes] = {},
       e[kernels::kMaxLanesLinks * kLanes] = {}, col[kernels::kMaxLanesLinks * kLanes];
   for (int j = 0; j < nv; ++j) std::copy_n(d.qpos_.data() + size_t(j) * d.n_pad + off, kLanes, q + j * kLanes);
-  for (int j = 0; j < nv; ++j) {
-    std::fill_n(e + j * kLanes, kLanes, 1.0f);
+  // Solve c gives column c of every varying tree at once: the trees' responses do not mix.
+  for (int c = 0; c < varying_solves_; ++c) {
+    for (const auto& t : varying_trees_)
+      if (c < int(t.size())) std::fill_n(e + t[c] * kLanes, kLanes, 1.0f);
     kernels::aba_lanes(lanes_no_gravity_, q, zero, e, col, kLanes, h_damping_.data(), nullptr);
-    std::fill_n(e + j * kLanes, kLanes, 0.0f);
-    for (int i = 0; i < nv; ++i) A_inv[i * nv + j] = kernels::lanes_load(col + i * kLanes);
+    for (const auto& t : varying_trees_) {
+      if (c >= int(t.size())) continue;
+      std::fill_n(e + t[c] * kLanes, kLanes, 0.0f);
+      for (int i : t) A_inv[i * nv + t[c]] = kernels::lanes_load(col + i * kLanes);
+    }
   }
+  return A_inv;
 }
 
 kernels::LanesI Engine::block_positions(BatchData& d, int b, bool enforce_limits) const {
@@ -219,8 +262,7 @@ void Engine::block_step_contact(BatchData& d, int b, bool enforce_limits, int n_
     collide_block(model_, lanes_, contact_model_, contact, q, top, st, lambda, d.contact_dist_.data() + off, scratch);
     if (scratch.n_active > 0) {
       A_inv.resize(size_t(nv) * nv);
-      block_inverse_mass(d, b, A_inv.data());
-      effective_masses(scratch, nv, A_inv.data());
+      effective_masses(scratch, nv, block_inverse_mass(d, b, A_inv.data()));
     }
   }
   const float h = static_cast<float>(model_.timestep);

@@ -97,6 +97,13 @@ class Engine {
   // World positions of every site into d.site_xpos_.
   void site_positions(BatchData& d, int threads = 0) const;
 
+  // (M + h diag(damping))^-1 at the block's q, (nv x nv) lanes. The model's trees do not couple,
+  // so it is block-diagonal per tree; a tree whose block cannot depend on q (one joint, or only
+  // slides: fixed axes, so M holds only masses) has its block from construction, the others get
+  // ABA solves without gravity or velocity, one column of every such tree per solve.
+  // Returns A_inv, or the constant matrix itself when no tree depends on q. Public for the tests.
+  const kernels::Lanes* block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
+
   // Kinetic energy (J) above which an instance counts as blown up.
   float max_kinetic_energy = 1e5f;
   // The contact solver's settings (used only when the model has a pair list).
@@ -106,8 +113,6 @@ class Engine {
   void block_step(BatchData& d, int b, bool enforce_limits) const;
   void block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const;
   void block_forces(BatchData& d, int b) const;
-  // Columns of (M + h diag(damping))^-1 at the block's q: nv ABA solves without gravity or velocity.
-  void block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
   // Velocities from the accelerations: qvel += h qacc.
   void block_velocities(BatchData& d, int b) const;
   // Positions from velocities (x - x == 0 fails exactly for NaN and Inf), then the joint limits;
@@ -119,6 +124,9 @@ class Engine {
   kernels::LanesModel lanes_no_gravity_;  // for the inverse mass matrix
   ContactModel contact_model_;
   std::vector<float> h_damping_;  // (nv) h * damping
+  std::vector<kernels::Lanes> inv_mass_const_;  // (nv x nv) the constant trees' blocks of A^-1, 0 elsewhere
+  std::vector<std::vector<int>> varying_trees_;  // the joints of each tree whose block of A depends on q
+  int varying_solves_ = 0;                       // the largest of those trees: ABA solves per block
 };
 
 }  // namespace qmp::sim::articulated

@@ -145,6 +145,16 @@ void check_model(const kernels::ArticulatedModel& m) {
         m.pair_geom1[p] == m.pair_geom2[p])
       fail(at("pair", p), fmt::format("geoms {} and {}, expected two different geoms 0 to {}", m.pair_geom1[p], m.pair_geom2[p],
                                       m.ngeom - 1));
+    // The contact engine's narrow phase (kernels/contact) collides planes, spheres, capsules and
+    // boxes; the MJCF loader refuses the rest with their line, this catches models built by hand.
+    for (int g : {m.pair_geom1[p], m.pair_geom2[p]})
+      if (m.geom_type[g] == kernels::GeomType::kCylinder)
+        fail(at("pair", p), fmt::format("geom '{}' is a cylinder; the contact engine collides planes, spheres, "
+                                        "capsules and boxes (use a capsule)",
+                                        m.geom_name[g]));
+    if (m.geom_type[m.pair_geom1[p]] == kernels::GeomType::kPlane && m.geom_type[m.pair_geom2[p]] == kernels::GeomType::kPlane)
+      fail(at("pair", p), fmt::format("two planes ('{}', '{}') cannot collide", m.geom_name[m.pair_geom1[p]],
+                                      m.geom_name[m.pair_geom2[p]]));
     check_value(at("pair_friction", p), m.pair_friction[p], 0.0, kMaxFriction);
     check_value(at("pair_margin", p), m.pair_margin[p], 0.0, kMaxLength);
   }

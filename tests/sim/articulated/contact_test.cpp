@@ -8,9 +8,11 @@
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "sim/articulated/engine.hpp"
+#include "sim/articulated/model_check.hpp"
 #include "sim/mjcf/mjcf.hpp"
 
 namespace qmp::sim::articulated {
@@ -186,6 +188,93 @@ TEST(Contact, SameResultForOneAndTwoThreads) {
   EXPECT_EQ(std::memcmp(d1.qpos_.data(), d2.qpos_.data(), sizeof(float) * d1.qpos_.size()), 0);
   EXPECT_EQ(std::memcmp(d1.qvel_.data(), d2.qvel_.data(), sizeof(float) * d1.qvel_.size()), 0);
   EXPECT_EQ(std::memcmp(d1.lambda_.data(), d2.lambda_.data(), sizeof(float) * d1.lambda_.size()), 0);
+}
+
+// A pair the narrow phase cannot collide is refused by the model check (check_model), naming the
+// pair and the geoms, for models built by hand (the MJCF loader refuses them with their line).
+TEST(Contact, ModelCheckRefusesCylinderAndPlanePlanePairs) {
+  const kernels::ArticulatedModel base = mjcf::load_mjcf_string(kBoxOnPlane, "inline");
+  kernels::ArticulatedModel m = base;
+  m.geom_type[m.geom_id("b")] = kernels::GeomType::kCylinder;
+  try {
+    Engine{m};
+    FAIL() << "a cylinder pair was accepted";
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("pair[0]: geom 'b' is a cylinder"), std::string::npos) << e.what();
+  }
+  m = base;
+  m.geom_type[m.geom_id("b")] = kernels::GeomType::kPlane;
+  try {
+    Engine{m};
+    FAIL() << "a plane-plane pair was accepted";
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("pair[0]: two planes ('floor', 'b') cannot collide"), std::string::npos)
+        << e.what();
+  }
+}
+
+// A tree whose inverse mass depends on q (a slide carrying a hinge) and one whose does not (a
+// lone hinge): the engine's inverse mass equals nv ABA solves at every lane's q.
+const char* kMixedTrees = R"(
+<mujoco model="mixed_trees">
+  <option timestep="0.0025" gravity="0 0 -9.81"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1"/>
+    <body name="cart" pos="0 0 0.3">
+      <joint name="x" type="slide" axis="1 0 0" damping="3"/>
+      <geom name="c" type="box" size="0.05 0.05 0.05" mass="1"/>
+      <body name="arm">
+        <joint name="h1" type="hinge" axis="0 1 0" damping="0.1" armature="0.01"/>
+        <geom name="a" type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="0.3"/>
+        <body name="forearm" pos="0.2 0 0">
+          <joint name="h2" type="hinge" axis="0 0 1"/>
+          <geom name="f" type="box" pos="0.1 0 0" size="0.1 0.02 0.02" mass="0.2"/>
+        </body>
+      </body>
+    </body>
+    <body name="bar" pos="1 0 0.2">
+      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.01"/>
+      <geom name="g" type="box" size="0.15 0.02 0.02" pos="0.15 0 0" mass="0.5"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="f"/><pair geom1="floor" geom2="g"/></contact>
+</mujoco>)";
+
+TEST(Contact, InverseMassMatchesAbaSolvesPerLane) {
+  const Engine engine = load(kMixedTrees);
+  const kernels::ArticulatedModel& m = engine.model();
+  const int nv = m.nv();
+  ASSERT_EQ(nv, 4);
+  BatchData d(engine, kernels::kLanes);
+  std::mt19937 g(3);
+  std::uniform_real_distribution<float> u(-2, 2);
+  for (int i = 0; i < kernels::kLanes; ++i)
+    for (int j = 0; j < nv; ++j) d.qpos(j, i) = u(g);
+  std::vector<kernels::Lanes> A(size_t(nv) * nv);
+  const kernels::Lanes* got = engine.block_inverse_mass(d, 0, A.data());
+  // The plain route: nv ABA solves (no gravity, no velocity) with h * damping on the diagonal.
+  kernels::ArticulatedModel m0 = m;
+  m0.gravity.setZero();
+  const kernels::LanesModel lm(m0);
+  std::vector<float> hd;
+  for (int j = 0; j < nv; ++j) hd.push_back(float(m.timestep * m.damping[j]));
+  std::vector<float> zero(size_t(nv) * kernels::kLanes, 0.0f), e(zero), col(zero);
+  double worst = 0;
+  for (int j = 0; j < nv; ++j) {
+    std::fill_n(e.begin() + j * kernels::kLanes, kernels::kLanes, 1.0f);
+    kernels::aba_lanes(lm, d.qpos_.data(), zero.data(), e.data(), col.data(), kernels::kLanes, hd.data(), nullptr);
+    std::fill_n(e.begin() + j * kernels::kLanes, kernels::kLanes, 0.0f);
+    for (int i = 0; i < nv; ++i)
+      for (int l = 0; l < kernels::kLanes; ++l) {
+        const double want = col[i * kernels::kLanes + l], have = got[i * nv + j][l];
+        worst = std::max(worst, std::abs(have - want) / (1e-3 + std::abs(want)));
+      }
+  }
+  EXPECT_LT(worst, 1e-5);
+  // The lone hinge's entry is constant; the others change with q.
+  EXPECT_EQ(got[3 * nv + 3][0], got[3 * nv + 3][1]);
+  EXPECT_NE(got[1 * nv + 1][0], got[1 * nv + 1][1]);
 }
 
 }  // namespace
