@@ -1,5 +1,5 @@
 // The narrow phase in float over kLanes instances. Every per-lane decision is a mask and a
-// select: both sides are computed, so a block costs the same whatever its lanes do.
+// select: both sides are computed, except that a path no lane of the block takes is skipped.
 //
 // ISO C++ mode turns floating-point contraction off; in this file a*b+c should be one FMA.
 #pragma GCC optimize("fp-contract=fast")
@@ -33,6 +33,12 @@ inline L vsqrt(L x) {
   L r;
   for (int i = 0; i < kLanes; ++i) r[i] = __builtin_sqrtf(x[i]);
   return r;
+}
+// No lane set: a path no lane takes is skipped for the whole block (results unchanged).
+inline bool none(M m) {
+  bool any = false;
+  for (int i = 0; i < kLanes; ++i) any |= m[i] != 0;
+  return !any;
 }
 // +1 for x >= 0, -1 below: the side of a support point; ties pick the + side.
 inline L sgn(L x) { return x >= 0.0f ? splat(1.0f) : splat(-1.0f); }
@@ -371,6 +377,9 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
   const V3 v = sub(q, x);
   const L out = vsqrt(dot(v, v));
   const V3 n_out = mul(v, 1.0f / vmax(out, splat(1e-30f)));
+  const M inside = out < 1e-6f;
+  const V3 pos_out = fma3(x, n_out, radius + 0.5f * (out - radius));
+  if (none(inside)) return make_contact(out - radius, add(position(b), rotate(b, pos_out)), rotate(b, n_out));
 
   // 2. The segment touches or crosses the box (or is within 1e-6 m, where the direction above
   //    is rounding noise): its exact penetration depth by the separating axis test over the 3
@@ -429,10 +438,8 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
   lateral = sel(edge, mul(add(p1, p2), splat(0.5f)), lateral);
   const V3 pos_in = fma3(lateral, n, mid - dot(n, lateral));
 
-  const M inside = out < 1e-6f;
   const V3 n_local = sel(inside, n, n_out);
   const L dist = sel(inside, best, out) - radius;
-  const V3 pos_out = fma3(x, n_out, radius + 0.5f * (out - radius));
   const V3 pos_local = sel(inside, pos_in, pos_out);
   const V3 pos = add(position(b), rotate(b, pos_local));
   return make_contact(dist, pos, rotate(b, n_local));

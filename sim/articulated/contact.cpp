@@ -157,6 +157,10 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
     for (int j = i; j >= 0; j = model.parent[j]) chain[i].push_back(j);
     std::reverse(chain[i].begin(), chain[i].end());
   }
+  std::vector<char> in_pair(model.ngeom, 0);
+  for (int p = 0; p < model.npair; ++p) in_pair[model.pair_geom1[p]] = in_pair[model.pair_geom2[p]] = 1;
+  for (int g = 0; g < model.ngeom; ++g)
+    if (in_pair[g]) pair_geoms.push_back(g);
   for (int g = 0; g < model.ngeom; ++g) {
     bound_radius.push_back(bounding_radius(model.geom_type[g], model.geom_size[g]));
     for (int k = 0; k < 3; ++k) size.push_back(static_cast<float>(model.geom_size[g][k]));
@@ -166,7 +170,8 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
   }
 }
 
-void ContactScratch::reserve(int npair, int nv) {
+void ContactScratch::reserve(int npair, int nv, int ngeom) {
+  if (static_cast<int>(pose.size()) < ngeom) pose.resize(ngeom);
   if (static_cast<int>(pair.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
   pair.assign(npair, 0);
   rows.assign(size_t(npair) * 3 * 2 * nv, Lanes{});
@@ -179,15 +184,16 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
                    const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
                    float* dist_out, ContactScratch& s) {
   const int nv = cm.nv;
-  s.reserve(cm.npair, nv);
+  s.reserve(cm.npair, nv, model.ngeom);
   s.n_active = 0;
   kernels::LinkFramesLanes f;
   kernels::link_frames_lanes(lanes, q, stride, top_offset, model.link_top.data(), f);
   const Lanes spec = lanes_splat(opt.speculative_distance);
+  for (int g : cm.pair_geoms) s.pose[g] = geom_pose(model, cm, f, top_offset, stride, g);
   for (int p = 0; p < cm.npair; ++p) {
     const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
-    const kc::PoseLanes P1 = geom_pose(model, cm, f, top_offset, stride, g1);
-    const kc::PoseLanes P2 = geom_pose(model, cm, f, top_offset, stride, g2);
+    const kc::PoseLanes& P1 = s.pose[g1];
+    const kc::PoseLanes& P2 = s.pose[g2];
     float* lam = lambda + size_t(3 * p) * stride;
     Lanes dist = bound_gap(model, cm, g1, P1, g2, P2);
     bool any = false;
@@ -195,8 +201,13 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
     kc::ContactLanes c{};
     if (any) {
       c = kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
-      if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox)
-        refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
+      if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox) {
+        // Only a lane separated by less than the speculative distance can become active: the
+        // SAT value is a lower bound, so a lane at or past it stays out whatever the refinement.
+        bool refine = false;
+        for (int l = 0; l < kLanes; ++l) refine |= c.dist[l] > 0.0f && c.dist[l] < opt.speculative_distance;
+        if (refine) refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
+      }
       dist = c.dist;
       any = false;
       for (int l = 0; l < kLanes; ++l) any |= c.dist[l] < opt.speculative_distance;
@@ -259,40 +270,49 @@ void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
 }
 
 namespace {
-// The block's joint vectors in local arrays for the passes: no aliasing with lambda, so the
-// compiler keeps them in registers or L1 instead of reloading after every impulse store.
-struct LocalLanes {
-  Lanes v[kernels::kMaxLanesLinks];
-  void load(const float* x, int nv, size_t stride) {
-    for (int j = 0; j < nv; ++j) v[j] = lanes_load(x + j * stride);
+// The solver passes run on local copies of the block's joint vectors: they do not alias lambda,
+// so they stay in registers (NV > 0: nv known at compile time, loops unrolled) or in L1 (NV = 0,
+// any nv) instead of being reloaded after every impulse store.
+template <int NV>
+struct Joints {
+  static constexpr int kCap = NV > 0 ? NV : kernels::kMaxLanesLinks;
+  int n;
+  Lanes x[kCap];
+  explicit Joints(int nv) : n(NV > 0 ? NV : nv) {}
+  void load(const float* p, size_t stride) {
+    for (int j = 0; j < n; ++j) x[j] = lanes_load(p + j * stride);
   }
-  void store(float* x, int nv, size_t stride) const {
-    for (int j = 0; j < nv; ++j) lanes_store(x + j * stride, v[j]);
+  void store(float* p, size_t stride) const {
+    for (int j = 0; j < n; ++j) lanes_store(p + j * stride, x[j]);
+  }
+  // J . x in two interleaved sums: half the dependent chain of one.
+  Lanes dot(const Lanes* J) const {
+    Lanes a0 = {}, a1 = {};
+    int j = 0;
+    for (; j + 1 < n; j += 2) a0 += J[j] * x[j], a1 += J[j + 1] * x[j + 1];
+    if (j < n) a0 += J[j] * x[j];
+    return a0 + a1;
+  }
+  void add(const Lanes* W, Lanes scale) {
+    for (int j = 0; j < n; ++j) x[j] += W[j] * scale;
   }
 };
-inline Lanes row_dot(const Lanes* J, int nv, const Lanes* x) {
-  Lanes acc = {};
-  for (int j = 0; j < nv; ++j) acc += J[j] * x[j];
-  return acc;
-}
-inline void row_apply(const Lanes* W, int nv, Lanes dlambda, Lanes* v) {
-  for (int j = 0; j < nv; ++j) v[j] += W[j] * dlambda;
-}
-}  // namespace
 
-void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
-  LocalLanes v;
-  v.load(qvel, nv, stride);
+template <int NV>
+void warm_start_n(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
+  Joints<NV> v(nv);
+  v.load(qvel, stride);
   for (int e = 0; e < s.n_active; ++e)
     for (int r = 0; r < 3; ++r) {
-      const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * nv] + nv;
-      row_apply(W, nv, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride), v.v);
+      const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * v.n] + v.n;
+      v.add(W, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride));
     }
-  v.store(qvel, nv, stride);
+  v.store(qvel, stride);
 }
 
-void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
-                 float* lambda, size_t stride, float* qvel) {
+template <int NV>
+void solve_n(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
+             float* lambda, size_t stride, float* qvel) {
   // Box2D's soft constraint (b2MakeSoft): a spring-damper of contact_hertz and damping_ratio,
   // integrated implicitly over h.
   const float omega = 2.0f * std::numbers::pi_v<float> * opt.contact_hertz;
@@ -301,15 +321,16 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
   const float a3 = 1.0f / (1.0f + a2);
   const float bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3;
   const float inv_h = 1.0f / h;
-  LocalLanes qq, v;
-  qq.load(q, nv, stride);
-  v.load(qvel, nv, stride);
+  Joints<NV> qq(nv), v(nv);
+  qq.load(q, stride);
+  v.load(qvel, stride);
+  const int n = v.n;
   for (int e = 0; e < s.n_active; ++e) {
-    const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * nv];
-    const Lanes* Wn = Jn + nv;
+    const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * n];
+    const Lanes* Wn = Jn + n;
     float* ln_p = lambda + size_t(3 * s.pair[e]) * stride;
     // Normal: lambda_n >= 0.
-    const Lanes sep = s.s_const[e] + row_dot(Jn, nv, qq.v);
+    const Lanes sep = s.s_const[e] + qq.dot(Jn);
     const auto apart = sep > 0.0f;
     Lanes bias = apart ? sep * inv_h : Lanes{};
     Lanes ms = lanes_splat(1.0f), is = Lanes{};
@@ -320,21 +341,21 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
       ms = apart ? ms : lanes_splat(mass_scale);
       is = apart ? is : lanes_splat(impulse_scale);
     }
-    const Lanes vn = row_dot(Jn, nv, v.v);
+    const Lanes vn = v.dot(Jn);
     const Lanes ln = lanes_load(ln_p);
     Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
     ln_new = ln_new > 0.0f ? ln_new : Lanes{};
     lanes_store(ln_p, ln_new);
-    row_apply(Wn, nv, ln_new - ln, v.v);
+    v.add(Wn, ln_new - ln);
 
     // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
-    const Lanes* J1 = Jn + 2 * nv;
-    const Lanes* J2 = Jn + 4 * nv;
+    const Lanes* J1 = Jn + 2 * n;
+    const Lanes* J2 = Jn + 4 * n;
     float* l1_p = ln_p + stride;
     float* l2_p = ln_p + 2 * stride;
     const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
-    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * row_dot(J1, nv, v.v);
-    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * row_dot(J2, nv, v.v);
+    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * v.dot(J1);
+    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * v.dot(J2);
     const Lanes limit = s.mu[e] * ln_new;
     const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
     const auto over = norm > limit;
@@ -343,10 +364,50 @@ void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, flo
     n2 *= scale;
     lanes_store(l1_p, n1);
     lanes_store(l2_p, n2);
-    row_apply(J1 + nv, nv, n1 - l1, v.v);
-    row_apply(J2 + nv, nv, n2 - l2, v.v);
+    v.add(J1 + n, n1 - l1);
+    v.add(J2 + n, n2 - l2);
   }
-  v.store(qvel, nv, stride);
+  v.store(qvel, stride);
+}
+
+// Calls F<NV> with NV = nv for the small joint counts, F<0> for the rest.
+template <template <int> class F, class... Args>
+void dispatch_nv(int nv, Args&&... args) {
+  switch (nv) {
+    case 1: return F<1>::run(args...);
+    case 2: return F<2>::run(args...);
+    case 3: return F<3>::run(args...);
+    case 4: return F<4>::run(args...);
+    case 5: return F<5>::run(args...);
+    case 6: return F<6>::run(args...);
+    case 7: return F<7>::run(args...);
+    case 8: return F<8>::run(args...);
+    case 9: return F<9>::run(args...);
+    case 10: return F<10>::run(args...);
+    case 11: return F<11>::run(args...);
+    case 12: return F<12>::run(args...);
+    default: return F<0>::run(args...);
+  }
+}
+template <int NV>
+struct WarmStart {
+  template <class... A>
+  static void run(A&&... a) { warm_start_n<NV>(a...); }
+};
+template <int NV>
+struct Solve {
+  template <class... A>
+  static void run(A&&... a) { solve_n<NV>(a...); }
+};
+}  // namespace
+
+void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
+  dispatch_nv<WarmStart>(nv, s, nv, lambda, stride, qvel);
+}
+
+void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
+                 float* lambda, size_t stride, float* qvel) {
+  dispatch_nv<Solve>(nv, s, opt, nv, h, use_bias, q, lambda, stride, qvel);
 }
 
 }  // namespace qmp::sim::articulated

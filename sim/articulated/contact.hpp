@@ -28,6 +28,7 @@
 
 #include "kernels/articulated/lanes.hpp"
 #include "kernels/articulated/model.hpp"
+#include "kernels/contact/narrow_phase.hpp"
 
 namespace qmp::sim::articulated {
 
@@ -49,6 +50,7 @@ struct ContactModel {
   std::vector<float> bound_radius;      // (ngeom) bounding-sphere radius about the geom centre (planes: 0)
   std::vector<float> size;              // (ngeom x 3) geom sizes, float
   std::vector<float> local;             // (ngeom x 12) R_LG row-major then p_LG, float
+  std::vector<int> pair_geoms;          // the geoms of the pair list, each once
 };
 
 // Per-block scratch: the active entries of one block, valid from collide_block to the end of its
@@ -60,14 +62,16 @@ struct ContactScratch {
   std::vector<kernels::Lanes> inv_mass;  // (npair x 3) 1 / (J W), 0 where the row is inactive
   std::vector<kernels::Lanes> s_const;   // (npair) s0 - J_n q0
   std::vector<kernels::Lanes> mu;        // (npair) friction coefficient, 0 in inactive lanes
-  void reserve(int npair, int nv);
+  std::vector<kernels::contact::PoseLanes> pose;  // (ngeom) world poses of the pair list's geoms
+  void reserve(int npair, int nv, int ngeom);
 };
 
 // Runs the narrow phase for every pair of one block and builds its active entries' Jacobians.
 //   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the
 //   model's top-level bodies (may be null); lambda: (npair x 3 x stride) accumulated impulses,
 //   zeroed for lanes not in contact; dist_out: (npair x stride) each pair's signed distance, or
-//   +inf where the bounding spheres are apart (may be null).
+//   +inf where the bounding spheres are apart (may be null); for two boxes at or beyond the
+//   speculative distance, when no lane of the block is closer, the SAT separation (a lower bound).
 void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                    const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
                    float* dist_out, ContactScratch& s);
