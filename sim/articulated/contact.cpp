@@ -310,64 +310,102 @@ void warm_start_n(const ContactScratch& s, int nv, const float* lambda, size_t s
   v.store(qvel, stride);
 }
 
+// One block's state in a pass: its entries, impulses and joint vectors.
 template <int NV>
-void solve_n(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
-             float* lambda, size_t stride, float* qvel) {
-  // Box2D's soft constraint (b2MakeSoft): a spring-damper of contact_hertz and damping_ratio,
-  // integrated implicitly over h.
-  const float omega = 2.0f * std::numbers::pi_v<float> * opt.contact_hertz;
-  const float a1 = 2.0f * opt.damping_ratio + h * omega;
-  const float a2 = h * omega * a1;
-  const float a3 = 1.0f / (1.0f + a2);
-  const float bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3;
-  const float inv_h = 1.0f / h;
-  Joints<NV> qq(nv), v(nv);
-  qq.load(q, stride);
-  v.load(qvel, stride);
-  const int n = v.n;
-  for (int e = 0; e < s.n_active; ++e) {
-    const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * n];
-    const Lanes* Wn = Jn + n;
-    float* ln_p = lambda + size_t(3 * s.pair[e]) * stride;
-    // Normal: lambda_n >= 0.
-    const Lanes sep = s.s_const[e] + qq.dot(Jn);
-    const auto apart = sep > 0.0f;
-    Lanes bias = apart ? sep * inv_h : Lanes{};
-    Lanes ms = lanes_splat(1.0f), is = Lanes{};
-    if (use_bias) {
-      Lanes soft = sep * bias_rate;
-      soft = soft < -opt.max_push_velocity ? lanes_splat(-opt.max_push_velocity) : soft;
-      bias = apart ? bias : soft;
-      ms = apart ? ms : lanes_splat(mass_scale);
-      is = apart ? is : lanes_splat(impulse_scale);
-    }
-    const Lanes vn = v.dot(Jn);
-    const Lanes ln = lanes_load(ln_p);
-    Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
-    ln_new = ln_new > 0.0f ? ln_new : Lanes{};
-    lanes_store(ln_p, ln_new);
-    v.add(Wn, ln_new - ln);
-
-    // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
-    const Lanes* J1 = Jn + 2 * n;
-    const Lanes* J2 = Jn + 4 * n;
-    float* l1_p = ln_p + stride;
-    float* l2_p = ln_p + 2 * stride;
-    const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
-    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * v.dot(J1);
-    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * v.dot(J2);
-    const Lanes limit = s.mu[e] * ln_new;
-    const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
-    const auto over = norm > limit;
-    const Lanes scale = over ? limit / (over ? norm : lanes_splat(1.0f)) : lanes_splat(1.0f);
-    n1 *= scale;
-    n2 *= scale;
-    lanes_store(l1_p, n1);
-    lanes_store(l2_p, n2);
-    v.add(J1 + n, n1 - l1);
-    v.add(J2 + n, n2 - l2);
+struct BlockPass {
+  const ContactScratch& s;
+  float* lambda;
+  Joints<NV> q, v;
+  BlockPass(const ContactScratch& s_, int nv, const float* q_, float* lambda_, const float* qvel, size_t stride)
+      : s(s_), lambda(lambda_), q(nv), v(nv) {
+    q.load(q_, stride);
+    v.load(qvel, stride);
   }
-  v.store(qvel, stride);
+};
+
+// Box2D's soft constraint (b2MakeSoft): a spring-damper of contact_hertz and damping_ratio,
+// integrated implicitly over h.
+struct Soft {
+  Soft(const ContactOptions& opt, float h) {
+    const float omega = 2.0f * std::numbers::pi_v<float> * opt.contact_hertz;
+    const float a1 = 2.0f * opt.damping_ratio + h * omega;
+    const float a2 = h * omega * a1;
+    const float a3 = 1.0f / (1.0f + a2);
+    bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3, inv_h = 1.0f / h;
+    max_push = opt.max_push_velocity;
+  }
+  float bias_rate, mass_scale, impulse_scale, inv_h, max_push;
+};
+
+// The impulses of active entry e of one block.
+template <int NV>
+[[gnu::always_inline]] inline void solve_entry(BlockPass<NV>& b, int e, const Soft& k, bool use_bias, size_t stride) {
+  const ContactScratch& s = b.s;
+  Joints<NV>& v = b.v;
+  const int n = v.n;
+  const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * n];
+  const Lanes* Wn = Jn + n;
+  float* ln_p = b.lambda + size_t(3 * s.pair[e]) * stride;
+  // Normal: lambda_n >= 0.
+  const Lanes sep = s.s_const[e] + b.q.dot(Jn);
+  const auto apart = sep > 0.0f;
+  Lanes bias = apart ? sep * k.inv_h : Lanes{};
+  Lanes ms = lanes_splat(1.0f), is = Lanes{};
+  if (use_bias) {
+    Lanes soft = sep * k.bias_rate;
+    soft = soft < -k.max_push ? lanes_splat(-k.max_push) : soft;
+    bias = apart ? bias : soft;
+    ms = apart ? ms : lanes_splat(k.mass_scale);
+    is = apart ? is : lanes_splat(k.impulse_scale);
+  }
+  const Lanes vn = v.dot(Jn);
+  const Lanes ln = lanes_load(ln_p);
+  Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
+  ln_new = ln_new > 0.0f ? ln_new : Lanes{};
+  lanes_store(ln_p, ln_new);
+  v.add(Wn, ln_new - ln);
+
+  // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
+  const Lanes* J1 = Jn + 2 * n;
+  const Lanes* J2 = Jn + 4 * n;
+  float* l1_p = ln_p + stride;
+  float* l2_p = ln_p + 2 * stride;
+  const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
+  Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * v.dot(J1);
+  Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * v.dot(J2);
+  const Lanes limit = s.mu[e] * ln_new;
+  const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
+  const auto over = norm > limit;
+  const Lanes scale = over ? limit / (over ? norm : lanes_splat(1.0f)) : lanes_splat(1.0f);
+  n1 *= scale;
+  n2 *= scale;
+  lanes_store(l1_p, n1);
+  lanes_store(l2_p, n2);
+  v.add(J1 + n, n1 - l1);
+  v.add(J2 + n, n2 - l2);
+}
+
+// One pass over one or two blocks. Each entry's impulses depend on the previous entry's through
+// qvel, so a pass is a chain of dependent steps; two blocks' chains are independent, and taking
+// their entries in turn lets the core overlap them. Each block sees the same operations as alone.
+template <int NV>
+void solve_n(const ContactScratch& s0, const ContactScratch* s1, const ContactOptions& opt, int nv, float h,
+             bool use_bias, const float* const q[2], float* const lambda[2], size_t stride, float* const qvel[2]) {
+  const Soft k(opt, h);
+  BlockPass<NV> b0(s0, nv, q[0], lambda[0], qvel[0], stride);
+  if (!s1) {
+    for (int e = 0; e < s0.n_active; ++e) solve_entry(b0, e, k, use_bias, stride);
+    b0.v.store(qvel[0], stride);
+    return;
+  }
+  BlockPass<NV> b1(*s1, nv, q[1], lambda[1], qvel[1], stride);
+  const int n0 = s0.n_active, n1 = s1->n_active;
+  for (int e = 0; e < std::max(n0, n1); ++e) {
+    if (e < n0) solve_entry(b0, e, k, use_bias, stride);
+    if (e < n1) solve_entry(b1, e, k, use_bias, stride);
+  }
+  b0.v.store(qvel[0], stride);
+  b1.v.store(qvel[1], stride);
 }
 
 // Calls F<NV> with NV = nv for the small joint counts, F<0> for the rest.
@@ -407,7 +445,15 @@ void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size
 
 void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
                  float* lambda, size_t stride, float* qvel) {
-  dispatch_nv<Solve>(nv, s, opt, nv, h, use_bias, q, lambda, stride, qvel);
+  const float* qs[2] = {q, nullptr};
+  float* ls[2] = {lambda, nullptr};
+  float* vs[2] = {qvel, nullptr};
+  dispatch_nv<Solve>(nv, s, static_cast<const ContactScratch*>(nullptr), opt, nv, h, use_bias, qs, ls, stride, vs);
+}
+
+void solve_blocks(const ContactScratch& s0, const ContactScratch& s1, const ContactOptions& opt, int nv, float h,
+                  bool use_bias, const float* const q[2], float* const lambda[2], size_t stride, float* const qvel[2]) {
+  dispatch_nv<Solve>(nv, s0, &s1, opt, nv, h, use_bias, q, lambda, stride, qvel);
 }
 
 }  // namespace qmp::sim::articulated

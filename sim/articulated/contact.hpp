@@ -84,5 +84,10 @@ void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size
 // One sequential-impulse pass over the active entries. use_bias: the soft position correction.
 void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
                  float* lambda, size_t stride, float* qvel);
+// solve_block for two blocks at once (q, lambda, qvel: each block's, at its lane offset): a pass
+// is a chain of dependent impulses, and two independent chains keep the core busy. Same results
+// as solve_block on each.
+void solve_blocks(const ContactScratch& s0, const ContactScratch& s1, const ContactOptions& opt, int nv, float h,
+                  bool use_bias, const float* const q[2], float* const lambda[2], size_t stride, float* const qvel[2]);
 
 }  // namespace qmp::sim::articulated

@@ -246,42 +246,59 @@ kernels::LanesI Engine::block_positions(BatchData& d, int b, bool enforce_limits
   return ok;
 }
 
-// One control step of one block with contacts (the stages in engine.hpp).
-void Engine::block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const {
-  const size_t st = d.n_pad, off = size_t(b) * kLanes;
+// One control step of blocks b .. b + nb - 1 (nb is 1 or 2) with contacts (the stages in
+// engine.hpp). Each block's stages are its own; two blocks share only the solver passes, which
+// interleave their entries (solve_blocks) and give each the results it would get alone.
+void Engine::block_step_contact(BatchData& d, int b, int nb, bool enforce_limits, int n_steps) const {
+  const size_t st = d.n_pad;
   const int nv = model_.nv();
-  float* q = d.qpos_.data() + off;
-  float* v = d.qvel_.data() + off;
-  float* a = d.qacc_.data() + off;
-  float* lambda = d.lambda_.data() + off;
-  const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
-  thread_local ContactScratch scratch;
+  thread_local ContactScratch scratch[2];
   thread_local std::vector<Lanes> A_inv;
-  {
+  const float* q[2] = {};
+  float *v[2] = {}, *a[2] = {}, *lambda[2] = {};
+  for (int i = 0; i < nb; ++i) {
+    const size_t off = size_t(b + i) * kLanes;
+    q[i] = d.qpos_.data() + off;
+    v[i] = d.qvel_.data() + off;
+    a[i] = d.qacc_.data() + off;
+    lambda[i] = d.lambda_.data() + off;
+    const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
     const kernels::profile::Region region("arm.collision");
-    collide_block(model_, lanes_, contact_model_, contact, q, top, st, lambda, d.contact_dist_.data() + off, scratch);
-    if (scratch.n_active > 0) {
+    collide_block(model_, lanes_, contact_model_, contact, q[i], top, st, lambda[i], d.contact_dist_.data() + off,
+                  scratch[i]);
+    if (scratch[i].n_active > 0) {
       A_inv.resize(size_t(nv) * nv);
-      effective_masses(scratch, nv, block_inverse_mass(d, b, A_inv.data()));
+      effective_masses(scratch[i], nv, block_inverse_mass(d, b + i, A_inv.data()));
     }
   }
   const float h = static_cast<float>(model_.timestep);
-  kernels::LanesI ok = kernels::LanesI{} == 0;
-  for (int k = 0; k < n_steps; ++k) {
-    block_forces(d, b);
-    kernels::aba_lanes(lanes_, q, v, d.qfrc_.data() + off, a, st, h_damping_.data(), d.kinetic_.data() + off);
-    block_velocities(d, b);
-    if (scratch.n_active > 0) {
-      warm_start_block(scratch, nv, lambda, st, v);
-      for (int it = 0; it < contact.iterations; ++it) solve_block(scratch, contact, nv, h, true, q, lambda, st, v);
+  const bool both = nb == 2 && scratch[0].n_active > 0 && scratch[1].n_active > 0;
+  auto solve = [&](bool use_bias) {
+    if (both) {
+      solve_blocks(scratch[0], scratch[1], contact, nv, h, use_bias, q, lambda, st, v);
+      return;
     }
-    ok = ok & block_positions(d, b, enforce_limits);
-    if (scratch.n_active > 0)
-      for (int it = 0; it < contact.relax_iterations; ++it) solve_block(scratch, contact, nv, h, false, q, lambda, st, v);
-    ok = ok & (kernels::lanes_load(d.kinetic_.data() + off) <= max_kinetic_energy);
+    for (int i = 0; i < nb; ++i)
+      if (scratch[i].n_active > 0) solve_block(scratch[i], contact, nv, h, use_bias, q[i], lambda[i], st, v[i]);
+  };
+  kernels::LanesI ok[2] = {kernels::LanesI{} == 0, kernels::LanesI{} == 0};
+  for (int k = 0; k < n_steps; ++k) {
+    for (int i = 0; i < nb; ++i) {
+      const size_t off = size_t(b + i) * kLanes;
+      block_forces(d, b + i);
+      kernels::aba_lanes(lanes_, q[i], v[i], d.qfrc_.data() + off, a[i], st, h_damping_.data(), d.kinetic_.data() + off);
+      block_velocities(d, b + i);
+      if (scratch[i].n_active > 0) warm_start_block(scratch[i], nv, lambda[i], st, v[i]);
+    }
+    for (int it = 0; it < contact.iterations; ++it) solve(true);
+    for (int i = 0; i < nb; ++i) ok[i] = ok[i] & block_positions(d, b + i, enforce_limits);
+    for (int it = 0; it < contact.relax_iterations; ++it) solve(false);
+    for (int i = 0; i < nb; ++i)
+      ok[i] = ok[i] & (kernels::lanes_load(d.kinetic_.data() + size_t(b + i) * kLanes) <= max_kinetic_energy);
   }
-  for (int l = 0; l < kLanes; ++l)
-    if (!ok[l]) d.blown[off + l] = 1;
+  for (int i = 0; i < nb; ++i)
+    for (int l = 0; l < kLanes; ++l)
+      if (!ok[i][l]) d.blown[size_t(b + i) * kLanes + l] = 1;
 }
 
 void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
@@ -290,13 +307,20 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   // Dynamic chunks: on a shared machine one thread is often descheduled, and the other should
   // not wait for its fixed half. Blocks are independent, so results do not depend on the schedule.
   const kernels::profile::Region region("arm.step");
+  if (model_.npair > 0 && contact.enabled) {
+    // Blocks in twos (block_step_contact).
+    const int npairs = (nblock + 1) / 2;
+#pragma omp parallel for schedule(dynamic, 2) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
+    for (int bp = 0; bp < npairs; ++bp) {
+      const kernels::profile::ThreadWork work;
+      block_step_contact(d, 2 * bp, std::min(2, nblock - 2 * bp), enforce_limits, n_steps);
+    }
+    return;
+  }
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;
-    if (model_.npair > 0 && contact.enabled)
-      block_step_contact(d, b, enforce_limits, n_steps);
-    else
-      for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
+    for (int k = 0; k < n_steps; ++k) block_step(d, b, enforce_limits);
   }
 }
 

@@ -111,7 +111,8 @@ class Engine {
 
  private:
   void block_step(BatchData& d, int b, bool enforce_limits) const;
-  void block_step_contact(BatchData& d, int b, bool enforce_limits, int n_steps) const;
+  // Blocks b .. b + nb - 1, nb <= 2.
+  void block_step_contact(BatchData& d, int b, int nb, bool enforce_limits, int n_steps) const;
   void block_forces(BatchData& d, int b) const;
   // Velocities from the accelerations: qvel += h qacc.
   void block_velocities(BatchData& d, int b) const;
