@@ -107,9 +107,23 @@ kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactMod
   return P;
 }
 
-// A lower bound on the distance between two geoms' surfaces from their bounding spheres (and a
-// plane's half-space): when it exceeds the speculative distance in every lane, the narrow phase
-// is skipped for the block.
+// Distance from the box (pose B, half-sizes h) to the point x; 0 inside.
+Lanes box_point_distance(const kc::PoseLanes& B, const float h[3], const kc::PoseLanes& X) {
+  const V3 d{X.p[0] - B.p[0], X.p[1] - B.p[1], X.p[2] - B.p[2]};
+  Lanes out2 = {};
+  for (int k = 0; k < 3; ++k) {  // R^T d: column k of R_WG is the box's axis k
+    const Lanes u = B.R[k] * d.x + B.R[3 + k] * d.y + B.R[6 + k] * d.z;
+    Lanes o = (u < 0.0f ? -u : u) - h[k];
+    o = o > 0.0f ? o : Lanes{};
+    out2 += o * o;
+  }
+  return lanes_sqrt(out2);
+}
+
+// A lower bound on the distance between two geoms' surfaces from their bounding spheres, a box's
+// distance to the other's bounding sphere (flat boxes: much tighter than their sphere), and a
+// plane's half-space: when it exceeds the speculative distance in every lane, the narrow phase is
+// skipped for the block.
 Lanes bound_gap(const kernels::ArticulatedModel& model, const ContactModel& cm, int g1, const kc::PoseLanes& P1, int g2,
                 const kc::PoseLanes& P2) {
   const bool plane1 = model.geom_type[g1] == kernels::GeomType::kPlane;
@@ -124,12 +138,17 @@ Lanes bound_gap(const kernels::ArticulatedModel& model, const ContactModel& cm, 
     return dot(n, d) - r;
   }
   const V3 d{P2.p[0] - P1.p[0], P2.p[1] - P1.p[1], P2.p[2] - P1.p[2]};
-  Lanes len;
-  const Lanes d2 = dot(d, d);
-  for (int l = 0; l < kLanes; ++l) len[l] = std::sqrt(d2[l]);
-  return len - (cm.bound_radius[g1] + cm.bound_radius[g2]);
+  Lanes gap = lanes_sqrt(dot(d, d)) - (cm.bound_radius[g1] + cm.bound_radius[g2]);
+  if (model.geom_type[g1] == kernels::GeomType::kBox) {
+    const Lanes b = box_point_distance(P1, &cm.size[3 * g1], P2) - cm.bound_radius[g2];
+    gap = b > gap ? b : gap;
+  }
+  if (model.geom_type[g2] == kernels::GeomType::kBox) {
+    const Lanes b = box_point_distance(P2, &cm.size[3 * g2], P1) - cm.bound_radius[g1];
+    gap = b > gap ? b : gap;
+  }
+  return gap;
 }
-
 
 // Adds sign * (d . column_j(point)) to J for every joint that moves link `link`.
 void add_jacobian(const ContactModel& cm, const kernels::LinkFramesLanes& f, int link, const V3& d, const V3& point,

@@ -70,7 +70,7 @@ struct ContactScratch {
 //   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the
 //   model's top-level bodies (may be null); lambda: (npair x 3 x stride) accumulated impulses,
 //   zeroed for lanes not in contact; dist_out: (npair x stride) each pair's signed distance, or
-//   +inf where the bounding spheres are apart (may be null); for two boxes at or beyond the
+//   +inf where the bounding volumes are apart (may be null); for two boxes at or beyond the
 //   speculative distance, when no lane of the block is closer, the SAT separation (a lower bound).
 void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                    const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
