@@ -427,23 +427,14 @@ void solve_n(const ContactScratch& s0, const ContactScratch* s1, const ContactOp
   b1.v.store(qvel[1], stride);
 }
 
-// Calls F<NV> with NV = nv for the small joint counts, F<0> for the rest.
-template <template <int> class F, class... Args>
+// Calls F<NV> with NV = nv for nv up to 12, F<0> (nv at run time) for the rest.
+template <template <int> class F, int N = 12, class... Args>
 void dispatch_nv(int nv, Args&&... args) {
-  switch (nv) {
-    case 1: return F<1>::run(args...);
-    case 2: return F<2>::run(args...);
-    case 3: return F<3>::run(args...);
-    case 4: return F<4>::run(args...);
-    case 5: return F<5>::run(args...);
-    case 6: return F<6>::run(args...);
-    case 7: return F<7>::run(args...);
-    case 8: return F<8>::run(args...);
-    case 9: return F<9>::run(args...);
-    case 10: return F<10>::run(args...);
-    case 11: return F<11>::run(args...);
-    case 12: return F<12>::run(args...);
-    default: return F<0>::run(args...);
+  if constexpr (N == 0) {
+    F<0>::run(args...);
+  } else {
+    if (nv == N) return F<N>::run(args...);
+    dispatch_nv<F, N - 1>(nv, args...);
   }
 }
 template <int NV>

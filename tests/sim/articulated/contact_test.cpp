@@ -213,15 +213,13 @@ TEST(Contact, ModelCheckRefusesCylinderAndPlanePlanePairs) {
   }
 }
 
-// A tree whose inverse mass depends on q (a slide carrying a hinge) and one whose does not (a
-// lone hinge): the engine's inverse mass equals nv ABA solves at every lane's q.
-const char* kMixedTrees = R"(
-<mujoco model="mixed_trees">
-  <option timestep="0.0025" gravity="0 0 -9.81"/>
-  <default><geom contype="0" conaffinity="0"/></default>
-  <worldbody>
-    <geom name="floor" type="plane" size="0 0 1"/>
-    <body name="cart" pos="0 0 0.3">
+// The hinged bar's scene with a second tree whose inverse mass depends on q (a slide carrying two
+// hinges); the bar's lone hinge is constant. The engine's inverse mass equals nv ABA solves at
+// every lane's q.
+std::string mixed_trees() {
+  std::string xml = kHingedBar;
+  const std::string cart = R"(
+    <body name="cart" pos="1 0 0.3">
       <joint name="x" type="slide" axis="1 0 0" damping="3"/>
       <geom name="c" type="box" size="0.05 0.05 0.05" mass="1"/>
       <body name="arm">
@@ -233,19 +231,18 @@ const char* kMixedTrees = R"(
         </body>
       </body>
     </body>
-    <body name="bar" pos="1 0 0.2">
-      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.01"/>
-      <geom name="g" type="box" size="0.15 0.02 0.02" pos="0.15 0 0" mass="0.5"/>
-    </body>
-  </worldbody>
-  <contact><pair geom1="floor" geom2="f"/><pair geom1="floor" geom2="g"/></contact>
-</mujoco>)";
+  )";
+  xml.insert(xml.find("</worldbody>"), cart);
+  xml.insert(xml.find("</contact>"), R"(<pair geom1="floor" geom2="f"/>)");
+  return xml;
+}
 
 TEST(Contact, InverseMassMatchesAbaSolvesPerLane) {
-  const Engine engine = load(kMixedTrees);
+  const Engine engine(mjcf::load_mjcf_string(mixed_trees(), "inline"));
   const kernels::ArticulatedModel& m = engine.model();
   const int nv = m.nv();
   ASSERT_EQ(nv, 4);
+  ASSERT_EQ(m.npair, 2);
   BatchData d(engine, kernels::kLanes);
   std::mt19937 g(3);
   std::uniform_real_distribution<float> u(-2, 2);
@@ -272,9 +269,10 @@ TEST(Contact, InverseMassMatchesAbaSolvesPerLane) {
       }
   }
   EXPECT_LT(worst, 1e-5);
-  // The lone hinge's entry is constant; the others change with q.
-  EXPECT_EQ(got[3 * nv + 3][0], got[3 * nv + 3][1]);
-  EXPECT_NE(got[1 * nv + 1][0], got[1 * nv + 1][1]);
+  // The lone hinge's entry is constant; the cart tree's change with q.
+  const int bar = m.link_id("bar"), arm = m.link_id("arm");
+  EXPECT_EQ(got[bar * nv + bar][0], got[bar * nv + bar][1]);
+  EXPECT_NE(got[arm * nv + arm][0], got[arm * nv + arm][1]);
 }
 
 }  // namespace
