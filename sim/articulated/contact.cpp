@@ -6,8 +6,6 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
-#include <stdexcept>
-#include <string>
 
 #include "kernels/contact/narrow_phase.hpp"
 
@@ -109,9 +107,23 @@ kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactMod
   return P;
 }
 
-// A lower bound on the distance between two geoms' surfaces from their bounding spheres (and a
-// plane's half-space): when it exceeds the speculative distance in every lane, the narrow phase
-// is skipped for the block.
+// Distance from the box (pose B, half-sizes h) to the point x; 0 inside.
+Lanes box_point_distance(const kc::PoseLanes& B, const float h[3], const kc::PoseLanes& X) {
+  const V3 d{X.p[0] - B.p[0], X.p[1] - B.p[1], X.p[2] - B.p[2]};
+  Lanes out2 = {};
+  for (int k = 0; k < 3; ++k) {  // R^T d: column k of R_WG is the box's axis k
+    const Lanes u = B.R[k] * d.x + B.R[3 + k] * d.y + B.R[6 + k] * d.z;
+    Lanes o = (u < 0.0f ? -u : u) - h[k];
+    o = o > 0.0f ? o : Lanes{};
+    out2 += o * o;
+  }
+  return lanes_sqrt(out2);
+}
+
+// A lower bound on the distance between two geoms' surfaces from their bounding spheres, a box's
+// distance to the other's bounding sphere (flat boxes: much tighter than their sphere), and a
+// plane's half-space: when it exceeds the speculative distance in every lane, the narrow phase is
+// skipped for the block.
 Lanes bound_gap(const kernels::ArticulatedModel& model, const ContactModel& cm, int g1, const kc::PoseLanes& P1, int g2,
                 const kc::PoseLanes& P2) {
   const bool plane1 = model.geom_type[g1] == kernels::GeomType::kPlane;
@@ -126,12 +138,17 @@ Lanes bound_gap(const kernels::ArticulatedModel& model, const ContactModel& cm, 
     return dot(n, d) - r;
   }
   const V3 d{P2.p[0] - P1.p[0], P2.p[1] - P1.p[1], P2.p[2] - P1.p[2]};
-  Lanes len;
-  const Lanes d2 = dot(d, d);
-  for (int l = 0; l < kLanes; ++l) len[l] = std::sqrt(d2[l]);
-  return len - (cm.bound_radius[g1] + cm.bound_radius[g2]);
+  Lanes gap = lanes_sqrt(dot(d, d)) - (cm.bound_radius[g1] + cm.bound_radius[g2]);
+  if (model.geom_type[g1] == kernels::GeomType::kBox) {
+    const Lanes b = box_point_distance(P1, &cm.size[3 * g1], P2) - cm.bound_radius[g2];
+    gap = b > gap ? b : gap;
+  }
+  if (model.geom_type[g2] == kernels::GeomType::kBox) {
+    const Lanes b = box_point_distance(P2, &cm.size[3 * g2], P1) - cm.bound_radius[g1];
+    gap = b > gap ? b : gap;
+  }
+  return gap;
 }
-
 
 // Adds sign * (d . column_j(point)) to J for every joint that moves link `link`.
 void add_jacobian(const ContactModel& cm, const kernels::LinkFramesLanes& f, int link, const V3& d, const V3& point,
@@ -154,23 +171,15 @@ void add_jacobian(const ContactModel& cm, const kernels::LinkFramesLanes& f, int
 }  // namespace
 
 ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model.npair), nv(model.nv()) {
-  for (int p = 0; p < model.npair; ++p)
-    for (int g : {model.pair_geom1[p], model.pair_geom2[p]})
-      if (model.geom_type[g] == kernels::GeomType::kCylinder)
-        throw std::invalid_argument("contact pair " + std::to_string(p) + ": geom '" + model.geom_name[g] +
-                                    "' is a cylinder; the contact engine collides planes, spheres, capsules and boxes "
-                                    "(use a capsule)");
-  for (int p = 0; p < model.npair; ++p)
-    if (model.geom_type[model.pair_geom1[p]] == kernels::GeomType::kPlane &&
-        model.geom_type[model.pair_geom2[p]] == kernels::GeomType::kPlane)
-      throw std::invalid_argument("contact pair " + std::to_string(p) + ": two planes ('" +
-                                  model.geom_name[model.pair_geom1[p]] + "', '" + model.geom_name[model.pair_geom2[p]] +
-                                  "') cannot collide");
   chain.resize(model.nlink);
   for (int i = 0; i < model.nlink; ++i) {
     for (int j = i; j >= 0; j = model.parent[j]) chain[i].push_back(j);
     std::reverse(chain[i].begin(), chain[i].end());
   }
+  std::vector<char> in_pair(model.ngeom, 0);
+  for (int p = 0; p < model.npair; ++p) in_pair[model.pair_geom1[p]] = in_pair[model.pair_geom2[p]] = 1;
+  for (int g = 0; g < model.ngeom; ++g)
+    if (in_pair[g]) pair_geoms.push_back(g);
   for (int g = 0; g < model.ngeom; ++g) {
     bound_radius.push_back(bounding_radius(model.geom_type[g], model.geom_size[g]));
     for (int k = 0; k < 3; ++k) size.push_back(static_cast<float>(model.geom_size[g][k]));
@@ -180,7 +189,8 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
   }
 }
 
-void ContactScratch::reserve(int npair, int nv) {
+void ContactScratch::reserve(int npair, int nv, int ngeom) {
+  if (static_cast<int>(pose.size()) < ngeom) pose.resize(ngeom);
   if (static_cast<int>(pair.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
   pair.assign(npair, 0);
   rows.assign(size_t(npair) * 3 * 2 * nv, Lanes{});
@@ -193,15 +203,16 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
                    const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
                    float* dist_out, ContactScratch& s) {
   const int nv = cm.nv;
-  s.reserve(cm.npair, nv);
+  s.reserve(cm.npair, nv, model.ngeom);
   s.n_active = 0;
   kernels::LinkFramesLanes f;
   kernels::link_frames_lanes(lanes, q, stride, top_offset, model.link_top.data(), f);
   const Lanes spec = lanes_splat(opt.speculative_distance);
+  for (int g : cm.pair_geoms) s.pose[g] = geom_pose(model, cm, f, top_offset, stride, g);
   for (int p = 0; p < cm.npair; ++p) {
     const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
-    const kc::PoseLanes P1 = geom_pose(model, cm, f, top_offset, stride, g1);
-    const kc::PoseLanes P2 = geom_pose(model, cm, f, top_offset, stride, g2);
+    const kc::PoseLanes& P1 = s.pose[g1];
+    const kc::PoseLanes& P2 = s.pose[g2];
     float* lam = lambda + size_t(3 * p) * stride;
     Lanes dist = bound_gap(model, cm, g1, P1, g2, P2);
     bool any = false;
@@ -209,8 +220,13 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
     kc::ContactLanes c{};
     if (any) {
       c = kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
-      if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox)
-        refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
+      if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox) {
+        // Only a lane separated by less than the speculative distance can become active: the
+        // SAT value is a lower bound, so a lane at or past it stays out whatever the refinement.
+        bool refine = false;
+        for (int l = 0; l < kLanes; ++l) refine |= c.dist[l] > 0.0f && c.dist[l] < opt.speculative_distance;
+        if (refine) refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
+      }
       dist = c.dist;
       any = false;
       for (int l = 0; l < kLanes; ++l) any |= c.dist[l] < opt.speculative_distance;
@@ -273,76 +289,181 @@ void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
 }
 
 namespace {
-inline Lanes row_dot(const Lanes* J, int nv, const float* x, size_t stride) {
-  Lanes acc = {};
-  for (int j = 0; j < nv; ++j) acc += J[j] * lanes_load(x + j * stride);
-  return acc;
+// The solver passes run on local copies of the block's joint vectors: they do not alias lambda,
+// so they stay in registers (NV > 0: nv known at compile time, loops unrolled) or in L1 (NV = 0,
+// any nv) instead of being reloaded after every impulse store.
+template <int NV>
+struct Joints {
+  static constexpr int kCap = NV > 0 ? NV : kernels::kMaxLanesLinks;
+  int n;
+  Lanes x[kCap];
+  explicit Joints(int nv) : n(NV > 0 ? NV : nv) {}
+  void load(const float* p, size_t stride) {
+    for (int j = 0; j < n; ++j) x[j] = lanes_load(p + j * stride);
+  }
+  void store(float* p, size_t stride) const {
+    for (int j = 0; j < n; ++j) lanes_store(p + j * stride, x[j]);
+  }
+  // J . x in two interleaved sums: half the dependent chain of one.
+  Lanes dot(const Lanes* J) const {
+    Lanes a0 = {}, a1 = {};
+    int j = 0;
+    for (; j + 1 < n; j += 2) a0 += J[j] * x[j], a1 += J[j + 1] * x[j + 1];
+    if (j < n) a0 += J[j] * x[j];
+    return a0 + a1;
+  }
+  void add(const Lanes* W, Lanes scale) {
+    for (int j = 0; j < n; ++j) x[j] += W[j] * scale;
+  }
+};
+
+template <int NV>
+void warm_start_n(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
+  Joints<NV> v(nv);
+  v.load(qvel, stride);
+  for (int e = 0; e < s.n_active; ++e)
+    for (int r = 0; r < 3; ++r) {
+      const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * v.n] + v.n;
+      v.add(W, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride));
+    }
+  v.store(qvel, stride);
 }
-inline void row_apply(const Lanes* W, int nv, Lanes dlambda, float* v, size_t stride) {
-  for (int j = 0; j < nv; ++j) lanes_store(v + j * stride, lanes_load(v + j * stride) + W[j] * dlambda);
+
+// One block's state in a pass: its entries, impulses and joint vectors.
+template <int NV>
+struct BlockPass {
+  const ContactScratch& s;
+  float* lambda;
+  Joints<NV> q, v;
+  BlockPass(const ContactScratch& s_, int nv, const float* q_, float* lambda_, const float* qvel, size_t stride)
+      : s(s_), lambda(lambda_), q(nv), v(nv) {
+    q.load(q_, stride);
+    v.load(qvel, stride);
+  }
+};
+
+// Box2D's soft constraint (b2MakeSoft): a spring-damper of contact_hertz and damping_ratio,
+// integrated implicitly over h.
+struct Soft {
+  Soft(const ContactOptions& opt, float h) {
+    const float omega = 2.0f * std::numbers::pi_v<float> * opt.contact_hertz;
+    const float a1 = 2.0f * opt.damping_ratio + h * omega;
+    const float a2 = h * omega * a1;
+    const float a3 = 1.0f / (1.0f + a2);
+    bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3, inv_h = 1.0f / h;
+    max_push = opt.max_push_velocity;
+  }
+  float bias_rate, mass_scale, impulse_scale, inv_h, max_push;
+};
+
+// The impulses of active entry e of one block.
+template <int NV>
+[[gnu::always_inline]] inline void solve_entry(BlockPass<NV>& b, int e, const Soft& k, bool use_bias, size_t stride) {
+  const ContactScratch& s = b.s;
+  Joints<NV>& v = b.v;
+  const int n = v.n;
+  const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * n];
+  const Lanes* Wn = Jn + n;
+  float* ln_p = b.lambda + size_t(3 * s.pair[e]) * stride;
+  // Normal: lambda_n >= 0.
+  const Lanes sep = s.s_const[e] + b.q.dot(Jn);
+  const auto apart = sep > 0.0f;
+  Lanes bias = apart ? sep * k.inv_h : Lanes{};
+  Lanes ms = lanes_splat(1.0f), is = Lanes{};
+  if (use_bias) {
+    Lanes soft = sep * k.bias_rate;
+    soft = soft < -k.max_push ? lanes_splat(-k.max_push) : soft;
+    bias = apart ? bias : soft;
+    ms = apart ? ms : lanes_splat(k.mass_scale);
+    is = apart ? is : lanes_splat(k.impulse_scale);
+  }
+  const Lanes vn = v.dot(Jn);
+  const Lanes ln = lanes_load(ln_p);
+  Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
+  ln_new = ln_new > 0.0f ? ln_new : Lanes{};
+  lanes_store(ln_p, ln_new);
+  v.add(Wn, ln_new - ln);
+
+  // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
+  const Lanes* J1 = Jn + 2 * n;
+  const Lanes* J2 = Jn + 4 * n;
+  float* l1_p = ln_p + stride;
+  float* l2_p = ln_p + 2 * stride;
+  const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
+  Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * v.dot(J1);
+  Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * v.dot(J2);
+  const Lanes limit = s.mu[e] * ln_new;
+  const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
+  const auto over = norm > limit;
+  const Lanes scale = over ? limit / (over ? norm : lanes_splat(1.0f)) : lanes_splat(1.0f);
+  n1 *= scale;
+  n2 *= scale;
+  lanes_store(l1_p, n1);
+  lanes_store(l2_p, n2);
+  v.add(J1 + n, n1 - l1);
+  v.add(J2 + n, n2 - l2);
 }
+
+// One pass over one or two blocks. Each entry's impulses depend on the previous entry's through
+// qvel, so a pass is a chain of dependent steps; two blocks' chains are independent, and taking
+// their entries in turn lets the core overlap them. Each block sees the same operations as alone.
+template <int NV>
+void solve_n(const ContactScratch& s0, const ContactScratch* s1, const ContactOptions& opt, int nv, float h,
+             bool use_bias, const float* const q[2], float* const lambda[2], size_t stride, float* const qvel[2]) {
+  const Soft k(opt, h);
+  BlockPass<NV> b0(s0, nv, q[0], lambda[0], qvel[0], stride);
+  if (!s1) {
+    for (int e = 0; e < s0.n_active; ++e) solve_entry(b0, e, k, use_bias, stride);
+    b0.v.store(qvel[0], stride);
+    return;
+  }
+  BlockPass<NV> b1(*s1, nv, q[1], lambda[1], qvel[1], stride);
+  const int n0 = s0.n_active, n1 = s1->n_active;
+  for (int e = 0; e < std::max(n0, n1); ++e) {
+    if (e < n0) solve_entry(b0, e, k, use_bias, stride);
+    if (e < n1) solve_entry(b1, e, k, use_bias, stride);
+  }
+  b0.v.store(qvel[0], stride);
+  b1.v.store(qvel[1], stride);
+}
+
+// Calls F<NV> with NV = nv for nv up to 12, F<0> (nv at run time) for the rest.
+template <template <int> class F, int N = 12, class... Args>
+void dispatch_nv(int nv, Args&&... args) {
+  if constexpr (N == 0) {
+    F<0>::run(args...);
+  } else {
+    if (nv == N) return F<N>::run(args...);
+    dispatch_nv<F, N - 1>(nv, args...);
+  }
+}
+template <int NV>
+struct WarmStart {
+  template <class... A>
+  static void run(A&&... a) { warm_start_n<NV>(a...); }
+};
+template <int NV>
+struct Solve {
+  template <class... A>
+  static void run(A&&... a) { solve_n<NV>(a...); }
+};
 }  // namespace
 
 void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel) {
-  for (int e = 0; e < s.n_active; ++e)
-    for (int r = 0; r < 3; ++r) {
-      const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * nv] + nv;
-      row_apply(W, nv, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride), qvel, stride);
-    }
+  dispatch_nv<WarmStart>(nv, s, nv, lambda, stride, qvel);
 }
 
 void solve_block(const ContactScratch& s, const ContactOptions& opt, int nv, float h, bool use_bias, const float* q,
                  float* lambda, size_t stride, float* qvel) {
-  // Box2D's soft constraint (b2MakeSoft): a spring-damper of contact_hertz and damping_ratio,
-  // integrated implicitly over h.
-  const float omega = 2.0f * std::numbers::pi_v<float> * opt.contact_hertz;
-  const float a1 = 2.0f * opt.damping_ratio + h * omega;
-  const float a2 = h * omega * a1;
-  const float a3 = 1.0f / (1.0f + a2);
-  const float bias_rate = omega / a1, mass_scale = a2 * a3, impulse_scale = a3;
-  const float inv_h = 1.0f / h;
-  for (int e = 0; e < s.n_active; ++e) {
-    const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * nv];
-    const Lanes* Wn = Jn + nv;
-    float* ln_p = lambda + size_t(3 * s.pair[e]) * stride;
-    // Normal: lambda_n >= 0.
-    const Lanes sep = s.s_const[e] + row_dot(Jn, nv, q, stride);
-    const auto apart = sep > 0.0f;
-    Lanes bias = apart ? sep * inv_h : Lanes{};
-    Lanes ms = lanes_splat(1.0f), is = Lanes{};
-    if (use_bias) {
-      Lanes soft = sep * bias_rate;
-      soft = soft < -opt.max_push_velocity ? lanes_splat(-opt.max_push_velocity) : soft;
-      bias = apart ? bias : soft;
-      ms = apart ? ms : lanes_splat(mass_scale);
-      is = apart ? is : lanes_splat(impulse_scale);
-    }
-    const Lanes vn = row_dot(Jn, nv, qvel, stride);
-    const Lanes ln = lanes_load(ln_p);
-    Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
-    ln_new = ln_new > 0.0f ? ln_new : Lanes{};
-    lanes_store(ln_p, ln_new);
-    row_apply(Wn, nv, ln_new - ln, qvel, stride);
+  const float* qs[2] = {q, nullptr};
+  float* ls[2] = {lambda, nullptr};
+  float* vs[2] = {qvel, nullptr};
+  dispatch_nv<Solve>(nv, s, static_cast<const ContactScratch*>(nullptr), opt, nv, h, use_bias, qs, ls, stride, vs);
+}
 
-    // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
-    const Lanes* J1 = Jn + 2 * nv;
-    const Lanes* J2 = Jn + 4 * nv;
-    float* l1_p = ln_p + stride;
-    float* l2_p = ln_p + 2 * stride;
-    const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
-    Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * row_dot(J1, nv, qvel, stride);
-    Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * row_dot(J2, nv, qvel, stride);
-    const Lanes limit = s.mu[e] * ln_new;
-    const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
-    const auto over = norm > limit;
-    const Lanes scale = over ? limit / (over ? norm : lanes_splat(1.0f)) : lanes_splat(1.0f);
-    n1 *= scale;
-    n2 *= scale;
-    lanes_store(l1_p, n1);
-    lanes_store(l2_p, n2);
-    row_apply(J1 + nv, nv, n1 - l1, qvel, stride);
-    row_apply(J2 + nv, nv, n2 - l2, qvel, stride);
-  }
+void solve_blocks(const ContactScratch& s0, const ContactScratch& s1, const ContactOptions& opt, int nv, float h,
+                  bool use_bias, const float* const q[2], float* const lambda[2], size_t stride, float* const qvel[2]) {
+  dispatch_nv<Solve>(nv, s0, &s1, opt, nv, h, use_bias, q, lambda, stride, qvel);
 }
 
 }  // namespace qmp::sim::articulated

@@ -107,6 +107,63 @@ kernels::LanesModel without_gravity(const kernels::ArticulatedModel& model) {
 Engine::Engine(kernels::ArticulatedModel model)
     : model_(checked(std::move(model))), lanes_(model_), lanes_no_gravity_(without_gravity(model_)), contact_model_(model_) {
   for (int j = 0; j < model_.nv(); ++j) h_damping_.push_back(static_cast<float>(model_.timestep * model_.damping[j]));
+  // Trees (a root link and its descendants) and whether their block of A is constant.
+  const int nv = model_.nv();
+  std::vector<int> root(nv);
+  std::vector<std::vector<int>> trees;
+  std::vector<int> tree_of(nv);
+  for (int i = 0; i < nv; ++i) {
+    root[i] = model_.parent[i] < 0 ? i : root[model_.parent[i]];
+    if (root[i] == i) trees.emplace_back();
+    tree_of[i] = root[i] == i ? int(trees.size()) - 1 : tree_of[root[i]];
+    trees[tree_of[i]].push_back(i);
+  }
+  std::vector<char> constant(trees.size());
+  for (size_t t = 0; t < trees.size(); ++t) {
+    bool slides = true;
+    for (int i : trees[t]) slides = slides && model_.joint_type[i] == kernels::JointType::kSlide;
+    constant[t] = trees[t].size() == 1 || slides;
+    if (!constant[t]) {
+      varying_trees_.push_back(trees[t]);
+      varying_solves_ = std::max(varying_solves_, int(trees[t].size()));
+    }
+  }
+  // The constant blocks, from ABA solves at qpos0 (all lanes alike).
+  inv_mass_const_.assign(size_t(nv) * nv, Lanes{});
+  if (nv > 0) {
+    std::vector<float> q(size_t(nv) * kLanes), zero(size_t(nv) * kLanes, 0.0f), e(size_t(nv) * kLanes, 0.0f),
+        col(size_t(nv) * kLanes);
+    for (int j = 0; j < nv; ++j) std::fill_n(q.data() + j * kLanes, kLanes, static_cast<float>(model_.qpos0[j]));
+    for (int j = 0; j < nv; ++j) {
+      if (!constant[tree_of[j]]) continue;
+      std::fill_n(e.data() + j * kLanes, kLanes, 1.0f);
+      kernels::aba_lanes(lanes_no_gravity_, q.data(), zero.data(), e.data(), col.data(), kLanes, h_damping_.data(), nullptr);
+      std::fill_n(e.data() + j * kLanes, kLanes, 0.0f);
+      for (int i : trees[tree_of[j]]) inv_mass_const_[size_t(i) * nv + j] = kernels::lanes_load(col.data() + i * kLanes);
+    }
+  }
+}
+
+const Lanes* Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {
+  if (varying_solves_ == 0) return inv_mass_const_.data();
+  const int nv = model_.nv();
+  const size_t off = size_t(b) * kLanes;
+  std::copy(inv_mass_const_.begin(), inv_mass_const_.end(), A_inv);
+  float q[kernels::kMaxLanesLinks * kLanes], zero[kernels::kMaxLanesLinks * kLanes] = {},
+      e[kernels::kMaxLanesLinks * kLanes] = {}, col[kernels::kMaxLanesLinks * kLanes];
+  for (int j = 0; j < nv; ++j) std::copy_n(d.qpos_.data() + size_t(j) * d.n_pad + off, kLanes, q + j * kLanes);
+  // Solve c gives column c of every varying tree at once: the trees' responses do not mix.
+  for (int c = 0; c < varying_solves_; ++c) {
+    for (const auto& t : varying_trees_)
+      if (c < int(t.size())) std::fill_n(e + t[c] * kLanes, kLanes, 1.0f);
+    kernels::aba_lanes(lanes_no_gravity_, q, zero, e, col, kLanes, h_damping_.data(), nullptr);
+    for (const auto& t : varying_trees_) {
+      if (c >= int(t.size())) continue;
+      std::fill_n(e + t[c] * kLanes, kLanes, 0.0f);
+      for (int i : t) A_inv[i * nv + t[c]] = kernels::lanes_load(col + i * kLanes);
+    }
+  }
+  return A_inv;
 }
 
 namespace {
@@ -119,18 +176,23 @@ void substep(const Engine& e, BatchData& d, int b, bool enforce_limits) {
   stage_checks(e, d, b, stage_positions(e, d, b, enforce_limits));
 }
 
-// One control step of one block with contacts: collision once, then the substeps.
-void control_step_with_contacts(const Engine& e, BatchData& d, int b, bool enforce_limits, int n_steps) {
-  thread_local ContactScratch scratch;
-  stage_collision(e, d, b, scratch);
+// One control step of blocks b .. b + nb - 1 (nb is 1 or 2) with contacts: collision once, then
+// the substeps. Each block's stages are its own; two blocks share only the constraint passes,
+// which interleave their independent impulse chains (stage_constraints).
+void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bool enforce_limits, int n_steps) {
+  thread_local ContactScratch scratch[2];
+  for (int i = 0; i < nb; ++i) stage_collision(e, d, b + i, scratch[i]);
+  kernels::LanesI finite[2];
   for (int k = 0; k < n_steps; ++k) {
-    stage_forces(e, d, b);
-    stage_dynamics(e, d, b);
-    stage_velocities(e, d, b);
-    stage_constraints(e, d, b, scratch, true);
-    const kernels::LanesI finite = stage_positions(e, d, b, enforce_limits);
-    stage_constraints(e, d, b, scratch, false);
-    stage_checks(e, d, b, finite);
+    for (int i = 0; i < nb; ++i) {
+      stage_forces(e, d, b + i);
+      stage_dynamics(e, d, b + i);
+      stage_velocities(e, d, b + i);
+    }
+    stage_constraints(e, d, b, nb, scratch, true);
+    for (int i = 0; i < nb; ++i) finite[i] = stage_positions(e, d, b + i, enforce_limits);
+    stage_constraints(e, d, b, nb, scratch, false);
+    for (int i = 0; i < nb; ++i) stage_checks(e, d, b + i, finite[i]);
   }
 }
 
@@ -142,13 +204,19 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   // Dynamic chunks: on a shared machine one thread is often descheduled, and the other should
   // not wait for its fixed half. Blocks are independent, so results do not depend on the schedule.
   const kernels::profile::Region region("arm.step");
+  if (model_.npair > 0 && contact.enabled) {
+    const int npairs = (nblock + 1) / 2;  // blocks in twos (control_step_with_contacts)
+#pragma omp parallel for schedule(dynamic, 2) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
+    for (int bp = 0; bp < npairs; ++bp) {
+      const kernels::profile::ThreadWork work;
+      control_step_with_contacts(*this, d, 2 * bp, std::min(2, nblock - 2 * bp), enforce_limits, n_steps);
+    }
+    return;
+  }
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;
-    if (model_.npair > 0 && contact.enabled)
-      control_step_with_contacts(*this, d, b, enforce_limits, n_steps);
-    else
-      for (int k = 0; k < n_steps; ++k) substep(*this, d, b, enforce_limits);
+    for (int k = 0; k < n_steps; ++k) substep(*this, d, b, enforce_limits);
   }
 }
 

@@ -101,16 +101,25 @@ class Engine {
   ContactOptions contact;
 
   // The constants the stages read (stages.hpp).
-  const kernels::LanesModel& lanes_no_gravity() const { return lanes_no_gravity_; }  // for the inverse mass
   const ContactModel& contact_model() const { return contact_model_; }
   const float* h_damping() const { return h_damping_.data(); }  // (nv) h * damping
+
+  // (M + h diag(damping))^-1 at the block's q, (nv x nv) lanes. The model's trees do not couple,
+  // so it is block-diagonal per tree; a tree whose block cannot depend on q (one joint, or only
+  // slides: fixed axes, so M holds only masses) has its block from construction, the others get
+  // ABA solves without gravity or velocity, one column of every such tree per solve.
+  // Returns A_inv, or the constant matrix itself when no tree depends on q.
+  const kernels::Lanes* block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
 
  private:
   kernels::ArticulatedModel model_;
   kernels::LanesModel lanes_;
-  kernels::LanesModel lanes_no_gravity_;
+  kernels::LanesModel lanes_no_gravity_;  // for the inverse mass
   ContactModel contact_model_;
   std::vector<float> h_damping_;
+  std::vector<kernels::Lanes> inv_mass_const_;  // (nv x nv) the constant trees' blocks of A^-1, 0 elsewhere
+  std::vector<std::vector<int>> varying_trees_;  // the joints of each tree whose block of A depends on q
+  int varying_solves_ = 0;                       // the largest of those trees: ABA solves per block
 };
 
 }  // namespace qmp::sim::articulated

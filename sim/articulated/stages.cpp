@@ -17,22 +17,6 @@ namespace {
 
 size_t block_offset(int block) { return size_t(block) * kLanes; }
 
-// Columns of (M + h diag(damping))^-1 at the block's q: nv ABA solves without gravity or velocity.
-void inverse_mass(const Engine& e, const BatchData& d, int block, Lanes* A_inv) {
-  const kernels::ArticulatedModel& m = e.model();
-  const int nv = m.nv();
-  const size_t off = block_offset(block);
-  float q[kernels::kMaxLanesLinks * kLanes], zero[kernels::kMaxLanesLinks * kLanes] = {},
-      unit[kernels::kMaxLanesLinks * kLanes] = {}, col[kernels::kMaxLanesLinks * kLanes];
-  for (int j = 0; j < nv; ++j) std::copy_n(d.qpos_.data() + size_t(j) * d.n_pad + off, kLanes, q + j * kLanes);
-  for (int j = 0; j < nv; ++j) {
-    std::fill_n(unit + j * kLanes, kLanes, 1.0f);
-    kernels::aba_lanes(e.lanes_no_gravity(), q, zero, unit, col, kLanes, e.h_damping(), nullptr);
-    std::fill_n(unit + j * kLanes, kLanes, 0.0f);
-    for (int i = 0; i < nv; ++i) A_inv[i * nv + j] = kernels::lanes_load(col + i * kLanes);
-  }
-}
-
 }  // namespace
 
 void stage_forces(const Engine& e, BatchData& d, int block) {
@@ -115,24 +99,30 @@ void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& s
   if (scratch.n_active == 0) return;
   thread_local std::vector<Lanes> A_inv;
   A_inv.resize(size_t(nv) * nv);
-  inverse_mass(e, d, block, A_inv.data());
-  effective_masses(scratch, nv, A_inv.data());
+  effective_masses(scratch, nv, e.block_inverse_mass(d, block, A_inv.data()));
 }
 
-void stage_constraints(const Engine& e, BatchData& d, int block, const ContactScratch& scratch, bool with_bias) {
-  if (scratch.n_active == 0) return;
+void stage_constraints(const Engine& e, BatchData& d, int b, int nb, const ContactScratch* scratch, bool with_bias) {
   const int nv = e.model().nv();
-  const size_t off = block_offset(block);
   const float h = static_cast<float>(e.model().timestep);
-  float* q = d.qpos_.data() + off;
-  float* v = d.qvel_.data() + off;
-  float* lambda = d.lambda_.data() + off;
-  if (with_bias) {
-    warm_start_block(scratch, nv, lambda, d.n_pad, v);
-    for (int it = 0; it < e.contact.iterations; ++it) solve_block(scratch, e.contact, nv, h, true, q, lambda, d.n_pad, v);
-  } else {
-    for (int it = 0; it < e.contact.relax_iterations; ++it)
-      solve_block(scratch, e.contact, nv, h, false, q, lambda, d.n_pad, v);
+  const float* q[2] = {};
+  float *v[2] = {}, *lambda[2] = {};
+  for (int i = 0; i < nb; ++i) {
+    const size_t off = block_offset(b + i);
+    q[i] = d.qpos_.data() + off;
+    v[i] = d.qvel_.data() + off;
+    lambda[i] = d.lambda_.data() + off;
+    if (with_bias && scratch[i].n_active > 0) warm_start_block(scratch[i], nv, lambda[i], d.n_pad, v[i]);
+  }
+  const bool both = nb == 2 && scratch[0].n_active > 0 && scratch[1].n_active > 0;
+  const int passes = with_bias ? e.contact.iterations : e.contact.relax_iterations;
+  for (int it = 0; it < passes; ++it) {
+    if (both) {
+      solve_blocks(scratch[0], scratch[1], e.contact, nv, h, with_bias, q, lambda, d.n_pad, v);
+      continue;
+    }
+    for (int i = 0; i < nb; ++i)
+      if (scratch[i].n_active > 0) solve_block(scratch[i], e.contact, nv, h, with_bias, q[i], lambda[i], d.n_pad, v[i]);
   }
 }
 

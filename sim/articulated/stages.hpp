@@ -5,6 +5,7 @@
 //   with contacts, each control step: collision, then each substep
 //                                      forces, dynamics, velocities, constraints (with bias),
 //                                      positions, constraints (relax), checks
+//                                      (blocks in twos: only their constraint passes interleave)
 //
 // Every stage reads and writes only its block's columns, so blocks run on any thread in any
 // order and the results do not depend on the thread count.
@@ -39,9 +40,11 @@ kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool e
 // per control step (contact.hpp).
 void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& scratch);
 
-// One control step's constraint passes of a substep: with_bias, the warm start and the
-// `iterations` soft-bias passes; without, the `relax_iterations` passes. No-op without contacts.
-void stage_constraints(const Engine& e, BatchData& d, int block, const ContactScratch& scratch, bool with_bias);
+// A substep's constraint passes for blocks b .. b + nb - 1 (nb is 1 or 2), scratch[i] block
+// b + i's: with_bias, the warm start and the `iterations` soft-bias passes; without, the
+// `relax_iterations` passes. Two blocks' passes interleave (two independent chains of dependent
+// impulses keep the core busy), and each block gets exactly the results it gets alone.
+void stage_constraints(const Engine& e, BatchData& d, int b, int nb, const ContactScratch* scratch, bool with_bias);
 
 // Flags the lanes that blew up: not finite (`finite` from stage_positions) or kinetic energy
 // above the engine's max_kinetic_energy (false for NaN too).
