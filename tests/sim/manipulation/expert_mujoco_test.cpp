@@ -13,11 +13,11 @@ namespace qmp::sim::manipulation {
 namespace {
 
 // Measured on 2026-12-17 (printed below): mean |ours - MuJoCo| of the final joint over the 50
-// configurations was 0.23 rad for door-open, 0.002 rad for door-close, 2.0 cm for drawer-open and
+// configurations was 0.21 rad for door-open, 0.002 rad for door-close, 2.0 cm for drawer-open and
 // 3.3 cm for drawer-close (the drawer runs on to its stop or not depending on the last push). The
 // bounds are about 1.5 times those. Door-open: MuJoCo on this scene holds every door at its -2 rad
-// stop (mean -2.01); ours stops at a median -1.83, and in 3 of 50 the hand slips off the bar after
-// success and the door creeps back (-0.48, -0.90, -1.44). Meta-World's own scene in MuJoCo 2.2
+// stop (mean -2.01); ours stops at a median -1.83, and in 2 of 50 the hand slips off the bar after
+// success and the door creeps back (to -0.26 at worst). Meta-World's own scene in MuJoCo 2.2
 // stops at -1.77 (-1.83 to -1.70; tools/metaworld_door_open.cpp), nearer ours than MuJoCo on ours.
 constexpr double kDoorOpenAngleTolerance = 0.35;  // rad
 constexpr double kDoorCloseAngleTolerance = 0.01;  // rad
