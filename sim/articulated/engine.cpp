@@ -22,9 +22,6 @@ namespace qmp::sim::articulated {
 using kernels::kLanes;
 using kernels::Lanes;
 
-// Below this many lane blocks a fork/join costs more than it saves (measured on 2 cores: at
-// N = 64 two threads were 10x slower than one), so small batches run on the calling thread.
-constexpr int kMinParallelBlocks = 8;
 
 void AlignedFree::operator()(float* p) const { std::free(p); }
 

@@ -43,6 +43,11 @@ class AlignedFloats {
 
 class Engine;
 
+// Below this many lane blocks a fork/join costs more than it saves (measured on 2 cores: at
+// N = 64 two threads were 10x slower than one), so small batches run on the calling thread.
+// The envs on the engine use the same threshold for their per-instance work.
+inline constexpr int kMinParallelBlocks = 8;
+
 // With contacts (a model with a pair list, sim/articulated/contact.hpp), one step() call is one
 // control step: collision once, then n_steps substeps of forces, dynamics, velocities,
 // constraints with bias (warm start, soft contact solve), positions, constraints without bias

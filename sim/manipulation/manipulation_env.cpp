@@ -139,8 +139,8 @@ void ManipulationEnv::score_step(const float* actions) {
   const int n = n_env();
   const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
   // Each instance's reward and observation are its own, so any schedule gives the same results.
-  // Below a few hundred instances a fork/join costs more than the work (as the engine's threshold).
-#pragma omp parallel for schedule(static) num_threads(threads) if (threads > 1 && n >= 128)
+  const bool parallel = threads > 1 && n >= articulated::kMinParallelBlocks * kernels::kLanes;
+#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n; ++i) {
     const SceneState s = scene_state(i);
     const Task t = static_cast<Task>(task_[i]);
