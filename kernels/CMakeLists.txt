@@ -12,7 +12,8 @@ check_cxx_compiler_flag("-mamx-tile -mamx-bf16" QMP_CXX_HAS_AMX)
 if(NOT QMP_CXX_HAS_AVX512BF16 OR NOT QMP_CXX_HAS_AMX)
   message(FATAL_ERROR "qmp needs a compiler with -mavx512bf16 and -mamx-tile/-mamx-bf16 (GCC >= 11)")
 endif()
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp PROPERTIES COMPILE_OPTIONS "${QMP_AVX512_FLAGS}")
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_avx512.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gemm_small.cpp
+                            PROPERTIES COMPILE_OPTIONS "${QMP_AVX512_FLAGS}")
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_bf16.cpp PROPERTIES
                             COMPILE_OPTIONS "${QMP_AVX512_FLAGS};-mavx512bf16")
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gemm_amx_emulated.cpp PROPERTIES

@@ -72,8 +72,11 @@ void sgemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a
     activation_forward(C, ldc, M, N, epilogue.f);
     return;
   }
-  // Below 16 rows most of a 32-row tile would be padding; Eigen's GEMV / half-packet paths win
-  // there (measured: M = 1 is 9x faster, M = 8 1.3x; bench/kernels/gemm_bench.cpp).
+  // Below 16 rows most of a 32-row tile would be padding: those go to the small-rows kernel
+  // (bench/kernels/gemm_bench.cpp, BM_SmallRows), or to Eigen for B with no unit stride.
+  if (M < 16 && cpu_info().avx512 &&
+      detail::sgemm_small_rows_avx512(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue))
+    return;
   if (M < 16 || !cpu_info().avx512) {
     sgemm_eigen(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
     return;

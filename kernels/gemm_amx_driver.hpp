@@ -110,15 +110,20 @@ inline void store_block(const float (&acc)[4][16][16], float* C, ptrdiff_t ldc, 
 }
 
 // Columns [j0, j0 + n) of C on the calling thread.
+static_assert(kKC == kPackKC && kMC == kPackMC && kTilePairs == kPackTilePairs,
+              "packed A (gemm_bf16_pack.hpp) must block as this driver does");
+
+// packed_a: A already packed by pack_a_whole (A, rs_a, cs_a unused), or null to pack it here.
 template <class Tiles>
 void gemm_columns(Tiles& tiles, ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a,
-                  ptrdiff_t cs_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
-                  GemmEpilogue epilogue) {
+                  ptrdiff_t cs_a, const uint16_t* packed_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta,
+                  float* C, ptrdiff_t ldc, GemmEpilogue epilogue) {
   tiles.configure();
   auto& buf = thread_pack_buffers<uint16_t, uint32_t>();
   const ptrdiff_t kp_max = round_up((std::min(K, kKC) + 1) / 2, kTilePairs);
   grow(buf.b, round_up(n, kNR) * kp_max);
-  grow(buf.a, round_up(std::min(M, kMC), kMR) * kp_max * 2);
+  if (!packed_a) grow(buf.a, round_up(std::min(M, kMC), kMR) * kp_max * 2);
+  const uint16_t* next_packed = packed_a;
   alignas(64) float acc[4][16][16];
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
     const ptrdiff_t kc = std::min(kKC, K - pc), kp_pad = round_up((kc + 1) / 2, kTilePairs);
@@ -128,14 +133,20 @@ void gemm_columns(Tiles& tiles, ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_
     pack_bt(buf.b.data(), B, rs_b, cs_b, pc, kc, j0, n, kp_pad);
     for (ptrdiff_t ic = 0; ic < M; ic += kMC) {
       const ptrdiff_t mc = std::min(kMC, M - ic);
-      pack_a_bf16(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc, kp_pad);
+      const uint16_t* a_block = buf.a.data();
+      if (packed_a) {
+        a_block = next_packed;
+        next_packed += packed_block_elements(mc, kc);
+      } else {
+        pack_a_bf16(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc, kp_pad);
+      }
       for (ptrdiff_t jr = 0; jr < n; jr += kNR) {
         const int cols = int(std::min<ptrdiff_t>(kNR, n - jr));
         const uint32_t* bt0 = buf.b.data() + jr * kp_pad;
         const uint32_t* bt1 = bt0 + 16 * kp_pad;
         for (ptrdiff_t ir = 0; ir < mc; ir += kMR) {
           const int rows = int(std::min<ptrdiff_t>(kMR, mc - ir));
-          const uint16_t* a = buf.a.data() + ir * kp_pad * 2;
+          const uint16_t* a = a_block + ir * kp_pad * 2;
           tiles.zero();
           for (ptrdiff_t p0 = 0; p0 < kp_pad; p0 += kTilePairs) tiles.step(bt0 + p0, bt1 + p0, kp_pad * 4, a + p0 * 64);
           tiles.store(acc);
@@ -149,11 +160,12 @@ void gemm_columns(Tiles& tiles, ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_
 }
 
 template <class Tiles>
-void gemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
-          ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads, GemmEpilogue epilogue) {
+void gemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
+          const uint16_t* packed_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
+          int threads, GemmEpilogue epilogue) {
   for_column_tiles(M, N, K, kNR, threads, [&](ptrdiff_t j0, ptrdiff_t n) {
     Tiles tiles;
-    gemm_columns(tiles, M, j0, n, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
+    gemm_columns(tiles, M, j0, n, K, A, rs_a, cs_a, packed_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
   });
 }
 

@@ -54,7 +54,12 @@ namespace detail {
 void gemm_bf16_amx_emulated(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
                             const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                             int threads, GemmEpilogue epilogue) {
-  amx::gemm<EmulatedTiles>(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+  amx::gemm<EmulatedTiles>(M, N, K, A, rs_a, cs_a, nullptr, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+}
+
+void gemm_bf16_amx_emulated_packed(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const uint16_t* packed_a, const float* B, ptrdiff_t rs_b,
+                                   ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads, GemmEpilogue epilogue) {
+  amx::gemm<EmulatedTiles>(M, N, K, nullptr, 0, 0, packed_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
 }
 
 }  // namespace detail

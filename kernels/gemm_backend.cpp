@@ -6,6 +6,7 @@
 
 #include "kernels/cpu.hpp"
 #include "kernels/gemm_kernels.hpp"
+#include "kernels/packed_weights.hpp"
 #include "kernels/peak.hpp"
 #include "kernels/profile.hpp"
 
@@ -15,8 +16,7 @@ const char* precision_name(Precision p) { return p == Precision::kBf16 ? "bf16" 
 
 namespace {
 
-// Shapes a bf16 kernel does not suit go to FP32 (see kBf16MinDepth); K <= 0 is sgemm's too.
-bool bf16_suits(ptrdiff_t M, ptrdiff_t K) { return K >= kBf16MinDepth && M >= 16; }
+static_assert(kBf16MinDepth == 16, "bf16_suits (gemm_backend.hpp) spells the depth out");
 
 // A bf16 kernel for the shapes it suits, sgemm for the rest (and for M, N or K <= 0).
 template <GemmFn kBf16Kernel>
@@ -38,10 +38,22 @@ double amx_peak(int threads, double seconds) {
 }
 
 const GemmBackend kFp32{"fp32", Precision::kFp32, sgemm, "FP32 FMA (vfmadd, widest vectors)", fp32_peak};
-const GemmBackend kBf16Avx512{"bf16-avx512", Precision::kBf16, bf16_or_fp32<detail::gemm_bf16_avx512>,
-                              "AVX512-BF16 dot product (vdpbf16ps zmm)", bf16_peak};
-const GemmBackend kBf16Amx{"bf16-amx", Precision::kBf16, bf16_or_fp32<detail::gemm_bf16_amx>,
-                           "AMX tile (tdpbf16ps, 4 16x16 accumulators)", amx_peak};
+const GemmBackend kBf16Avx512{"bf16-avx512",
+                              Precision::kBf16,
+                              bf16_or_fp32<detail::gemm_bf16_avx512>,
+                              "AVX512-BF16 dot product (vdpbf16ps zmm)",
+                              bf16_peak,
+                              detail::bf16_packed_a_elements,
+                              detail::bf16_pack_a,
+                              detail::gemm_bf16_avx512_packed};
+const GemmBackend kBf16Amx{"bf16-amx",
+                           Precision::kBf16,
+                           bf16_or_fp32<detail::gemm_bf16_amx>,
+                           "AMX tile (tdpbf16ps, 4 16x16 accumulators)",
+                           amx_peak,
+                           detail::bf16_packed_a_elements,
+                           detail::bf16_pack_a,
+                           detail::gemm_bf16_amx_packed};
 
 // The AMX backend has not yet run on AMX hardware: no AMX machine was at hand when it was
 // written (issue 10). Its driver (packing, blocking, epilogue) is tested on emulated tiles
@@ -138,7 +150,11 @@ void set_active_gemm_backend(const GemmBackend& b) { g_active.store(&b, std::mem
 void gemm(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,
           ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads, GemmEpilogue epilogue) {
   const profile::Timed timed(profile::Counter::kProduct);
-  active_gemm_backend().gemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+  const GemmBackend& b = active_gemm_backend();
+  if (N > 0)
+    if (const uint16_t* packed = find_packed_a(A, rs_a, cs_a, M, K))  // only shapes with bf16_suits
+      return b.gemm_packed_a(M, N, K, packed, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
+  b.gemm(M, N, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, threads, epilogue);
 }
 
 void round_to_bf16(const float* x, float* y, ptrdiff_t n) {

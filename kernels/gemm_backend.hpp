@@ -15,13 +15,14 @@
 // observations, so that observations enter the networks unrounded. Speed does not decide it:
 // such a layer's cost is its fused activation (BM_SmallDepth in bench/kernels/gemm_bench.cpp: at
 // K = 4, 24 us of 25 at batch 256), and bf16 is as fast there. Products with fewer than 16 rows
-// (output layers) stay on FP32's Eigen path, which is faster for them than a padded 32-row tile.
+// (output layers) stay on FP32's small-rows kernel, faster for them than a padded 32-row tile.
 //
 // Determinism: each backend gives bit-identical results for any thread count. Different
 // backends give different (bf16: less precise) results.
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -37,6 +38,10 @@ using GemmFn = void (*)(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, p
                         const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                         int threads, GemmEpilogue epilogue);
 
+using GemmPackedFn = void (*)(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const uint16_t* packed_a, const float* B,
+                              ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
+                              GemmEpilogue epilogue);
+
 struct GemmBackend {
   const char* name;
   Precision precision;
@@ -44,7 +49,16 @@ struct GemmBackend {
   const char* unit;      // the instruction its peak is measured on
   // Peak of that instruction in a register-only loop, GFLOP/s on `threads` threads.
   double (*peak_gflops)(int threads, double seconds);
+  // An A operand packed once for many products (kernels/packed_weights.hpp: the weights, after
+  // each optimiser step), for shapes with bf16_suits(M, K); null where the backend has no packed
+  // form (fp32). gemm_packed_a gives bit for bit what gemm gives on the unpacked A.
+  ptrdiff_t (*packed_a_elements)(ptrdiff_t M, ptrdiff_t K) = nullptr;  // uint16 elements
+  void (*pack_a)(ptrdiff_t M, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, uint16_t* dst) = nullptr;
+  GemmPackedFn gemm_packed_a = nullptr;
 };
+
+// Whether a bf16 backend computes a product of this shape in bf16 (else it hands it to FP32).
+inline bool bf16_suits(ptrdiff_t M, ptrdiff_t K) { return K >= 16 && M >= 16; }
 
 constexpr ptrdiff_t kBf16MinDepth = 16;
 

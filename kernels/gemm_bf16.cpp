@@ -99,14 +99,18 @@ inline void tile(ptrdiff_t kp, const uint16_t* a, const uint32_t* b, float* C, p
   else micro_kernel<4>(kp, a, b, C, ldc, beta, rows, cols, epi);
 }
 
-// Columns [j0, j0 + n) of C on the calling thread.
+static_assert(kKC == kPackKC && kMC == kPackMC, "packed A (gemm_bf16_pack.hpp) must block as this kernel does");
+
+// Columns [j0, j0 + n) of C on the calling thread. packed_a: A already packed by pack_a_whole
+// (then A, rs_a and cs_a are unused), or null to pack it here block by block.
 void gemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a,
-                  const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
-                  GemmEpilogue epilogue) {
+                  const uint16_t* packed_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C,
+                  ptrdiff_t ldc, GemmEpilogue epilogue) {
   auto& buf = thread_pack_buffers<uint16_t, uint32_t>();
   const ptrdiff_t kp_max = (std::min(K, kKC) + 1) / 2;
   grow(buf.b, round_up(n, kNR) * kp_max);
-  grow(buf.a, round_up(std::min(M, kMC), kMR) * kp_max * 2);
+  if (!packed_a) grow(buf.a, round_up(std::min(M, kMC), kMR) * kp_max * 2);
+  const uint16_t* next_packed = packed_a;
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
     const ptrdiff_t kc = std::min(kKC, K - pc), kp = (kc + 1) / 2;
     const float beta_pc = pc == 0 ? beta : 1.0f;
@@ -115,13 +119,21 @@ void gemm_columns(ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const flo
     pack_b(buf.b.data(), B, rs_b, cs_b, pc, kc, j0, n);
     for (ptrdiff_t ic = 0; ic < M; ic += kMC) {
       const ptrdiff_t mc = std::min(kMC, M - ic);
-      pack_a_bf16(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc, kp);
+      const uint16_t* a_block = buf.a.data();
+      ptrdiff_t a_stride = kp;  // pairs per row of the block's panels
+      if (packed_a) {
+        a_block = next_packed;
+        a_stride = packed_pair_stride(kc);
+        next_packed += packed_block_elements(mc, kc);
+      } else {
+        pack_a_bf16(buf.a.data(), A, rs_a, cs_a, ic, mc, pc, kc, kp);
+      }
       for (ptrdiff_t jr = 0; jr < n; jr += kNR) {
         const int cols = int(std::min<ptrdiff_t>(kNR, n - jr));
         for (ptrdiff_t ir = 0; ir < mc; ir += kMR) {
           const int rows = int(std::min<ptrdiff_t>(kMR, mc - ir));
           const TileEpilogue epi{bias_pc ? bias_pc + ic + ir : nullptr, f_pc};
-          tile(kp, buf.a.data() + ir * kp * 2, buf.b.data() + jr * kp, C + ic + ir + (j0 + jr) * ldc, ldc, beta_pc,
+          tile(kp, a_block + ir * a_stride * 2, buf.b.data() + jr * kp, C + ic + ir + (j0 + jr) * ldc, ldc, beta_pc,
                rows, cols, epi);
         }
       }
@@ -137,8 +149,22 @@ void gemm_bf16_avx512(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptr
                       const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc,
                       int threads, GemmEpilogue epilogue) {
   for_column_tiles(M, N, K, kNR, threads, [&](ptrdiff_t j0, ptrdiff_t n) {
-    gemm_columns(M, j0, n, K, A, rs_a, cs_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
+    gemm_columns(M, j0, n, K, A, rs_a, cs_a, nullptr, B, rs_b, cs_b, beta, C, ldc, epilogue);
   });
+}
+
+void gemm_bf16_avx512_packed(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const uint16_t* packed_a, const float* B,
+                             ptrdiff_t rs_b, ptrdiff_t cs_b, float beta, float* C, ptrdiff_t ldc, int threads,
+                             GemmEpilogue epilogue) {
+  for_column_tiles(M, N, K, kNR, threads, [&](ptrdiff_t j0, ptrdiff_t n) {
+    gemm_columns(M, j0, n, K, nullptr, 0, 0, packed_a, B, rs_b, cs_b, beta, C, ldc, epilogue);
+  });
+}
+
+ptrdiff_t bf16_packed_a_elements(ptrdiff_t M, ptrdiff_t K) { return packed_a_elements(M, K); }
+
+void bf16_pack_a(ptrdiff_t M, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, uint16_t* dst) {
+  pack_a_whole(dst, M, K, A, rs_a, cs_a);
 }
 
 // 12 independent vdpbf16ps chains: each is 16 lanes x 2 products x 2 flops.

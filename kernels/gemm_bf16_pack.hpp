@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "kernels/dense.hpp"
 #include "kernels/gemm_tile.hpp"
 
 namespace qmp::kernels {
@@ -95,6 +96,32 @@ inline void pack_a_bf16(uint16_t* __restrict dst, const float* A, ptrdiff_t rs_a
           }
           _mm512_storeu_si512(panel + p * 64 + 32 * h, interleave_pairs(cvt32(_mm512_load_ps(lo), _mm512_load_ps(hi))));
         }
+    }
+  }
+}
+
+// A whole A operand packed once (kernels/packed_weights.hpp: a weight matrix, refreshed after
+// each optimiser step, not per product). Both bf16 kernels block A the same way, depth blocks of
+// kPackKC and row blocks of kPackMC, in that loop order, each block a pack_a_bf16 image with its
+// pairs padded to whole 16-pair AMX tiles; the AVX512-BF16 kernel reads the first (kc + 1) / 2.
+constexpr ptrdiff_t kPackKC = 512, kPackMC = 256, kPackTilePairs = 16;
+inline ptrdiff_t packed_pair_stride(ptrdiff_t kc) { return round_up((kc + 1) / 2, kPackTilePairs); }
+inline ptrdiff_t packed_block_elements(ptrdiff_t mc, ptrdiff_t kc) { return round_up(mc, 32) * packed_pair_stride(kc) * 2; }
+
+inline ptrdiff_t packed_a_elements(ptrdiff_t M, ptrdiff_t K) {
+  ptrdiff_t n = 0;
+  for (ptrdiff_t pc = 0; pc < K; pc += kPackKC)
+    for (ptrdiff_t ic = 0; ic < M; ic += kPackMC) n += packed_block_elements(std::min(kPackMC, M - ic), std::min(kPackKC, K - pc));
+  return n;
+}
+
+inline void pack_a_whole(uint16_t* dst, ptrdiff_t M, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a) {
+  for (ptrdiff_t pc = 0; pc < K; pc += kPackKC) {
+    const ptrdiff_t kc = std::min(kPackKC, K - pc);
+    for (ptrdiff_t ic = 0; ic < M; ic += kPackMC) {
+      const ptrdiff_t mc = std::min(kPackMC, M - ic);
+      pack_a_bf16(dst, A, rs_a, cs_a, ic, mc, pc, kc, packed_pair_stride(kc));
+      dst += packed_block_elements(mc, kc);
     }
   }
 }

@@ -42,7 +42,13 @@ class ParamBlock {
 
   const ParamLayout& layout() const { return layout_; }
   size_t size() const { return layout_.size(); }
-  T* params() { return base(0); }
+  // Non-const access to the parameters counts as a change (generation() moves on), so that
+  // copies derived from them (kernels/packed_weights.hpp) know when they are stale. Read through
+  // a const block (std::as_const) where nothing is written.
+  T* params() {
+    ++generation_;
+    return base(0);
+  }
   const T* params() const { return base(0); }
   T* grads() { return base(1); }
   const T* grads() const { return base(1); }
@@ -50,17 +56,21 @@ class ParamBlock {
   T* adam_v() { return base(3); }
   const T* adam_m() const { return base(2); }
   const T* adam_v() const { return base(3); }
-  T* param(const TensorView& t) { return params() + t.offset; }
+  T* param(const TensorView& t) { return params() + t.offset; }  // a change, as params()
   T* grad(const TensorView& t) { return grads() + t.offset; }
   const T* param(const TensorView& t) const { return params() + t.offset; }
   const T* grad(const TensorView& t) const { return grads() + t.offset; }
 
   // The whole allocation (4 sections) as one span of floats, for checkpoints and hashing.
-  T* raw() { return base(0); }
+  T* raw() {
+    ++generation_;
+    return base(0);
+  }
   const T* raw() const { return base(0); }
   size_t raw_size() const { return 4 * layout_.size(); }
 
   int64_t adam_steps = 0;  // Adam's t, for bias correction
+  uint64_t generation() const { return generation_; }
 
   void zero_grads();
 
@@ -71,6 +81,7 @@ class ParamBlock {
   T* base(int section) const { return data_.get() + section * layout_.size(); }
   ParamLayout layout_;
   std::unique_ptr<T[], FreeAligned> data_;
+  uint64_t generation_ = 0;
 };
 
 // FNV-1a over the bytes of a float block: the determinism tests compare these.

@@ -11,6 +11,7 @@
 #include <ostream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "kernels/dense.hpp"
 #include "kernels/optim.hpp"
@@ -107,6 +108,9 @@ SacUnit<T>::SacUnit(const SacConfig& cfg, int unit_index) : index(unit_index), n
   init_net(q2, critic_block, cfg.seed, kernels::streams::kInit(base + 2));
   std::memcpy(target_block.params(), critic_block.params(), sizeof(T) * critic_block.size());
   for (int h = 0; h < H; ++h) alpha_block.param(log_alpha)[h] = T(cfg.init_log_alpha);
+  if constexpr (std::is_same_v<T, float>)
+    packed.reset(new PackedNets{kernels::PackedWeights(actor_block), kernels::PackedWeights(critic_block),
+                                kernels::PackedWeights(target_block, true, false)});
 
   // Replay indices and update noise: one stream each per unit.
   sample_rng = kernels::RngStream(cfg.seed, kernels::streams::kReplaySample(uint64_t(unit_index)));
@@ -201,16 +205,31 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
   auto& ws_q1 = ws.q1;
   auto& ws_q2 = ws.q2;
   const ptrdiff_t ldq = ws_q1.ld_y;  // Q values: row 0 of ws.y, one column per sample
+  // The weights, read through const blocks: a non-const params() marks a block changed, which
+  // would make its packed copy stale (kernels/packed_weights.hpp). Only Adam and Polyak write.
+  const T* actor_w = std::as_const(u.actor_block).params();
+  const T* critic_w = std::as_const(u.critic_block).params();
+  const T* target_w = std::as_const(u.target_block).params();
+  // Products whose A is one of these weights take the packed copy; each copy is refreshed right
+  // after its optimiser step, and here (a no-op unless something else changed the weights).
+  typename SacUnit<T>::PackedNets* pk = u.packed.get();
+  if (pk) {
+    pk->actor.refresh();
+    pk->critic.refresh();
+    pk->target.refresh();
+  }
+  const kernels::UsePackedWeights use_packed{pk ? &pk->actor : nullptr, pk ? &pk->critic : nullptr,
+                                             pk ? &pk->target : nullptr};
   Stopwatch clock;
 
   // ---- 1. TD target (no gradient):
   //         y = r + gamma (1 - terminated) (min_k Q'_k(s', a') - alpha log pi(a'|s')),  a' ~ pi(.|s')
-  headed_forward(u.actor, u.actor_block.params(), ws_pi, s.next_obs.data(), O, seg);
+  headed_forward(u.actor, actor_w, ws_pi, s.next_obs.data(), O, seg);
   kernels::tanh_gaussian_sample(s.a_next.data(), A, s.logp_next.data(), ws_pi.y.data(), ws_pi.ld_y,
                                 s.eps_next.data(), A, A, N, tg);
   concat_sa(s.sa.data(), s.ld_sa, s.next_obs.data(), O, s.a_next.data(), A, N);
-  headed_forward(u.q1, u.target_block.params(), ws_q1, s.sa.data(), s.ld_sa, seg);
-  headed_forward(u.q2, u.target_block.params(), ws_q2, s.sa.data(), s.ld_sa, seg);
+  headed_forward(u.q1, target_w, ws_q1, s.sa.data(), s.ld_sa, seg);
+  headed_forward(u.q2, target_w, ws_q2, s.sa.data(), s.ld_sa, seg);
   for (int h = 0; h < H; ++h)
     for (ptrdiff_t j = seg[h]; j < seg[h + 1]; ++j) {
       const T min_q_next = std::min(ws_q1.y[j * ldq], ws_q2.y[j * ldq]);
@@ -220,8 +239,8 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
 
   // ---- 2. Critics: qf_loss = mean (Q_1(s, a) - y)^2 + mean (Q_2(s, a) - y)^2 ----------------
   concat_sa(s.sa.data(), s.ld_sa, s.obs.data(), O, s.act.data(), A, N);
-  headed_forward(u.q1, u.critic_block.params(), ws_q1, s.sa.data(), s.ld_sa, seg);
-  headed_forward(u.q2, u.critic_block.params(), ws_q2, s.sa.data(), s.ld_sa, seg);
+  headed_forward(u.q1, critic_w, ws_q1, s.sa.data(), s.ld_sa, seg);
+  headed_forward(u.q2, critic_w, ws_q2, s.sa.data(), s.ld_sa, seg);
   for (int h = 0; h < H; ++h) {
     const ptrdiff_t n = seg[h + 1] - seg[h];
     double l1 = 0, l2 = 0, v1 = 0, v2 = 0;
@@ -240,23 +259,24 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
     metrics[h].qf2_values = v2 / n;
   }
   T* gc = u.critic_block.grads();
-  headed_backward(u.q1, u.critic_block.params(), gc, ws_q1, s.sa.data(), s.ld_sa, s.dq1.data(), 1, seg,
+  headed_backward(u.q1, critic_w, gc, ws_q1, s.sa.data(), s.ld_sa, s.dq1.data(), 1, seg,
                   static_cast<T*>(nullptr), 0, T(0), true);
-  headed_backward(u.q2, u.critic_block.params(), gc, ws_q2, s.sa.data(), s.ld_sa, s.dq2.data(), 1, seg,
+  headed_backward(u.q2, critic_w, gc, ws_q2, s.sa.data(), s.ld_sa, s.dq2.data(), 1, seg,
                   static_cast<T*>(nullptr), 0, T(0), true);
   adam(u.critic_block, cfg.lr_critic);
+  if (pk) pk->critic.refresh();
   u.times.critic += clock.lap();
 
   // ---- 3. Actor: actor_loss = mean (alpha log pi(a~|s) - min_k Q_k(s, a~)),  a~ ~ pi(.|s) ------
   //         (with the critics just updated, as CleanRL and Spinning Up do)
-  headed_forward(u.actor, u.actor_block.params(), ws_pi, s.obs.data(), O, seg);
+  headed_forward(u.actor, actor_w, ws_pi, s.obs.data(), O, seg);
   for (int j = 0; j < N; ++j)
     std::memcpy(s.head_pi.data() + ptrdiff_t(j) * 2 * A, ws_pi.y.data() + j * ws_pi.ld_y, sizeof(T) * 2 * A);
   kernels::tanh_gaussian_sample(s.a_pi.data(), A, s.logp_pi.data(), s.head_pi.data(), 2 * A, s.eps_pi.data(), A, A,
                                 N, tg);
   concat_sa(s.sa.data(), s.ld_sa, s.obs.data(), O, s.a_pi.data(), A, N);
-  headed_forward(u.q1, u.critic_block.params(), ws_q1, s.sa.data(), s.ld_sa, seg);
-  headed_forward(u.q2, u.critic_block.params(), ws_q2, s.sa.data(), s.ld_sa, seg);
+  headed_forward(u.q1, critic_w, ws_q1, s.sa.data(), s.ld_sa, seg);
+  headed_forward(u.q2, critic_w, ws_q2, s.sa.data(), s.ld_sa, seg);
   for (int h = 0; h < H; ++h) {
     const ptrdiff_t n = seg[h + 1] - seg[h];
     double loss = 0, logp_sum = 0;
@@ -274,17 +294,18 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
     metrics[h].alpha = alpha[h];
   }
   // dQ/da through both critics (no parameter gradients), then through the tanh-Gaussian.
-  headed_input_grad(u.q1, u.critic_block.params(), ws_q1, s.dq1.data(), 1, seg, O, A, s.d_sa1.data(), A);
-  headed_input_grad(u.q2, u.critic_block.params(), ws_q2, s.dq2.data(), 1, seg, O, A, s.d_sa2.data(), A);
+  headed_input_grad(u.q1, critic_w, ws_q1, s.dq1.data(), 1, seg, O, A, s.d_sa1.data(), A);
+  headed_input_grad(u.q2, critic_w, ws_q2, s.dq2.data(), 1, seg, O, A, s.d_sa2.data(), A);
   for (size_t i = 0; i < s.d_act.size(); ++i) s.d_act[i] = s.d_sa1[i] + s.d_sa2[i];
   kernels::tanh_gaussian_backward(s.d_head.data(), 2 * A, s.head_pi.data(), 2 * A, s.eps_pi.data(), A,
                                   s.d_act.data(), A, s.d_logp.data(), A, N, tg);
   for (int h = 0; h < H; ++h) metrics[h].extra_actor_loss = extra ? extra->add_head_grad(u, h) : 0.0;
-  headed_backward(u.actor, u.actor_block.params(), u.actor_block.grads(), ws_pi, s.obs.data(), O, s.d_head.data(),
+  headed_backward(u.actor, actor_w, u.actor_block.grads(), ws_pi, s.obs.data(), O, s.d_head.data(),
                   2 * A, seg, static_cast<T*>(nullptr), 0, T(0), true);
   if (extra)
     for (int h = 0; h < H; ++h) metrics[h].extra_actor_loss += extra->add_param_grad(u, h);
   adam(u.actor_block, cfg.lr_actor);
+  if (pk) pk->actor.refresh();
   u.times.actor += clock.lap();
 
   // ---- 4. Temperature: alpha_loss = mean (-log alpha (log pi(a~|s) + target_entropy)) ------
@@ -303,8 +324,8 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
 
   // ---- 5. Targets: Q'_k <- keep Q'_k + (1 - keep) Q_k -------------------------------------
   const kernels::profile::Timed polyak_timed(kernels::profile::Counter::kOptimiser);
-  kernels::polyak_update(u.target_block.params(), u.critic_block.params(), u.critic_block.size(),
-                         T(cfg.polyak_keep));
+  kernels::polyak_update(u.target_block.params(), critic_w, u.critic_block.size(), T(cfg.polyak_keep));
+  if (pk) pk->target.refresh();
   u.times.polyak += clock.lap();
 }
 

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "kernels/linear.hpp"
+#include "kernels/packed_weights.hpp"
 #include "kernels/param_block.hpp"
 #include "kernels/rng.hpp"
 #include "rl/network.hpp"
@@ -135,11 +136,19 @@ struct SacWorkspace {
 template <class T>
 struct SacUnit {
   SacUnit(const SacConfig& cfg, int unit_index);
+  SacUnit(SacUnit&&) = delete;  // `packed` points into the blocks
+  SacUnit& operator=(SacUnit&&) = delete;
   int index = 0;
   int n_heads = 1;
   HeadedNet actor;         // in actor_block; head output (2 act_dim): [mean; log_std]
   HeadedNet q1, q2;        // in critic_block and, with the same layout, target_block
   kernels::ParamBlock<T> actor_block, critic_block, target_block, alpha_block;
+  // The weights packed for the bf16 products (kernels/packed_weights.hpp), refreshed after each
+  // optimiser step; float units only (null for double ones).
+  struct PackedNets {
+    kernels::PackedWeights actor, critic, target;
+  };
+  std::unique_ptr<PackedNets> packed;
   kernels::TensorView log_alpha;  // (n_heads) in alpha_block
   kernels::RngStream sample_rng;  // replay indices
   kernels::RngStream noise_rng;   // reparameterisation noise

@@ -199,3 +199,42 @@ void BM_SmallDepth(benchmark::State& state) {
 BENCHMARK(BM_SmallDepth)->ArgNames({"kernel", "K"})->ArgsProduct({{0, 1}, {4, 6, 8, 12, 16, 25, 32, 64}});
 
 }  // namespace
+
+namespace {
+
+// Products with fewer than 16 rows, at the shapes a SAC update runs (batch 256, hidden 256):
+// form 0: an output layer's forward, C (M x 256) = W (M x 256) H (the critic's M = 1, an actor's
+// M = 2 act); form 1: its weight gradient dW (M x 256) = dY H^T; form 2: a few-input layer's
+// input gradient dX (M x 256) = W^T dY with W (256 x M). qmp's small-rows kernel (impl 1, what
+// sgemm runs for M < 16) against the Eigen products it replaced (impl 0).
+void BM_SmallRows(benchmark::State& state) {
+  const int M = int(state.range(0)), form = int(state.range(1)), impl = int(state.range(2));
+  if (impl == 1 && !qmp::kernels::cpu_info().avx512) {
+    state.SkipWithError("skipped: no AVX-512");
+    return;
+  }
+  const int n = 256, ld = 272;
+  qmp::kernels::configure_eigen();
+  Operands op(ld, ld, ld, ld);
+  // form 0: A = W col-major (M x n, ld 16), B = H (n x n) col-major; 1: A = dY (M x n), B = H^T
+  // (row-major view of H); 2: A = W^T (W is n x M col-major, ld), B = dY (n x n) col-major.
+  const ptrdiff_t lda = form == 2 ? ld : 16;
+  const ptrdiff_t rs_a = form == 2 ? lda : 1, cs_a = form == 2 ? 1 : lda;
+  const ptrdiff_t rs_b = form == 1 ? ld : 1, cs_b = form == 1 ? 1 : ld;
+  auto C = map(op.c.data(), M, n, 16);
+  for (auto _ : state) {
+    if (impl == 0) {
+      if (form == 0) C.noalias() = cmap(op.a.data(), M, n, lda) * cmap(op.b.data(), n, n, ld);
+      else if (form == 1) C.noalias() = cmap(op.a.data(), M, n, lda) * cmap(op.b.data(), n, n, ld).transpose();
+      else C.noalias() = cmap(op.a.data(), n, M, lda).transpose() * cmap(op.b.data(), n, n, ld);
+    } else {
+      qmp::kernels::sgemm(M, n, n, op.a.data(), rs_a, cs_a, op.b.data(), rs_b, cs_b, 0.0f, op.c.data(), 16);
+    }
+    benchmark::DoNotOptimize(op.c.data());
+  }
+  qmp::bench::report_flops(state, 2.0 * M * n * n, 1);
+  state.SetLabel(impl == 0 ? "eigen" : "qmp small-rows");
+}
+BENCHMARK(BM_SmallRows)->ArgNames({"M", "form", "impl"})->ArgsProduct({{1, 4, 6, 8, 12}, {0, 1, 2}, {0, 1}});
+
+}  // namespace

@@ -8,6 +8,8 @@
 #include <tuple>
 #include <vector>
 
+#include "kernels/cpu.hpp"
+#include "kernels/gemm_kernels.hpp"
 #include "kernels/linear.hpp"
 #include "kernels/param_block.hpp"
 #include "kernels/rng.hpp"
@@ -97,6 +99,57 @@ INSTANTIATE_TEST_SUITE_P(Shapes, GemmEpilogueFused,
                                            EpilogueCase{4, 256, 256, Activation::kTanh},
                                            EpilogueCase{1, 9, 256, Activation::kRelu},
                                            EpilogueCase{20, 5, 0, Activation::kTanh}));
+
+// The small-rows kernel (M < 16: output layers and their gradients) called directly, against
+// the reference on every row count, ragged N and K (16-lane tails), both layouts of A and B,
+// beta and the epilogue. B's padding past K and C's rows past M hold NaN: a kernel that reads
+// the one or writes the other fails.
+TEST(GemmSmallRows, AgreesWithRefOnEveryRowCount) {
+  if (!cpu_info().avx512) GTEST_SKIP() << "no AVX-512 on this CPU: the small-rows kernel is not used here";
+  int cases = 0;
+  for (int M = 1; M <= detail::kSmallRowsMax; ++M)
+    for (int N : {1, 7, 17, 70})
+      for (int K : {1, 15, 16, 33, 256})
+        for (int layout = 0; layout < 4; ++layout) {
+          const bool at = layout & 1, bt = layout & 2;
+          const float beta = (M + N + K) % 3 == 0 ? 0.5f : 0.0f;
+          const ptrdiff_t lda = (at ? K : M) + 3, ldb = (bt ? N : K) + 5, ldc = M + 2;
+          std::vector<float> A(lda * (at ? M : K)), B(ldb * (bt ? K : N), std::nanf("")), bias(M);
+          std::vector<float> C(ldc * N, std::nanf(""));
+          fill_uniform(A.data(), A.size(), -1, 1, 7, uint64_t(M), uint64_t(K));
+          for (ptrdiff_t c = 0; c < (bt ? K : N); ++c)  // B's live part only: padding stays NaN
+            fill_uniform(B.data() + c * ldb, bt ? N : K, -1, 1, 7, 100 + uint64_t(c), uint64_t(N));
+          fill_uniform(bias.data(), M, -1, 1, 7, 999, 0);
+          for (ptrdiff_t j = 0; j < N; ++j)
+            for (ptrdiff_t i = 0; i < M; ++i) C[i + j * ldc] = 0.25f * float(i - j);
+          std::vector<float> C_ref = C;
+          const ptrdiff_t rs_a = at ? lda : 1, cs_a = at ? 1 : lda, rs_b = bt ? ldb : 1, cs_b = bt ? 1 : ldb;
+          const GemmEpilogue epi{layout == 1 ? nullptr : bias.data(), layout == 2 ? Activation::kTanh : Activation::kIdentity};
+          ASSERT_TRUE(detail::sgemm_small_rows_avx512(M, N, K, A.data(), rs_a, cs_a, B.data(), rs_b, cs_b, beta,
+                                                      C.data(), ldc, epi));
+          sgemm_ref(M, N, K, A.data(), rs_a, cs_a, B.data(), rs_b, cs_b, beta, C_ref.data(), ldc, epi);
+          for (ptrdiff_t j = 0; j < N; ++j)
+            for (ptrdiff_t i = 0; i < ldc; ++i) {
+              const float c = C[i + j * ldc];
+              if (i >= M) {
+                ASSERT_TRUE(std::isnan(c)) << "wrote padding row " << i;
+                continue;
+              }
+              ASSERT_NEAR(c, C_ref[i + j * ldc], 4e-5f * std::sqrt(float(K)) + 1e-6f)
+                  << "M " << M << " N " << N << " K " << K << " layout " << layout << " at (" << i << ", " << j << ")";
+            }
+          ++cases;
+        }
+  EXPECT_EQ(cases, detail::kSmallRowsMax * 4 * 5 * 4);
+}
+
+TEST(GemmSmallRows, DeclinesShapesItDoesNotCover) {
+  if (!cpu_info().avx512) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::vector<float> A(64, 1.0f), B(64, 1.0f), C(64, 7.0f);
+  EXPECT_FALSE(detail::sgemm_small_rows_avx512(16, 2, 2, A.data(), 1, 16, B.data(), 1, 2, 0.0f, C.data(), 16, {}));
+  EXPECT_FALSE(detail::sgemm_small_rows_avx512(2, 2, 2, A.data(), 1, 2, B.data(), 2, 3, 0.0f, C.data(), 2, {}));
+  for (float c : C) EXPECT_EQ(c, 7.0f);
+}
 
 TEST(Gemm, BitIdenticalAcrossThreadCounts) {
   const int M = 256, N = 200, K = 256;

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <vector>
 
+#include "kernels/cpu.hpp"
+#include "kernels/gemm_backend.hpp"
 #include "kernels/rng.hpp"
 #include "rl/replay.hpp"
 
@@ -303,6 +305,44 @@ TEST(SacDeterminism, BitIdenticalOnOneAndTwoThreads) {
     EXPECT_EQ(h1, hash_after_updates(c, 2, 4)) << net_variant_name(v);
     c.split_leftover_units = true;
     EXPECT_NE(h1, Sac(c).hash()) << net_variant_name(v) << ": the updates changed nothing";
+  }
+}
+
+// The packed bf16 weights (kernels/packed_weights.hpp) are a cache: training with them is bit
+// for bit training without them, including after the weights change outside an update (as
+// DnC's distillation and a checkpoint load do), and they are actually used and refreshed.
+TEST(SacPackedWeights, TrainingIsBitIdenticalWithAndWithoutThem) {
+  if (!kernels::cpu_info().avx512_bf16) GTEST_SKIP() << "no bf16 backend on " << kernels::cpu_info().model;
+  const kernels::ScopedGemmBackend bf16(kernels::gemm_backend("bf16-avx512"));
+  for (NetVariant v : {NetVariant::kSeparate, NetVariant::kMultihead}) {
+    SacConfig c;
+    c.obs_dim = 5;
+    c.act_dim = 2;
+    c.n_task = 2;
+    c.variant = v;
+    c.hidden = {48, 40};  // the 40 x 48 layer is a bf16 product in both orientations
+    c.batch_size = 24;
+    c.seed = 5;
+    c.threads = 2;
+    const auto rb = random_replay(c, 200);
+    Sac with(c), without(c);
+    for (int u = 0; u < without.n_units(); ++u) without.unit(u).packed.reset();
+    for (int k = 0; k < 3; ++k) {
+      with.update(rb);
+      without.update(rb);
+    }
+    EXPECT_EQ(with.hash(), without.hash()) << net_variant_name(v);
+    // A change between updates, through the block: the next update must see it.
+    for (Sac* s : {&with, &without}) s->unit(0).actor_block.params()[7] += 0.25f;
+    with.update(rb);
+    without.update(rb);
+    EXPECT_EQ(with.hash(), without.hash()) << net_variant_name(v) << " after an outside change";
+    const auto& pk = *with.unit(0).packed;
+    EXPECT_GT(pk.critic.packed_bytes(), 0u);
+    // Each optimiser step repacks its block once; the update's own start-of-step check packs
+    // only after the outside change.
+    EXPECT_EQ(pk.critic.refreshes(), 4 + 1) << "first update + one per critic step";
+    EXPECT_EQ(pk.actor.refreshes(), 4 + 1 + 1) << "first update + one per actor step + the outside change";
   }
 }
 
