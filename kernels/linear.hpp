@@ -33,7 +33,7 @@ void linear_backward_input(T* dX, ptrdiff_t ld_dx, const T* W, ptrdiff_t ld_w, c
                            ptrdiff_t out, ptrdiff_t in, ptrdiff_t B, int threads = 1);
 
 // In place: A = f(A) on the (rows x B) block. Float tanh on AVX-512 is qmp's own vector
-// kernel (at most 2 float ulp-of-1 from std::tanh, kernels/linear_test.cpp); otherwise Eigen's.
+// kernel (at most 3.4e-7 from std::tanh: kernels/simd_math.hpp); otherwise Eigen's.
 template <class T>
 void activation_forward(T* A, ptrdiff_t ld, ptrdiff_t rows, ptrdiff_t B, Activation f);
 

@@ -7,34 +7,34 @@
 
 namespace qmp::kernels::simd {
 
-// tanh of 16 floats: tanh|x| = e / (e + 2) with e = expm1(2|x|), and the sign put back.
-// expm1(u) = 2^n (1 + expm1(r)) - 1 with u = n ln2 + r, |r| <= ln2 / 2, and expm1(r) from its
-// Taylor series through r^7 (remainder below 6e-9), so small |x| keeps its relative accuracy
-// (no 1 - 2 / (1 + e^2x) cancellation). The division is rcp14 plus one Newton step: Eigen's
-// tanh spent most of its time in vdivps. NaN propagates; +-inf gives +-1.
+// tanh of 16 floats as x P(x^2) / Q(x^2), degrees 13 / 6: Eigen 3.4's generic_fast_tanh_float
+// coefficients divided by Q's constant term, so that P starts 0.99999988 x and Q starts 1 (a
+// denormal x then comes back as x, not as x rounded and scaled by 200). 16 vector operations and
+// a divide, no exp: 1.8x the throughput of the expm1-based form it replaced on AMD Zen 5
+// (BM_TanhForward; that CPU's divider keeps up). It is most of the cost of a few-input layer and
+// part of every hidden layer's epilogue.
+// Error against std::tanh over every float (checked exhaustively): at most 3.4e-7 absolute
+// (2.8 float ulps of 1) and 2.9 ulps relative below |y| = 0.5; never above 1 in magnitude.
+// x is clamped to +-8.08405304, the largest float below the rational's first excursion above 1
+// where it gives exactly 1, so +-inf gives +-1. The clamp takes x as its second operand: NaN
+// propagates (blow-up detection relies on it).
 inline __m512 tanh16(__m512 x) {
-  const __m512 one = _mm512_set1_ps(1.0f), two = _mm512_set1_ps(2.0f);
-  const __m512 sign = _mm512_and_ps(x, _mm512_set1_ps(-0.0f));
-  const __m512 ax = _mm512_andnot_ps(_mm512_set1_ps(-0.0f), x);
-  // tanh(10) rounds to 1 in float; min(c, u) returns u when u is NaN.
-  const __m512 u = _mm512_min_ps(_mm512_set1_ps(20.0f), _mm512_add_ps(ax, ax));
-  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(u, _mm512_set1_ps(1.44269504088896341f)),
-                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693145751953125f), u);  // ln2 split hi + lo
-  r = _mm512_fnmadd_ps(n, _mm512_set1_ps(1.42860682030941723212e-6f), r);
-  __m512 p = _mm512_set1_ps(1.0f / 5040);
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 720));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 120));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 24));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 6));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(0.5f));
-  const __m512 em1_r = _mm512_fmadd_ps(_mm512_mul_ps(r, r), p, r);
-  const __m512 two_n = _mm512_scalef_ps(one, n);
-  const __m512 e = _mm512_fmadd_ps(two_n, em1_r, _mm512_sub_ps(two_n, one));
-  const __m512 d = _mm512_add_ps(e, two);
-  __m512 inv = _mm512_rcp14_ps(d);
-  inv = _mm512_mul_ps(inv, _mm512_fnmadd_ps(d, inv, two));
-  return _mm512_or_ps(_mm512_mul_ps(e, inv), sign);
+  const __m512 c = _mm512_set1_ps(8.08405304f);
+  x = _mm512_max_ps(_mm512_sub_ps(_mm512_setzero_ps(), c), _mm512_min_ps(c, x));
+  const __m512 x2 = _mm512_mul_ps(x, x);
+  __m512 p = _mm512_set1_ps(-5.64167616e-14f);
+  p = _mm512_fmadd_ps(p, x2, _mm512_set1_ps(4.08741721e-11f));
+  p = _mm512_fmadd_ps(p, x2, _mm512_set1_ps(-1.75837886e-08f));
+  p = _mm512_fmadd_ps(p, x2, _mm512_set1_ps(1.04674991e-05f));
+  p = _mm512_fmadd_ps(p, x2, _mm512_set1_ps(0.00303609832f));
+  p = _mm512_fmadd_ps(p, x2, _mm512_set1_ps(0.130225539f));
+  p = _mm512_fmadd_ps(p, x2, _mm512_set1_ps(0.999999881f));
+  p = _mm512_mul_ps(p, x);
+  __m512 q = _mm512_set1_ps(0.000244866096f);
+  q = _mm512_fmadd_ps(q, x2, _mm512_set1_ps(0.0242227633f));
+  q = _mm512_fmadd_ps(q, x2, _mm512_set1_ps(0.463558376f));
+  q = _mm512_fmadd_ps(q, x2, _mm512_set1_ps(1.0f));
+  return _mm512_div_ps(p, q);
 }
 
 

@@ -130,9 +130,9 @@ void expect_within_bound(const std::string& name, GemmFn gemm_fn, bool bf16_back
       const auto f = [&](double x) {
         return c.f == Activation::kTanh ? std::tanh(x) : c.f == Activation::kRelu ? std::max(x, 0.0) : x;
       };
-      // tanh and relu are 1-Lipschitz, so pre-activation bounds carry over; +2 float ulps of 1
-      // for qmp's vector tanh.
-      const double fp32_round = (c.K + 4) * std::ldexp(mag, -24) + (c.f == Activation::kTanh ? 2.4e-7 : 0.0);
+      // tanh and relu are 1-Lipschitz, so pre-activation bounds carry over; + qmp's vector tanh's
+      // own error (3.4e-7 at most, kernels/simd_math.hpp).
+      const double fp32_round = (c.K + 4) * std::ldexp(mag, -24) + (c.f == Activation::kTanh ? 3.5e-7 : 0.0);
       const double bound = (bf16 ? std::ldexp(mag, -8) : 0.0) + fp32_round;
       ASSERT_LE(std::abs(double(got) - f(s)), bound) << name << " at (" << i << ", " << j << ")";
       if (bf16)  // tighter: the exact product of the RNE-rounded inputs, up to fp32 sums

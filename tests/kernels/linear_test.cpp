@@ -85,8 +85,9 @@ TEST(Linear, LeavesPaddingUntouched) {
 }
 
 // The vector tanh against std::tanh: random data over [-12, 12] and [-1e-3, 1e-3], special
-// values, and a ragged block (rows not a multiple of 16, padded ld). Bound: 2.5e-7 absolute
-// (about 2 float ulps of 1) and 4 ulps relative below |y| = 0.5.
+// values, and a ragged block (rows not a multiple of 16, padded ld). Bound: 3.5e-7 absolute
+// (about 3 float ulps of 1; kernels/simd_math.hpp gives the exhaustive figures) and 4 ulps
+// relative below |y| = 0.5; never above 1, and exactly +-1 at +-inf.
 TEST(Activation, TanhFastMatchesStdTanh) {
   const int rows = 37, B = 300;
   const ptrdiff_t ld = 48;
@@ -106,10 +107,20 @@ TEST(Activation, TanhFastMatchesStdTanh) {
         EXPECT_EQ(y, r) << "padding row " << i << " changed";  // R is untouched there too
         continue;
       }
-      EXPECT_LE(std::abs(y - r), 2.5e-7f) << "row " << i << " col " << j;
+      EXPECT_LE(std::abs(y - r), 3.5e-7f) << "row " << i << " col " << j;
+      EXPECT_LE(std::abs(y), 1.0f) << "row " << i << " col " << j;
       if (std::abs(r) < 0.5f) EXPECT_LE(std::abs(y - r), 4 * std::numeric_limits<float>::epsilon() * std::abs(r) + 1e-45f);
       EXPECT_EQ(std::signbit(y), std::signbit(r)) << "row " << i << " col " << j;
     }
+  float inf_col[2] = {INFINITY, -INFINITY};
+  activation_forward(inf_col, 2, 2, 1, Activation::kTanh);
+  EXPECT_EQ(inf_col[0], 1.0f);
+  EXPECT_EQ(inf_col[1], -1.0f);
+  // Around the clamp, where a rational approximation can overshoot 1.
+  std::vector<float> near(4096);
+  for (size_t i = 0; i < near.size(); ++i) near[i] = 7.0f + 2.5f * float(i) / float(near.size());
+  activation_forward(near.data(), ptrdiff_t(near.size()), ptrdiff_t(near.size()), 1, Activation::kTanh);
+  for (float y : near) EXPECT_LE(y, 1.0f);
   float nan_col[3] = {NAN, 1.0f, -NAN};
   activation_forward(nan_col, 3, 3, 1, Activation::kTanh);
   EXPECT_TRUE(std::isnan(nan_col[0]) && std::isnan(nan_col[2])) << "NaN must propagate (blow-up detection)";
