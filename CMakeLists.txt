@@ -109,6 +109,15 @@ message(STATUS "qmp: native=${QMP_NATIVE} sanitize=${QMP_SANITIZE} mujoco=${QMP_
 
 # ---- the layers -----------------------------------------------------------------------------
 # Sources are collected per folder so that adding a file never means editing a shared list.
+# The commit the build was configured from, for the records runs and sweeps keep (summary.json,
+# sweep.json). Taken at configure time: "-dirty" marks a tree with uncommitted changes, and a
+# build after new commits without re-running cmake keeps the older name.
+execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty --abbrev=12
+                OUTPUT_VARIABLE QMP_BUILD_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT QMP_BUILD_COMMIT)
+  set(QMP_BUILD_COMMIT "unknown")
+endif()
+
 add_subdirectory(kernels)
 add_subdirectory(sim)
 add_subdirectory(rl)

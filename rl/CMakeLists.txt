@@ -9,3 +9,6 @@ else()
   target_link_libraries(qmp_rl INTERFACE qmp_sim qmp_kernels nlohmann_json::nlohmann_json ${QMP_TOML_TARGET} fmt::fmt)
 endif()
 set_target_properties(qmp_rl PROPERTIES EXPORT_NAME rl)
+# summary.json names the build's commit (root CMakeLists.txt).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/trainer/trainer.cpp PROPERTIES
+                            COMPILE_DEFINITIONS QMP_BUILD_COMMIT="${QMP_BUILD_COMMIT}")

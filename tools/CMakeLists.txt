@@ -8,12 +8,8 @@ if(TARGET qmp_sim_mujoco)
   target_link_libraries(qmp PRIVATE qmp_sim_mujoco)
 endif()
 target_compile_definitions(qmp PRIVATE QMP_VERSION_STRING="${PROJECT_VERSION}")
-# The commit the build was configured from, for the records sweeps keep (sweep.json).
-execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty --abbrev=12
-                OUTPUT_VARIABLE QMP_BUILD_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT QMP_BUILD_COMMIT)
-  set(QMP_BUILD_COMMIT "unknown")
-endif()
+# The commit the build was configured from (root CMakeLists.txt), for the records sweeps keep
+# (sweep.json).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/qmp/sweep.cpp PROPERTIES
                             COMPILE_DEFINITIONS QMP_BUILD_COMMIT="${QMP_BUILD_COMMIT}")
 set_target_properties(qmp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

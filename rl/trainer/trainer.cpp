@@ -437,6 +437,7 @@ class Trainer {
     j["threads"] = threads_;
     j["blowups"] = blowups_;
     j["state_hash"] = fmt::format("{:016x}", state_hash());
+    j["build_commit"] = QMP_BUILD_COMMIT;  // git describe of the build's tree, "-dirty" if it had changes
     io::write_atomic(dir_ + "/summary.json", j.dump(2) + "\n");
     result_.final_success_mean = last_eval_.mean_success;
     result_.env_steps = env_steps_;

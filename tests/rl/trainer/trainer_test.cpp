@@ -70,6 +70,8 @@ void expect_every_method_completes(const std::string& tag, MakeConfig config, in
     EXPECT_EQ(r.env_steps, cfg.train.env_steps) << tag << " " << m.name;
     for (const char* f : {"config.toml", "progress.csv", "summary.json", "checkpoint.bin"})
       EXPECT_TRUE(fs::exists(dir + "/" + f)) << tag << " " << m.name << " " << f;
+    // The run names the code that made it.
+    EXPECT_NE(io::read_file(dir + "/summary.json").find("\"build_commit\": \""), std::string::npos) << tag << " " << m.name;
     const auto rows = rows_of(io::read_file(dir + "/progress.csv"));
     ASSERT_EQ(rows.size(), n_evals + 1) << tag << " " << m.name;  // header + evaluations
     const auto& h = rows[0];
