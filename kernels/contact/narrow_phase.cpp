@@ -540,6 +540,74 @@ ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const Po
   return make_contact(best, pos, n);
 }
 
+ContactLanes box_box_closest(const PoseLanes& b1, const float half1[3], const PoseLanes& b2, const float half2[3],
+                             LanesI want) {
+  const V3 c1 = position(b1), c2 = position(b2);
+  const V3 A[3] = {axis(b1, 0), axis(b1, 1), axis(b1, 2)};
+  const V3 B[3] = {axis(b2, 0), axis(b2, 1), axis(b2, 2)};
+  // 1. A few alternating projections from box 2's centre: an upper bound (any pair of points is
+  //    one) and a direction u for the lower bounds below.
+  V3 q2 = c2, q1 = clamp_into_box(c1, A, half1, q2);
+  for (int it = 0; it < 3; ++it) {
+    q2 = clamp_into_box(c2, B, half2, q1);
+    q1 = clamp_into_box(c1, A, half1, q2);
+  }
+  V3 dv = sub(q2, q1);
+  L best2 = dot(dv, dv);
+  const V3 u = mul(dv, 1.0f / vmax(vsqrt(best2), splat(1e-30f)));
+  const L uA[3] = {dot(u, A[0]), dot(u, A[1]), dot(u, A[2])}, uB[3] = {dot(u, B[0]), dot(u, B[1]), dot(u, B[2])};
+  const L top1 = dot(u, c1) + vabs(uA[0]) * half1[0] + vabs(uA[1]) * half1[1] + vabs(uA[2]) * half1[2];
+  const L low2 = dot(u, c2) - vabs(uB[0]) * half2[0] - vabs(uB[1]) * half2[1] - vabs(uB[2]) * half2[2];
+  // 2. Every edge of either box against the other box, in closed form (segment_box_param), an
+  //    edge skipped when no wanted lane needs it: its separation along u, a lower bound on its
+  //    distance to the other box, is already at least the best distance found.
+  for (int side = 0; side < 2; ++side) {
+    const V3& c = side == 0 ? c1 : c2;
+    const V3* X = side == 0 ? A : B;
+    const float* h = side == 0 ? half1 : half2;
+    const L* uX = side == 0 ? uA : uB;
+    const PoseLanes& other = side == 0 ? b2 : b1;
+    const float* ho = side == 0 ? half2 : half1;
+    for (int k = 0; k < 3; ++k) {
+      const int i = (k + 1) % 3, j = (k + 2) % 3;
+      for (float si : {-1.0f, 1.0f})
+        for (float sj : {-1.0f, 1.0f}) {
+          // Box 1's edge: its highest level along u; box 2's: its lowest.
+          const L mid_level = dot(u, c) + (si * h[i]) * uX[i] + (sj * h[j]) * uX[j];
+          const L lower = side == 0 ? low2 - (mid_level + vabs(uX[k]) * h[k]) : (mid_level - vabs(uX[k]) * h[k]) - top1;
+          const M need = want & ~((lower > 0.0f) & (lower * lower >= best2));
+          if (none(need)) continue;
+          const V3 p0 = fma3(fma3(fma3(c, X[i], splat(si * h[i])), X[j], splat(sj * h[j])), X[k], splat(-h[k]));
+          const V3 a = to_local(other, p0);
+          const V3 w = mul(X[k], splat(2.0f * h[k]));
+          const V3 d = {dot(axis(other, 0), w), dot(axis(other, 1), w), dot(axis(other, 2), w)};
+          auto clamp_box = [&](const V3& l) {
+            return V3{clamp(l.x, splat(-ho[0]), splat(ho[0])), clamp(l.y, splat(-ho[1]), splat(ho[1])),
+                      clamp(l.z, splat(-ho[2]), splat(ho[2]))};
+          };
+          V3 x = fma3(a, d, segment_box_param(a, d, ho));
+          V3 q = clamp_box(x);
+          for (int it = 0; it < 2; ++it) {  // polish, as capsule-box
+            x = fma3(a, d, segment_param(a, d, q));
+            q = clamp_box(x);
+          }
+          const V3 r = sub(q, x);
+          const L d2 = dot(r, r);
+          const M better = need & (d2 < best2);
+          if (none(better)) continue;
+          best2 = sel(better, d2, best2);
+          const V3 xw = add(position(other), rotate(other, x)), qw = add(position(other), rotate(other, q));
+          // x lies on the edge's box, q on the other.
+          q1 = sel(better, side == 0 ? xw : qw, q1);
+          q2 = sel(better, side == 0 ? qw : xw, q2);
+        }
+    }
+  }
+  dv = sub(q2, q1);
+  const L len = vsqrt(dot(dv, dv));
+  return make_contact(len, mul(add(q1, q2), splat(0.5f)), mul(dv, 1.0f / vmax(len, splat(1e-30f))));
+}
+
 ContactLanes collide(GeomType type1, const float size1[3], const PoseLanes& g1, GeomType type2, const float size2[3],
                      const PoseLanes& g2) {
   if (type1 == GeomType::kCylinder || type2 == GeomType::kCylinder)

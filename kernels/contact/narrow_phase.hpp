@@ -86,6 +86,17 @@ ContactLanes collide_capsule_box(const PoseLanes& c, float radius, float half_le
 // pick it for face contacts. dist may be off by those biases (at most 1e-6 * summed half-sizes).
 ContactLanes collide_box_box(const PoseLanes& b1, const float half1[3], const PoseLanes& b2, const float half2[3]);
 
+// Separated boxes: the true distance and closest points (collide_box_box's SAT value is only a
+// lower bound there). Two disjoint convex polytopes always have a closest pair with a point on an
+// edge of one of them (the extreme points of the set of closest pairs lie on face boundaries), so
+// the least of the 24 edge-box distances (each in closed form, as capsule-box) is exact; an edge
+// whose separation along a trial direction already exceeds the best distance in every wanted
+// lane is skipped. dist = |p2 - p1|, normal = (p2 - p1) / dist, pos = the midpoint. Meaningful
+// only in lanes where the boxes are apart by more than about 1e-6 m; `want` marks the lanes the
+// caller will use (the others only cost nothing).
+ContactLanes box_box_closest(const PoseLanes& b1, const float half1[3], const PoseLanes& b2, const float half2[3],
+                             LanesI want);
+
 // The pair (type1, type2) in either order: the arguments are swapped and the normal flipped when
 // the pair comes as (box, plane) etc. size: MuJoCo's geom_size, sphere {radius}, capsule {radius,
 // half_length}, box {half x, y, z}; a plane's is unused. Throws std::invalid_argument for

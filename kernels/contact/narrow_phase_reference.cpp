@@ -394,3 +394,36 @@ double box_box_distance_ref(const PoseRef& b1, const double half1[3], const Pose
 }
 
 }  // namespace qmp::kernels::contact
+
+namespace qmp::kernels::contact {
+
+ContactRef box_box_closest_ref(const PoseRef& b1, const double half1[3], const PoseRef& b2, const double half2[3]) {
+  const auto v1 = box_vertices(b1, half1), v2 = box_vertices(b2, half2);
+  // Every feature pair that can hold a closest pair: vertex-box both ways, edge-edge.
+  std::vector<std::pair<Vec3, Vec3>> cand;  // (point on box 1, point on box 2)
+  for (const Vec3& v : v1) cand.push_back({v, clamp_into(b2, half2, v)});
+  for (const Vec3& v : v2) cand.push_back({clamp_into(b1, half1, v), v});
+  const auto edges = box_edges();
+  for (const auto& e1 : edges)
+    for (const auto& e2 : edges) {
+      Vec3 x1, x2;
+      closest_segment_segment_ref(v1[e1[0]], v1[e1[1]], v2[e2[0]], v2[e2[1]], x1, x2);
+      cand.push_back({x1, x2});
+    }
+  size_t best = 0;
+  for (size_t i = 1; i < cand.size(); ++i)
+    if ((cand[i].second - cand[i].first).norm() < (cand[best].second - cand[best].first).norm()) best = i;
+  const auto& [p1, p2] = cand[best];
+  ContactRef c;
+  c.dist = (p2 - p1).norm();
+  c.normal = c.dist > 0 ? Vec3((p2 - p1) / c.dist) : Vec3::UnitZ();
+  c.pos = (p1 + p2) / 2;
+  // Another pair within 1e-3 of the size scale of as close, elsewhere: parallel (or nearly) faces.
+  const double scale = std::max(max_half(half1), max_half(half2));
+  for (const auto& [x1, x2] : cand)
+    if ((x2 - x1).norm() < c.dist + 1e-3 * scale && ((x1 + x2) / 2 - c.pos).norm() > 1e-3 * scale)
+      c.pos_unique = false;
+  return c;
+}
+
+}  // namespace qmp::kernels::contact

@@ -49,6 +49,11 @@ ContactRef collide_box_box_ref(const PoseRef& b1, const double half1[3], const P
 // 16 vertex-box distances and the 144 edge-edge distances.
 double box_box_distance_ref(const PoseRef& b1, const double half1[3], const PoseRef& b2, const double half2[3]);
 
+// Separated boxes, the twin of box_box_closest: the closest pair over the 16 vertex-box and 144
+// edge-edge feature pairs; pos_unique is false when another pair elsewhere is within 1e-3 of the
+// size scale of as close (near-parallel faces).
+ContactRef box_box_closest_ref(const PoseRef& b1, const double half1[3], const PoseRef& b2, const double half2[3]);
+
 // Signed distance from a world point to a box (negative inside), and the closest points of two
 // segments; used by the tests too.
 double box_sdf_ref(const PoseRef& b, const double half[3], const spatial::Vec3& x);

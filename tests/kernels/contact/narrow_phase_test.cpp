@@ -289,6 +289,69 @@ TEST(NarrowPhase, BoxBoxSeparationIsALowerBound) {
   EXPECT_GT(separated, 20);
 }
 
+// Box-box separated: box_box_closest (lanes) against its brute-force twin, on random and on
+// near-aligned poses (near-parallel faces, where alternating projections creep), every lane wanted.
+TEST(NarrowPhase, BoxBoxClosestMatchesTwin) {
+  for (bool aligned : {false, true}) {
+    std::mt19937 g(aligned ? 23 : 29);
+    std::uniform_real_distribution<double> u(-1, 1), logsize(std::log(0.003), std::log(0.3)), logangle(-7, -1);
+    int cases = 0, compared_pos = 0;
+    double err_dist = 0, err_pos = 0, err_normal = 0;
+    for (int blk = 0; blk < 200; ++blk) {
+      double h1[3], h2[3];
+      float f1[3], f2[3];
+      for (int k = 0; k < 3; ++k) {
+        f1[k] = float(std::exp(logsize(g))), f2[k] = float(std::exp(logsize(g)));
+        h1[k] = f1[k], h2[k] = f2[k];
+      }
+      PoseLanes pa{}, pb{};
+      std::vector<PoseRef> ra(kLanes), rb(kLanes);
+      for (int i = 0; i < kLanes; ++i) {
+        const Mat3 R1 = random_rotation(g);
+        Mat3 R2 = random_rotation(g);
+        if (aligned) {
+          Mat3 P = Mat3::Zero();
+          const int perm = int(g() % 3);
+          for (int k = 0; k < 3; ++k) P((k + perm) % 3, k) = (g() % 2) ? 1 : -1;
+          if (P.determinant() < 0) P.col(0) *= -1;
+          R2 = R1 * P * small_rotation(g, std::pow(10.0, logangle(g)));
+        }
+        const Vec3 c1(u(g), u(g), u(g));
+        const double r1 = Vec3(h1[0], h1[1], h1[2]).norm(), r2 = Vec3(h2[0], h2[1], h2[2]).norm();
+        Vec3 c2;
+        do {  // separated, mostly by less than the larger box
+          c2 = c1 + 1.2 * (r1 + r2) * Vec3(u(g), u(g), u(g));
+          ra[i] = rounded(c1, R1), rb[i] = rounded(c2, R2);
+        } while (collide_box_box_ref(ra[i], h1, rb[i], h2).dist < 1e-4);  // SAT: surely apart
+        set_lane(pa, i, ra[i]);
+        set_lane(pb, i, rb[i]);
+      }
+      const ContactLanes got = box_box_closest(pa, f1, pb, f2, LanesI{} == 0);
+      for (int i = 0; i < kLanes; ++i) {
+        const ContactRef ref = box_box_closest_ref(ra[i], h1, rb[i], h2);
+        const LaneResult r = lane(got, i);
+        ++cases;
+        const double dd = std::abs(r.dist - ref.dist);
+        err_dist = std::max(err_dist, dd);
+        EXPECT_LE(dd, kTolDist) << "block " << blk << " lane " << i << " ref " << ref.dist;
+        EXPECT_NEAR(ref.dist, box_box_distance_ref(ra[i], h1, rb[i], h2), 1e-9);
+        if (ref.pos_unique) {
+          ++compared_pos;
+          err_pos = std::max(err_pos, (r.pos - ref.pos).norm());
+          err_normal = std::max(err_normal, (r.normal - ref.normal).norm());
+          // The closest point along an edge nearly parallel to a face is a flat minimum, as in
+          // capsule-box: the search tolerances.
+          EXPECT_LE((r.pos - ref.pos).norm(), kTolSupportSearch) << "block " << blk << " lane " << i;
+          EXPECT_LE((r.normal - ref.normal).norm(), kTolNormalSearch) << "block " << blk << " lane " << i;
+        }
+      }
+    }
+    std::printf("box-box closest (%s): %d cases, %d pos compared: max err dist %.2e pos %.2e normal %.2e\n",
+                aligned ? "near-aligned" : "random", cases, compared_pos, err_dist, err_pos, err_normal);
+    EXPECT_GT(compared_pos, cases / (aligned ? 8 : 2));
+  }
+}
+
 // ---- known answers, worked out by hand ----
 
 PoseLanes pose_all(const Vec3& p, const Mat3& R) {
