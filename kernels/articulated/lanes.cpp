@@ -287,6 +287,58 @@ void aba_lanes(const LanesModel& m, const float* q, const float* qvel, const flo
   if (kinetic) lanes_store(kinetic, ke);
 }
 
+void bias_lanes(const LanesModel& m, const float* q, const float* qvel, float* bias, size_t stride, float* kinetic) {
+  const int n = m.nlink;
+  assert(n <= kMaxLanesLinks);
+  struct Link {
+    M3 E;
+    V3 r;
+    S6 v, a, f;
+  };
+  Link s[kMaxLanesLinks];
+  L ke = {};
+  const S6 a0 = {{}, {lanes_splat(-m.gravity[0]), lanes_splat(-m.gravity[1]), lanes_splat(-m.gravity[2])}};
+  // Pass 1, root to leaves: v_i = X_i v_p + S qd_i;  a_i = X_i a_p + v_i x S qd_i (qdd = 0,
+  // gravity as the base's acceleration);  f_i = I_i a_i + v_i x* I_i v_i.
+  for (int i = 0; i < n; ++i) {
+    Link& b = s[i];
+    const int p = m.parent[i];
+    const L qd = lanes_load(qvel + i * stride);
+    joint_frame(m, i, lanes_load(q + i * stride) - m.qpos0[i], b.E, b.r);
+    b.v = p < 0 ? S6{} : motion_to_child(b.E, b.r, s[p].v);
+    b.a = motion_to_child(b.E, b.r, p < 0 ? a0 : s[p].a);
+    comp(b.v, m.hinge[i] ? 2 : 5) += qd;
+    const V3& w = b.v.a;
+    if (m.hinge[i]) {
+      b.a.a = add(b.a.a, V3{w.y * qd, -w.x * qd, L{}});
+      b.a.l = add(b.a.l, V3{b.v.l.y * qd, -b.v.l.x * qd, L{}});
+    } else {
+      b.a.l = add(b.a.l, V3{w.y * qd, -w.x * qd, L{}});
+    }
+    // I x = [I_o x_a + mc x x_l; m x_l - mc x x_a] (inertia about the link origin).
+    const float mass = m.mass[i];
+    const V3 mc = {lanes_splat(mass * m.com[3 * i]), lanes_splat(mass * m.com[3 * i + 1]), lanes_splat(mass * m.com[3 * i + 2])};
+    M3 Io;
+    for (int j = 0; j < 9; ++j) Io.m[j] = lanes_splat(m.I_o[9 * i + j]);
+    const S6 h = {add(mul(Io, w), cross(mc, b.v.l)), sub(V3{mass * b.v.l.x, mass * b.v.l.y, mass * b.v.l.z}, cross(mc, w))};
+    const S6 Ia = {add(mul(Io, b.a.a), cross(mc, b.a.l)),
+                   sub(V3{mass * b.a.l.x, mass * b.a.l.y, mass * b.a.l.z}, cross(mc, b.a.a))};
+    b.f = {add(Ia.a, add(cross(w, h.a), cross(b.v.l, h.l))), add(Ia.l, cross(w, h.l))};
+    ke += 0.5f * (dot(w, h.a) + dot(b.v.l, h.l));
+  }
+  // Pass 2, leaves to root: bias_i = S^T f_i;  f_p += X_i^T f_i.
+  for (int i = n - 1; i >= 0; --i) {
+    Link& b = s[i];
+    lanes_store(bias + i * stride, comp(b.f, m.hinge[i] ? 2 : 5));
+    const int p = m.parent[i];
+    if (p < 0) continue;
+    const S6 fp = force_to_parent(b.E, b.r, b.f);
+    s[p].f.a = add(s[p].f.a, fp.a);
+    s[p].f.l = add(s[p].f.l, fp.l);
+  }
+  if (kinetic) lanes_store(kinetic, ke);
+}
+
 void link_frames_lanes(const LanesModel& m, const float* q, size_t stride, const float* root_offset,
                        const int* root_group, LinkFramesLanes& out) {
   const int n = m.nlink;

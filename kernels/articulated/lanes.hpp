@@ -62,6 +62,13 @@ inline constexpr int kMaxLanesLinks = 32;
 void aba_lanes(const LanesModel& m, const float* q, const float* qvel, const float* tau, float* qacc, size_t stride,
                const float* extra_diag, float* kinetic);
 
+// The bias forces for one block (RNEA with qacc = 0, RBDA table 5.1): bias = C(q, qvel) qvel + g(q),
+// so that M qacc = tau - bias. q, qvel: (nv x stride) inputs; bias: (nv x stride) output;
+// kinetic: as aba_lanes (may be null). With a constant A = M + h diag(damping) (every tree of
+// one joint or of slides only), qacc = A^-1 (tau - bias) is ABA's result at a fraction of its cost.
+// Twin: reference rnea with qacc = 0.
+void bias_lanes(const LanesModel& m, const float* q, const float* qvel, float* bias, size_t stride, float* kinetic);
+
 // World frames of every link for one block, from the joint values q (nv x stride):
 // R_LW[i] (row-major; its rows are link i's axes in world coordinates) and p_WL[i] (link i's
 // origin in world). root_offset (may be null) translates whole trees per instance: a root link i

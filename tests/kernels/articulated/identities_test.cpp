@@ -242,6 +242,46 @@ TEST_P(Identities, LanesAbaEqualsReferencePerInstance) {
   std::printf("lanes vs reference, %d links: max rel qacc err %.3g, kinetic %.3g\n", m.nlink, worst, worst_ke);
 }
 
+// bias_lanes against its twin, reference rnea with qacc = 0, every lane its own random state.
+// Tolerance: float32 against double, |b_simd - b_ref| <= 2e-4 (1 + |b_ref|).
+TEST_P(Identities, LanesBiasEqualsRneaPerInstance) {
+  const ArticulatedModel m = random_tree(3 + GetParam() * 3, 700 + GetParam());
+  const LanesModel lm(m);
+  RefData d(m);
+  std::mt19937 g(8);
+  constexpr int kBlocks = 3;
+  const size_t stride = kBlocks * kLanes;
+  std::vector<float> q(m.nq() * stride), v(m.nv() * stride), bias(m.nv() * stride), ke(stride), ke_aba(stride);
+  std::vector<float> tau(m.nv() * stride, 0.0f), qacc(m.nv() * stride);
+  std::vector<std::vector<double>> Q, V;
+  for (size_t i = 0; i < stride; ++i) {
+    Q.push_back(random_vec(g, m.nq(), 3.0));
+    V.push_back(random_vec(g, m.nv(), 2.0));
+    for (int j = 0; j < m.nv(); ++j) {
+      Q[i][j] = q[j * stride + i] = static_cast<float>(Q[i][j]);
+      V[i][j] = v[j * stride + i] = static_cast<float>(V[i][j]);
+    }
+  }
+  for (int b = 0; b < kBlocks; ++b) {
+    bias_lanes(lm, q.data() + b * kLanes, v.data() + b * kLanes, bias.data() + b * kLanes, stride, ke.data() + b * kLanes);
+    aba_lanes(lm, q.data() + b * kLanes, v.data() + b * kLanes, tau.data() + b * kLanes, qacc.data() + b * kLanes, stride,
+              nullptr, ke_aba.data() + b * kLanes);
+  }
+  double worst = 0;
+  const std::vector<double> zero(m.nv(), 0.0);
+  for (size_t i = 0; i < stride; ++i) {
+    std::vector<double> b_ref(m.nv());
+    rnea(m, d, Q[i], V[i], zero, b_ref);
+    for (int j = 0; j < m.nv(); ++j) {
+      const double err = std::abs(bias[j * stride + i] - b_ref[j]) / (1 + std::abs(b_ref[j]));
+      worst = std::max(worst, err);
+      ASSERT_LE(err, 2e-4) << "lane " << i << " dof " << j;
+    }
+    ASSERT_NEAR(ke[i], ke_aba[i], 1e-6 * (1 + ke_aba[i])) << "lane " << i;  // the same first pass
+  }
+  std::printf("bias lanes vs rnea, %d links: max rel err %.3g\n", m.nlink, worst);
+}
+
 TEST(Lanes, SinCosAccurate) {
   float xs[kLanes];
   double worst = 0;
