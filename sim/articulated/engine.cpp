@@ -139,6 +139,9 @@ Engine::Engine(kernels::ArticulatedModel model)
       for (int i : trees[tree_of[j]]) inv_mass_const_[size_t(i) * nv + j] = kernels::lanes_load(col.data() + i * kLanes);
     }
   }
+  for (int i = 0; i < nv; ++i)
+    for (int j = 0; j < nv; ++j)
+      if (const float a = inv_mass_const_[size_t(i) * nv + j][0]; a != 0.0f) inv_mass_entries_.push_back({i, j, a});
 }
 
 const Lanes* Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {

@@ -115,6 +115,13 @@ class Engine {
   // ABA solves without gravity or velocity, one column of every such tree per solve.
   // Returns A_inv, or the constant matrix itself when no tree depends on q.
   const kernels::Lanes* block_inverse_mass(const BatchData& d, int b, kernels::Lanes* A_inv) const;
+  // When no tree's block depends on q, A^-1's nonzeros (row-major), for qacc = A^-1 (tau - bias).
+  struct InverseMassEntry {
+    int i, j;
+    float a;
+  };
+  bool constant_inverse_mass() const { return varying_solves_ == 0; }
+  const std::vector<InverseMassEntry>& inverse_mass_entries() const { return inv_mass_entries_; }
 
  private:
   kernels::ArticulatedModel model_;
@@ -125,6 +132,7 @@ class Engine {
   std::vector<kernels::Lanes> inv_mass_const_;  // (nv x nv) the constant trees' blocks of A^-1, 0 elsewhere
   std::vector<std::vector<int>> varying_trees_;  // the joints of each tree whose block of A depends on q
   int varying_solves_ = 0;                       // the largest of those trees: ABA solves per block
+  std::vector<InverseMassEntry> inv_mass_entries_;  // the nonzeros of inv_mass_const_ (lane 0), row-major
 };
 
 }  // namespace qmp::sim::articulated

@@ -51,6 +51,21 @@ void stage_forces(const Engine& e, BatchData& d, int block) {
 
 void stage_dynamics(const Engine& e, BatchData& d, int block) {
   const size_t off = block_offset(block);
+  if (e.constant_inverse_mass()) {
+    // A is constant: qacc = A^-1 (tau - bias), with the bias from one RNEA sweep (two passes and
+    // no articulated inertias: about a third of ABA's work). The bias goes through qacc.
+    const size_t st = d.n_pad;
+    float* qacc = d.qacc_.data() + off;
+    kernels::bias_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, qacc, st, d.kinetic_.data() + off);
+    Lanes r[kernels::kMaxLanesLinks];
+    const int nv = e.model().nv();
+    for (int j = 0; j < nv; ++j)
+      r[j] = kernels::lanes_load(d.qfrc_.data() + off + j * st) - kernels::lanes_load(qacc + j * st);
+    Lanes acc[kernels::kMaxLanesLinks] = {};
+    for (const Engine::InverseMassEntry& m : e.inverse_mass_entries()) acc[m.i] += m.a * r[m.j];
+    for (int i = 0; i < nv; ++i) kernels::lanes_store(qacc + i * st, acc[i]);
+    return;
+  }
   kernels::aba_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, d.qfrc_.data() + off,
                      d.qacc_.data() + off, d.n_pad, e.h_damping(), d.kinetic_.data() + off);
 }
