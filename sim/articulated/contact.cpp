@@ -43,45 +43,22 @@ inline Lanes lanes_sqrt(Lanes x) {
   return r;
 }
 
-// The point of a box (pose B, half-sizes h) closest to x.
-V3 closest_on_box(const kc::PoseLanes& B, const float h[3], const V3& x) {
-  const V3 d{x.x - B.p[0], x.y - B.p[1], x.z - B.p[2]};
-  Lanes loc[3];
-  for (int k = 0; k < 3; ++k) {  // R^T d: column k of R_WG is the box's axis k
-    Lanes u = B.R[k] * d.x + B.R[3 + k] * d.y + B.R[6 + k] * d.z;
-    u = u > h[k] ? lanes_splat(h[k]) : u;
-    u = u < -h[k] ? lanes_splat(-h[k]) : u;
-    loc[k] = u;
-  }
-  return {B.p[0] + B.R[0] * loc[0] + B.R[1] * loc[1] + B.R[2] * loc[2],
-          B.p[1] + B.R[3] * loc[0] + B.R[4] * loc[1] + B.R[5] * loc[2],
-          B.p[2] + B.R[6] * loc[0] + B.R[7] * loc[1] + B.R[8] * loc[2]};
-}
-
 // Separated boxes: the narrow phase's separating-axis value is only a lower bound on their
 // distance, and a speculative contact built on it is a ghost: its plane is the face's infinite
 // plane, so a box sliding past a face (apart along another axis) is stopped as if it hit it.
-// Alternating projections between the two boxes converge (from above) to the closest points;
-// in separated lanes the contact becomes those points, their distance and their direction.
+// In separated lanes closer than the speculative distance (the only ones that can become active)
+// the contact becomes the boxes' closest points (kc::box_box_closest: exact), their distance and
+// their direction. (Alternating projections, before, crept near parallel faces: 12 of them left
+// the gripper base 0.57 mm from the door panel seen at 13.2 mm.)
 void refine_separated_boxes(const kc::PoseLanes& A, const float* ha, const kc::PoseLanes& B, const float* hb,
-                            kc::ContactLanes& c) {
-  constexpr int kIterations = 12;
-  V3 b{B.p[0], B.p[1], B.p[2]};
-  V3 a = closest_on_box(A, ha, b);
-  for (int it = 0; it < kIterations; ++it) {
-    b = closest_on_box(B, hb, a);
-    a = closest_on_box(A, ha, b);
-  }
-  const V3 d{b.x - a.x, b.y - a.y, b.z - a.z};
-  const Lanes len = lanes_sqrt(dot(d, d));
-  const auto use = (c.dist > 0.0f) & (len > 1e-6f);
-  const Lanes inv = 1.0f / (use ? len : lanes_splat(1.0f));
-  c.dist = use ? len : c.dist;
-  const Lanes n[3] = {d.x * inv, d.y * inv, d.z * inv};
-  const Lanes m[3] = {0.5f * (a.x + b.x), 0.5f * (a.y + b.y), 0.5f * (a.z + b.z)};
+                            float speculative_distance, kc::ContactLanes& c) {
+  const auto want = (c.dist > 0.0f) & (c.dist < speculative_distance);
+  const kc::ContactLanes r = kc::box_box_closest(A, ha, B, hb, want);
+  const auto use = want & (r.dist > 1e-6f);
+  c.dist = use ? r.dist : c.dist;
   for (int k = 0; k < 3; ++k) {
-    c.normal[k] = use ? n[k] : c.normal[k];
-    c.pos[k] = use ? m[k] : c.pos[k];
+    c.normal[k] = use ? r.normal[k] : c.normal[k];
+    c.pos[k] = use ? r.pos[k] : c.pos[k];
   }
 }
 
@@ -197,6 +174,7 @@ void ContactScratch::reserve(int npair, int nv, int ngeom) {
   inv_mass.assign(size_t(npair) * 3, Lanes{});
   s_const.assign(npair, Lanes{});
   mu.assign(npair, Lanes{});
+  coupling.assign(size_t(npair) * 2, Lanes{});
 }
 
 void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
@@ -225,7 +203,7 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
         // SAT value is a lower bound, so a lane at or past it stays out whatever the refinement.
         bool refine = false;
         for (int l = 0; l < kLanes; ++l) refine |= c.dist[l] > 0.0f && c.dist[l] < opt.speculative_distance;
-        if (refine) refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], c);
+        if (refine) refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], opt.speculative_distance, c);
       }
       dist = c.dist;
       any = false;
@@ -272,20 +250,42 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
 }
 
 void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
+  // A^-1 is block-diagonal per tree: the products with its entries that are 0 in every lane add
+  // nothing, so they are left out (same result, about half the work in the manipulation scene).
+  int nz_j[kernels::kMaxLanesLinks * kernels::kMaxLanesLinks], row_end[kernels::kMaxLanesLinks];
+  int n_nz = 0;
+  for (int i = 0; i < nv; ++i) {
+    for (int j = 0; j < nv; ++j) {
+      bool zero = true;
+      for (int l = 0; l < kLanes; ++l) zero &= A_inv[i * nv + j][l] == 0.0f;
+      if (!zero) nz_j[n_nz++] = j;
+    }
+    row_end[i] = n_nz;
+  }
   for (int e = 0; e < s.n_active; ++e)
     for (int r = 0; r < 3; ++r) {
       Lanes* J = &s.rows[(size_t(e) * 3 + r) * 2 * nv];
       Lanes* W = J + nv;
       Lanes k = {};
-      for (int i = 0; i < nv; ++i) {
+      for (int i = 0, t = 0; i < nv; ++i) {
         Lanes w = {};
-        for (int j = 0; j < nv; ++j) w += A_inv[i * nv + j] * J[j];
+        for (; t < row_end[i]; ++t) w += A_inv[i * nv + nz_j[t]] * J[nz_j[t]];
         W[i] = w;
         k += J[i] * w;
       }
       const auto ok = k > 1e-12f;
       s.inv_mass[size_t(e) * 3 + r] = ok ? 1.0f / (ok ? k : lanes_splat(1.0f)) : Lanes{};
     }
+  // The tangents' couplings to the normal, J_t W_n (solve_entry).
+  for (int e = 0; e < s.n_active; ++e) {
+    const Lanes* Wn = &s.rows[size_t(e) * 3 * 2 * nv] + nv;
+    for (int t = 0; t < 2; ++t) {
+      const Lanes* Jt = &s.rows[(size_t(e) * 3 + 1 + t) * 2 * nv];
+      Lanes c = {};
+      for (int j = 0; j < nv; ++j) c += Jt[j] * Wn[j];
+      s.coupling[size_t(e) * 2 + t] = c;
+    }
+  }
 }
 
 namespace {
@@ -377,21 +377,25 @@ template <int NV>
     ms = apart ? ms : lanes_splat(k.mass_scale);
     is = apart ? is : lanes_splat(k.impulse_scale);
   }
-  const Lanes vn = v.dot(Jn);
+  // The three rows' velocities from qvel before this entry: the tangents' after the normal
+  // impulse follow from the couplings J_t W_n (J_t (v + W_n dn) = J_t v + (J_t W_n) dn), so the
+  // three dot products run side by side instead of one after the other on the impulse chain.
+  const Lanes* J1 = Jn + 2 * n;
+  const Lanes* J2 = Jn + 4 * n;
+  const Lanes vn = v.dot(Jn), vt1 = v.dot(J1), vt2 = v.dot(J2);
   const Lanes ln = lanes_load(ln_p);
   Lanes ln_new = ln - s.inv_mass[size_t(e) * 3] * ms * (vn + bias) - is * ln;
   ln_new = ln_new > 0.0f ? ln_new : Lanes{};
   lanes_store(ln_p, ln_new);
-  v.add(Wn, ln_new - ln);
+  const Lanes dn = ln_new - ln;
+  v.add(Wn, dn);
 
   // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
-  const Lanes* J1 = Jn + 2 * n;
-  const Lanes* J2 = Jn + 4 * n;
   float* l1_p = ln_p + stride;
   float* l2_p = ln_p + 2 * stride;
   const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
-  Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * v.dot(J1);
-  Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * v.dot(J2);
+  Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * (vt1 + s.coupling[size_t(e) * 2] * dn);
+  Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * (vt2 + s.coupling[size_t(e) * 2 + 1] * dn);
   const Lanes limit = s.mu[e] * ln_new;
   const Lanes norm = lanes_sqrt(n1 * n1 + n2 * n2);
   const auto over = norm > limit;

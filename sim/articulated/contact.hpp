@@ -62,6 +62,7 @@ struct ContactScratch {
   std::vector<kernels::Lanes> inv_mass;  // (npair x 3) 1 / (J W), 0 where the row is inactive
   std::vector<kernels::Lanes> s_const;   // (npair) s0 - J_n q0
   std::vector<kernels::Lanes> mu;        // (npair) friction coefficient, 0 in inactive lanes
+  std::vector<kernels::Lanes> coupling;  // (npair x 2) J_t W_n of the two tangents
   std::vector<kernels::contact::PoseLanes> pose;  // (ngeom) world poses of the pair list's geoms
   void reserve(int npair, int nv, int ngeom);
 };

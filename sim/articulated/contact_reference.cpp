@@ -112,32 +112,21 @@ kc::ContactRef narrow_phase(GeomType t1, const Vec3& size1, const kc::PoseRef& P
   throw std::invalid_argument("step_contact_reference: no narrow phase for this geom pair (plane-plane or cylinder)");
 }
 
-Vec3 closest_on_box(const kc::PoseRef& B, const Vec3& half, const Vec3& x) {
-  Vec3 local = B.R.transpose() * (x - B.p);
-  for (int k = 0; k < 3; ++k) local[k] = std::clamp(local[k], -half[k], half[k]);
-  return B.p + B.R * local;
-}
-
 // Separated boxes: the SAT value is only a lower bound on their distance (contact.cpp says why
-// a contact built on it is a ghost), so the contact becomes the boxes' closest points, found by
-// alternating projections from box 2's centre until they stop moving. Near-parallel faces make
-// the last steps creep (thousands of steps of 1e-8), so a small step is no sign of convergence;
-// run to a fixed point (it matches box_box_distance_ref's brute force to 1e-6 of the sizes).
+// a contact built on it is a ghost), so the contact becomes the boxes' closest points, by brute
+// force over every feature pair (box_box_closest_ref), in the lanes' rule: only when the SAT
+// separation is under the speculative distance (farther pairs cannot become active).
 void refine_separated_boxes(const kc::PoseRef& A, const Vec3& half_a, const kc::PoseRef& B, const Vec3& half_b,
-                            kc::ContactRef& c) {
-  if (c.dist <= 0) return;
-  Vec3 b = B.p, a = closest_on_box(A, half_a, b);
-  for (int it = 0; it < 100000; ++it) {
-    const Vec3 b_next = closest_on_box(B, half_b, a), a_next = closest_on_box(A, half_a, b_next);
-    if (a_next == a && b_next == b) break;
-    a = a_next, b = b_next;
-  }
-  const double len = (b - a).norm();
-  if (len <= 1e-6) return;
-  c.dist = len;
-  c.normal = (b - a) / len;
-  c.pos = (a + b) / 2;
-  c.pos_unique = c.normal_unique = true;
+                            double speculative_distance, kc::ContactRef& c) {
+  if (c.dist <= 0 || !(c.dist < speculative_distance)) return;
+  const double ha[3] = {half_a[0], half_a[1], half_a[2]}, hb[3] = {half_b[0], half_b[1], half_b[2]};
+  const kc::ContactRef r = kc::box_box_closest_ref(A, ha, B, hb);
+  if (r.dist <= 1e-6) return;
+  c.dist = r.dist;
+  c.normal = r.normal;
+  c.pos = r.pos;
+  c.pos_unique = r.pos_unique;
+  c.normal_unique = true;
 }
 
 // Row of the contact Jacobian along dir at point: the velocity of geom 2's material point
@@ -195,7 +184,7 @@ std::vector<ActiveContact> collide(const kernels::ArticulatedModel& model, const
       const GeomType t1 = model.geom_type[g1], t2 = model.geom_type[g2];
       c = narrow_phase(t1, model.geom_size[g1], P1, t2, model.geom_size[g2], P2);
       if (t1 == GeomType::kBox && t2 == GeomType::kBox)
-        refine_separated_boxes(P1, model.geom_size[g1], P2, model.geom_size[g2], c);
+        refine_separated_boxes(P1, model.geom_size[g1], P2, model.geom_size[g2], opt.speculative_distance, c);
       report.dist[p] = c.dist;
       report.pos_unique[p] = c.pos_unique;
       report.normal_unique[p] = c.normal_unique;

@@ -7,7 +7,7 @@
 // (5 substeps) from the same state, then a warm-started second step. The contacts' J rows and
 // distances are compared pair by pair first (the float rows from collide_block); a step whose
 // contact the float narrow phase legitimately put elsewhere (non-unique points on the hinged door
-// or crate) or whose separated boxes the float lanes left unrefined is counted and left out.
+// or crate) is counted and left out; separated boxes' distances must match (both sides exact).
 // A ball sunk deep in the floor checks the cap on the push-out speed. And the twin's own check:
 // with contacts off it is the contact-free engine step.
 #include <gtest/gtest.h>
@@ -191,7 +191,7 @@ struct Tolerance {
 };
 constexpr Tolerance kContactFree{1e-6, 2e-5, 0}, kAway{2e-5, 5e-4, 5e-3}, kAtSwitch{1e-3, 0.1, 0.3};
 constexpr double kSwitchBand = 1e-6;  // m
-constexpr double kTolDist = 1e-5, kTolJacobian = 1e-5;
+constexpr double kTolDist = 1e-5, kTolJacobian = 1e-5, kTolJacobianSeparatedBoxes = 1e-4;
 constexpr double kFloorQ = 0.1, kFloorV = 0.01, kFloorLambda = 1e-3;
 
 // The float lanes' Jacobian rows (3 x nv per pair, empty where not in contact) of every instance,
@@ -230,9 +230,9 @@ double jacobian_error(std::vector<double> a, std::vector<double> b) {
 // warm-started from the engine's impulses) and compares every instance whose contacts both
 // built alike: an instance is left out (and counted) when, for some pair in contact, the float
 // narrow phase took another of several equally right contact points (a face on a face: the
-// reference flags these) and that moves a hinge's lever arm in J, or when the float's 12-step
-// refinement of separated boxes had not converged (its distance is then too large: a known gap,
-// reported). Any other difference in J or in the distance fails.
+// reference flags these) and that moves a hinge's lever arm in J. A separated-box distance off
+// the twin's is counted as unconverged (the bound is 0). Any other difference in J or in the
+// distance fails.
 Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn) {
   const kernels::ArticulatedModel& m = engine.model();
   BatchData d(engine, kN);
@@ -258,13 +258,17 @@ Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn) {
         const double eJ = jacobian_error(float_J[i][p], report.jacobian[p]);
         const bool boxes = m.geom_type[m.pair_geom1[p]] == kernels::GeomType::kBox &&
                            m.geom_type[m.pair_geom2[p]] == kernels::GeomType::kBox;
-        if (boxes && dist_twin > 0 && (ed > kTolDist || eJ > kTolJacobian)) {
+        // Separated boxes: the closest point along an edge nearly parallel to a face is a flat
+        // minimum (as capsule-box's in the narrow-phase tests), so J there gets a looser bound.
+        const bool separated_boxes = boxes && dist_twin > 0;
+        const double tol_J = separated_boxes ? kTolJacobianSeparatedBoxes : kTolJacobian;
+        if (separated_boxes && ed > kTolDist) {
           unconverged = true;
-        } else if (eJ > kTolJacobian && (!report.pos_unique[p] || !report.normal_unique[p])) {
+        } else if (eJ > tol_J && (!report.pos_unique[p] || !report.normal_unique[p])) {
           other_point = true;
         } else {
           EXPECT_LE(ed, kTolDist) << "step " << step << " instance " << i << " pair " << p;
-          EXPECT_LE(eJ, kTolJacobian) << "step " << step << " instance " << i << " pair " << p;
+          EXPECT_LE(eJ, tol_J) << "step " << step << " instance " << i << " pair " << p;
           worst.dist = std::max(worst.dist, ed);
           worst.jacobian = std::max(worst.jacobian, eJ);
         }
@@ -419,12 +423,11 @@ void check_scene(const Engine& engine, const std::function<std::vector<State>(st
   EXPECT_GE(total.in_contact, total.compared / 2);
   EXPECT_GE(total.penetrating, total.compared / 8);
   EXPECT_LT(total.in_contact, total.compared) << "some draws should be apart";
-  // KNOWN GAP: the float lanes refine separated boxes by 12 alternating projections, which near
-  // parallel faces have not converged (measured: up to 1.3 cm too far, gripper_base 0.6 mm from
-  // the door panel seen at 13 mm); those steps are left out above, with the equally-right-point
-  // ones. The bound is the measured count (door_drawer 104, mixed 81 of 1024) with some room, so
-  // a regression that moves J or the distance of many contacts still fails.
-  EXPECT_LE(total.other_point + total.unconverged_boxes, total.instances / 8);
+  // Separated boxes get their exact closest points (box_box_closest): a distance off the twin's
+  // is a failure. Equally right points (a face on a face, nearly parallel faces) are left out
+  // above; the bound is the measured count (door_drawer 99, mixed 40 of 1024) with some room.
+  EXPECT_EQ(total.unconverged_boxes, 0);
+  EXPECT_LE(total.other_point, total.instances / 8);
   EXPECT_LE(total.switching, total.compared / 4) << "the loose tolerance must stay the exception";
 }
 
