@@ -158,34 +158,55 @@ void ManipulationEnv::score_step(const float* actions) {
 void ManipulationEnv::start_episodes(std::span<const uint8_t> mask) {
   const kernels::ArticulatedModel& m = engine_.model();
   const size_t np = data_.n_pad;
-  std::vector<double> q(m.nq(), 0.0), v(m.nv(), 0.0);
-  for (int i = 0; i < n_env(); ++i) {
-    if (!mask[i]) continue;
-    const int t = task_[i];
-    config_[i] = next_config_[i];
-    next_config_[i] = (next_config_[i] + 1) % static_cast<int>(configs_[t].size());
-    const TaskConfig& c = configs_[t][config_[i]];
-    for (int j = 0; j < m.nq(); ++j) q[j] = m.qpos0[j];
-    q[id_.hand_x] = c.hand0[0];
-    q[id_.hand_y] = c.hand0[1];
-    q[id_.hand_z] = c.hand0[2];
-    q[id_.finger_r] = 0.0;
-    q[id_.finger_l] = 0.0;
-    q[id_.door_hinge] = c.door_angle0;
-    q[id_.drawer_slide] = c.drawer_q0;
-    data_.set_state(i, q, v);
-    const auto& door0 = m.top_pos[id_.top_door];
-    const auto& drawer0 = m.top_pos[id_.top_drawer];
-    data_.set_top_offset(i, id_.top_door, c.door_pos[0] - float(door0[0]), c.door_pos[1] - float(door0[1]),
-                         c.door_pos[2] - float(door0[2]));
-    data_.set_top_offset(i, id_.top_drawer, c.drawer_pos[0] - float(drawer0[0]), c.drawer_pos[1] - float(drawer0[1]),
-                         c.drawer_pos[2] - float(drawer0[2]));
-    target_[i] = {c.hand0[0], c.hand0[1], c.hand0[2]};
-    for (int k = 0; k < m.nu; ++k) data_.ctrl_[size_t(k) * np + i] = 0.0f;
+  const auto& door0 = m.top_pos[id_.top_door];
+  const auto& drawer0 = m.top_pos[id_.top_drawer];
+  // Written field by field (BatchData::set_state and set_top_offset would clear each instance's
+  // 3 npair impulse rows, one cache line per row per instance); the impulses are cleared below,
+  // row by row. Each instance's writes are its own, so the loop may run in parallel.
+  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
+#pragma omp parallel num_threads(threads) if (parallel)
+  {
+#pragma omp for schedule(static)
+    for (int i = 0; i < n_env(); ++i) {
+      if (!mask[i]) continue;
+      const int t = task_[i];
+      config_[i] = next_config_[i];
+      next_config_[i] = (next_config_[i] + 1) % static_cast<int>(configs_[t].size());
+      const TaskConfig& c = configs_[t][config_[i]];
+      for (int j = 0; j < m.nq(); ++j) data_.qpos(j, i) = static_cast<float>(m.qpos0[j]);
+      data_.qpos(id_.hand_x, i) = static_cast<float>(c.hand0[0]);
+      data_.qpos(id_.hand_y, i) = static_cast<float>(c.hand0[1]);
+      data_.qpos(id_.hand_z, i) = static_cast<float>(c.hand0[2]);
+      data_.qpos(id_.finger_r, i) = 0.0f;
+      data_.qpos(id_.finger_l, i) = 0.0f;
+      data_.qpos(id_.door_hinge, i) = static_cast<float>(c.door_angle0);
+      data_.qpos(id_.drawer_slide, i) = static_cast<float>(c.drawer_q0);
+      for (int j = 0; j < m.nv(); ++j) data_.qvel(j, i) = 0.0f;
+      data_.blown[i] = 0;
+      const float off[2][3] = {{c.door_pos[0] - float(door0[0]), c.door_pos[1] - float(door0[1]), c.door_pos[2] - float(door0[2])},
+                               {c.drawer_pos[0] - float(drawer0[0]), c.drawer_pos[1] - float(drawer0[1]),
+                                c.drawer_pos[2] - float(drawer0[2])}};
+      const int tops[2] = {id_.top_door, id_.top_drawer};
+      for (int o = 0; o < 2; ++o)
+        for (int k = 0; k < 3; ++k) data_.top_offset_[size_t(3 * tops[o] + k) * np + i] = off[o][k];
+      target_[i] = {c.hand0[0], c.hand0[1], c.hand0[2]};
+      for (int k = 0; k < m.nu; ++k) data_.ctrl_[size_t(k) * np + i] = 0.0f;
+    }
+    // A new episode starts without contact history.
+#pragma omp for schedule(static)
+    for (int r = 0; r < 3 * data_.npair; ++r) {
+      float* row = data_.lambda_.data() + size_t(r) * np;
+      for (int i = 0; i < n_env(); ++i)
+        if (mask[i]) row[i] = 0.0f;
+    }
   }
 }
 
 void ManipulationEnv::observe_start(std::span<const uint8_t> mask) {
+  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
+#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
     const SceneState s = scene_state(i);
