@@ -15,6 +15,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "kernels/articulated/reference.hpp"
 #include "kernels/profile.hpp"
 
 namespace qmp::sim::articulated {
@@ -142,6 +143,34 @@ Engine::Engine(kernels::ArticulatedModel model)
   for (int i = 0; i < nv; ++i)
     for (int j = 0; j < nv; ++j)
       if (const float a = inv_mass_const_[size_t(i) * nv + j][0]; a != 0.0f) inv_mass_entries_.push_back({i, j, a});
+  // Trees whose bias cannot depend on the state: slides only (no rotation, so no velocity-product
+  // forces, and gravity along fixed axes), or one hinge on an axis parallel to gravity (a single
+  // rotating body has no Coriolis term about its axis, and gravity no moment about it). When
+  // every tree is such (and A is constant), the bias is computed once, at qpos0 and rest, and
+  // the kinetic energy is 1/2 v^T M v with the constant M.
+  bool constant_bias = varying_solves_ == 0 && nv > 0;
+  for (size_t t = 0; t < trees.size() && constant_bias; ++t) {
+    bool slides = true;
+    for (int i : trees[t]) slides = slides && model_.joint_type[i] == kernels::JointType::kSlide;
+    if (slides) continue;
+    const int i = trees[t][0];
+    const kernels::spatial::Vec3 axis = model_.X_tree[i].E.row(2).transpose();  // the root joint's axis in world
+    constant_bias = trees[t].size() == 1 && axis.cross(model_.gravity).norm() <= 1e-12 * model_.gravity.norm();
+  }
+  if (constant_bias) {
+    std::vector<float> q(size_t(nv) * kLanes), zero(size_t(nv) * kLanes, 0.0f), b(size_t(nv) * kLanes);
+    for (int j = 0; j < nv; ++j) std::fill_n(q.data() + j * kLanes, kLanes, static_cast<float>(model_.qpos0[j]));
+    kernels::bias_lanes(lanes_, q.data(), zero.data(), b.data(), kLanes, nullptr);
+    for (int j = 0; j < nv; ++j) bias_const_.push_back(b[size_t(j) * kLanes]);
+    kernels::RefData rd(model_);
+    Eigen::MatrixXd M;
+    kernels::crba(model_, rd, model_.qpos0, M);
+    for (int i = 0; i < nv; ++i)
+      for (int j = 0; j < nv; ++j) {
+        const double m = M(i, j) - (i == j ? model_.armature[i] : 0.0);  // the ABA's energy leaves armature out
+        if (m != 0.0) mass_entries_.push_back({i, j, static_cast<float>(m)});
+      }
+  }
 }
 
 const Lanes* Engine::block_inverse_mass(const BatchData& d, int b, Lanes* A_inv) const {

@@ -122,6 +122,10 @@ class Engine {
   };
   bool constant_inverse_mass() const { return varying_solves_ == 0; }
   const std::vector<InverseMassEntry>& inverse_mass_entries() const { return inv_mass_entries_; }
+  // When, besides, no tree's bias depends on the state (Engine() says which trees): the bias
+  // (nv) and M's nonzeros without armature (for the kinetic energy); empty otherwise.
+  const std::vector<float>& constant_bias() const { return bias_const_; }
+  const std::vector<InverseMassEntry>& mass_entries() const { return mass_entries_; }
 
  private:
   kernels::ArticulatedModel model_;
@@ -133,6 +137,8 @@ class Engine {
   std::vector<std::vector<int>> varying_trees_;  // the joints of each tree whose block of A depends on q
   int varying_solves_ = 0;                       // the largest of those trees: ABA solves per block
   std::vector<InverseMassEntry> inv_mass_entries_;  // the nonzeros of inv_mass_const_ (lane 0), row-major
+  std::vector<float> bias_const_;                    // (nv) the bias when it cannot depend on the state, else empty
+  std::vector<InverseMassEntry> mass_entries_;       // M - diag(armature) nonzeros, with bias_const_
 };
 
 }  // namespace qmp::sim::articulated

@@ -56,11 +56,21 @@ void stage_dynamics(const Engine& e, BatchData& d, int block) {
     // no articulated inertias: about a third of ABA's work). The bias goes through qacc.
     const size_t st = d.n_pad;
     float* qacc = d.qacc_.data() + off;
-    kernels::bias_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, qacc, st, d.kinetic_.data() + off);
     Lanes r[kernels::kMaxLanesLinks];
     const int nv = e.model().nv();
-    for (int j = 0; j < nv; ++j)
-      r[j] = kernels::lanes_load(d.qfrc_.data() + off + j * st) - kernels::lanes_load(qacc + j * st);
+    if (const std::vector<float>& b0 = e.constant_bias(); !b0.empty()) {
+      // The bias is a constant here; the kinetic energy is 1/2 v^T M v.
+      const float* v = d.qvel_.data() + off;
+      Lanes ke = {};
+      for (const Engine::InverseMassEntry& m : e.mass_entries())
+        ke += (m.a * kernels::lanes_load(v + m.i * st)) * kernels::lanes_load(v + m.j * st);
+      kernels::lanes_store(d.kinetic_.data() + off, 0.5f * ke);
+      for (int j = 0; j < nv; ++j) r[j] = kernels::lanes_load(d.qfrc_.data() + off + j * st) - b0[j];
+    } else {
+      kernels::bias_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, qacc, st, d.kinetic_.data() + off);
+      for (int j = 0; j < nv; ++j)
+        r[j] = kernels::lanes_load(d.qfrc_.data() + off + j * st) - kernels::lanes_load(qacc + j * st);
+    }
     Lanes acc[kernels::kMaxLanesLinks] = {};
     for (const Engine::InverseMassEntry& m : e.inverse_mass_entries()) acc[m.i] += m.a * r[m.j];
     for (int i = 0; i < nv; ++i) kernels::lanes_store(qacc + i * st, acc[i]);

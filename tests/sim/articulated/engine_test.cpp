@@ -169,5 +169,34 @@ TEST(Engine, SameResultForAnyThreadCount) {
   EXPECT_EQ(run(1), run(2));
 }
 
+
+// The manipulation scene's trees are slides and one vertical hinge: A and the bias are constant,
+// and the engine's constants must equal bias_lanes and ABA's energy at any state.
+TEST(Engine, ConstantBiasOfTheDoorDrawerSceneEqualsBiasLanes) {
+  const Engine engine(mjcf::load_mjcf_file(std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"));
+  const kernels::ArticulatedModel& m = engine.model();
+  ASSERT_TRUE(engine.constant_inverse_mass());
+  ASSERT_EQ(int(engine.constant_bias().size()), m.nv());
+  std::mt19937 g(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const int nv = m.nv();
+  std::vector<float> q(size_t(nv) * kernels::kLanes), v(q.size()), b(q.size()), ke(kernels::kLanes);
+  for (int j = 0; j < nv; ++j)
+    for (int l = 0; l < kernels::kLanes; ++l) {
+      q[j * kernels::kLanes + l] = static_cast<float>(m.qpos0[j] + 0.3 * u(g));
+      v[j * kernels::kLanes + l] = static_cast<float>(2.0 * u(g));
+    }
+  kernels::bias_lanes(engine.lanes_model(), q.data(), v.data(), b.data(), kernels::kLanes, ke.data());
+  for (int l = 0; l < kernels::kLanes; ++l) {
+    double ke_const = 0;
+    for (const auto& e : engine.mass_entries())
+      ke_const += 0.5 * e.a * v[e.i * kernels::kLanes + l] * v[e.j * kernels::kLanes + l];
+    EXPECT_NEAR(ke_const, ke[l], 1e-5 * (1 + ke[l])) << "lane " << l;
+    for (int j = 0; j < nv; ++j)
+      EXPECT_NEAR(engine.constant_bias()[j], b[j * kernels::kLanes + l], 1e-5 * (1 + std::abs(b[j * kernels::kLanes + l])))
+          << "lane " << l << " dof " << j;
+  }
+}
+
 }  // namespace
 }  // namespace qmp::sim::articulated
