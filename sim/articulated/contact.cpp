@@ -175,6 +175,9 @@ void ContactScratch::reserve(int npair, int nv, int ngeom) {
   s_const.assign(npair, Lanes{});
   mu.assign(npair, Lanes{});
   coupling.assign(size_t(npair) * 2, Lanes{});
+  active.assign(npair, Lanes{});
+  slot_lambda.assign(size_t(npair) * 3, Lanes{});
+  slot_pair.assign(size_t(npair) * kLanes, -1);
 }
 
 void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
@@ -246,7 +249,52 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
     s.s_const[e] = c.dist - q_dot_J;
     // condim 1 is frictionless; 3 (and 4, 6: torsional and rolling friction are not modelled) slide.
     s.mu[e] = active * (model.pair_condim[p] == 1 ? 0.0f : static_cast<float>(model.pair_friction[p]));
+    s.active[e] = active;
   }
+}
+
+void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t stride) {
+  const size_t row_len = size_t(3) * 2 * nv;  // J then W of the three rows (W: filled later)
+  int n_slot = 0;
+  int count[kLanes];
+  for (int l = 0; l < kLanes; ++l) {
+    int k = 0;
+    // In place: slot k <= entry e, and entry k's lane l is consumed before slot k is written.
+    for (int e = 0; e < s.n_active; ++e) {
+      if (s.active[e][l] == 0.0f) continue;
+      const int p = s.pair[e];
+      if (k != e) {
+        for (size_t r = 0; r < row_len; ++r) s.rows[size_t(k) * row_len + r][l] = s.rows[size_t(e) * row_len + r][l];
+        s.s_const[k][l] = s.s_const[e][l];
+        s.mu[k][l] = s.mu[e][l];
+      }
+      for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][l] = lambda[size_t(3 * p + r) * stride + l];
+      s.slot_pair[size_t(k) * kLanes + l] = p;
+      ++k;
+    }
+    count[l] = k;
+    n_slot = std::max(n_slot, k);
+  }
+  // Lanes with fewer contacts get empty slots: zero rows, impulses and friction do nothing.
+  for (int l = 0; l < kLanes; ++l)
+    for (int k = count[l]; k < n_slot; ++k) {
+      for (size_t r = 0; r < row_len; ++r) s.rows[size_t(k) * row_len + r][l] = 0.0f;
+      s.s_const[k][l] = 0.0f;
+      s.mu[k][l] = 0.0f;
+      for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][l] = 0.0f;
+      s.slot_pair[size_t(k) * kLanes + l] = -1;
+    }
+  s.n_active = n_slot;
+  for (int k = 0; k < n_slot; ++k) s.pair[k] = k;  // the solver's impulses are the slots'
+}
+
+void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride) {
+  for (int k = 0; k < s.n_active; ++k)
+    for (int l = 0; l < kLanes; ++l) {
+      const int p = s.slot_pair[size_t(k) * kLanes + l];
+      if (p < 0) continue;
+      for (int r = 0; r < 3; ++r) lambda[size_t(3 * p + r) * stride + l] = s.slot_lambda[size_t(3 * k + r)][l];
+    }
 }
 
 void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
@@ -324,7 +372,7 @@ void warm_start_n(const ContactScratch& s, int nv, const float* lambda, size_t s
   for (int e = 0; e < s.n_active; ++e)
     for (int r = 0; r < 3; ++r) {
       const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * v.n] + v.n;
-      v.add(W, lanes_load(lambda + size_t(3 * s.pair[e] + r) * stride));
+      v.add(W, lanes_load(lambda + size_t(3 * s.pair[e] + r) * kLanes));
     }
   v.store(qvel, stride);
 }
@@ -358,13 +406,13 @@ struct Soft {
 
 // The impulses of active entry e of one block.
 template <int NV>
-[[gnu::always_inline]] inline void solve_entry(BlockPass<NV>& b, int e, const Soft& k, bool use_bias, size_t stride) {
+[[gnu::always_inline]] inline void solve_entry(BlockPass<NV>& b, int e, const Soft& k, bool use_bias, size_t /*stride: q and qvel only*/) {
   const ContactScratch& s = b.s;
   Joints<NV>& v = b.v;
   const int n = v.n;
   const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * n];
   const Lanes* Wn = Jn + n;
-  float* ln_p = b.lambda + size_t(3 * s.pair[e]) * stride;
+  float* ln_p = b.lambda + size_t(3 * s.pair[e]) * kLanes;
   // Normal: lambda_n >= 0.
   const Lanes sep = s.s_const[e] + b.q.dot(Jn);
   const auto apart = sep > 0.0f;
@@ -391,8 +439,8 @@ template <int NV>
   v.add(Wn, dn);
 
   // Friction on the two tangents, then the elliptic cone |lambda_t| <= mu lambda_n.
-  float* l1_p = ln_p + stride;
-  float* l2_p = ln_p + 2 * stride;
+  float* l1_p = ln_p + kLanes;
+  float* l2_p = ln_p + 2 * kLanes;
   const Lanes l1 = lanes_load(l1_p), l2 = lanes_load(l2_p);
   Lanes n1 = l1 - s.inv_mass[size_t(e) * 3 + 1] * (vt1 + s.coupling[size_t(e) * 2] * dn);
   Lanes n2 = l2 - s.inv_mass[size_t(e) * 3 + 2] * (vt2 + s.coupling[size_t(e) * 2 + 1] * dn);

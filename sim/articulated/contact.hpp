@@ -63,6 +63,12 @@ struct ContactScratch {
   std::vector<kernels::Lanes> s_const;   // (npair) s0 - J_n q0
   std::vector<kernels::Lanes> mu;        // (npair) friction coefficient, 0 in inactive lanes
   std::vector<kernels::Lanes> coupling;  // (npair x 2) J_t W_n of the two tangents
+  std::vector<kernels::Lanes> active;    // (npair) 1 in the lanes where the entry is in contact, else 0
+  // After compact_contacts: the entries are slots, each lane's contacts in pair order with no
+  // gaps (a block's entries have few lanes in contact each: about 2 of 16 in the manipulation
+  // scene), and the impulses live in slot_lambda until scatter_impulses.
+  std::vector<kernels::Lanes> slot_lambda;  // (npair x 3) impulses per slot and row
+  std::vector<int> slot_pair;               // (npair x kLanes) the pair of slot k in lane l, -1: none
   std::vector<kernels::contact::PoseLanes> pose;  // (ngeom) world poses of the pair list's geoms
   void reserve(int npair, int nv, int ngeom);
 };
@@ -76,10 +82,19 @@ struct ContactScratch {
 void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                    const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
                    float* dist_out, ContactScratch& s);
+// Packs each lane's contacts into the first slots (a lane's contacts keep their order, so each
+// lane's solve is the same sequence of impulses as before, the empty entries left out: they add
+// nothing) and gathers their impulses from lambda (npair x 3 x stride) into slot_lambda. Before
+// effective_masses; the solver then runs on s.slot_lambda with stride kLanes.
+void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t stride);
+// Writes the slots' impulses back to their pairs' rows of lambda.
+void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride);
 // W = A^-1 J^T and the effective masses of the active rows. A_inv: (nv x nv) lanes, element (i, j)
 // at A_inv[i * nv + j]; called only when s.n_active > 0.
 void effective_masses(ContactScratch& s, int nv, const kernels::Lanes* A_inv);
 
+// The solver's impulses (lambda below) are the slots' (s.slot_lambda: n_active x 3 x kLanes);
+// stride is qvel's and q's.
 // Adds W lambda of every active row to qvel (the warm start).
 void warm_start_block(const ContactScratch& s, int nv, const float* lambda, size_t stride, float* qvel);
 // One sequential-impulse pass over the active entries. use_bias: the soft position correction.

@@ -223,6 +223,8 @@ void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bo
     stage_constraints(e, d, b, nb, scratch, false);
     for (int i = 0; i < nb; ++i) stage_checks(e, d, b + i, finite[i]);
   }
+  for (int i = 0; i < nb; ++i)
+    if (scratch[i].n_active > 0) scatter_impulses(scratch[i], d.lambda_.data() + size_t(b + i) * kLanes, d.n_pad);
 }
 
 }  // namespace

@@ -122,6 +122,7 @@ void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& s
   collide_block(e.model(), e.lanes_model(), e.contact_model(), e.contact, d.qpos_.data() + off, top, d.n_pad,
                 d.lambda_.data() + off, d.contact_dist_.data() + off, scratch);
   if (scratch.n_active == 0) return;
+  compact_contacts(scratch, nv, d.lambda_.data() + off, d.n_pad);
   thread_local std::vector<Lanes> A_inv;
   A_inv.resize(size_t(nv) * nv);
   effective_masses(scratch, nv, e.block_inverse_mass(d, block, A_inv.data()));
@@ -136,7 +137,7 @@ void stage_constraints(const Engine& e, BatchData& d, int b, int nb, const Conta
     const size_t off = block_offset(b + i);
     q[i] = d.qpos_.data() + off;
     v[i] = d.qvel_.data() + off;
-    lambda[i] = d.lambda_.data() + off;
+    lambda[i] = reinterpret_cast<float*>(const_cast<Lanes*>(scratch[i].slot_lambda.data()));
     if (with_bias && scratch[i].n_active > 0) warm_start_block(scratch[i], nv, lambda[i], d.n_pad, v[i]);
   }
   const bool both = nb == 2 && scratch[0].n_active > 0 && scratch[1].n_active > 0;
