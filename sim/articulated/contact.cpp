@@ -254,7 +254,7 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
 }
 
 void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t stride) {
-  const size_t row_len = size_t(3) * 2 * nv;  // J then W of the three rows (W: filled later)
+  const size_t row_len = size_t(3) * 2 * nv;  // J then W of each of the three rows
   int n_slot = 0;
   int count[kLanes];
   for (int l = 0; l < kLanes; ++l) {
@@ -264,7 +264,10 @@ void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t str
       if (s.active[e][l] == 0.0f) continue;
       const int p = s.pair[e];
       if (k != e) {
-        for (size_t r = 0; r < row_len; ++r) s.rows[size_t(k) * row_len + r][l] = s.rows[size_t(e) * row_len + r][l];
+        // J only: W follows from J in effective_masses, after the packing.
+        for (int r = 0; r < 3; ++r)
+          for (int j = 0; j < nv; ++j)
+            s.rows[size_t(k) * row_len + r * 2 * nv + j][l] = s.rows[size_t(e) * row_len + r * 2 * nv + j][l];
         s.s_const[k][l] = s.s_const[e][l];
         s.mu[k][l] = s.mu[e][l];
       }
@@ -276,14 +279,20 @@ void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t str
     n_slot = std::max(n_slot, k);
   }
   // Lanes with fewer contacts get empty slots: zero rows, impulses and friction do nothing.
-  for (int l = 0; l < kLanes; ++l)
-    for (int k = count[l]; k < n_slot; ++k) {
-      for (size_t r = 0; r < row_len; ++r) s.rows[size_t(k) * row_len + r][l] = 0.0f;
-      s.s_const[k][l] = 0.0f;
-      s.mu[k][l] = 0.0f;
-      for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][l] = 0.0f;
-      s.slot_pair[size_t(k) * kLanes + l] = -1;
-    }
+  // (Whole vectors under a lane mask: one scalar store per lane and row was 5% of the step.)
+  kernels::LanesI n_of_lane;
+  for (int l = 0; l < kLanes; ++l) n_of_lane[l] = count[l];
+  for (int k = 0; k < n_slot; ++k) {
+    const kernels::LanesI empty = n_of_lane <= k;
+    Lanes* row = &s.rows[size_t(k) * row_len];
+    for (int r = 0; r < 3; ++r)
+      for (int j = 0; j < nv; ++j) row[r * 2 * nv + j] = empty ? Lanes{} : row[r * 2 * nv + j];
+    s.s_const[k] = empty ? Lanes{} : s.s_const[k];
+    s.mu[k] = empty ? Lanes{} : s.mu[k];
+    for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)] = empty ? Lanes{} : s.slot_lambda[size_t(3 * k + r)];
+    for (int l = 0; l < kLanes; ++l)
+      if (empty[l]) s.slot_pair[size_t(k) * kLanes + l] = -1;
+  }
   s.n_active = n_slot;
   for (int k = 0; k < n_slot; ++k) s.pair[k] = k;  // the solver's impulses are the slots'
 }
