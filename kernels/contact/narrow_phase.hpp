@@ -11,7 +11,7 @@
 //             p2 = pos + normal * dist / 2 is geom 2's deepest point (its support in -normal);
 //   normal: unit, from geom 1 toward geom 2 (the direction geom 2 must move to separate).
 // Every function is exact (to float rounding) for every dist < 0 and every dist >= 0, except
-// box-box when separated (see collide_box_box). "Exact" for penetration means the minimum
+// box-box when separated (see collide_box_box; box_box_closest is exact there). "Exact" for penetration means the minimum
 // translation distance for box-box and the sign-distance of the deepest point for the others.
 // The scalar double twins are in narrow_phase_reference.hpp; the tests state the tolerances.
 #pragma once
