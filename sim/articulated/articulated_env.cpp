@@ -1,6 +1,7 @@
 #include "sim/articulated/articulated_env.hpp"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <stdexcept>
@@ -64,7 +65,12 @@ uint64_t ArticulatedEnv::state_hash() const {
 void ArticulatedEnv::physics_step(const float* actions) {
   const int n = n_env(), act_dim = spec_.act_dim;
   const size_t np = data_.n_pad;
-  // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad).
+  // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad). Each instance's own columns,
+  // so any schedule gives the same controls; in parallel above the engine's threshold (on one
+  // thread this loop was a serial few per cent of the 2-thread step).
+  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const bool parallel = threads > 1 && n >= kMinParallelBlocks * kernels::kLanes;
+#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n; ++i) {
     const float* a = actions + size_t(i) * act_dim;
     for (const ActuatorDrive& d : drives_)

@@ -127,6 +127,9 @@ SceneState ManipulationEnv::scene_state(int i) const {
 
 void ManipulationEnv::drive_targets(const float* actions) {
   const size_t np = data_.n_pad;
+  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
+#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n_env(); ++i) {
     advance_target(cfg_, target_[i], actions + size_t(i) * kActDim);
     data_.ctrl_[size_t(id_.act_x) * np + i] = target_[i][0];
