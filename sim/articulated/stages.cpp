@@ -51,6 +51,31 @@ void stage_forces(const Engine& e, BatchData& d, int block) {
 
 void stage_dynamics(const Engine& e, BatchData& d, int block) {
   const size_t off = block_offset(block);
+  if (e.constant_inverse_mass()) {
+    // A is constant: qacc = A^-1 (tau - bias), with the bias from one RNEA sweep (two passes and
+    // no articulated inertias: about a third of ABA's work). The bias goes through qacc.
+    const size_t st = d.n_pad;
+    float* qacc = d.qacc_.data() + off;
+    Lanes r[kernels::kMaxLanesLinks];
+    const int nv = e.model().nv();
+    if (const std::vector<float>& b0 = e.constant_bias(); !b0.empty()) {
+      // The bias is a constant here; the kinetic energy is 1/2 v^T M v.
+      const float* v = d.qvel_.data() + off;
+      Lanes ke = {};
+      for (const Engine::InverseMassEntry& m : e.mass_entries())
+        ke += (m.a * kernels::lanes_load(v + m.i * st)) * kernels::lanes_load(v + m.j * st);
+      kernels::lanes_store(d.kinetic_.data() + off, 0.5f * ke);
+      for (int j = 0; j < nv; ++j) r[j] = kernels::lanes_load(d.qfrc_.data() + off + j * st) - b0[j];
+    } else {
+      kernels::bias_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, qacc, st, d.kinetic_.data() + off);
+      for (int j = 0; j < nv; ++j)
+        r[j] = kernels::lanes_load(d.qfrc_.data() + off + j * st) - kernels::lanes_load(qacc + j * st);
+    }
+    Lanes acc[kernels::kMaxLanesLinks] = {};
+    for (const Engine::InverseMassEntry& m : e.inverse_mass_entries()) acc[m.i] += m.a * r[m.j];
+    for (int i = 0; i < nv; ++i) kernels::lanes_store(qacc + i * st, acc[i]);
+    return;
+  }
   kernels::aba_lanes(e.lanes_model(), d.qpos_.data() + off, d.qvel_.data() + off, d.qfrc_.data() + off,
                      d.qacc_.data() + off, d.n_pad, e.h_damping(), d.kinetic_.data() + off);
 }
@@ -97,6 +122,7 @@ void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& s
   collide_block(e.model(), e.lanes_model(), e.contact_model(), e.contact, d.qpos_.data() + off, top, d.n_pad,
                 d.lambda_.data() + off, d.contact_dist_.data() + off, scratch);
   if (scratch.n_active == 0) return;
+  compact_contacts(scratch, nv, d.lambda_.data() + off, d.n_pad);
   thread_local std::vector<Lanes> A_inv;
   A_inv.resize(size_t(nv) * nv);
   effective_masses(scratch, nv, e.block_inverse_mass(d, block, A_inv.data()));
@@ -111,7 +137,7 @@ void stage_constraints(const Engine& e, BatchData& d, int b, int nb, const Conta
     const size_t off = block_offset(b + i);
     q[i] = d.qpos_.data() + off;
     v[i] = d.qvel_.data() + off;
-    lambda[i] = d.lambda_.data() + off;
+    lambda[i] = reinterpret_cast<float*>(const_cast<Lanes*>(scratch[i].slot_lambda.data()));
     if (with_bias && scratch[i].n_active > 0) warm_start_block(scratch[i], nv, lambda[i], d.n_pad, v[i]);
   }
   const bool both = nb == 2 && scratch[0].n_active > 0 && scratch[1].n_active > 0;
