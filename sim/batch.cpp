@@ -1,7 +1,11 @@
 #include "sim/batch.hpp"
 #include "kernels/rng_streams.hpp"
 
+#include <omp.h>
+
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -66,7 +70,14 @@ void BatchEnv::step(const float* actions) {
   physics_step(actions);
   const int n = n_env();
   const int d = spec_.obs_dim;
-  bool any_done = false;
+  // The flags and the copy of s' are a pass over every observation: split across threads for
+  // large batches (it was a serial section of the 2-thread step). Integer sums: the same for
+  // any thread count.
+  const bool parallel = int64_t(n) * d >= kMinParallelObsFloats && !omp_in_parallel();
+  const int threads = parallel ? (threads_ > 0 ? threads_ : omp_get_max_threads()) : 1;
+  int64_t blowups = 0;
+  int any_done = 0;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : blowups) reduction(| : any_done)
   for (int i = 0; i < n; ++i) {
     bool finite = !blown_[i] && std::isfinite(reward_[i]);
     blown_[i] = 0;
@@ -74,7 +85,7 @@ void BatchEnv::step(const float* actions) {
     for (int k = 0; k < d; ++k) finite = finite && std::isfinite(o[k]);
     invalid_[i] = !finite;
     if (!finite) {
-      ++blowup_count_;
+      ++blowups;
       terminated_[i] = 0;
       success_[i] = 0;
       reward_[i] = 0.0f;
@@ -83,8 +94,9 @@ void BatchEnv::step(const float* actions) {
     truncated_[i] = finite && !terminated_[i] && elapsed_[i] >= spec_.max_episode_steps;
     done_mask_[i] = terminated_[i] | truncated_[i] | invalid_[i];
     any_done |= done_mask_[i] != 0;
+    std::memcpy(final_obs_.data() + static_cast<size_t>(i) * d, o, sizeof(float) * d);
   }
-  final_obs_ = obs_;
+  blowup_count_ += blowups;
   if (any_done) reset(done_mask_);
 }
 

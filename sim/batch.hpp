@@ -105,6 +105,9 @@ class BatchEnv {
   // counts it and resets it, as it does for a non-finite observation or reward.
   std::vector<uint8_t> blown_;
   int threads_ = 0;
+  // Below this many observation floats, step()'s flag pass stays on one thread (a fork costs
+  // more than the pass).
+  static constexpr int64_t kMinParallelObsFloats = 32768;
 
  private:
   std::vector<kernels::RngStream> rng_;  // (n_env)
