@@ -109,11 +109,11 @@ inline void store_block(const float (&acc)[4][16][16], float* C, ptrdiff_t ldc, 
   }
 }
 
-// Columns [j0, j0 + n) of C on the calling thread.
 static_assert(kKC == kPackKC && kMC == kPackMC && kTilePairs == kPackTilePairs,
               "packed A (gemm_bf16_pack.hpp) must block as this driver does");
 
-// packed_a: A already packed by pack_a_whole (A, rs_a, cs_a unused), or null to pack it here.
+// Columns [j0, j0 + n) of C on the calling thread. packed_a: A already packed by pack_a_whole
+// (A, rs_a, cs_a unused), or null to pack it here.
 template <class Tiles>
 void gemm_columns(Tiles& tiles, ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_t K, const float* A, ptrdiff_t rs_a,
                   ptrdiff_t cs_a, const uint16_t* packed_a, const float* B, ptrdiff_t rs_b, ptrdiff_t cs_b, float beta,
@@ -126,7 +126,7 @@ void gemm_columns(Tiles& tiles, ptrdiff_t M, ptrdiff_t j0, ptrdiff_t n, ptrdiff_
   const uint16_t* next_packed = packed_a;
   alignas(64) float acc[4][16][16];
   for (ptrdiff_t pc = 0; pc < K; pc += kKC) {
-    const ptrdiff_t kc = std::min(kKC, K - pc), kp_pad = round_up((kc + 1) / 2, kTilePairs);
+    const ptrdiff_t kc = std::min(kKC, K - pc), kp_pad = packed_pair_stride(kc);
     const float beta_pc = pc == 0 ? beta : 1.0f;
     const float* bias_pc = pc == 0 ? epilogue.bias : nullptr;
     const Activation f_pc = pc + kc == K ? epilogue.f : Activation::kIdentity;

@@ -194,7 +194,7 @@ void tanh_avx512(float* a, ptrdiff_t n) {
   ptrdiff_t i = 0;
   for (; i + 16 <= n; i += 16) _mm512_storeu_ps(a + i, simd::tanh16(_mm512_loadu_ps(a + i)));
   if (i < n) {
-    const __mmask16 m = __mmask16((1u << (n - i)) - 1);
+    const __mmask16 m = first(n - i);
     _mm512_mask_storeu_ps(a + i, m, simd::tanh16(_mm512_maskz_loadu_ps(m, a + i)));
   }
 }

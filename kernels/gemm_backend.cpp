@@ -16,8 +16,6 @@ const char* precision_name(Precision p) { return p == Precision::kBf16 ? "bf16" 
 
 namespace {
 
-static_assert(kBf16MinDepth == 16, "bf16_suits (gemm_backend.hpp) spells the depth out");
-
 // A bf16 kernel for the shapes it suits, sgemm for the rest (and for M, N or K <= 0).
 template <GemmFn kBf16Kernel>
 void bf16_or_fp32(ptrdiff_t M, ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, ptrdiff_t cs_a, const float* B,

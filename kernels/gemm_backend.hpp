@@ -57,10 +57,10 @@ struct GemmBackend {
   GemmPackedFn gemm_packed_a = nullptr;
 };
 
-// Whether a bf16 backend computes a product of this shape in bf16 (else it hands it to FP32).
-inline bool bf16_suits(ptrdiff_t M, ptrdiff_t K) { return K >= 16 && M >= 16; }
-
 constexpr ptrdiff_t kBf16MinDepth = 16;
+
+// Whether a bf16 backend computes a product of this shape in bf16 (else it hands it to FP32).
+inline bool bf16_suits(ptrdiff_t M, ptrdiff_t K) { return K >= kBf16MinDepth && M >= 16; }
 
 // Every backend this build has, with whether this CPU + OS can run it and, if not, why.
 struct BackendStatus {

@@ -30,8 +30,6 @@ namespace {
   return _mm512_permutexvar_epi16(idx, v);
 }
 
-inline __mmask16 first(ptrdiff_t n) { return n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? 0 : __mmask16((1u << n) - 1); }
-
 // Lines l < live of up to 16 (line l: the floats x0[l * stride + 0 .. 31], of which the first
 // kleft are in the depth block), converted to bf16 pair words and transposed: r[q] then holds
 // pair q of lines 0-15, zeros past `live` or past the block.

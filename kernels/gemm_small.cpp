@@ -18,14 +18,13 @@
 
 #include "kernels/dense.hpp"
 #include "kernels/gemm_kernels.hpp"
+#include "kernels/gemm_tile.hpp"
 #include "kernels/linear.hpp"
 
 namespace qmp::kernels::detail {
 namespace {
 
 constexpr int kMaxAccumulators = 20;  // of 32 zmm registers; the rest hold B and A
-
-inline __mmask16 first_n(ptrdiff_t n) { return n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? 0 : __mmask16((1u << n) - 1); }
 
 // C(i, j) = beta C(i, j) + bias(i) + s, the epilogue before the activation.
 inline void finish(float* c, float s, float beta, const float* bias, ptrdiff_t i) {
@@ -46,7 +45,7 @@ void columns_by_depth(ptrdiff_t K, const float* at, ptrdiff_t kp, const float* B
     for (int c = 0; c < kNB; ++c) acc[i][c] = _mm512_setzero_ps();
   for (ptrdiff_t k = 0; k < K; k += 16) {
     // Past K, B may hold anything (NaN times A's zero padding is NaN): masked loads.
-    const __mmask16 m = first_n(K - k);
+    const __mmask16 m = first(K - k);
     __m512 b[kNB];
 #pragma GCC unroll 8
     for (int c = 0; c < kNB; ++c) b[c] = _mm512_maskz_loadu_ps(m, B + k + (j0 + c) * cs_b);
@@ -88,7 +87,7 @@ void columns_by_width(ptrdiff_t N, ptrdiff_t K, const float* A, ptrdiff_t rs_a, 
   __m512 acc[kM][kNC];
   __mmask16 m[kNC];
 #pragma GCC unroll 8
-  for (int c = 0; c < kNC; ++c) m[c] = first_n(N - j0 - 16 * c);
+  for (int c = 0; c < kNC; ++c) m[c] = first(N - j0 - 16 * c);
 #pragma GCC unroll 16
   for (int i = 0; i < kM; ++i)
 #pragma GCC unroll 8

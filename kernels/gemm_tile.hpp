@@ -68,6 +68,11 @@ struct TileEpilogue {
   for (int c = 0; c < 16; ++c) _mm512_storeu_ps(dst + c * ld_dst, r[c]);
 }
 
+// The first n of 16 lanes (none for n <= 0, all for n >= 16): a ragged tail's mask.
+[[gnu::always_inline]] inline __mmask16 first(ptrdiff_t n) {
+  return n >= 16 ? __mmask16(0xFFFF) : n <= 0 ? __mmask16(0) : __mmask16((1u << n) - 1);
+}
+
 // Row masks of a 32-row tile with `rows` live rows.
 [[gnu::always_inline]] inline __mmask16 lo_mask(int rows) {
   return rows >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << rows) - 1);

@@ -10,8 +10,9 @@ PackedWeights::PackedWeights(const ParamBlock<float>& block, bool forward, bool 
   for (const TensorView& t : block.layout().tensors()) {
     if (t.cols < 2) continue;  // biases and other vectors
     // W as the forward's A (column-major, M = rows, K = cols) and W^T as dX's (M = cols, K = rows).
-    if (forward) candidates_.push_back({t.offset, 1, t.ld, t.rows, t.cols, 0});
-    if (transposed) candidates_.push_back({t.offset, t.ld, 1, t.cols, t.rows, 0});
+    // Only the shapes a bf16 backend computes in bf16: the others never reach a packed kernel.
+    if (forward && bf16_suits(t.rows, t.cols)) entries_.push_back({t.offset, 1, t.ld, t.rows, t.cols, 0});
+    if (transposed && bf16_suits(t.cols, t.rows)) entries_.push_back({t.offset, t.ld, 1, t.cols, t.rows, 0});
   }
 }
 
@@ -19,7 +20,6 @@ void PackedWeights::refresh() {
   if (!block_) return;
   const GemmBackend& b = active_gemm_backend();
   if (valid_ && backend_ == &b && generation_ == block_->generation()) return;
-  entries_.clear();
   backend_ = &b;
   valid_ = false;
   if (!b.pack_a) {
@@ -27,11 +27,9 @@ void PackedWeights::refresh() {
     return;
   }
   size_t total = 0;
-  for (Entry e : candidates_) {
-    if (!bf16_suits(e.M, e.K)) continue;
+  for (Entry& e : entries_) {
     e.panel = total;
     total += size_t(b.packed_a_elements(e.M, e.K));
-    entries_.push_back(e);
   }
   if (panels_.size() < total) panels_.resize(total);
   const float* params = std::as_const(*block_).params();

@@ -56,8 +56,7 @@ class PackedWeights {
     size_t panel;  // uint16 elements from panels_.data()
   };
   const ParamBlock<float>* block_ = nullptr;
-  std::vector<Entry> candidates_;  // every (tensor, orientation) of the block
-  std::vector<Entry> entries_;     // those the active backend packed
+  std::vector<Entry> entries_;  // every (tensor, orientation) of the block computed in bf16
   std::vector<uint16_t, Eigen::aligned_allocator<uint16_t>> panels_;  // one allocation for the block
   const GemmBackend* backend_ = nullptr;
   uint64_t generation_ = 0;

@@ -52,6 +52,8 @@ void BatchEnv::describe(std::vector<std::string> task_names, std::vector<float> 
   obs_high_ = std::move(obs_high);
 }
 
+int BatchEnv::step_threads() const { return threads_ > 0 ? threads_ : omp_get_max_threads(); }
+
 void BatchEnv::reset_all() {
   std::vector<uint8_t> all(task_.size(), 1);
   reset(all);
@@ -74,7 +76,7 @@ void BatchEnv::step(const float* actions) {
   // large batches (it was a serial section of the 2-thread step). Integer sums: the same for
   // any thread count.
   const bool parallel = int64_t(n) * d >= kMinParallelObsFloats && !omp_in_parallel();
-  const int threads = parallel ? (threads_ > 0 ? threads_ : omp_get_max_threads()) : 1;
+  const int threads = parallel ? step_threads() : 1;
   int64_t blowups = 0;
   int any_done = 0;
 #pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : blowups) reduction(| : any_done)

@@ -71,6 +71,8 @@ class BatchEnv {
   // Number of OpenMP threads the env may use for its own step (0: the OpenMP default).
   void set_threads(int n) { threads_ = n; }
   int threads() const { return threads_; }
+  // The threads a parallel section of the step runs on: threads(), or the OpenMP default for 0.
+  int step_threads() const;
 
   uint64_t seed() const { return seed_; }
 

@@ -68,7 +68,7 @@ void ArticulatedEnv::physics_step(const float* actions) {
   // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad). Each instance's own columns,
   // so any schedule gives the same controls; in parallel above the engine's threshold (on one
   // thread this loop was a serial few per cent of the 2-thread step).
-  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const int threads = step_threads();
   const bool parallel = threads > 1 && n >= kMinParallelBlocks * kernels::kLanes;
 #pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n; ++i) {

@@ -127,7 +127,7 @@ SceneState ManipulationEnv::scene_state(int i) const {
 
 void ManipulationEnv::drive_targets(const float* actions) {
   const size_t np = data_.n_pad;
-  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const int threads = step_threads();
   const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
 #pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n_env(); ++i) {
@@ -140,7 +140,7 @@ void ManipulationEnv::drive_targets(const float* actions) {
 
 void ManipulationEnv::score_step(const float* actions) {
   const int n = n_env();
-  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const int threads = step_threads();
   // Each instance's reward and observation are its own, so any schedule gives the same results.
   const bool parallel = threads > 1 && n >= articulated::kMinParallelBlocks * kernels::kLanes;
 #pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
@@ -166,7 +166,7 @@ void ManipulationEnv::start_episodes(std::span<const uint8_t> mask) {
   // Written field by field (BatchData::set_state and set_top_offset would clear each instance's
   // 3 npair impulse rows, one cache line per row per instance); the impulses are cleared below,
   // row by row. Each instance's writes are its own, so the loop may run in parallel.
-  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const int threads = step_threads();
   const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
 #pragma omp parallel num_threads(threads) if (parallel)
   {
@@ -207,7 +207,7 @@ void ManipulationEnv::start_episodes(std::span<const uint8_t> mask) {
 }
 
 void ManipulationEnv::observe_start(std::span<const uint8_t> mask) {
-  const int threads = threads_ > 0 ? threads_ : omp_get_max_threads();
+  const int threads = step_threads();
   const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
 #pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n_env(); ++i) {

@@ -229,7 +229,7 @@ void MazeEnv::step_shard(const MazeShard& s, const float* actions) {
 
 void MazeEnv::physics_step(const float* actions) {
   const int n_shard = static_cast<int>(shards_.size());
-  const int threads = std::min(threads_ > 0 ? threads_ : omp_get_max_threads(), n_shard);
+  const int threads = std::min(step_threads(), n_shard);
   if (threads <= 1) {
     for (int s = 0; s < n_shard; ++s) step_shard(shards_[s], actions);
     return;

@@ -105,7 +105,7 @@ void expect_within_bound(const std::string& name, GemmFn gemm_fn, bool bf16_back
   gemm_fn(c.M, c.N, c.K, A.buf.data(), A.rs, A.cs, B.buf.data(), B.rs, B.cs, c.beta, C.data(), ldc, 2, epi);
 
   // Does this shape go through bf16? (Small K or M stay FP32; see kBf16MinDepth.)
-  const bool bf16 = bf16_backend && c.K >= kBf16MinDepth && c.M >= 16;
+  const bool bf16 = bf16_backend && bf16_suits(c.M, c.K);
   for (int j = 0; j < c.N; ++j)
     for (ptrdiff_t i = 0; i < ldc; ++i) {
       const float got = C[i + j * ldc];
@@ -187,7 +187,7 @@ INSTANTIATE_TEST_SUITE_P(All, BackendVsRef,
 TEST(GemmBackends, AmxDriverOnEmulatedTilesWithinTheBf16Bound) {
   if (!cpu_info().avx512_bf16) GTEST_SKIP() << "the emulation packs with AVX512_BF16, absent on " << cpu_info().model;
   for (const Case& c : kCases) {
-    if (c.K < kBf16MinDepth || c.M < 16) continue;  // the backend never sends these to the driver
+    if (!bf16_suits(c.M, c.K)) continue;  // the backend never sends these to the driver
     expect_within_bound("amx-emulated", detail::gemm_bf16_amx_emulated, true, c);
     if (HasFatalFailure()) return;
   }
