@@ -168,6 +168,7 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
 
 void ContactScratch::reserve(int npair, int nv, int ngeom) {
   if (static_cast<int>(pose.size()) < ngeom) pose.resize(ngeom);
+  column.resize(kLanes, -1);
   if (static_cast<int>(pair.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
   pair.assign(npair, 0);
   rows.assign(size_t(npair) * 3 * 2 * nv, Lanes{});
@@ -253,48 +254,62 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
   }
 }
 
-void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t stride) {
+int pack_contacts(const ContactScratch* blocks, int nb, int first_column, int nv, const float* lambda, size_t stride,
+                  ContactScratch* solver) {
+  // Each instance's contacts: the entries of its block active in its lane, in pair order.
+  const int n_inst = nb * kLanes;
+  int count[kMaxUnitBlocks * kLanes];
+  int max_count = 0;
+  for (int b = 0; b < nb; ++b)
+    for (int l = 0; l < kLanes; ++l) {
+      int k = 0;
+      for (int e = 0; e < blocks[b].n_active; ++e) k += blocks[b].active[e][l] != 0.0f;
+      count[b * kLanes + l] = k;
+      max_count = std::max(max_count, k);
+    }
+  // The instances in contact, most contacts first, then by column (a counting sort: stable and
+  // the same whatever thread runs the unit).
+  int order[kMaxUnitBlocks * kLanes];
+  int n_order = 0;
+  for (int k = max_count; k > 0; --k)
+    for (int i = 0; i < n_inst; ++i)
+      if (count[i] == k) order[n_order++] = i;
   const size_t row_len = size_t(3) * 2 * nv;  // J then W of each of the three rows
-  int n_slot = 0;
-  int count[kLanes];
-  for (int l = 0; l < kLanes; ++l) {
-    int k = 0;
-    // In place: slot k <= entry e, and entry k's lane l is consumed before slot k is written.
-    for (int e = 0; e < s.n_active; ++e) {
-      if (s.active[e][l] == 0.0f) continue;
-      const int p = s.pair[e];
-      if (k != e) {
-        // J only: W follows from J in effective_masses, after the packing.
+  const int n_solver = (n_order + kLanes - 1) / kLanes;
+  for (int v = 0; v < n_solver; ++v) {
+    ContactScratch& s = solver[v];
+    s.reserve(static_cast<int>(blocks[0].pair.size()), nv, 0);
+    const int n_slot = count[order[v * kLanes]];
+    // Lanes with fewer contacts keep empty slots: zero rows, impulses and friction add nothing.
+    std::fill_n(s.rows.begin(), size_t(n_slot) * row_len, Lanes{});
+    std::fill_n(s.s_const.begin(), n_slot, Lanes{});
+    std::fill_n(s.mu.begin(), n_slot, Lanes{});
+    std::fill_n(s.slot_lambda.begin(), size_t(n_slot) * 3, Lanes{});
+    std::fill_n(s.slot_pair.begin(), size_t(n_slot) * kLanes, -1);
+    s.column.assign(kLanes, -1);
+    for (int vl = 0; vl < kLanes && v * kLanes + vl < n_order; ++vl) {
+      const int i = order[v * kLanes + vl], b = i / kLanes, l = i % kLanes;
+      const ContactScratch& src = blocks[b];
+      const int column = first_column + i;
+      s.column[vl] = column;
+      for (int e = 0, k = 0; e < src.n_active; ++e) {
+        if (src.active[e][l] == 0.0f) continue;
+        const int p = src.pair[e];
+        // J only: W follows from J in effective_masses.
         for (int r = 0; r < 3; ++r)
           for (int j = 0; j < nv; ++j)
-            s.rows[size_t(k) * row_len + r * 2 * nv + j][l] = s.rows[size_t(e) * row_len + r * 2 * nv + j][l];
-        s.s_const[k][l] = s.s_const[e][l];
-        s.mu[k][l] = s.mu[e][l];
+            s.rows[size_t(k) * row_len + r * 2 * nv + j][vl] = src.rows[size_t(e) * row_len + r * 2 * nv + j][l];
+        s.s_const[k][vl] = src.s_const[e][l];
+        s.mu[k][vl] = src.mu[e][l];
+        for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][vl] = lambda[size_t(3 * p + r) * stride + column];
+        s.slot_pair[size_t(k) * kLanes + vl] = p;
+        ++k;
       }
-      for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][l] = lambda[size_t(3 * p + r) * stride + l];
-      s.slot_pair[size_t(k) * kLanes + l] = p;
-      ++k;
     }
-    count[l] = k;
-    n_slot = std::max(n_slot, k);
+    s.n_active = n_slot;
+    for (int k = 0; k < n_slot; ++k) s.pair[k] = k;  // the solver's impulses are the slots'
   }
-  // Lanes with fewer contacts get empty slots: zero rows, impulses and friction do nothing.
-  // (Whole vectors under a lane mask: one scalar store per lane and row was 5% of the step.)
-  kernels::LanesI n_of_lane;
-  for (int l = 0; l < kLanes; ++l) n_of_lane[l] = count[l];
-  for (int k = 0; k < n_slot; ++k) {
-    const kernels::LanesI empty = n_of_lane <= k;
-    Lanes* row = &s.rows[size_t(k) * row_len];
-    for (int r = 0; r < 3; ++r)
-      for (int j = 0; j < nv; ++j) row[r * 2 * nv + j] = empty ? Lanes{} : row[r * 2 * nv + j];
-    s.s_const[k] = empty ? Lanes{} : s.s_const[k];
-    s.mu[k] = empty ? Lanes{} : s.mu[k];
-    for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)] = empty ? Lanes{} : s.slot_lambda[size_t(3 * k + r)];
-    for (int l = 0; l < kLanes; ++l)
-      if (empty[l]) s.slot_pair[size_t(k) * kLanes + l] = -1;
-  }
-  s.n_active = n_slot;
-  for (int k = 0; k < n_slot; ++k) s.pair[k] = k;  // the solver's impulses are the slots'
+  return n_solver;
 }
 
 void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride) {
@@ -302,7 +317,7 @@ void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride) {
     for (int l = 0; l < kLanes; ++l) {
       const int p = s.slot_pair[size_t(k) * kLanes + l];
       if (p < 0) continue;
-      for (int r = 0; r < 3; ++r) lambda[size_t(3 * p + r) * stride + l] = s.slot_lambda[size_t(3 * k + r)][l];
+      for (int r = 0; r < 3; ++r) lambda[size_t(3 * p + r) * stride + s.column[l]] = s.slot_lambda[size_t(3 * k + r)][l];
     }
 }
 

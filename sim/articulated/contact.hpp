@@ -64,11 +64,11 @@ struct ContactScratch {
   std::vector<kernels::Lanes> mu;        // (npair) friction coefficient, 0 in inactive lanes
   std::vector<kernels::Lanes> coupling;  // (npair x 2) J_t W_n of the two tangents
   std::vector<kernels::Lanes> active;    // (npair) 1 in the lanes where the entry is in contact, else 0
-  // After compact_contacts: the entries are slots, each lane's contacts in pair order with no
-  // gaps (a block's entries have few lanes in contact each: about 2 of 16 in the manipulation
-  // scene), and the impulses live in slot_lambda until scatter_impulses.
+  // A solver block (pack_contacts): the entries are slots, each lane's contacts in pair order with
+  // no gaps, and the impulses live in slot_lambda until scatter_impulses.
   std::vector<kernels::Lanes> slot_lambda;  // (npair x 3) impulses per slot and row
   std::vector<int> slot_pair;               // (npair x kLanes) the pair of slot k in lane l, -1: none
+  std::vector<int> column;                  // (kLanes) the instance column of each lane, -1: none
   std::vector<kernels::contact::PoseLanes> pose;  // (ngeom) world poses of the pair list's geoms
   void reserve(int npair, int nv, int ngeom);
 };
@@ -82,12 +82,22 @@ struct ContactScratch {
 void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                    const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
                    float* dist_out, ContactScratch& s);
-// Packs each lane's contacts into the first slots (a lane's contacts keep their order, so each
-// lane's solve is the same sequence of impulses as before, the empty entries left out: they add
-// nothing) and gathers their impulses from lambda (npair x 3 x stride) into slot_lambda. Before
-// effective_masses; the solver then runs on s.slot_lambda with stride kLanes.
-void compact_contacts(ContactScratch& s, int nv, const float* lambda, size_t stride);
-// Writes the slots' impulses back to their pairs' rows of lambda.
+// The most lane blocks whose contacts pack_contacts regroups at once.
+inline constexpr int kMaxUnitBlocks = 16;
+// Regroups the contacts of nb collided blocks (collide_block's scratches; block i holds instance
+// columns first_column + kLanes i ...) into solver blocks, and returns how many. A block's lanes
+// have few contacts each, and unevenly (about 1.2 on average and 7 at most in a block of the
+// manipulation scene), so a solver block per lane block runs mostly empty slots: here the
+// instances in contact are ordered by their number of contacts (most first, then by column) and
+// taken kLanes at a time. Solver lane l of solver[v] is instance column solver[v].column[l] (-1:
+// none), its contacts in pair order in the first slots, so each instance's solve is the same
+// sequence of impulses as in its own block, the empty entries left out (they add nothing). The
+// impulses are gathered from lambda (npair x 3 x stride, at the columns) into slot_lambda.
+// Before effective_masses; the solver then runs on slot_lambda and on q and qvel gathered by
+// column. nb <= kMaxUnitBlocks; solver has room for nb scratches.
+int pack_contacts(const ContactScratch* blocks, int nb, int first_column, int nv, const float* lambda, size_t stride,
+                  ContactScratch* solver);
+// Writes the solver block's impulses back to their pairs' rows of lambda, at its lanes' columns.
 void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride);
 // W = A^-1 J^T and the effective masses of the active rows. A_inv: (nv x nv) lanes, element (i, j)
 // at A_inv[i * nv + j]; called only when s.n_active > 0.

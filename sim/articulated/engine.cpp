@@ -205,26 +205,26 @@ void substep(const Engine& e, BatchData& d, int b, bool enforce_limits) {
   stage_checks(e, d, b, stage_positions(e, d, b, enforce_limits));
 }
 
-// One control step of blocks b .. b + nb - 1 (nb is 1 or 2) with contacts: collision once, then
-// the substeps. Each block's stages are its own; two blocks share only the constraint passes,
-// which interleave their independent impulse chains (stage_constraints).
+// One control step with contacts of the unit of blocks b .. b + nb - 1: collision per block,
+// the contacts regrouped into solver blocks, then the substeps: each block's own stages, and the
+// constraint passes on the solver blocks.
 void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bool enforce_limits, int n_steps) {
-  thread_local ContactScratch scratch[2];
-  for (int i = 0; i < nb; ++i) stage_collision(e, d, b + i, scratch[i]);
-  kernels::LanesI finite[2];
+  thread_local ContactScratch blocks[kContactUnitBlocks], solver[kContactUnitBlocks];
+  for (int i = 0; i < nb; ++i) stage_collision(e, d, b + i, blocks[i]);
+  const int n_solver = stage_pack_contacts(e, d, b, nb, blocks, solver);
+  kernels::LanesI finite[kContactUnitBlocks];
   for (int k = 0; k < n_steps; ++k) {
     for (int i = 0; i < nb; ++i) {
       stage_forces(e, d, b + i);
       stage_dynamics(e, d, b + i);
       stage_velocities(e, d, b + i);
     }
-    stage_constraints(e, d, b, nb, scratch, true);
+    stage_constraints(e, d, solver, n_solver, true);
     for (int i = 0; i < nb; ++i) finite[i] = stage_positions(e, d, b + i, enforce_limits);
-    stage_constraints(e, d, b, nb, scratch, false);
+    stage_constraints(e, d, solver, n_solver, false);
     for (int i = 0; i < nb; ++i) stage_checks(e, d, b + i, finite[i]);
   }
-  for (int i = 0; i < nb; ++i)
-    if (scratch[i].n_active > 0) scatter_impulses(scratch[i], d.lambda_.data() + size_t(b + i) * kLanes, d.n_pad);
+  for (int v = 0; v < n_solver; ++v) scatter_impulses(solver[v], d.lambda_.data(), d.n_pad);
 }
 
 }  // namespace
@@ -236,11 +236,14 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   // not wait for its fixed half. Blocks are independent, so results do not depend on the schedule.
   const kernels::profile::Region region("arm.step");
   if (model_.npair > 0 && contact.enabled) {
-    const int npairs = (nblock + 1) / 2;  // blocks in twos (control_step_with_contacts)
-#pragma omp parallel for schedule(dynamic, 2) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
-    for (int bp = 0; bp < npairs; ++bp) {
+    // Units of kContactUnitBlocks blocks (control_step_with_contacts): fixed, so the regrouping
+    // of their contacts does not depend on the thread count.
+    const int nunit = (nblock + kContactUnitBlocks - 1) / kContactUnitBlocks;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
+    for (int u = 0; u < nunit; ++u) {
       const kernels::profile::ThreadWork work;
-      control_step_with_contacts(*this, d, 2 * bp, std::min(2, nblock - 2 * bp), enforce_limits, n_steps);
+      const int b = u * kContactUnitBlocks;
+      control_step_with_contacts(*this, d, b, std::min(kContactUnitBlocks, nblock - b), enforce_limits, n_steps);
     }
     return;
   }

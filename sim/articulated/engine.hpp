@@ -47,6 +47,11 @@ class Engine;
 // N = 64 two threads were 10x slower than one), so small batches run on the calling thread.
 // The envs on the engine use the same threshold for their per-instance work.
 inline constexpr int kMinParallelBlocks = 8;
+// With contacts, blocks step in fixed units of this many (engine.cpp): a unit's instances in
+// contact are regrouped by their number of contacts for the solver (pack_contacts). More blocks
+// per unit fill the solver's lanes better; fewer leave more units for the threads to share.
+inline constexpr int kContactUnitBlocks = 8;
+static_assert(kContactUnitBlocks <= kMaxUnitBlocks);
 
 // With contacts (a model with a pair list, sim/articulated/contact.hpp), one step() call is one
 // control step: collision once, then n_steps substeps of forces, dynamics, velocities,

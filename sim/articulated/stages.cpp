@@ -116,39 +116,82 @@ kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool e
 
 void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& scratch) {
   const kernels::profile::Region region("arm.collision");
-  const int nv = e.model().nv();
   const size_t off = block_offset(block);
   const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
   collide_block(e.model(), e.lanes_model(), e.contact_model(), e.contact, d.qpos_.data() + off, top, d.n_pad,
                 d.lambda_.data() + off, d.contact_dist_.data() + off, scratch);
-  if (scratch.n_active == 0) return;
-  compact_contacts(scratch, nv, d.lambda_.data() + off, d.n_pad);
-  thread_local std::vector<Lanes> A_inv;
-  A_inv.resize(size_t(nv) * nv);
-  effective_masses(scratch, nv, e.block_inverse_mass(d, block, A_inv.data()));
 }
 
-void stage_constraints(const Engine& e, BatchData& d, int b, int nb, const ContactScratch* scratch, bool with_bias) {
+int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const ContactScratch* blocks,
+                        ContactScratch* solver) {
+  const kernels::profile::Region region("arm.collision");
+  const int nv = e.model().nv();
+  const int n_solver = pack_contacts(blocks, nb, int(block_offset(first_block)), nv, d.lambda_.data(), d.n_pad, solver);
+  if (n_solver == 0) return 0;
+  const size_t nn = size_t(nv) * nv;
+  if (e.constant_inverse_mass()) {
+    const Lanes* A_inv = e.block_inverse_mass(d, first_block, nullptr);
+    for (int v = 0; v < n_solver; ++v) effective_masses(solver[v], nv, A_inv);
+    return n_solver;
+  }
+  // A^-1 depends on q: each block's, then gathered into the solver blocks' lanes (0 where empty).
+  thread_local std::vector<Lanes> A_blocks, A_solver;
+  A_blocks.resize(nn * nb);
+  A_solver.resize(nn);
+  for (int b = 0; b < nb; ++b) {
+    Lanes* A = A_blocks.data() + nn * b;
+    const Lanes* src = e.block_inverse_mass(d, first_block + b, A);
+    if (src != A) std::copy_n(src, nn, A);
+  }
+  const int first_column = int(block_offset(first_block));
+  for (int v = 0; v < n_solver; ++v) {
+    for (int l = 0; l < kLanes; ++l) {
+      const int c = solver[v].column[l] - first_column;
+      for (size_t k = 0; k < nn; ++k) A_solver[k][l] = c < 0 ? 0.0f : A_blocks[nn * (c / kLanes) + k][c % kLanes];
+    }
+    effective_masses(solver[v], nv, A_solver.data());
+  }
+  return n_solver;
+}
+
+void stage_constraints(const Engine& e, BatchData& d, const ContactScratch* solver, int n_solver, bool with_bias) {
   const int nv = e.model().nv();
   const float h = static_cast<float>(e.model().timestep);
-  const float* q[2] = {};
-  float *v[2] = {}, *lambda[2] = {};
-  for (int i = 0; i < nb; ++i) {
-    const size_t off = block_offset(b + i);
-    q[i] = d.qpos_.data() + off;
-    v[i] = d.qvel_.data() + off;
-    lambda[i] = reinterpret_cast<float*>(const_cast<Lanes*>(scratch[i].slot_lambda.data()));
-    if (with_bias && scratch[i].n_active > 0) warm_start_block(scratch[i], nv, lambda[i], d.n_pad, v[i]);
-  }
-  const bool both = nb == 2 && scratch[0].n_active > 0 && scratch[1].n_active > 0;
   const int passes = with_bias ? e.contact.iterations : e.contact.relax_iterations;
-  for (int it = 0; it < passes; ++it) {
-    if (both) {
-      solve_blocks(scratch[0], scratch[1], e.contact, nv, h, with_bias, q, lambda, d.n_pad, v);
-      continue;
+  const size_t st = d.n_pad;
+  // A solver block's lanes are scattered instances: q and qvel are gathered into local columns
+  // (stride kLanes), and qvel is written back after the passes.
+  alignas(64) float q[2][kernels::kMaxLanesLinks * kLanes], v[2][kernels::kMaxLanesLinks * kLanes];
+  for (int s0 = 0; s0 < n_solver; s0 += 2) {
+    const int nb = std::min(2, n_solver - s0);
+    const float* qs[2] = {q[0], q[1]};
+    float *vs[2] = {v[0], v[1]}, *lambda[2] = {};
+    for (int i = 0; i < nb; ++i) {
+      const ContactScratch& s = solver[s0 + i];
+      for (int l = 0; l < kLanes; ++l) {
+        const int c = s.column[l];
+        for (int j = 0; j < nv; ++j) {
+          q[i][j * kLanes + l] = c < 0 ? 0.0f : d.qpos_[size_t(j) * st + c];
+          v[i][j * kLanes + l] = c < 0 ? 0.0f : d.qvel_[size_t(j) * st + c];
+        }
+      }
+      lambda[i] = reinterpret_cast<float*>(const_cast<Lanes*>(s.slot_lambda.data()));
+      if (with_bias) warm_start_block(s, nv, lambda[i], kLanes, v[i]);
     }
-    for (int i = 0; i < nb; ++i)
-      if (scratch[i].n_active > 0) solve_block(scratch[i], e.contact, nv, h, with_bias, q[i], lambda[i], d.n_pad, v[i]);
+    for (int it = 0; it < passes; ++it) {
+      if (nb == 2)
+        solve_blocks(solver[s0], solver[s0 + 1], e.contact, nv, h, with_bias, qs, lambda, kLanes, vs);
+      else
+        solve_block(solver[s0], e.contact, nv, h, with_bias, q[0], lambda[0], kLanes, v[0]);
+    }
+    for (int i = 0; i < nb; ++i) {
+      const ContactScratch& s = solver[s0 + i];
+      for (int l = 0; l < kLanes; ++l) {
+        const int c = s.column[l];
+        if (c < 0) continue;
+        for (int j = 0; j < nv; ++j) d.qvel_[size_t(j) * st + c] = v[i][j * kLanes + l];
+      }
+    }
   }
 }
 

@@ -2,13 +2,15 @@
 // the batch's state, one block of kLanes instances). Engine::step (engine.hpp) lists them:
 //
 //   without contacts, each substep:   forces, dynamics, velocities, positions, checks
-//   with contacts, each control step: collision, then each substep
-//                                      forces, dynamics, velocities, constraints (with bias),
-//                                      positions, constraints (relax), checks
-//                                      (blocks in twos: only their constraint passes interleave)
+//   with contacts, each control step of a unit of blocks: collision per block, the contacts
+//                                      packed into solver blocks, then each substep
+//                                      forces, dynamics, velocities (per block), constraints
+//                                      with bias (per solver block), positions, constraints
+//                                      (relax), checks
 //
-// Every stage reads and writes only its block's columns, so blocks run on any thread in any
-// order and the results do not depend on the thread count.
+// Every stage reads and writes only its block's (or its solver block's) columns, so units run on
+// any thread in any order; units are fixed blocks of the batch, so the results do not depend on
+// the thread count.
 #pragma once
 
 #include "kernels/articulated/lanes.hpp"
@@ -36,15 +38,21 @@ void stage_velocities(const Engine& e, BatchData& d, int block);
 // Returns the lanes whose state is finite (x - x == 0 fails exactly for NaN and Inf).
 kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool enforce_limits);
 
-// The narrow phase over the pair list and the active rows' Jacobians and effective masses, once
-// per control step (contact.hpp).
+// The narrow phase over the pair list and the active entries' Jacobian rows, once per control
+// step (collide_block, contact.hpp).
 void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& scratch);
 
-// A substep's constraint passes for blocks b .. b + nb - 1 (nb is 1 or 2), scratch[i] block
-// b + i's: with_bias, the warm start and the `iterations` soft-bias passes; without, the
-// `relax_iterations` passes. Two blocks' passes interleave (two independent chains of dependent
-// impulses keep the core busy), and each block gets exactly the results it gets alone.
-void stage_constraints(const Engine& e, BatchData& d, int b, int nb, const ContactScratch* scratch, bool with_bias);
+// The contacts of blocks first_block .. first_block + nb - 1 (collided) regrouped into solver
+// blocks by how many each instance has (pack_contacts), with their effective masses. Returns the
+// number of solver blocks.
+int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const ContactScratch* blocks,
+                        ContactScratch* solver);
+
+// A substep's constraint passes over the solver blocks: with_bias, the warm start and the
+// `iterations` soft-bias passes; without, the `relax_iterations` passes. Solver blocks go in twos
+// whose passes interleave (two independent chains of dependent impulses keep the core busy), and
+// each gets exactly the results it gets alone.
+void stage_constraints(const Engine& e, BatchData& d, const ContactScratch* solver, int n_solver, bool with_bias);
 
 // Flags the lanes that blew up: not finite (`finite` from stage_positions) or kinetic energy
 // above the engine's max_kinetic_energy (false for NaN too).
