@@ -84,6 +84,16 @@ kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactMod
   return P;
 }
 
+// Geom g's pose in lane l of the unit's instances inst[l] (poses: (blocks x ngeom), per block).
+void gather_pose(const kc::PoseLanes* poses, int ngeom, int g, const int inst[kLanes], kc::PoseLanes& out) {
+  for (int l = 0; l < kLanes; ++l) {
+    const kc::PoseLanes& src = poses[size_t(inst[l] / kLanes) * ngeom + g];
+    const int sl = inst[l] % kLanes;
+    for (int k = 0; k < 3; ++k) out.p[k][l] = src.p[k][sl];
+    for (int k = 0; k < 9; ++k) out.R[k][l] = src.R[k][sl];
+  }
+}
+
 // Distance from the box (pose B, half-sizes h) to the point x; 0 inside.
 Lanes box_point_distance(const kc::PoseLanes& B, const float h[3], const kc::PoseLanes& X) {
   const V3 d{X.p[0] - B.p[0], X.p[1] - B.p[1], X.p[2] - B.p[2]};
@@ -166,8 +176,7 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
   }
 }
 
-void ContactScratch::reserve(int npair, int nv, int ngeom) {
-  if (static_cast<int>(pose.size()) < ngeom) pose.resize(ngeom);
+void ContactScratch::reserve(int npair, int nv) {
   column.resize(kLanes, -1);
   if (static_cast<int>(pair.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
   pair.assign(npair, 0);
@@ -176,32 +185,62 @@ void ContactScratch::reserve(int npair, int nv, int ngeom) {
   s_const.assign(npair, Lanes{});
   mu.assign(npair, Lanes{});
   coupling.assign(size_t(npair) * 2, Lanes{});
-  active.assign(npair, Lanes{});
   slot_lambda.assign(size_t(npair) * 3, Lanes{});
   slot_pair.assign(size_t(npair) * kLanes, -1);
 }
 
-void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
-                   const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
-                   float* dist_out, ContactScratch& s) {
-  const int nv = cm.nv;
-  s.reserve(cm.npair, nv, model.ngeom);
-  s.n_active = 0;
-  kernels::LinkFramesLanes f;
-  kernels::link_frames_lanes(lanes, q, stride, top_offset, model.link_top.data(), f);
-  const Lanes spec = lanes_splat(opt.speculative_distance);
-  for (int g : cm.pair_geoms) s.pose[g] = geom_pose(model, cm, f, top_offset, stride, g);
-  for (int p = 0; p < cm.npair; ++p) {
+void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
+                  const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
+                  size_t stride, float* lambda, float* dist_out, UnitContacts& u) {
+  const int nv = cm.nv, npair = cm.npair, n_inst = nb * kLanes;
+  u.first_column = first_column;
+  u.n_inst = n_inst;
+  u.npair = npair;
+  u.n_group = 0;
+  u.count.assign(n_inst, 0);
+  if (u.ref.size() < size_t(n_inst) * npair) u.ref.resize(size_t(n_inst) * npair);
+  if (u.frames.size() < size_t(nb)) u.frames.resize(nb);
+  if (u.pose.size() < size_t(nb) * model.ngeom) u.pose.resize(size_t(nb) * model.ngeom);
+  // Dense over each block: link frames, the pair list's geom poses.
+  for (int b = 0; b < nb; ++b) {
+    const size_t off = size_t(first_column) + size_t(b) * kLanes;
+    const float* top = top_offset ? top_offset + off : nullptr;
+    kernels::link_frames_lanes(lanes, q + off, stride, top, model.link_top.data(), u.frames[b]);
+    for (int g : cm.pair_geoms) u.pose[size_t(b) * model.ngeom + g] = geom_pose(model, cm, u.frames[b], top, stride, g);
+  }
+  const Lanes inf = lanes_splat(std::numeric_limits<float>::infinity());
+  int cand[kMaxUnitBlocks * kLanes];
+  for (int p = 0; p < npair; ++p) {
     const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
-    const kc::PoseLanes& P1 = s.pose[g1];
-    const kc::PoseLanes& P2 = s.pose[g2];
     float* lam = lambda + size_t(3 * p) * stride;
-    Lanes dist = bound_gap(model, cm, g1, P1, g2, P2);
-    bool any = false;
-    for (int l = 0; l < kLanes; ++l) any |= dist[l] < opt.speculative_distance;
-    kc::ContactLanes c{};
-    if (any) {
-      c = kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
+    float* dist_p = dist_out ? dist_out + size_t(p) * stride : nullptr;
+    // The candidates: the unit's instances whose bounds do not rule the pair out. The others'
+    // impulses are cleared and their distance is +inf.
+    int n_cand = 0;
+    for (int b = 0; b < nb; ++b) {
+      const size_t off = size_t(first_column) + size_t(b) * kLanes;
+      const kc::PoseLanes& P1 = u.pose[size_t(b) * model.ngeom + g1];
+      const kc::PoseLanes& P2 = u.pose[size_t(b) * model.ngeom + g2];
+      const auto is_cand = bound_gap(model, cm, g1, P1, g2, P2) < opt.speculative_distance;
+      for (int r = 0; r < 3; ++r) {
+        float* lr = lam + r * stride + off;
+        lanes_store(lr, is_cand ? lanes_load(lr) : Lanes{});
+      }
+      if (dist_p) lanes_store(dist_p + off, is_cand ? Lanes{} : inf);
+      for (int l = 0; l < kLanes; ++l)
+        if (is_cand[l]) cand[n_cand++] = b * kLanes + l;
+    }
+    // The narrow phase on the candidates, kLanes at a time (a pair has few per block: gathering
+    // them from the unit's blocks fills the lanes).
+    for (int c0 = 0; c0 < n_cand; c0 += kLanes) {
+      const int n = std::min(kLanes, n_cand - c0);
+      int inst[kLanes];
+      for (int l = 0; l < kLanes; ++l) inst[l] = cand[c0 + std::min(l, n - 1)];  // padding repeats a candidate
+      kc::PoseLanes P1, P2;
+      gather_pose(u.pose.data(), model.ngeom, g1, inst, P1);
+      gather_pose(u.pose.data(), model.ngeom, g2, inst, P2);
+      kc::ContactLanes c =
+          kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
       if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox) {
         // Only a lane separated by less than the speculative distance can become active: the
         // SAT value is a lower bound, so a lane at or past it stays out whatever the refinement.
@@ -209,101 +248,119 @@ void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesM
         for (int l = 0; l < kLanes; ++l) refine |= c.dist[l] > 0.0f && c.dist[l] < opt.speculative_distance;
         if (refine) refine_separated_boxes(P1, &cm.size[3 * g1], P2, &cm.size[3 * g2], opt.speculative_distance, c);
       }
-      dist = c.dist;
-      any = false;
-      for (int l = 0; l < kLanes; ++l) any |= c.dist[l] < opt.speculative_distance;
-    } else {
-      dist = lanes_splat(std::numeric_limits<float>::infinity());
-    }
-    if (dist_out) lanes_store(dist_out + size_t(p) * stride, dist);
-    const auto near = c.dist < spec;  // lane mask (all false when !any)
-    for (int r = 0; r < 3; ++r) {
-      float* lr = lam + r * stride;
-      lanes_store(lr, any ? (near ? lanes_load(lr) : Lanes{}) : Lanes{});
-    }
-    if (!any) continue;
+      bool any = false;
+      Lanes active = {};
+      for (int l = 0; l < n; ++l) {
+        const size_t col = size_t(first_column + inst[l]);
+        if (dist_p) dist_p[col] = c.dist[l];
+        if (c.dist[l] < opt.speculative_distance) {
+          active[l] = 1.0f;
+          any = true;
+        } else {
+          for (int r = 0; r < 3; ++r) lam[r * stride + col] = 0.0f;
+        }
+      }
+      if (!any) continue;
 
-    const int e = s.n_active++;
-    s.pair[e] = p;
-    const V3 n{c.normal[0], c.normal[1], c.normal[2]};
-    // Tangent basis, branch-free: cross n with the world axis it is least aligned with.
-    Lanes ax;
-    for (int l = 0; l < kLanes; ++l) ax[l] = std::fabs(n.x[l]);
-    const auto use_z = ax >= 0.57735f;
-    V3 t1{use_z ? n.y : Lanes{}, use_z ? -n.x : n.z, use_z ? Lanes{} : -n.y};
-    const Lanes inv_len = 1.0f / lanes_sqrt(dot(t1, t1));
-    t1 = {t1.x * inv_len, t1.y * inv_len, t1.z * inv_len};
-    const V3 t2 = cross(n, t1);
-    const V3 point{c.pos[0], c.pos[1], c.pos[2]};
-    const V3 dirs[3] = {n, t1, t2};
-    const Lanes active = near ? lanes_splat(1.0f) : Lanes{};
-    Lanes q_dot_J = {};
-    for (int r = 0; r < 3; ++r) {
-      Lanes* J = &s.rows[(size_t(e) * 3 + r) * 2 * nv];
-      std::fill(J, J + nv, Lanes{});
-      add_jacobian(cm, f, model.geom_link[g2], dirs[r], point, 1.0f, model, J);
-      add_jacobian(cm, f, model.geom_link[g1], dirs[r], point, -1.0f, model, J);
-      for (int j = 0; j < nv; ++j) J[j] *= active;  // lanes out of contact get empty rows
-      if (r == 0)
-        for (int j = 0; j < nv; ++j) q_dot_J += J[j] * lanes_load(q + j * stride);
+      const int g = u.n_group++;
+      u.reserve_groups(u.n_group, nv);
+      u.group_pair[g] = p;
+      for (int l = 0; l < kLanes; ++l) {
+        const bool near = l < n && active[l] != 0.0f;
+        u.group_column[size_t(g) * kLanes + l] = near ? first_column + inst[l] : -1;
+        if (near) u.ref[size_t(inst[l]) * npair + u.count[inst[l]]++] = g * kLanes + l;
+      }
+      // The joint frames and values of the lanes' instances, for the Jacobian rows.
+      kernels::LinkFramesLanes f;
+      Lanes qg[kernels::kMaxLanesLinks];
+      for (int link : {model.geom_link[g1], model.geom_link[g2]})
+        if (link >= 0)
+          for (int j : cm.chain[link])
+            for (int l = 0; l < kLanes; ++l) {
+              const kernels::LinkFramesLanes& src = u.frames[inst[l] / kLanes];
+              const int sl = inst[l] % kLanes;
+              for (int k = 6; k < 9; ++k) f.R_LW[j][k][l] = src.R_LW[j][k][sl];
+              for (int k = 0; k < 3; ++k) f.p_WL[j][k][l] = src.p_WL[j][k][sl];
+            }
+      for (int j = 0; j < nv; ++j)
+        for (int l = 0; l < kLanes; ++l) qg[j][l] = q[j * stride + size_t(first_column + inst[l])];
+
+      const V3 nrm{c.normal[0], c.normal[1], c.normal[2]};
+      // Tangent basis, branch-free: cross n with the world axis it is least aligned with.
+      Lanes ax;
+      for (int l = 0; l < kLanes; ++l) ax[l] = std::fabs(nrm.x[l]);
+      const auto use_z = ax >= 0.57735f;
+      V3 t1{use_z ? nrm.y : Lanes{}, use_z ? -nrm.x : nrm.z, use_z ? Lanes{} : -nrm.y};
+      const Lanes inv_len = 1.0f / lanes_sqrt(dot(t1, t1));
+      t1 = {t1.x * inv_len, t1.y * inv_len, t1.z * inv_len};
+      const V3 t2 = cross(nrm, t1);
+      const V3 point{c.pos[0], c.pos[1], c.pos[2]};
+      const V3 dirs[3] = {nrm, t1, t2};
+      Lanes q_dot_J = {};
+      for (int r = 0; r < 3; ++r) {
+        Lanes* J = &u.rows[(size_t(g) * 3 + r) * nv];
+        std::fill(J, J + nv, Lanes{});
+        add_jacobian(cm, f, model.geom_link[g2], dirs[r], point, 1.0f, model, J);
+        add_jacobian(cm, f, model.geom_link[g1], dirs[r], point, -1.0f, model, J);
+        for (int j = 0; j < nv; ++j) J[j] *= active;  // lanes out of contact get empty rows
+        if (r == 0)
+          for (int j = 0; j < nv; ++j) q_dot_J += J[j] * qg[j];
+      }
+      u.s_const[g] = c.dist - q_dot_J;
+      // condim 1 is frictionless; 3 (and 4, 6: torsional and rolling friction are not modelled) slide.
+      u.mu[g] = active * (model.pair_condim[p] == 1 ? 0.0f : static_cast<float>(model.pair_friction[p]));
     }
-    s.s_const[e] = c.dist - q_dot_J;
-    // condim 1 is frictionless; 3 (and 4, 6: torsional and rolling friction are not modelled) slide.
-    s.mu[e] = active * (model.pair_condim[p] == 1 ? 0.0f : static_cast<float>(model.pair_friction[p]));
-    s.active[e] = active;
   }
 }
 
-int pack_contacts(const ContactScratch* blocks, int nb, int first_column, int nv, const float* lambda, size_t stride,
-                  ContactScratch* solver) {
-  // Each instance's contacts: the entries of its block active in its lane, in pair order.
-  const int n_inst = nb * kLanes;
-  int count[kMaxUnitBlocks * kLanes];
+void UnitContacts::reserve_groups(int n, int nv) {
+  // (A thread's unit serves every engine it steps: nv may differ between calls.)
+  if (static_cast<int>(group_pair.size()) >= n && rows.size() >= group_pair.size() * 3 * nv) return;
+  const size_t cap = std::max<size_t>(size_t(n), 2 * group_pair.size());
+  group_pair.resize(cap);
+  group_column.resize(cap * kLanes);
+  rows.resize(cap * 3 * nv);
+  s_const.resize(cap);
+  mu.resize(cap);
+}
+
+int pack_contacts(const UnitContacts& u, int nv, const float* lambda, size_t stride, ContactScratch* solver) {
+  const int npair = u.npair;
   int max_count = 0;
-  for (int b = 0; b < nb; ++b)
-    for (int l = 0; l < kLanes; ++l) {
-      int k = 0;
-      for (int e = 0; e < blocks[b].n_active; ++e) k += blocks[b].active[e][l] != 0.0f;
-      count[b * kLanes + l] = k;
-      max_count = std::max(max_count, k);
-    }
+  for (int i = 0; i < u.n_inst; ++i) max_count = std::max(max_count, u.count[i]);
   // The instances in contact, most contacts first, then by column (a counting sort: stable and
   // the same whatever thread runs the unit).
   int order[kMaxUnitBlocks * kLanes];
   int n_order = 0;
   for (int k = max_count; k > 0; --k)
-    for (int i = 0; i < n_inst; ++i)
-      if (count[i] == k) order[n_order++] = i;
+    for (int i = 0; i < u.n_inst; ++i)
+      if (u.count[i] == k) order[n_order++] = i;
   const size_t row_len = size_t(3) * 2 * nv;  // J then W of each of the three rows
   const int n_solver = (n_order + kLanes - 1) / kLanes;
   for (int v = 0; v < n_solver; ++v) {
     ContactScratch& s = solver[v];
-    s.reserve(static_cast<int>(blocks[0].pair.size()), nv, 0);
-    const int n_slot = count[order[v * kLanes]];
+    s.reserve(npair, nv);
+    const int n_slot = u.count[order[v * kLanes]];
     // Lanes with fewer contacts keep empty slots: zero rows, impulses and friction add nothing.
     std::fill_n(s.rows.begin(), size_t(n_slot) * row_len, Lanes{});
     std::fill_n(s.s_const.begin(), n_slot, Lanes{});
     std::fill_n(s.mu.begin(), n_slot, Lanes{});
     std::fill_n(s.slot_lambda.begin(), size_t(n_slot) * 3, Lanes{});
     std::fill_n(s.slot_pair.begin(), size_t(n_slot) * kLanes, -1);
-    s.column.assign(kLanes, -1);
-    for (int vl = 0; vl < kLanes && v * kLanes + vl < n_order; ++vl) {
-      const int i = order[v * kLanes + vl], b = i / kLanes, l = i % kLanes;
-      const ContactScratch& src = blocks[b];
-      const int column = first_column + i;
-      s.column[vl] = column;
-      for (int e = 0, k = 0; e < src.n_active; ++e) {
-        if (src.active[e][l] == 0.0f) continue;
-        const int p = src.pair[e];
+    for (int vl = 0; vl < kLanes; ++vl) {
+      const int i = v * kLanes + vl < n_order ? order[v * kLanes + vl] : -1;
+      s.column[vl] = i < 0 ? -1 : u.first_column + i;
+      if (i < 0) continue;
+      for (int k = 0; k < u.count[i]; ++k) {
+        const int ref = u.ref[size_t(i) * npair + k], g = ref / kLanes, l = ref % kLanes;
+        const int p = u.group_pair[g];
         // J only: W follows from J in effective_masses.
         for (int r = 0; r < 3; ++r)
-          for (int j = 0; j < nv; ++j)
-            s.rows[size_t(k) * row_len + r * 2 * nv + j][vl] = src.rows[size_t(e) * row_len + r * 2 * nv + j][l];
-        s.s_const[k][vl] = src.s_const[e][l];
-        s.mu[k][vl] = src.mu[e][l];
-        for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][vl] = lambda[size_t(3 * p + r) * stride + column];
+          for (int j = 0; j < nv; ++j) s.rows[size_t(k) * row_len + r * 2 * nv + j][vl] = u.rows[(size_t(g) * 3 + r) * nv + j][l];
+        s.s_const[k][vl] = u.s_const[g][l];
+        s.mu[k][vl] = u.mu[g][l];
+        for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][vl] = lambda[size_t(3 * p + r) * stride + s.column[vl]];
         s.slot_pair[size_t(k) * kLanes + vl] = p;
-        ++k;
       }
     }
     s.n_active = n_slot;

@@ -53,50 +53,74 @@ struct ContactModel {
   std::vector<int> pair_geoms;          // the geoms of the pair list, each once
 };
 
-// Per-block scratch: the active entries of one block, valid from collide_block to the end of its
-// env step. Each thread keeps one (grown once, never shrunk) so a step does not allocate.
+// The most lane blocks a unit (collide_unit, pack_contacts) holds.
+inline constexpr int kMaxUnitBlocks = 16;
+
+// The contacts of a unit of lane blocks (collide_unit), grouped by pair: group g holds up to
+// kLanes instances in contact through pair group_pair[g], lane l the instance column
+// group_column[g * kLanes + l] (-1: none). Each instance's contacts are listed in pair order.
+// Each thread keeps one (grown, never shrunk), so a step does not allocate.
+struct UnitContacts {
+  int first_column = 0, n_inst = 0;  // the unit's instances: columns first_column .. + n_inst - 1
+  int npair = 0;
+  int n_group = 0;
+  std::vector<int> group_pair;           // (groups)
+  std::vector<int> group_column;         // (groups x kLanes)
+  std::vector<kernels::Lanes> rows;      // (groups x 3 x nv) J of the normal and the two tangents, 0 in empty lanes
+  std::vector<kernels::Lanes> s_const;   // (groups) s0 - J_n q0
+  std::vector<kernels::Lanes> mu;        // (groups) friction coefficient, 0 in empty lanes
+  // Instance i of the unit (column first_column + i) has count[i] contacts; its k-th (in pair
+  // order) is lane ref[i * npair + k] % kLanes of group ref[i * npair + k] / kLanes.
+  std::vector<int> count, ref;
+  // Per block: link frames and the pair list's geom poses (blocks x ngeom).
+  std::vector<kernels::LinkFramesLanes> frames;
+  std::vector<kernels::contact::PoseLanes> pose;
+  void reserve_groups(int n, int nv);
+};
+
+// A solver block (pack_contacts): up to kLanes instances in contact, lane l instance column
+// column[l]; the entries are slots, each lane's contacts in pair order with no gaps, and the
+// impulses live in slot_lambda until scatter_impulses. Each thread keeps its own.
 struct ContactScratch {
-  int n_active = 0;
-  std::vector<int> pair;                 // (npair) the pair of each active entry
-  std::vector<kernels::Lanes> rows;      // (npair x 3 x 2nv) J then W per row
-  std::vector<kernels::Lanes> inv_mass;  // (npair x 3) 1 / (J W), 0 where the row is inactive
-  std::vector<kernels::Lanes> s_const;   // (npair) s0 - J_n q0
-  std::vector<kernels::Lanes> mu;        // (npair) friction coefficient, 0 in inactive lanes
-  std::vector<kernels::Lanes> coupling;  // (npair x 2) J_t W_n of the two tangents
-  std::vector<kernels::Lanes> active;    // (npair) 1 in the lanes where the entry is in contact, else 0
-  // A solver block (pack_contacts): the entries are slots, each lane's contacts in pair order with
-  // no gaps, and the impulses live in slot_lambda until scatter_impulses.
+  int n_active = 0;                         // slots
+  std::vector<int> pair;                    // (npair) the slot of each entry: the solver's impulses are the slots'
+  std::vector<kernels::Lanes> rows;         // (npair x 3 x 2nv) J then W per row
+  std::vector<kernels::Lanes> inv_mass;     // (npair x 3) 1 / (J W), 0 where the row is empty
+  std::vector<kernels::Lanes> s_const;      // (npair) s0 - J_n q0
+  std::vector<kernels::Lanes> mu;           // (npair) friction coefficient, 0 in empty lanes
+  std::vector<kernels::Lanes> coupling;     // (npair x 2) J_t W_n of the two tangents
   std::vector<kernels::Lanes> slot_lambda;  // (npair x 3) impulses per slot and row
   std::vector<int> slot_pair;               // (npair x kLanes) the pair of slot k in lane l, -1: none
   std::vector<int> column;                  // (kLanes) the instance column of each lane, -1: none
-  std::vector<kernels::contact::PoseLanes> pose;  // (ngeom) world poses of the pair list's geoms
-  void reserve(int npair, int nv, int ngeom);
+  void reserve(int npair, int nv);
 };
 
-// Runs the narrow phase for every pair of one block and builds its active entries' Jacobians.
+// The narrow phase for every pair of the unit of nb lane blocks whose first instance is column
+// first_column, and the Jacobian rows of the contacts. Per block, dense over its lanes: the link
+// frames, the geom poses, and each pair's bound (bounding spheres, a box's distance to the other's
+// sphere, a plane's half-space), which rules most (pair, instance) candidates out (about 32 of the
+// 800 in a block of the manipulation scene); the narrow phase and the rows then run on the
+// remaining candidates gathered kLanes at a time across the unit's blocks, so their lanes are
+// full (per block they had about 2 of 16 busy).
 //   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the
 //   model's top-level bodies (may be null); lambda: (npair x 3 x stride) accumulated impulses,
-//   zeroed for lanes not in contact; dist_out: (npair x stride) each pair's signed distance, or
-//   +inf where the bounding volumes are apart (may be null); for two boxes at or beyond the
-//   speculative distance, when no lane of the block is closer, the SAT separation (a lower bound).
-void collide_block(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
-                   const ContactOptions& opt, const float* q, const float* top_offset, size_t stride, float* lambda,
-                   float* dist_out, ContactScratch& s);
-// The most lane blocks whose contacts pack_contacts regroups at once.
-inline constexpr int kMaxUnitBlocks = 16;
-// Regroups the contacts of nb collided blocks (collide_block's scratches; block i holds instance
-// columns first_column + kLanes i ...) into solver blocks, and returns how many. A block's lanes
-// have few contacts each, and unevenly (about 1.2 on average and 7 at most in a block of the
-// manipulation scene), so a solver block per lane block runs mostly empty slots: here the
+//   zeroed for instances not in contact; dist_out: (npair x stride) each pair's signed distance,
+//   or +inf where the bounds rule the pair out (may be null); for two boxes at or beyond the
+//   speculative distance, the SAT separation (a lower bound). All arrays at column 0.
+void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
+                  const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
+                  size_t stride, float* lambda, float* dist_out, UnitContacts& u);
+// Regroups a unit's contacts into solver blocks, and returns how many. Instances have few
+// contacts each, and unevenly (about 1.2 on average and 7 at most in a block of the
+// manipulation scene), so a solver block per lane block would run mostly empty slots: here the
 // instances in contact are ordered by their number of contacts (most first, then by column) and
 // taken kLanes at a time. Solver lane l of solver[v] is instance column solver[v].column[l] (-1:
 // none), its contacts in pair order in the first slots, so each instance's solve is the same
-// sequence of impulses as in its own block, the empty entries left out (they add nothing). The
-// impulses are gathered from lambda (npair x 3 x stride, at the columns) into slot_lambda.
+// sequence of impulses whatever it shares a solver block with, the empty entries left out (they
+// add nothing). The impulses are gathered from lambda (npair x 3 x stride) into slot_lambda.
 // Before effective_masses; the solver then runs on slot_lambda and on q and qvel gathered by
-// column. nb <= kMaxUnitBlocks; solver has room for nb scratches.
-int pack_contacts(const ContactScratch* blocks, int nb, int first_column, int nv, const float* lambda, size_t stride,
-                  ContactScratch* solver);
+// column. solver has room for u.n_inst / kLanes scratches.
+int pack_contacts(const UnitContacts& u, int nv, const float* lambda, size_t stride, ContactScratch* solver);
 // Writes the solver block's impulses back to their pairs' rows of lambda, at its lanes' columns.
 void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride);
 // W = A^-1 J^T and the effective masses of the active rows. A_inv: (nv x nv) lanes, element (i, j)

@@ -1,6 +1,6 @@
 // The contact solver's plain twin: one control step with contacts of ONE instance, in double,
 // as loops over pairs, rows and joints (no lanes). It follows the stages contact.hpp and
-// engine.hpp document, so that the float lane code (collide_block, solve_block, ...,
+// engine.hpp document, so that the float lane code (collide_unit, solve_block, ...,
 // Engine::block_step_contact) can be compared with it on random states
 // (tests/sim/articulated/contact_reference_test.cpp).
 //

@@ -209,9 +209,10 @@ void substep(const Engine& e, BatchData& d, int b, bool enforce_limits) {
 // the contacts regrouped into solver blocks, then the substeps: each block's own stages, and the
 // constraint passes on the solver blocks.
 void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bool enforce_limits, int n_steps) {
-  thread_local ContactScratch blocks[kContactUnitBlocks], solver[kContactUnitBlocks];
-  for (int i = 0; i < nb; ++i) stage_collision(e, d, b + i, blocks[i]);
-  const int n_solver = stage_pack_contacts(e, d, b, nb, blocks, solver);
+  thread_local UnitContacts unit;
+  thread_local ContactScratch solver[kContactUnitBlocks];
+  stage_collision(e, d, b, nb, unit);
+  const int n_solver = stage_pack_contacts(e, d, b, nb, unit, solver);
   kernels::LanesI finite[kContactUnitBlocks];
   for (int k = 0; k < n_steps; ++k) {
     for (int i = 0; i < nb; ++i) {

@@ -114,19 +114,18 @@ kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool e
   return ok;
 }
 
-void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& scratch) {
+void stage_collision(const Engine& e, BatchData& d, int first_block, int nb, UnitContacts& unit) {
   const kernels::profile::Region region("arm.collision");
-  const size_t off = block_offset(block);
-  const float* top = d.ntop > 0 ? d.top_offset_.data() + off : nullptr;
-  collide_block(e.model(), e.lanes_model(), e.contact_model(), e.contact, d.qpos_.data() + off, top, d.n_pad,
-                d.lambda_.data() + off, d.contact_dist_.data() + off, scratch);
+  const int first_column = int(block_offset(first_block));
+  const float* top = d.ntop > 0 ? d.top_offset_.data() : nullptr;
+  collide_unit(e.model(), e.lanes_model(), e.contact_model(), e.contact, nb, first_column, d.qpos_.data(), top, d.n_pad, d.lambda_.data(), d.contact_dist_.data(), unit);
 }
 
-int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const ContactScratch* blocks,
+int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const UnitContacts& unit,
                         ContactScratch* solver) {
   const kernels::profile::Region region("arm.collision");
   const int nv = e.model().nv();
-  const int n_solver = pack_contacts(blocks, nb, int(block_offset(first_block)), nv, d.lambda_.data(), d.n_pad, solver);
+  const int n_solver = pack_contacts(unit, nv, d.lambda_.data(), d.n_pad, solver);
   if (n_solver == 0) return 0;
   const size_t nn = size_t(nv) * nv;
   if (e.constant_inverse_mass()) {

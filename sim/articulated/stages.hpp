@@ -38,14 +38,13 @@ void stage_velocities(const Engine& e, BatchData& d, int block);
 // Returns the lanes whose state is finite (x - x == 0 fails exactly for NaN and Inf).
 kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool enforce_limits);
 
-// The narrow phase over the pair list and the active entries' Jacobian rows, once per control
-// step (collide_block, contact.hpp).
-void stage_collision(const Engine& e, BatchData& d, int block, ContactScratch& scratch);
+// The narrow phase over the pair list and the contacts' Jacobian rows for the unit of blocks
+// first_block .. first_block + nb - 1, once per control step (collide_unit, contact.hpp).
+void stage_collision(const Engine& e, BatchData& d, int first_block, int nb, UnitContacts& unit);
 
-// The contacts of blocks first_block .. first_block + nb - 1 (collided) regrouped into solver
-// blocks by how many each instance has (pack_contacts), with their effective masses. Returns the
-// number of solver blocks.
-int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const ContactScratch* blocks,
+// The unit's contacts regrouped into solver blocks by how many each instance has
+// (pack_contacts), with their effective masses. Returns the number of solver blocks.
+int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const UnitContacts& unit,
                         ContactScratch* solver);
 
 // A substep's constraint passes over the solver blocks: with_bias, the warm start and the

@@ -1,11 +1,11 @@
-// The contact engine's float lanes (collide_block, solve_block, Engine::block_step_contact)
+// The contact engine's float lanes (collide_unit, solve_block, Engine::block_step_contact)
 // against their plain double twin (sim/articulated/contact_reference.hpp), one instance at a
 // time, on random states in and near contact: the manipulation scene (the hand at the door's
 // and the drawer's handles and faces and on the table, fingers half open, random velocities,
 // controls and placements) and a small scene with every other narrow-phase pair and rotating
 // boxes. 64 instances, four lane blocks with a different state in every lane; one control step
 // (5 substeps) from the same state, then a warm-started second step. The contacts' J rows and
-// distances are compared pair by pair first (the float rows from collide_block); a step whose
+// distances are compared pair by pair first (the float rows from collide_unit); a step whose
 // contact the float narrow phase legitimately put elsewhere (non-unique points on the hinged door
 // or crate) is counted and left out; separated boxes' distances must match (both sides exact).
 // A ball sunk deep in the floor checks the cap on the push-out speed. And the twin's own check:
@@ -195,23 +195,26 @@ constexpr double kTolDist = 1e-5, kTolJacobian = 1e-5, kTolJacobianSeparatedBoxe
 constexpr double kFloorQ = 0.1, kFloorV = 0.01, kFloorLambda = 1e-3;
 
 // The float lanes' Jacobian rows (3 x nv per pair, empty where not in contact) of every instance,
-// from collide_block on each lane block of d (on a copy of the impulses, which it zeroes).
+// from collide_unit on each unit of lane blocks of d (on a copy of the impulses, which it zeroes).
 std::vector<std::vector<std::vector<double>>> float_jacobians(const Engine& engine, const BatchData& d) {
   const kernels::ArticulatedModel& m = engine.model();
   const int nv = m.nv();
   const ContactModel cm(m);
-  ContactScratch scratch;
+  UnitContacts unit;
   std::vector<float> lambda(d.lambda_.data(), d.lambda_.data() + d.lambda_.size());
   std::vector<std::vector<std::vector<double>>> out(d.n, std::vector<std::vector<double>>(m.npair));
-  for (int b = 0; b < d.n_pad / kernels::kLanes; ++b) {
-    const size_t off = size_t(b) * kernels::kLanes;
-    collide_block(m, engine.lanes_model(), cm, engine.contact, d.qpos_.data() + off,
-                  d.ntop > 0 ? d.top_offset_.data() + off : nullptr, d.n_pad, lambda.data() + off, nullptr, scratch);
-    for (int e = 0; e < scratch.n_active; ++e)
-      for (int l = 0; l < kernels::kLanes && int(off) + l < d.n; ++l) {
-        std::vector<double>& J = out[off + l][scratch.pair[e]];
+  const int nblock = d.n_pad / kernels::kLanes;
+  for (int b = 0; b < nblock; b += kContactUnitBlocks) {
+    const int nb = std::min(kContactUnitBlocks, nblock - b), first = b * kernels::kLanes;
+    collide_unit(m, engine.lanes_model(), cm, engine.contact, nb, first, d.qpos_.data(),
+                 d.ntop > 0 ? d.top_offset_.data() : nullptr, d.n_pad, lambda.data(), nullptr, unit);
+    for (int i = 0; i < unit.n_inst && first + i < d.n; ++i)
+      for (int k = 0; k < unit.count[i]; ++k) {
+        const int ref = unit.ref[size_t(i) * m.npair + k], g = ref / kernels::kLanes, l = ref % kernels::kLanes;
+        EXPECT_EQ(unit.group_column[size_t(g) * kernels::kLanes + l], first + i);
+        std::vector<double>& J = out[first + i][unit.group_pair[g]];
         for (int r = 0; r < 3; ++r)
-          for (int j = 0; j < nv; ++j) J.push_back(scratch.rows[(size_t(e) * 3 + r) * 2 * nv + j][l]);
+          for (int j = 0; j < nv; ++j) J.push_back(unit.rows[(size_t(g) * 3 + r) * nv + j][l]);
       }
   }
   return out;
@@ -439,6 +442,46 @@ TEST(ContactReference, ManipulationSceneMatchesTheTwin) {
 TEST(ContactReference, MixedPairsMatchTheTwin) {
   const Engine engine(mjcf::load_mjcf_string(kMixedPairs, "mixed_pairs"));
   check_scene(engine, [&](std::mt19937& g) { return draw_mixed(engine.model(), g); }, "mixed pairs", 8);
+}
+
+// The float engine regroups a unit's contacts by how many each instance has (pack_contacts) and
+// gathers the narrow phase's candidates across its blocks (collide_unit), so an instance shares
+// lanes with different neighbours depending on the batch. Its step must not depend on that:
+// the same draws in reversed columns, over several units and on 2 threads, give every instance
+// bit for bit the same state and impulses after three control steps.
+void expect_column_independent(const Engine& engine, const std::function<std::vector<State>(std::mt19937&)>& draw) {
+  std::mt19937 g(23);
+  std::vector<State> drawn;
+  for (int k = 0; k < 3; ++k) {  // 192 instances: 12 lane blocks, a full unit and a partial one
+    const std::vector<State> more = draw(g);
+    drawn.insert(drawn.end(), more.begin(), more.end());
+  }
+  const int n = static_cast<int>(drawn.size());
+  BatchData a(engine, n), b(engine, n);
+  for (int i = 0; i < n; ++i) {
+    write_state(a, i, drawn[i]);
+    write_state(b, n - 1 - i, drawn[i]);
+  }
+  for (int step = 0; step < 3; ++step) {
+    engine.step(a, true, 1, kSubsteps);
+    engine.step(b, true, 2, kSubsteps);
+  }
+  int differ = 0;
+  for (int i = 0; i < n; ++i) {
+    const State sa = read_state(a, i), sb = read_state(b, n - 1 - i);
+    differ += sa.q != sb.q || sa.v != sb.v || sa.lambda != sb.lambda;
+  }
+  EXPECT_EQ(differ, 0) << "of " << n << " instances";
+  double impulse = 0;  // the draws must be in contact for this to mean anything
+  for (float x : std::vector<float>(a.lambda_.data(), a.lambda_.data() + a.lambda_.size())) impulse += std::abs(x);
+  EXPECT_GT(impulse, 0.0);
+}
+
+TEST(ContactReference, AnInstancesStepDoesNotDependOnItsColumn) {
+  const Engine door_drawer(mjcf::load_mjcf_file(door_drawer_path()));
+  expect_column_independent(door_drawer, [&](std::mt19937& g) { return draw_manipulation(door_drawer.model(), g); });
+  const Engine mixed(mjcf::load_mjcf_string(kMixedPairs, "mixed_pairs"));
+  expect_column_independent(mixed, [&](std::mt19937& g) { return draw_mixed(mixed.model(), g); });
 }
 
 // A 20 cm ball on a vertical slide sunk 11-19 cm into the floor: deep enough that the soft push
