@@ -14,6 +14,9 @@
 
 #include <cstddef>
 #include <cstring>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 #include <vector>
 
 #include "kernels/articulated/model.hpp"
@@ -31,6 +34,29 @@ inline Lanes lanes_load(const float* p) {
 }
 inline void lanes_store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
 inline Lanes lanes_splat(float s) { return Lanes{} + s; }
+
+// Lane l = p[index[l]]: one vgatherdps where the build has AVX-512 (both CPU families qmp runs
+// on), a loop elsewhere. The contact stages gather the lanes of instances spread over a unit of
+// blocks (sim/articulated/contact.hpp).
+inline Lanes lanes_gather(const float* p, LanesI index) {
+#if defined(__AVX512F__)
+  return (Lanes)_mm512_i32gather_ps((__m512i)index, p, 4);
+#else
+  Lanes v;
+  for (int l = 0; l < kLanes; ++l) v[l] = p[index[l]];
+  return v;
+#endif
+}
+// p[index[l]] = v[l] in the lanes where mask is set (indices distinct).
+inline void lanes_scatter(float* p, LanesI index, LanesI mask, Lanes v) {
+#if defined(__AVX512F__)
+  const __mmask16 m = _mm512_test_epi32_mask((__m512i)mask, (__m512i)mask);
+  _mm512_mask_i32scatter_ps(p, m, (__m512i)index, (__m512)v, 4);
+#else
+  for (int l = 0; l < kLanes; ++l)
+    if (mask[l]) p[index[l]] = v[l];
+#endif
+}
 
 // sin and cos of every lane (Cody-Waite reduction by pi/2, Cephes' single-precision
 // polynomials on [-pi/4, pi/4]); max error about 2e-7 for |x| < 6e3, branch-free.

@@ -84,14 +84,13 @@ kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactMod
   return P;
 }
 
-// Geom g's pose in lane l of the unit's instances inst[l] (poses: (blocks x ngeom), per block).
-void gather_pose(const kc::PoseLanes* poses, int ngeom, int g, const int inst[kLanes], kc::PoseLanes& out) {
-  for (int l = 0; l < kLanes; ++l) {
-    const kc::PoseLanes& src = poses[size_t(inst[l] / kLanes) * ngeom + g];
-    const int sl = inst[l] % kLanes;
-    for (int k = 0; k < 3; ++k) out.p[k][l] = src.p[k][sl];
-    for (int k = 0; k < 9; ++k) out.R[k][l] = src.R[k][sl];
-  }
+// Geom g's pose in lane l of the unit's instance at index[l]: the float offset of that instance's
+// lane of block 0's entries in poses (blocks x ngeom). fixed_rotation: R is the same in every lane.
+void gather_pose(const kc::PoseLanes* poses, int g, kernels::LanesI index, bool fixed_rotation, kc::PoseLanes& out) {
+  const float* base = reinterpret_cast<const float*>(&poses[g]);
+  for (int k = 0; k < 3; ++k) out.p[k] = kernels::lanes_gather(base + k * kLanes, index);
+  for (int k = 0; k < 9; ++k)
+    out.R[k] = fixed_rotation ? poses[g].R[k] : kernels::lanes_gather(base + (3 + k) * kLanes, index);
 }
 
 // Distance from the box (pose B, half-sizes h) to the point x; 0 inside.
@@ -163,6 +162,19 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
     for (int j = i; j >= 0; j = model.parent[j]) chain[i].push_back(j);
     std::reverse(chain[i].begin(), chain[i].end());
   }
+  for (int i = 0; i < model.nlink; ++i) {
+    bool slides = true;
+    for (int j : chain[i]) slides = slides && model.joint_type[j] == kernels::JointType::kSlide;
+    fixed_rotation.push_back(slides);
+  }
+  for (int p = 0; p < model.npair; ++p) {
+    std::vector<int> joints;
+    for (int link : {model.geom_link[model.pair_geom1[p]], model.geom_link[model.pair_geom2[p]]})
+      if (link >= 0) joints.insert(joints.end(), chain[link].begin(), chain[link].end());
+    std::sort(joints.begin(), joints.end());
+    joints.erase(std::unique(joints.begin(), joints.end()), joints.end());
+    pair_joints.push_back(joints);
+  }
   std::vector<char> in_pair(model.ngeom, 0);
   for (int p = 0; p < model.npair; ++p) in_pair[model.pair_geom1[p]] = in_pair[model.pair_geom2[p]] = 1;
   for (int g = 0; g < model.ngeom; ++g)
@@ -209,6 +221,8 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
     for (int g : cm.pair_geoms) u.pose[size_t(b) * model.ngeom + g] = geom_pose(model, cm, u.frames[b], top, stride, g);
   }
   const Lanes inf = lanes_splat(std::numeric_limits<float>::infinity());
+  constexpr int frame_floats = sizeof(kernels::LinkFramesLanes) / sizeof(float);
+  const int pose_floats = model.ngeom * int(sizeof(kc::PoseLanes) / sizeof(float));
   int cand[kMaxUnitBlocks * kLanes];
   for (int p = 0; p < npair; ++p) {
     const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
@@ -236,9 +250,18 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
       const int n = std::min(kLanes, n_cand - c0);
       int inst[kLanes];
       for (int l = 0; l < kLanes; ++l) inst[l] = cand[c0 + std::min(l, n - 1)];  // padding repeats a candidate
+      // Gather offsets (floats) of each lane's instance: in the poses, the frames, q.
+      kernels::LanesI at_pose, at_frame, at_q;
+      for (int l = 0; l < kLanes; ++l) {
+        const int b = inst[l] / kLanes, sl = inst[l] % kLanes;
+        at_pose[l] = b * pose_floats + sl;
+        at_frame[l] = b * frame_floats + sl;
+        at_q[l] = first_column + inst[l];
+      }
       kc::PoseLanes P1, P2;
-      gather_pose(u.pose.data(), model.ngeom, g1, inst, P1);
-      gather_pose(u.pose.data(), model.ngeom, g2, inst, P2);
+      auto fixed = [&](int geom) { return model.geom_link[geom] < 0 || cm.fixed_rotation[model.geom_link[geom]]; };
+      gather_pose(u.pose.data(), g1, at_pose, fixed(g1), P1);
+      gather_pose(u.pose.data(), g2, at_pose, fixed(g2), P2);
       kc::ContactLanes c =
           kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
       if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox) {
@@ -271,19 +294,15 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
         if (near) u.ref[size_t(inst[l]) * npair + u.count[inst[l]]++] = g * kLanes + l;
       }
       // The joint frames and values of the lanes' instances, for the Jacobian rows.
+      // (add_jacobian reads a joint's axis, row 2 of R_LW, and a hinge's origin.)
       kernels::LinkFramesLanes f;
-      Lanes qg[kernels::kMaxLanesLinks];
-      for (int link : {model.geom_link[g1], model.geom_link[g2]})
-        if (link >= 0)
-          for (int j : cm.chain[link])
-            for (int l = 0; l < kLanes; ++l) {
-              const kernels::LinkFramesLanes& src = u.frames[inst[l] / kLanes];
-              const int sl = inst[l] % kLanes;
-              for (int k = 6; k < 9; ++k) f.R_LW[j][k][l] = src.R_LW[j][k][sl];
-              for (int k = 0; k < 3; ++k) f.p_WL[j][k][l] = src.p_WL[j][k][sl];
-            }
-      for (int j = 0; j < nv; ++j)
-        for (int l = 0; l < kLanes; ++l) qg[j][l] = q[j * stride + size_t(first_column + inst[l])];
+      const kernels::LinkFramesLanes& f0 = u.frames[0];
+      for (int j : cm.pair_joints[p]) {
+        for (int k = 6; k < 9; ++k)
+          f.R_LW[j][k] = cm.fixed_rotation[j] ? f0.R_LW[j][k] : kernels::lanes_gather(&f0.R_LW[j][k][0], at_frame);
+        if (model.joint_type[j] == kernels::JointType::kHinge)
+          for (int k = 0; k < 3; ++k) f.p_WL[j][k] = kernels::lanes_gather(&f0.p_WL[j][k][0], at_frame);
+      }
 
       const V3 nrm{c.normal[0], c.normal[1], c.normal[2]};
       // Tangent basis, branch-free: cross n with the world axis it is least aligned with.
@@ -303,8 +322,8 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
         add_jacobian(cm, f, model.geom_link[g2], dirs[r], point, 1.0f, model, J);
         add_jacobian(cm, f, model.geom_link[g1], dirs[r], point, -1.0f, model, J);
         for (int j = 0; j < nv; ++j) J[j] *= active;  // lanes out of contact get empty rows
-        if (r == 0)
-          for (int j = 0; j < nv; ++j) q_dot_J += J[j] * qg[j];
+        if (r == 0)  // J is 0 but on the pair's joints
+          for (int j : cm.pair_joints[p]) q_dot_J += J[j] * kernels::lanes_gather(q + j * stride, at_q);
       }
       u.s_const[g] = c.dist - q_dot_J;
       // condim 1 is frictionless; 3 (and 4, 6: torsional and rolling friction are not modelled) slide.

@@ -51,6 +51,10 @@ struct ContactModel {
   std::vector<float> size;              // (ngeom x 3) geom sizes, float
   std::vector<float> local;             // (ngeom x 12) R_LG row-major then p_LG, float
   std::vector<int> pair_geoms;          // the geoms of the pair list, each once
+  // (nlink) 1 where link i's rotation cannot depend on the state (only slides from its root to
+  // it): the same in every lane, so the contact stages take it from one lane instead of gathering.
+  std::vector<char> fixed_rotation;
+  std::vector<std::vector<int>> pair_joints;  // (npair) the joints that move either geom of the pair, ascending
 };
 
 // The most lane blocks a unit (collide_unit, pack_contacts) holds.

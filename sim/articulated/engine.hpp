@@ -48,9 +48,11 @@ class Engine;
 // The envs on the engine use the same threshold for their per-instance work.
 inline constexpr int kMinParallelBlocks = 8;
 // With contacts, blocks step in fixed units of this many (engine.cpp): a unit's instances in
-// contact are regrouped by their number of contacts for the solver (pack_contacts). More blocks
-// per unit fill the solver's lanes better; fewer leave more units for the threads to share.
-inline constexpr int kContactUnitBlocks = 8;
+// contact are regrouped by their number of contacts for the solver (pack_contacts), and the
+// narrow phase's candidates are gathered across its blocks (collide_unit). More blocks per unit
+// fill the lanes better; fewer leave more units for the threads to share (16 measured 1.05-1.1x
+// faster than 8 at N = 1024 and 4096 in the manipulation scene). Results do not depend on it.
+inline constexpr int kContactUnitBlocks = 16;
 static_assert(kContactUnitBlocks <= kMaxUnitBlocks);
 
 // With contacts (a model with a pair list, sim/articulated/contact.hpp), one step() call is one

@@ -165,14 +165,17 @@ void stage_constraints(const Engine& e, BatchData& d, const ContactScratch* solv
     const int nb = std::min(2, n_solver - s0);
     const float* qs[2] = {q[0], q[1]};
     float *vs[2] = {v[0], v[1]}, *lambda[2] = {};
+    kernels::LanesI column[2], used[2];
     for (int i = 0; i < nb; ++i) {
       const ContactScratch& s = solver[s0 + i];
-      for (int l = 0; l < kLanes; ++l) {
-        const int c = s.column[l];
-        for (int j = 0; j < nv; ++j) {
-          q[i][j * kLanes + l] = c < 0 ? 0.0f : d.qpos_[size_t(j) * st + c];
-          v[i][j * kLanes + l] = c < 0 ? 0.0f : d.qvel_[size_t(j) * st + c];
-        }
+      for (int l = 0; l < kLanes; ++l) column[i][l] = s.column[l];
+      used[i] = column[i] >= 0;
+      column[i] = used[i] ? column[i] : kernels::LanesI{};  // empty lanes read column 0, then hold 0
+      for (int j = 0; j < nv; ++j) {
+        const Lanes qj = kernels::lanes_gather(d.qpos_.data() + size_t(j) * st, column[i]);
+        const Lanes vj = kernels::lanes_gather(d.qvel_.data() + size_t(j) * st, column[i]);
+        kernels::lanes_store(q[i] + j * kLanes, used[i] ? qj : Lanes{});
+        kernels::lanes_store(v[i] + j * kLanes, used[i] ? vj : Lanes{});
       }
       lambda[i] = reinterpret_cast<float*>(const_cast<Lanes*>(s.slot_lambda.data()));
       if (with_bias) warm_start_block(s, nv, lambda[i], kLanes, v[i]);
@@ -183,14 +186,9 @@ void stage_constraints(const Engine& e, BatchData& d, const ContactScratch* solv
       else
         solve_block(solver[s0], e.contact, nv, h, with_bias, q[0], lambda[0], kLanes, v[0]);
     }
-    for (int i = 0; i < nb; ++i) {
-      const ContactScratch& s = solver[s0 + i];
-      for (int l = 0; l < kLanes; ++l) {
-        const int c = s.column[l];
-        if (c < 0) continue;
-        for (int j = 0; j < nv; ++j) d.qvel_[size_t(j) * st + c] = v[i][j * kLanes + l];
-      }
-    }
+    for (int i = 0; i < nb; ++i)
+      for (int j = 0; j < nv; ++j)
+        kernels::lanes_scatter(d.qvel_.data() + size_t(j) * st, column[i], used[i], kernels::lanes_load(v[i] + j * kLanes));
   }
 }
 

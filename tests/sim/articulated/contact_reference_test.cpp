@@ -452,7 +452,9 @@ TEST(ContactReference, MixedPairsMatchTheTwin) {
 void expect_column_independent(const Engine& engine, const std::function<std::vector<State>(std::mt19937&)>& draw) {
   std::mt19937 g(23);
   std::vector<State> drawn;
-  for (int k = 0; k < 3; ++k) {  // 192 instances: 12 lane blocks, a full unit and a partial one
+  // 320 instances: 20 lane blocks, a full unit and a partial one.
+  static_assert(5 * kN / kernels::kLanes > kContactUnitBlocks && 5 * kN / kernels::kLanes < 2 * kContactUnitBlocks);
+  for (int k = 0; k < 5; ++k) {
     const std::vector<State> more = draw(g);
     drawn.insert(drawn.end(), more.begin(), more.end());
   }
