@@ -203,7 +203,7 @@ void ContactScratch::reserve(int npair, int nv) {
 
 void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                   const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
-                  size_t stride, float* lambda, float* dist_out, UnitContacts& u) {
+                  size_t stride, float* lambda, uint8_t* live, float* dist_out, UnitContacts& u) {
   const int nv = cm.nv, npair = cm.npair, n_inst = nb * kLanes;
   u.first_column = first_column;
   u.n_inst = n_inst;
@@ -236,10 +236,13 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
       const kc::PoseLanes& P1 = u.pose[size_t(b) * model.ngeom + g1];
       const kc::PoseLanes& P2 = u.pose[size_t(b) * model.ngeom + g2];
       const auto is_cand = bound_gap(model, cm, g1, P1, g2, P2) < opt.speculative_distance;
-      for (int r = 0; r < 3; ++r) {
-        float* lr = lam + r * stride + off;
-        lanes_store(lr, is_cand ? lanes_load(lr) : Lanes{});
-      }
+      uint8_t* live_pb = live ? live + size_t(p) * (stride / kLanes) + off / kLanes : nullptr;
+      if (!live_pb || *live_pb)
+        for (int r = 0; r < 3; ++r) {
+          float* lr = lam + r * stride + off;
+          lanes_store(lr, is_cand ? lanes_load(lr) : Lanes{});
+        }
+      if (live_pb) *live_pb = 0;  // set again below for the lanes that stay in contact
       if (dist_p) lanes_store(dist_p + off, is_cand ? Lanes{} : inf);
       for (int l = 0; l < kLanes; ++l)
         if (is_cand[l]) cand[n_cand++] = b * kLanes + l;
@@ -291,7 +294,9 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
       for (int l = 0; l < kLanes; ++l) {
         const bool near = l < n && active[l] != 0.0f;
         u.group_column[size_t(g) * kLanes + l] = near ? first_column + inst[l] : -1;
-        if (near) u.ref[size_t(inst[l]) * npair + u.count[inst[l]]++] = g * kLanes + l;
+        if (!near) continue;
+        u.ref[size_t(inst[l]) * npair + u.count[inst[l]]++] = g * kLanes + l;
+        if (live) live[size_t(p) * (stride / kLanes) + (first_column + inst[l]) / kLanes] = 1;
       }
       // The joint frames and values of the lanes' instances, for the Jacobian rows.
       // (add_jacobian reads a joint's axis, row 2 of R_LW, and a hinge's origin.)

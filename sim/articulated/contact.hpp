@@ -24,6 +24,7 @@
 // manifold; the pair list is data, and a pair of rotating bodies would need more.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "kernels/articulated/lanes.hpp"
@@ -108,12 +109,13 @@ struct ContactScratch {
 // full (per block they had about 2 of 16 busy).
 //   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the
 //   model's top-level bodies (may be null); lambda: (npair x 3 x stride) accumulated impulses,
-//   zeroed for instances not in contact; dist_out: (npair x stride) each pair's signed distance,
+//   zeroed for instances not in contact; live (npair x stride / kLanes, may be null: all live):
+//   BatchData::impulses_live, read and updated; dist_out: (npair x stride) each pair's signed distance,
 //   or +inf where the bounds rule the pair out (may be null); for two boxes at or beyond the
 //   speculative distance, the SAT separation (a lower bound). All arrays at column 0.
 void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                   const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
-                  size_t stride, float* lambda, float* dist_out, UnitContacts& u);
+                  size_t stride, float* lambda, uint8_t* live, float* dist_out, UnitContacts& u);
 // Regroups a unit's contacts into solver blocks, and returns how many. Instances have few
 // contacts each, and unevenly (about 1.2 on average and 7 at most in a block of the
 // manipulation scene), so a solver block per lane block would run mostly empty slots: here the
