@@ -365,27 +365,39 @@ int pack_contacts(const UnitContacts& u, int nv, const float* lambda, size_t str
     ContactScratch& s = solver[v];
     s.reserve(npair, nv);
     const int n_slot = u.count[order[v * kLanes]];
-    // Lanes with fewer contacts keep empty slots: zero rows, impulses and friction add nothing.
-    std::fill_n(s.rows.begin(), size_t(n_slot) * row_len, Lanes{});
-    std::fill_n(s.s_const.begin(), n_slot, Lanes{});
-    std::fill_n(s.mu.begin(), n_slot, Lanes{});
-    std::fill_n(s.slot_lambda.begin(), size_t(n_slot) * 3, Lanes{});
-    std::fill_n(s.slot_pair.begin(), size_t(n_slot) * kLanes, -1);
+    int inst[kLanes];
     for (int vl = 0; vl < kLanes; ++vl) {
-      const int i = v * kLanes + vl < n_order ? order[v * kLanes + vl] : -1;
-      s.column[vl] = i < 0 ? -1 : u.first_column + i;
-      if (i < 0) continue;
-      for (int k = 0; k < u.count[i]; ++k) {
+      inst[vl] = v * kLanes + vl < n_order ? order[v * kLanes + vl] : -1;
+      s.column[vl] = inst[vl] < 0 ? -1 : u.first_column + inst[vl];
+    }
+    // Slot by slot, each lane's k-th contact gathered from its group's lane; lanes with fewer
+    // contacts get empty slots: zero rows, impulses and friction add nothing.
+    const float* rows = reinterpret_cast<const float*>(u.rows.data());
+    const float* s_const = reinterpret_cast<const float*>(u.s_const.data());
+    const float* mu = reinterpret_cast<const float*>(u.mu.data());
+    for (int k = 0; k < n_slot; ++k) {
+      kernels::LanesI at_rows = {}, at_group = {}, at_lambda = {}, used = {};  // float offsets (< 2^31)
+      for (int vl = 0; vl < kLanes; ++vl) {
+        const int i = inst[vl];
+        int* pair_of = &s.slot_pair[size_t(k) * kLanes + vl];
+        *pair_of = -1;
+        if (i < 0 || k >= u.count[i]) continue;
         const int ref = u.ref[size_t(i) * npair + k], g = ref / kLanes, l = ref % kLanes;
-        const int p = u.group_pair[g];
-        // J only: W follows from J in effective_masses.
-        for (int r = 0; r < 3; ++r)
-          for (int j = 0; j < nv; ++j) s.rows[size_t(k) * row_len + r * 2 * nv + j][vl] = u.rows[(size_t(g) * 3 + r) * nv + j][l];
-        s.s_const[k][vl] = u.s_const[g][l];
-        s.mu[k][vl] = u.mu[g][l];
-        for (int r = 0; r < 3; ++r) s.slot_lambda[size_t(3 * k + r)][vl] = lambda[size_t(3 * p + r) * stride + s.column[vl]];
-        s.slot_pair[size_t(k) * kLanes + vl] = p;
+        *pair_of = u.group_pair[g];
+        at_rows[vl] = g * 3 * nv * kLanes + l;
+        at_group[vl] = g * kLanes + l;
+        at_lambda[vl] = int(size_t(3 * *pair_of) * stride) + s.column[vl];
+        used[vl] = -1;
       }
+      // J only: W follows from J in effective_masses.
+      Lanes* J = &s.rows[size_t(k) * row_len];
+      for (int r = 0; r < 3; ++r)
+        for (int j = 0; j < nv; ++j)
+          J[r * 2 * nv + j] = used ? kernels::lanes_gather(rows + (r * nv + j) * kLanes, at_rows) : Lanes{};
+      s.s_const[k] = used ? kernels::lanes_gather(s_const, at_group) : Lanes{};
+      s.mu[k] = used ? kernels::lanes_gather(mu, at_group) : Lanes{};
+      for (int r = 0; r < 3; ++r)
+        s.slot_lambda[size_t(3 * k + r)] = used ? kernels::lanes_gather(lambda + size_t(r) * stride, at_lambda) : Lanes{};
     }
     s.n_active = n_slot;
     for (int k = 0; k < n_slot; ++k) s.pair[k] = k;  // the solver's impulses are the slots'
@@ -394,12 +406,15 @@ int pack_contacts(const UnitContacts& u, int nv, const float* lambda, size_t str
 }
 
 void scatter_impulses(const ContactScratch& s, float* lambda, size_t stride) {
-  for (int k = 0; k < s.n_active; ++k)
+  for (int k = 0; k < s.n_active; ++k) {
+    kernels::LanesI at = {}, used = {};  // float offsets of the slot's rows in lambda (< 2^31)
     for (int l = 0; l < kLanes; ++l) {
       const int p = s.slot_pair[size_t(k) * kLanes + l];
-      if (p < 0) continue;
-      for (int r = 0; r < 3; ++r) lambda[size_t(3 * p + r) * stride + s.column[l]] = s.slot_lambda[size_t(3 * k + r)][l];
+      used[l] = p < 0 ? 0 : -1;
+      at[l] = p < 0 ? 0 : int(size_t(3 * p) * stride) + s.column[l];
     }
+    for (int r = 0; r < 3; ++r) kernels::lanes_scatter(lambda + size_t(r) * stride, at, used, s.slot_lambda[size_t(3 * k + r)]);
+  }
 }
 
 void effective_masses(ContactScratch& s, int nv, const Lanes* A_inv) {
