@@ -2,10 +2,12 @@
 // functions over one block of kLanes instances (one SIMD lane per instance).
 //
 // The solver is Box2D v3's soft step carried into reduced (joint) coordinates:
-//   collision (once per env step):  every pair of the model's fixed pair list is run through the
-//     narrow phase (kernels/contact); a pair whose surfaces are closer than the speculative
-//     distance in some lane of the block becomes an active entry with three rows (normal and
-//     two tangents). A row's Jacobian J (nv) maps qvel to the relative velocity of geom 2's
+//   collision (once per env step, for a unit of lane blocks):  every pair of the model's fixed
+//     pair list is bounded, and the (pair, instance) candidates the bounds leave are run through
+//     the narrow phase (kernels/contact); a pair whose surfaces are closer than the speculative
+//     distance in an instance is one of its contacts, with three rows (normal and two
+//     tangents). The solver then runs each instance's contacts in pair order, in lanes regrouped
+//     by their number of contacts (pack_contacts). A row's Jacobian J (nv) maps qvel to the relative velocity of geom 2's
 //     material point at the contact against geom 1's along the row's direction; W = A^-1 J^T
 //     with A = M + h diag(damping), the matrix the implicit-damping velocity update inverts, and
 //     the row's effective mass is 1 / (J W). The separation is kept as s = s0 + J_n (q - q0),

@@ -2,8 +2,10 @@
 // knows no MJCF), and the SIMD lanes kernel against the scalar reference per instance.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <random>
+#include <vector>
 
 #include "kernels/articulated/lanes.hpp"
 #include "kernels/articulated/reference.hpp"
@@ -293,6 +295,35 @@ TEST(Lanes, SinCosAccurate) {
       worst = std::max({worst, std::abs(s[l] - std::sin(double(xs[l]))), std::abs(c[l] - std::cos(double(xs[l])))});
   }
   EXPECT_LE(worst, 5e-7);
+}
+
+// lanes_gather / lanes_scatter (vgatherdps / vscatterdps where the build has AVX-512) against
+// the plain loop, on random offsets into a table, and a mask that skips lanes.
+TEST(LanesGather, MatchesThePlainLoop) {
+#if defined(__AVX512F__)
+  std::printf("[ lanes ] gather/scatter: the AVX-512 instructions\n");
+#else
+  std::printf("[ lanes ] gather/scatter: the plain loop (no AVX-512 in this build)\n");
+#endif
+  std::mt19937 g(3);
+  std::vector<float> table(4096);
+  for (float& x : table) x = std::uniform_real_distribution<float>(-1, 1)(g);
+  for (int t = 0; t < 200; ++t) {
+    LanesI at, mask;
+    std::vector<int> perm(table.size());
+    for (size_t k = 0; k < perm.size(); ++k) perm[k] = int(k);
+    std::shuffle(perm.begin(), perm.end(), g);  // distinct offsets, as scatter needs
+    for (int l = 0; l < kLanes; ++l) at[l] = perm[l], mask[l] = (g() & 1) ? -1 : 0;
+    const Lanes v = lanes_gather(table.data(), at);
+    for (int l = 0; l < kLanes; ++l) EXPECT_EQ(v[l], table[at[l]]);
+    std::vector<float> out = table;
+    const Lanes w = v * 2.0f + 1.0f;
+    lanes_scatter(out.data(), at, mask, w);
+    std::vector<float> want = table;
+    for (int l = 0; l < kLanes; ++l)
+      if (mask[l]) want[at[l]] = w[l];
+    EXPECT_EQ(out, want);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, Identities, ::testing::Range(0, 4));
