@@ -203,7 +203,8 @@ void ContactScratch::reserve(int npair, int nv) {
 
 void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                   const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
-                  size_t stride, float* lambda, uint8_t* live, float* dist_out, UnitContacts& u) {
+                  size_t stride, float* lambda, uint8_t* live, float* dist_out, uint8_t* dist_live,
+                  UnitContacts& u) {
   const int nv = cm.nv, npair = cm.npair, n_inst = nb * kLanes;
   u.first_column = first_column;
   u.n_inst = n_inst;
@@ -243,9 +244,15 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
           lanes_store(lr, is_cand ? lanes_load(lr) : Lanes{});
         }
       if (live_pb) *live_pb = 0;  // set again below for the lanes that stay in contact
-      if (dist_p) lanes_store(dist_p + off, is_cand ? Lanes{} : inf);
+      const int n_before = n_cand;
       for (int l = 0; l < kLanes; ++l)
         if (is_cand[l]) cand[n_cand++] = b * kLanes + l;
+      if (dist_p) {
+        // A row already +inf in every lane stays so without a store (most pairs in most blocks).
+        uint8_t* dl = dist_live ? dist_live + size_t(p) * (stride / kLanes) + off / kLanes : nullptr;
+        if (!dl || *dl || n_cand > n_before) lanes_store(dist_p + off, is_cand ? Lanes{} : inf);
+        if (dl) *dl = n_cand > n_before;
+      }
     }
     // The narrow phase on the candidates, kLanes at a time (a pair has few per block: gathering
     // them from the unit's blocks fills the lanes).

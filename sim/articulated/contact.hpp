@@ -114,10 +114,12 @@ struct ContactScratch {
 //   zeroed for instances not in contact; live (npair x stride / kLanes, may be null: all live):
 //   BatchData::impulses_live, read and updated; dist_out: (npair x stride) each pair's signed distance,
 //   or +inf where the bounds rule the pair out (may be null); for two boxes at or beyond the
-//   speculative distance, the SAT separation (a lower bound). All arrays at column 0.
+//   speculative distance, the SAT separation (a lower bound); dist_live (npair x stride / kLanes,
+//   may be null: all live): BatchData::distances_live, read and updated. All arrays at column 0.
 void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                   const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
-                  size_t stride, float* lambda, uint8_t* live, float* dist_out, UnitContacts& u);
+                  size_t stride, float* lambda, uint8_t* live, float* dist_out, uint8_t* dist_live,
+                  UnitContacts& u);
 // Regroups a unit's contacts into solver blocks, and returns how many. Instances have few
 // contacts each, and unevenly (about 1.2 on average and 7 at most in a block of the
 // manipulation scene), so a solver block per lane block would run mostly empty slots: here the

@@ -55,6 +55,7 @@ BatchData::BatchData(const Engine& engine, int n_env) {
   top_offset_ = AlignedFloats(size_t(std::max(ntop, 1)) * 3 * n_pad);
   lambda_ = AlignedFloats(size_t(std::max(npair, 1)) * 3 * n_pad);
   impulses_live.assign(size_t(npair) * (n_pad / kernels::kLanes), 1);
+  distances_live.assign(size_t(npair) * (n_pad / kernels::kLanes), 0);  // contact_dist_ starts at +inf
   contact_dist_ = AlignedFloats(size_t(std::max(npair, 1)) * n_pad);
   std::fill(contact_dist_.data(), contact_dist_.data() + contact_dist_.size(), std::numeric_limits<float>::infinity());
   blown.assign(n_pad, 0);

@@ -79,6 +79,8 @@ struct BatchData {
   // collision need not walk them (most pairs touch in no lane of most blocks). Whoever writes a
   // nonzero impulse into lambda_ sets its entry; the collision clears the entries it can.
   std::vector<uint8_t> impulses_live;
+  // (npair x n_pad / kLanes) the same for contact_dist_: 0 where the row is +inf in every lane.
+  std::vector<uint8_t> distances_live;
   AlignedFloats contact_dist_;  // (npair x n_pad) signed distance of each pair at the last collision (+inf: far)
   std::vector<uint8_t> blown;  // (n_pad) set by step() for lanes that blew up; cleared by set_state
 

@@ -118,7 +118,8 @@ void stage_collision(const Engine& e, BatchData& d, int first_block, int nb, Uni
   const kernels::profile::Region region("arm.collision");
   const int first_column = int(block_offset(first_block));
   const float* top = d.ntop > 0 ? d.top_offset_.data() : nullptr;
-  collide_unit(e.model(), e.lanes_model(), e.contact_model(), e.contact, nb, first_column, d.qpos_.data(), top, d.n_pad, d.lambda_.data(), d.impulses_live.data(), d.contact_dist_.data(), unit);
+  collide_unit(e.model(), e.lanes_model(), e.contact_model(), e.contact, nb, first_column, d.qpos_.data(), top, d.n_pad, d.lambda_.data(), d.impulses_live.data(), d.contact_dist_.data(),
+               d.distances_live.data(), unit);
 }
 
 int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const UnitContacts& unit,

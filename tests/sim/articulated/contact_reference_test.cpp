@@ -207,7 +207,7 @@ std::vector<std::vector<std::vector<double>>> float_jacobians(const Engine& engi
   for (int b = 0; b < nblock; b += kContactUnitBlocks) {
     const int nb = std::min(kContactUnitBlocks, nblock - b), first = b * kernels::kLanes;
     collide_unit(m, engine.lanes_model(), cm, engine.contact, nb, first, d.qpos_.data(),
-                 d.ntop > 0 ? d.top_offset_.data() : nullptr, d.n_pad, lambda.data(), nullptr, nullptr, unit);
+                 d.ntop > 0 ? d.top_offset_.data() : nullptr, d.n_pad, lambda.data(), nullptr, nullptr, nullptr, unit);
     for (int i = 0; i < unit.n_inst && first + i < d.n; ++i)
       for (int k = 0; k < unit.count[i]; ++k) {
         const int ref = unit.ref[size_t(i) * m.npair + k], g = ref / kernels::kLanes, l = ref % kernels::kLanes;
