@@ -237,7 +237,7 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
       const kc::PoseLanes& P1 = u.pose[size_t(b) * model.ngeom + g1];
       const kc::PoseLanes& P2 = u.pose[size_t(b) * model.ngeom + g2];
       const auto is_cand = bound_gap(model, cm, g1, P1, g2, P2) < opt.speculative_distance;
-      uint8_t* live_pb = live ? live + size_t(p) * (stride / kLanes) + off / kLanes : nullptr;
+      uint8_t* live_pb = live ? live + off / kLanes * npair + p : nullptr;
       if (!live_pb || *live_pb)
         for (int r = 0; r < 3; ++r) {
           float* lr = lam + r * stride + off;
@@ -249,7 +249,7 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
         if (is_cand[l]) cand[n_cand++] = b * kLanes + l;
       if (dist_p) {
         // A row already +inf in every lane stays so without a store (most pairs in most blocks).
-        uint8_t* dl = dist_live ? dist_live + size_t(p) * (stride / kLanes) + off / kLanes : nullptr;
+        uint8_t* dl = dist_live ? dist_live + off / kLanes * npair + p : nullptr;
         if (!dl || *dl || n_cand > n_before) lanes_store(dist_p + off, is_cand ? Lanes{} : inf);
         if (dl) *dl = n_cand > n_before;
       }
@@ -303,7 +303,7 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
         u.group_column[size_t(g) * kLanes + l] = near ? first_column + inst[l] : -1;
         if (!near) continue;
         u.ref[size_t(inst[l]) * npair + u.count[inst[l]]++] = g * kLanes + l;
-        if (live) live[size_t(p) * (stride / kLanes) + (first_column + inst[l]) / kLanes] = 1;
+        if (live) live[size_t(first_column + inst[l]) / kLanes * npair + p] = 1;
       }
       // The joint frames and values of the lanes' instances, for the Jacobian rows.
       // (add_jacobian reads a joint's axis, row 2 of R_LW, and a hinge's origin.)

@@ -111,10 +111,10 @@ struct ContactScratch {
 // full (per block they had about 2 of 16 busy).
 //   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the
 //   model's top-level bodies (may be null); lambda: (npair x 3 x stride) accumulated impulses,
-//   zeroed for instances not in contact; live (npair x stride / kLanes, may be null: all live):
+//   zeroed for instances not in contact; live (stride / kLanes x npair, may be null: all live):
 //   BatchData::impulses_live, read and updated; dist_out: (npair x stride) each pair's signed distance,
 //   or +inf where the bounds rule the pair out (may be null); for two boxes at or beyond the
-//   speculative distance, the SAT separation (a lower bound); dist_live (npair x stride / kLanes,
+//   speculative distance, the SAT separation (a lower bound); dist_live (stride / kLanes x npair,
 //   may be null: all live): BatchData::distances_live, read and updated. All arrays at column 0.
 void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
                   const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,

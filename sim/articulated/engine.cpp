@@ -235,14 +235,17 @@ void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bo
 void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
-  // Dynamic chunks: on a shared machine one thread is often descheduled, and the other should
-  // not wait for its fixed half. Blocks are independent, so results do not depend on the schedule.
+  // Blocks are independent, so results do not depend on the schedule.
   const kernels::profile::Region region("arm.step");
   if (model_.npair > 0 && contact.enabled) {
     // Units of kContactUnitBlocks blocks (control_step_with_contacts): fixed, so the regrouping
-    // of their contacts does not depend on the thread count.
+    // of their contacts does not depend on the thread count. A static schedule: each thread
+    // steps the same contiguous columns every call, the ones the envs' per-instance loops
+    // (static too) give it, so a step's state stays in that core's cache. Measured against
+    // dynamic chunks of one unit (manipulation, N = 4096, 2 threads): 1.18x, although a thread
+    // that the scheduler takes away now holds its half up.
     const int nunit = (nblock + kContactUnitBlocks - 1) / kContactUnitBlocks;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
+#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
     for (int u = 0; u < nunit; ++u) {
       const kernels::profile::ThreadWork work;
       const int b = u * kContactUnitBlocks;
@@ -250,6 +253,8 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
     }
     return;
   }
+  // Dynamic chunks: on a shared machine one thread is often descheduled, and the other should
+  // not wait for its fixed half.
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;

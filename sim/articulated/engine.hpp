@@ -75,11 +75,12 @@ struct BatchData {
   AlignedFloats kinetic_;    // (n_pad) kinetic energy at the start of the last step
   AlignedFloats top_offset_;    // (ntop x 3 x n_pad) per-instance shift of each top-level body from its MJCF place
   AlignedFloats lambda_;        // (npair x 3 x n_pad) contact impulses (normal, tangent 1, tangent 2), warm start
-  // (npair x n_pad / kLanes) 0 where a pair's impulse rows are 0 in every lane of a block, so the
+  // (n_pad / kLanes x npair: each block's flags together, so threads stepping different blocks
+  // do not share cache lines) 0 where a pair's impulse rows are 0 in every lane of a block, so the
   // collision need not walk them (most pairs touch in no lane of most blocks). Whoever writes a
   // nonzero impulse into lambda_ sets its entry; the collision clears the entries it can.
   std::vector<uint8_t> impulses_live;
-  // (npair x n_pad / kLanes) the same for contact_dist_: 0 where the row is +inf in every lane.
+  // (n_pad / kLanes x npair) the same for contact_dist_: 0 where the row is +inf in every lane.
   std::vector<uint8_t> distances_live;
   AlignedFloats contact_dist_;  // (npair x n_pad) signed distance of each pair at the last collision (+inf: far)
   std::vector<uint8_t> blown;  // (n_pad) set by step() for lanes that blew up; cleared by set_state
