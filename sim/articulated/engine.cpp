@@ -8,6 +8,8 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cstdint>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -239,17 +241,39 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   const kernels::profile::Region region("arm.step");
   if (model_.npair > 0 && contact.enabled) {
     // Units of kContactUnitBlocks blocks (control_step_with_contacts): fixed, so the regrouping
-    // of their contacts does not depend on the thread count. A static schedule: each thread
-    // steps the same contiguous columns every call, the ones the envs' per-instance loops
-    // (static too) give it, so a step's state stays in that core's cache. Measured against
-    // dynamic chunks of one unit (manipulation, N = 4096, 2 threads): 1.18x, although a thread
-    // that the scheduler takes away now holds its half up.
+    // of their contacts does not depend on the thread count. Each thread owns the contiguous
+    // units a static schedule would give it, the columns the envs' per-instance loops (static)
+    // give it too, so a step's state stays in that core's cache (1.18x against dynamic chunks at
+    // N = 4096 on 2 threads); it takes its own from the front, then helps the others from the
+    // back of theirs, so one slow or descheduled thread does not hold its half up.
     const int nunit = (nblock + kContactUnitBlocks - 1) / kContactUnitBlocks;
-#pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
-    for (int u = 0; u < nunit; ++u) {
-      const kernels::profile::ThreadWork work;
+    auto run_unit = [&](int u) {
       const int b = u * kContactUnitBlocks;
       control_step_with_contacts(*this, d, b, std::min(kContactUnitBlocks, nblock - b), enforce_limits, n_steps);
+    };
+    constexpr int kMaxOwners = 64;
+    std::atomic<uint64_t> left[kMaxOwners];  // per owner: (next << 32) | end of its unclaimed units
+    const int owners = std::min(nblock >= kMinParallelBlocks ? nt : 1, kMaxOwners);
+    for (int t = 0; t < owners; ++t)
+      left[t].store(uint64_t(t * nunit / owners) << 32 | uint64_t((t + 1) * nunit / owners), std::memory_order_relaxed);
+    // Claims the front (own) or the back (another's) unclaimed unit of owner t; -1 when none.
+    auto claim = [&](int t, bool front) {
+      uint64_t v = left[t].load(std::memory_order_relaxed);
+      for (;;) {
+        const uint32_t next = uint32_t(v >> 32), end = uint32_t(v);
+        if (next >= end) return -1;
+        const uint64_t want = front ? (uint64_t(next + 1) << 32 | end) : (uint64_t(next) << 32 | (end - 1));
+        if (left[t].compare_exchange_weak(v, want, std::memory_order_relaxed)) return int(front ? next : end - 1);
+      }
+    };
+#pragma omp parallel num_threads(owners) if (owners > 1)
+    {
+      const kernels::profile::ThreadWork work;
+      // (A team smaller than asked leaves some owners' units to the others' second loop.)
+      const int me = omp_get_thread_num();
+      for (int u; (u = claim(me, true)) >= 0;) run_unit(u);
+      for (int k = 1; k < owners; ++k)
+        for (int u; (u = claim((me + k) % owners, false)) >= 0;) run_unit(u);
     }
     return;
   }
