@@ -78,9 +78,8 @@ void ArticulatedEnv::physics_step(const float* actions) {
   }
   drive_targets(actions);
   // Stage: physics, frame_skip steps with the controls held (one parallel region for all of them;
-  // with contacts, one collision pass), then the sites the task logic reads.
-  engine_.step(data_, /*enforce_limits=*/true, threads_, frame_skip_);
-  engine_.site_positions(data_, threads_);
+  // with contacts, one collision pass), then the sites the task logic reads, in the same pass.
+  engine_.step(data_, /*enforce_limits=*/true, threads_, frame_skip_, /*update_sites=*/true);
   score_step(actions);
   // BatchEnv::step() flags, counts and resets a blown-up instance.
   for (int i = 0; i < n; ++i)

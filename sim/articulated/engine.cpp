@@ -212,7 +212,8 @@ void substep(const Engine& e, BatchData& d, int b, bool enforce_limits) {
 // One control step with contacts of the unit of blocks b .. b + nb - 1: collision per block,
 // the contacts regrouped into solver blocks, then the substeps: each block's own stages, and the
 // constraint passes on the solver blocks.
-void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bool enforce_limits, int n_steps) {
+void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bool enforce_limits, int n_steps,
+                                bool update_sites) {
   thread_local UnitContacts unit;
   thread_local ContactScratch solver[kContactUnitBlocks];
   stage_collision(e, d, b, nb, unit);
@@ -230,11 +231,13 @@ void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bo
     for (int i = 0; i < nb; ++i) stage_checks(e, d, b + i, finite[i]);
   }
   for (int v = 0; v < n_solver; ++v) scatter_impulses(solver[v], d.lambda_.data(), d.n_pad);
+  if (update_sites)
+    for (int i = 0; i < nb; ++i) e.block_site_positions(d, b + i);
 }
 
 }  // namespace
 
-void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) const {
+void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps, bool update_sites) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
   // Blocks are independent, so results do not depend on the schedule.
@@ -249,7 +252,8 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
     const int nunit = (nblock + kContactUnitBlocks - 1) / kContactUnitBlocks;
     auto run_unit = [&](int u) {
       const int b = u * kContactUnitBlocks;
-      control_step_with_contacts(*this, d, b, std::min(kContactUnitBlocks, nblock - b), enforce_limits, n_steps);
+      control_step_with_contacts(*this, d, b, std::min(kContactUnitBlocks, nblock - b), enforce_limits, n_steps,
+                                 update_sites);
     };
     constexpr int kMaxOwners = 64;
     std::atomic<uint64_t> left[kMaxOwners];  // per owner: (next << 32) | end of its unclaimed units
@@ -283,6 +287,7 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps) c
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;
     for (int k = 0; k < n_steps; ++k) substep(*this, d, b, enforce_limits);
+    if (update_sites) block_site_positions(d, b);
   }
 }
 
@@ -303,11 +308,14 @@ void Engine::site_positions(BatchData& d, int threads) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
 #pragma omp parallel for schedule(static) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
-  for (int b = 0; b < nblock; ++b) {
-    const size_t off = size_t(b) * kLanes;
-    kernels::site_positions_lanes(lanes_, model_, d.qpos_.data() + off, d.n_pad, d.site_xpos_.data() + off,
-                                  d.ntop > 0 ? d.top_offset_.data() + off : nullptr);
-  }
+  for (int b = 0; b < nblock; ++b) block_site_positions(d, b);
+}
+
+void Engine::block_site_positions(BatchData& d, int b) const {
+  if (model_.nsite == 0) return;
+  const size_t off = size_t(b) * kLanes;
+  kernels::site_positions_lanes(lanes_, model_, d.qpos_.data() + off, d.n_pad, d.site_xpos_.data() + off,
+                                d.ntop > 0 ? d.top_offset_.data() + off : nullptr);
 }
 
 }  // namespace qmp::sim::articulated

@@ -107,12 +107,16 @@ class Engine {
   // n_steps physics steps of every instance (the stages above). threads: 0 = OpenMP default.
   // Lane blocks are independent, so each thread runs all n_steps on its blocks inside one
   // parallel region (one fork/join per call, and a block stays in L1 across its steps).
-  void step(BatchData& d, bool enforce_limits = true, int threads = 0, int n_steps = 1) const;
+  // update_sites: then each block's site positions (as site_positions()) in the same pass, while
+  // its state is in cache.
+  void step(BatchData& d, bool enforce_limits = true, int threads = 0, int n_steps = 1, bool update_sites = false) const;
   // qacc of the current state without stepping; implicit_damping=false gives the explicit
   // acceleration (M^-1 (qfrc - bias)), as mj_forward reports it.
   void forward(BatchData& d, bool implicit_damping, int threads = 0) const;
   // World positions of every site into d.site_xpos_.
   void site_positions(BatchData& d, int threads = 0) const;
+  // The same for block b.
+  void block_site_positions(BatchData& d, int b) const;
 
   // Kinetic energy (J) above which an instance counts as blown up.
   float max_kinetic_energy = 1e5f;
