@@ -84,13 +84,15 @@ kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactMod
   return P;
 }
 
-// Geom g's pose in lane l of the unit's instance at index[l]: the float offset of that instance's
-// lane of block 0's entries in poses (blocks x ngeom). fixed_rotation: R is the same in every lane.
-void gather_pose(const kc::PoseLanes* poses, int g, kernels::LanesI index, bool fixed_rotation, kc::PoseLanes& out) {
-  const float* base = reinterpret_cast<const float*>(&poses[g]);
+// The pose of the geom in pose slot k, in lane l of the unit's instance at index[l]: the float
+// offset of that instance's lane of block 0's entries in poses (blocks x slots). fixed_rotation:
+// R is the same in every lane.
+void gather_pose(const kc::PoseLanes* poses, int k_slot, kernels::LanesI index, bool fixed_rotation,
+                 kc::PoseLanes& out) {
+  const float* base = reinterpret_cast<const float*>(&poses[k_slot]);
   for (int k = 0; k < 3; ++k) out.p[k] = kernels::lanes_gather(base + k * kLanes, index);
   for (int k = 0; k < 9; ++k)
-    out.R[k] = fixed_rotation ? poses[g].R[k] : kernels::lanes_gather(base + (3 + k) * kLanes, index);
+    out.R[k] = fixed_rotation ? poses[k_slot].R[k] : kernels::lanes_gather(base + (3 + k) * kLanes, index);
 }
 
 // Distance from the box (pose B, half-sizes h) to the point x; 0 inside.
@@ -177,8 +179,12 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
   }
   std::vector<char> in_pair(model.ngeom, 0);
   for (int p = 0; p < model.npair; ++p) in_pair[model.pair_geom1[p]] = in_pair[model.pair_geom2[p]] = 1;
+  geom_slot.assign(model.ngeom, -1);
   for (int g = 0; g < model.ngeom; ++g)
-    if (in_pair[g]) pair_geoms.push_back(g);
+    if (in_pair[g]) {
+      geom_slot[g] = static_cast<int>(pair_geoms.size());
+      pair_geoms.push_back(g);
+    }
   for (int g = 0; g < model.ngeom; ++g) {
     bound_radius.push_back(bounding_radius(model.geom_type[g], model.geom_size[g]));
     for (int k = 0; k < 3; ++k) size.push_back(static_cast<float>(model.geom_size[g][k]));
@@ -213,17 +219,18 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
   u.count.assign(n_inst, 0);
   if (u.ref.size() < size_t(n_inst) * npair) u.ref.resize(size_t(n_inst) * npair);
   if (u.frames.size() < size_t(nb)) u.frames.resize(nb);
-  if (u.pose.size() < size_t(nb) * model.ngeom) u.pose.resize(size_t(nb) * model.ngeom);
+  const int ng = static_cast<int>(cm.pair_geoms.size());  // poses only of the pair list's geoms, by slot
+  if (u.pose.size() < size_t(nb) * ng) u.pose.resize(size_t(nb) * ng);
   // Dense over each block: link frames, the pair list's geom poses.
   for (int b = 0; b < nb; ++b) {
     const size_t off = size_t(first_column) + size_t(b) * kLanes;
     const float* top = top_offset ? top_offset + off : nullptr;
     kernels::link_frames_lanes(lanes, q + off, stride, top, model.link_top.data(), u.frames[b]);
-    for (int g : cm.pair_geoms) u.pose[size_t(b) * model.ngeom + g] = geom_pose(model, cm, u.frames[b], top, stride, g);
+    for (int k = 0; k < ng; ++k) u.pose[size_t(b) * ng + k] = geom_pose(model, cm, u.frames[b], top, stride, cm.pair_geoms[k]);
   }
   const Lanes inf = lanes_splat(std::numeric_limits<float>::infinity());
   constexpr int frame_floats = sizeof(kernels::LinkFramesLanes) / sizeof(float);
-  const int pose_floats = model.ngeom * int(sizeof(kc::PoseLanes) / sizeof(float));
+  const int pose_floats = ng * int(sizeof(kc::PoseLanes) / sizeof(float));
   int cand[kMaxUnitBlocks * kLanes];
   for (int p = 0; p < npair; ++p) {
     const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
@@ -234,8 +241,8 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
     int n_cand = 0;
     for (int b = 0; b < nb; ++b) {
       const size_t off = size_t(first_column) + size_t(b) * kLanes;
-      const kc::PoseLanes& P1 = u.pose[size_t(b) * model.ngeom + g1];
-      const kc::PoseLanes& P2 = u.pose[size_t(b) * model.ngeom + g2];
+      const kc::PoseLanes& P1 = u.pose[size_t(b) * ng + cm.geom_slot[g1]];
+      const kc::PoseLanes& P2 = u.pose[size_t(b) * ng + cm.geom_slot[g2]];
       const auto is_cand = bound_gap(model, cm, g1, P1, g2, P2) < opt.speculative_distance;
       uint8_t* live_pb = live ? live + off / kLanes * npair + p : nullptr;
       if (!live_pb || *live_pb)
@@ -270,8 +277,8 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
       }
       kc::PoseLanes P1, P2;
       auto fixed = [&](int geom) { return model.geom_link[geom] < 0 || cm.fixed_rotation[model.geom_link[geom]]; };
-      gather_pose(u.pose.data(), g1, at_pose, fixed(g1), P1);
-      gather_pose(u.pose.data(), g2, at_pose, fixed(g2), P2);
+      gather_pose(u.pose.data(), cm.geom_slot[g1], at_pose, fixed(g1), P1);
+      gather_pose(u.pose.data(), cm.geom_slot[g2], at_pose, fixed(g2), P2);
       kc::ContactLanes c =
           kc::collide(model.geom_type[g1], &cm.size[3 * g1], P1, model.geom_type[g2], &cm.size[3 * g2], P2);
       if (model.geom_type[g1] == kernels::GeomType::kBox && model.geom_type[g2] == kernels::GeomType::kBox) {

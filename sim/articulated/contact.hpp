@@ -54,6 +54,7 @@ struct ContactModel {
   std::vector<float> size;              // (ngeom x 3) geom sizes, float
   std::vector<float> local;             // (ngeom x 12) R_LG row-major then p_LG, float
   std::vector<int> pair_geoms;          // the geoms of the pair list, each once
+  std::vector<int> geom_slot;           // (ngeom) a geom's index in pair_geoms, -1 if in no pair
   // (nlink) 1 where link i's rotation cannot depend on the state (only slides from its root to
   // it): the same in every lane, so the contact stages take it from one lane instead of gathering.
   std::vector<char> fixed_rotation;
@@ -79,7 +80,7 @@ struct UnitContacts {
   // Instance i of the unit (column first_column + i) has count[i] contacts; its k-th (in pair
   // order) is lane ref[i * npair + k] % kLanes of group ref[i * npair + k] / kLanes.
   std::vector<int> count, ref;
-  // Per block: link frames and the pair list's geom poses (blocks x ngeom).
+  // Per block: link frames and the pair list's geom poses (blocks x pair_geoms, by geom_slot).
   std::vector<kernels::LinkFramesLanes> frames;
   std::vector<kernels::contact::PoseLanes> pose;
   void reserve_groups(int n, int nv);
