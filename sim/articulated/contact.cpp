@@ -196,8 +196,7 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
 
 void ContactScratch::reserve(int npair, int nv) {
   column.resize(kLanes, -1);
-  if (static_cast<int>(pair.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
-  pair.assign(npair, 0);
+  if (static_cast<int>(s_const.size()) >= npair && rows.size() >= size_t(npair) * 3 * 2 * nv) return;
   rows.assign(size_t(npair) * 3 * 2 * nv, Lanes{});
   inv_mass.assign(size_t(npair) * 3, Lanes{});
   s_const.assign(npair, Lanes{});
@@ -414,7 +413,6 @@ int pack_contacts(const UnitContacts& u, int nv, const float* lambda, size_t str
         s.slot_lambda[size_t(3 * k + r)] = used ? kernels::lanes_gather(lambda + size_t(r) * stride, at_lambda) : Lanes{};
     }
     s.n_active = n_slot;
-    for (int k = 0; k < n_slot; ++k) s.pair[k] = k;  // the solver's impulses are the slots'
   }
   return n_solver;
 }
@@ -506,7 +504,7 @@ void warm_start_n(const ContactScratch& s, int nv, const float* lambda, size_t s
   for (int e = 0; e < s.n_active; ++e)
     for (int r = 0; r < 3; ++r) {
       const Lanes* W = &s.rows[(size_t(e) * 3 + r) * 2 * v.n] + v.n;
-      v.add(W, lanes_load(lambda + size_t(3 * s.pair[e] + r) * kLanes));
+      v.add(W, lanes_load(lambda + size_t(3 * e + r) * kLanes));
     }
   v.store(qvel, stride);
 }
@@ -546,7 +544,7 @@ template <int NV>
   const int n = v.n;
   const Lanes* Jn = &s.rows[size_t(e) * 3 * 2 * n];
   const Lanes* Wn = Jn + n;
-  float* ln_p = b.lambda + size_t(3 * s.pair[e]) * kLanes;
+  float* ln_p = b.lambda + size_t(3 * e) * kLanes;
   // Normal: lambda_n >= 0.
   const Lanes sep = s.s_const[e] + b.q.dot(Jn);
   const auto apart = sep > 0.0f;

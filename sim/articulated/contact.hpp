@@ -91,7 +91,6 @@ struct UnitContacts {
 // impulses live in slot_lambda until scatter_impulses. Each thread keeps its own.
 struct ContactScratch {
   int n_active = 0;                         // slots
-  std::vector<int> pair;                    // (npair) the slot of each entry: the solver's impulses are the slots'
   std::vector<kernels::Lanes> rows;         // (npair x 3 x 2nv) J then W per row
   std::vector<kernels::Lanes> inv_mass;     // (npair x 3) 1 / (J W), 0 where the row is empty
   std::vector<kernels::Lanes> s_const;      // (npair) s0 - J_n q0
