@@ -81,10 +81,12 @@ void BatchEnv::step(const float* actions) {
   int any_done = 0;
 #pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : blowups) reduction(| : any_done)
   for (int i = 0; i < n; ++i) {
-    bool finite = !blown_[i] && std::isfinite(reward_[i]);
-    blown_[i] = 0;
     const float* o = obs_.data() + static_cast<size_t>(i) * d;
-    for (int k = 0; k < d; ++k) finite = finite && std::isfinite(o[k]);
+    // x - x is 0 for a finite x and NaN otherwise; no early exit, so the loop vectorises.
+    bool obs_finite = true;
+    for (int k = 0; k < d; ++k) obs_finite &= (o[k] - o[k]) == 0.0f;
+    const bool finite = !blown_[i] && std::isfinite(reward_[i]) && obs_finite;
+    blown_[i] = 0;
     invalid_[i] = !finite;
     if (!finite) {
       ++blowups;

@@ -58,6 +58,25 @@ inline void lanes_scatter(float* p, LanesI index, LanesI mask, Lanes v) {
 #endif
 }
 
+// Writes base + l for every lane l whose mask is set (nonzero), in lane order, to out, and returns
+// how many. out must have room for kLanes ints: all of them are written (the register form of
+// vpcompressd, then one store; the memory form is microcoded on Zen 4).
+inline int lanes_compress_indices(LanesI mask, int base, int* out) {
+#if defined(__AVX512F__)
+  const __mmask16 m = _mm512_test_epi32_mask((__m512i)mask, (__m512i)mask);
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i packed = _mm512_maskz_compress_epi32(m, _mm512_add_epi32(lane, _mm512_set1_epi32(base)));
+  _mm512_storeu_si512(out, packed);
+  return __builtin_popcount(m);
+#else
+  int n = 0;
+  for (int l = 0; l < kLanes; ++l)
+    if (mask[l]) out[n++] = base + l;
+  for (int k = n; k < kLanes; ++k) out[k] = 0;
+  return n;
+#endif
+}
+
 // sin and cos of every lane (Cody-Waite reduction by pi/2, Cephes' single-precision
 // polynomials on [-pi/4, pi/4]); max error about 2e-7 for |x| < 6e3, branch-free.
 void lanes_sincos(Lanes x, Lanes& s, Lanes& c);

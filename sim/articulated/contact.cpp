@@ -192,6 +192,57 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
       for (int c = 0; c < 3; ++c) local.push_back(static_cast<float>(model.geom_R[g](a, c)));
     for (int k = 0; k < 3; ++k) local.push_back(static_cast<float>(model.geom_pos[g][k]));
   }
+  build_bodies(model);
+}
+
+void ContactModel::build_bodies(const kernels::ArticulatedModel& model) {
+  // Bodies: the pair geoms by (link), or by (-1, top) for <worldbody> geoms.
+  geom_body.assign(model.ngeom, -1);
+  std::vector<std::vector<int>> members;
+  for (int g : pair_geoms) {
+    const int link = model.geom_link[g], top = link < 0 ? model.geom_top[g] : -1;
+    int b = 0;
+    while (b < int(bodies.size()) && !(bodies[b].link == link && bodies[b].top == top)) ++b;
+    if (b == int(bodies.size())) {
+      bodies.push_back(Body{link, top});
+      members.emplace_back();
+    }
+    geom_body[g] = b;
+    members[b].push_back(g);
+  }
+  // Each sphere: centred on the box around its geoms' spheres (in the frame their positions are
+  // in), grown by 1e-4 relative and 0.1 mm so that float rounding in the lanes cannot make it
+  // tighter than a geom's own bound.
+  for (size_t b = 0; b < bodies.size(); ++b) {
+    Body& body = bodies[b];
+    bool plane = false;
+    kernels::spatial::Vec3 lo = kernels::spatial::Vec3::Constant(1e300), hi = -lo;
+    for (int g : members[b]) {
+      plane = plane || model.geom_type[g] == kernels::GeomType::kPlane;
+      const double r = bound_radius[g];
+      lo = lo.cwiseMin(model.geom_pos[g] - kernels::spatial::Vec3::Constant(r));
+      hi = hi.cwiseMax(model.geom_pos[g] + kernels::spatial::Vec3::Constant(r));
+    }
+    const kernels::spatial::Vec3 c = 0.5 * (lo + hi);
+    double radius = 0;
+    for (int g : members[b]) radius = std::max(radius, (model.geom_pos[g] - c).norm() + double(bound_radius[g]));
+    for (int k = 0; k < 3; ++k) body.center[k] = static_cast<float>(c[k]);
+    body.radius = plane ? std::numeric_limits<float>::infinity() : static_cast<float>(radius * (1 + 1e-4) + 1e-4);
+  }
+  for (int p = 0; p < model.npair; ++p) {
+    const std::array<int, 2> bp = {geom_body[model.pair_geom1[p]], geom_body[model.pair_geom2[p]]};
+    auto it = std::find(body_pairs.begin(), body_pairs.end(), bp);
+    if (it == body_pairs.end()) {
+      body_pairs.push_back(bp);
+      body_pair_slots.emplace_back();
+      it = body_pairs.end() - 1;
+    }
+    const int k = int(it - body_pairs.begin());
+    pair_body_pair.push_back(k);
+    for (int g : {model.pair_geom1[p], model.pair_geom2[p]})
+      if (std::find(body_pair_slots[k].begin(), body_pair_slots[k].end(), geom_slot[g]) == body_pair_slots[k].end())
+        body_pair_slots[k].push_back(geom_slot[g]);
+  }
 }
 
 void ContactScratch::reserve(int npair, int nv) {
@@ -220,17 +271,53 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
   if (u.frames.size() < size_t(nb)) u.frames.resize(nb);
   const int ng = static_cast<int>(cm.pair_geoms.size());  // poses only of the pair list's geoms, by slot
   if (u.pose.size() < size_t(nb) * ng) u.pose.resize(size_t(nb) * ng);
-  // Dense over each block: link frames, the pair list's geom poses.
+  const int nbody = static_cast<int>(cm.bodies.size()), nbp = static_cast<int>(cm.body_pairs.size());
+  if (u.body_pair_near.size() < size_t(nb) * nbp) u.body_pair_near.resize(size_t(nb) * nbp);
+  // Dense over each block: link frames, the bodies' spheres, then the poses of the geoms of the
+  // body pairs whose spheres are near in some lane.
+  thread_local std::vector<V3> body_center;
+  thread_local std::vector<uint8_t> slot_needed;
+  body_center.resize(nbody);
+  slot_needed.resize(ng);
   for (int b = 0; b < nb; ++b) {
     const size_t off = size_t(first_column) + size_t(b) * kLanes;
     const float* top = top_offset ? top_offset + off : nullptr;
     kernels::link_frames_lanes(lanes, q + off, stride, top, model.link_top.data(), u.frames[b]);
-    for (int k = 0; k < ng; ++k) u.pose[size_t(b) * ng + k] = geom_pose(model, cm, u.frames[b], top, stride, cm.pair_geoms[k]);
+    const kernels::LinkFramesLanes& f = u.frames[b];
+    for (int i = 0; i < nbody; ++i) {
+      const ContactModel::Body& body = cm.bodies[i];
+      const float* c = body.center;
+      Lanes w[3];
+      if (body.link >= 0) {  // p_WL + R_LW^T c, as geom_pose
+        const Lanes* R = f.R_LW[body.link];
+        for (int a = 0; a < 3; ++a) w[a] = f.p_WL[body.link][a] + (R[a] * c[0] + R[3 + a] * c[1] + R[6 + a] * c[2]);
+      } else {
+        for (int a = 0; a < 3; ++a) w[a] = lanes_splat(c[a]);
+        if (top && body.top >= 0)
+          for (int a = 0; a < 3; ++a) w[a] += lanes_load(top + (3 * body.top + a) * stride);
+      }
+      body_center[i] = {w[0], w[1], w[2]};
+    }
+    std::fill_n(slot_needed.begin(), ng, uint8_t(b == 0));
+    for (int k = 0; k < nbp; ++k) {
+      const auto [b1, b2] = cm.body_pairs[k];
+      const V3& c1 = body_center[b1];
+      const V3& c2 = body_center[b2];
+      const V3 d{c2.x - c1.x, c2.y - c1.y, c2.z - c1.z};
+      const auto near = lanes_sqrt(dot(d, d)) - (cm.bodies[b1].radius + cm.bodies[b2].radius) < opt.speculative_distance;
+      bool any = false;
+      for (int l = 0; l < kLanes; ++l) any |= near[l] != 0;
+      u.body_pair_near[size_t(b) * nbp + k] = any;
+      if (any)
+        for (int slot : cm.body_pair_slots[k]) slot_needed[slot] = 1;
+    }
+    for (int k = 0; k < ng; ++k)
+      if (slot_needed[k]) u.pose[size_t(b) * ng + k] = geom_pose(model, cm, f, top, stride, cm.pair_geoms[k]);
   }
   const Lanes inf = lanes_splat(std::numeric_limits<float>::infinity());
   constexpr int frame_floats = sizeof(kernels::LinkFramesLanes) / sizeof(float);
   const int pose_floats = ng * int(sizeof(kc::PoseLanes) / sizeof(float));
-  int cand[kMaxUnitBlocks * kLanes];
+  int cand[kMaxUnitBlocks * kLanes];  // (block b's are written 16 at a time from at most b * kLanes)
   for (int p = 0; p < npair; ++p) {
     const int g1 = model.pair_geom1[p], g2 = model.pair_geom2[p];
     float* lam = lambda + size_t(3 * p) * stride;
@@ -240,9 +327,12 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
     int n_cand = 0;
     for (int b = 0; b < nb; ++b) {
       const size_t off = size_t(first_column) + size_t(b) * kLanes;
-      const kc::PoseLanes& P1 = u.pose[size_t(b) * ng + cm.geom_slot[g1]];
-      const kc::PoseLanes& P2 = u.pose[size_t(b) * ng + cm.geom_slot[g2]];
-      const auto is_cand = bound_gap(model, cm, g1, P1, g2, P2) < opt.speculative_distance;
+      kernels::LanesI is_cand = {};
+      if (u.body_pair_near[size_t(b) * nbp + cm.pair_body_pair[p]]) {
+        const kc::PoseLanes& P1 = u.pose[size_t(b) * ng + cm.geom_slot[g1]];
+        const kc::PoseLanes& P2 = u.pose[size_t(b) * ng + cm.geom_slot[g2]];
+        is_cand = bound_gap(model, cm, g1, P1, g2, P2) < opt.speculative_distance;
+      }
       uint8_t* live_pb = live ? live + off / kLanes * npair + p : nullptr;
       if (!live_pb || *live_pb)
         for (int r = 0; r < 3; ++r) {
@@ -251,8 +341,7 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
         }
       if (live_pb) *live_pb = 0;  // set again below for the lanes that stay in contact
       const int n_before = n_cand;
-      for (int l = 0; l < kLanes; ++l)
-        if (is_cand[l]) cand[n_cand++] = b * kLanes + l;
+      n_cand += kernels::lanes_compress_indices(is_cand, b * kLanes, cand + n_cand);
       if (dist_p) {
         // A row already +inf in every lane stays so without a store (most pairs in most blocks).
         uint8_t* dl = dist_live ? dist_live + off / kLanes * npair + p : nullptr;

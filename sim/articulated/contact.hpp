@@ -26,6 +26,7 @@
 // manifold; the pair list is data, and a pair of rotating bodies would need more.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -59,6 +60,25 @@ struct ContactModel {
   // it): the same in every lane, so the contact stages take it from one lane instead of gathering.
   std::vector<char> fixed_rotation;
   std::vector<std::vector<int>> pair_joints;  // (npair) the joints that move either geom of the pair, ascending
+  // A broad phase above the pairs' bounds: the pair list's geoms grouped by the rigid body they
+  // move with, each body's bounding sphere, and the pairs grouped by their two bodies. In a block
+  // where two bodies' spheres are farther apart than the speculative distance in every lane, none
+  // of their pairs can be a candidate (a body's sphere holds its geoms' bounding spheres, with a
+  // margin for float rounding), so their bounds are skipped: the same candidates, less work.
+  struct Body {
+    int link = -1;          // the link its geoms are fixed to; -1: <worldbody> geoms of placement `top`
+    int top = -1;           // (link -1) the top-level body whose per-instance offset moves them, -1: none
+    float center[3] = {};   // in the link's frame (link >= 0), else in the world before the offset
+    float radius = 0.0f;    // +inf when it holds a plane
+  };
+  std::vector<Body> bodies;
+  std::vector<int> geom_body;                     // (ngeom) index in bodies, -1 if in no pair
+  std::vector<std::array<int, 2>> body_pairs;     // the distinct (body of geom 1, body of geom 2) of the pairs
+  std::vector<int> pair_body_pair;                // (npair) index in body_pairs
+  std::vector<std::vector<int>> body_pair_slots;  // (body_pairs) the pose slots of their pairs' geoms
+
+ private:
+  void build_bodies(const kernels::ArticulatedModel& model);
 };
 
 // The most lane blocks a unit (collide_unit, pack_contacts) holds.
@@ -80,9 +100,13 @@ struct UnitContacts {
   // Instance i of the unit (column first_column + i) has count[i] contacts; its k-th (in pair
   // order) is lane ref[i * npair + k] % kLanes of group ref[i * npair + k] / kLanes.
   std::vector<int> count, ref;
-  // Per block: link frames and the pair list's geom poses (blocks x pair_geoms, by geom_slot).
+  // Per block: link frames and the pair list's geom poses (blocks x pair_geoms, by geom_slot;
+  // only the slots of the body pairs that pass the broad phase in the block, and every slot of
+  // block 0, whose rotations stand for all lanes where they are fixed), and whether each body
+  // pair passes (blocks x body_pairs).
   std::vector<kernels::LinkFramesLanes> frames;
   std::vector<kernels::contact::PoseLanes> pose;
+  std::vector<uint8_t> body_pair_near;
   void reserve_groups(int n, int nv);
 };
 

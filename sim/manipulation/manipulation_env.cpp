@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <stdexcept>
 
@@ -89,6 +90,7 @@ ManipulationEnv::ManipulationEnv(ManipulationConfig config, std::vector<int> tas
   next_config_.assign(n, 0);
   config_.assign(n, 0);
   init_.resize(n);
+  door_memo_.resize(n);
   std::array<int, kTasks> rank{};
   for (int i = 0; i < n; ++i) {
     const int t = task_[i];
@@ -99,7 +101,9 @@ ManipulationEnv::ManipulationEnv(ManipulationConfig config, std::vector<int> tas
 
 const TaskConfig& ManipulationEnv::episode_config(int i) const { return configs_[task_[i]][config_[i]]; }
 
-SceneState ManipulationEnv::scene_state(int i) const {
+SceneState ManipulationEnv::scene_state(int i) const { return scene_state(i, nullptr); }
+
+SceneState ManipulationEnv::scene_state(int i, DoorMemo* memo) const {
   SceneState s{};
   auto site = [&](int id, float* out) {
     const auto p = site_position(id, i);
@@ -117,8 +121,21 @@ SceneState ManipulationEnv::scene_state(int i) const {
   // Meta-World's handle points, from the placement and the joints (tasks.hpp), so that both
   // engines report the same point for the same state.
   const TaskConfig& c = episode_config(i);
-  door_handle_point(tasks_, c.door_pos, s.door_angle, s.door_handle);
-  door_link_quat(s.door_angle, s.door_quat);
+  const uint32_t angle_bits = std::bit_cast<uint32_t>(s.door_angle);
+  if (memo && memo->valid && memo->angle_bits == angle_bits) {
+    std::copy_n(memo->handle, 3, s.door_handle);
+    std::copy_n(memo->quat, 4, s.door_quat);
+  } else {
+    door_handle_point(tasks_, c.door_pos, s.door_angle, s.door_handle);
+    door_link_quat(s.door_angle, s.door_quat);
+    if (memo) {
+      memo->valid = true;
+      memo->angle_bits = angle_bits;
+      std::copy_n(s.door_handle, 3, memo->handle);
+      std::copy_n(s.door_quat, 4, memo->quat);
+      door_observed_quat(tasks_, s.door_quat, memo->observed_quat);
+    }
+  }
   drawer_handle_point(tasks_, c.drawer_pos, s.drawer_q, s.drawer_handle);
   s.drawer_quat[0] = 1.0f;
   s.drawer_quat[1] = s.drawer_quat[2] = s.drawer_quat[3] = 0.0f;
@@ -145,13 +162,12 @@ void ManipulationEnv::score_step(const float* actions) {
   const bool parallel = threads > 1 && n >= articulated::kMinParallelBlocks * kernels::kLanes;
 #pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n; ++i) {
-    const SceneState s = scene_state(i);
+    const SceneState s = observe(i);
     const Task t = static_cast<Task>(task_[i]);
     const TaskConfig& c = episode_config(i);
     float a[kActDim];
     for (int k = 0; k < kActDim; ++k) a[k] = std::clamp(actions[size_t(i) * kActDim + k], -1.0f, 1.0f);
     const StepResult r = manipulation::reward(tasks_, t, c, init_[i], s, a);
-    observation(tasks_, t, c, s, obs_col(i));
     reward_[i] = r.reward;
     success_[i] = r.success;
     terminated_[i] = 0;
@@ -212,12 +228,17 @@ void ManipulationEnv::observe_start(std::span<const uint8_t> mask) {
 #pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
-    const SceneState s = scene_state(i);
-    const Task t = static_cast<Task>(task_[i]);
-    const TaskConfig& c = episode_config(i);
-    init_[i] = episode_init(tasks_, t, c, s);
-    observation(tasks_, t, c, s, obs_col(i));
+    door_memo_[i].valid = false;  // a new placement of the door
+    const SceneState s = observe(i);
+    init_[i] = episode_init(tasks_, static_cast<Task>(task_[i]), episode_config(i), s);
   }
+}
+
+SceneState ManipulationEnv::observe(int i) {
+  DoorMemo& memo = door_memo_[i];
+  const SceneState s = scene_state(i, &memo);
+  observation(tasks_, static_cast<Task>(task_[i]), episode_config(i), s, memo.observed_quat, obs_col(i));
+  return s;
 }
 
 EnvFamily manipulation_family() {

@@ -78,6 +78,21 @@ class ManipulationEnv final : public articulated::ArticulatedEnv {
   std::vector<int> next_config_;              // (n_env) the configuration the next reset uses
   std::vector<int> config_;                   // (n_env) the configuration of the current episode
   std::vector<EpisodeInit> init_;             // (n_env)
+  // Per instance, what the door's angle gives (its link quaternion, handle point and observed
+  // quaternion: trigonometry and a matrix-to-quaternion conversion) at the angle they were last
+  // computed for. The door rests in most instances most of the time; the same function of the
+  // same angle (bit for bit) gives the same values. A reset (new placement) clears it.
+  struct DoorMemo {
+    bool valid = false;
+    uint32_t angle_bits = 0;
+    float quat[4], handle[3], observed_quat[4];
+  };
+  std::vector<DoorMemo> door_memo_;  // (n_env)
+  // scene_state(i), the door's part from memo when it holds the angle (else computed into it);
+  // memo null: computed.
+  SceneState scene_state(int i, DoorMemo* memo) const;
+  // The scene state and the observation of instance i, through its door memo.
+  SceneState observe(int i);
 };
 
 // The family: "manipulation". Options: model=PATH, tasks=PATH.

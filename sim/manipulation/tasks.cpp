@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -365,13 +366,26 @@ void scipy_quat_xyzw(const float qf[4], float out[4]) {
 
 // ---- reward utilities -------------------------------------------------------------------------
 
+namespace {
+// The scale sigmoid() applies to x for value_at_1 v. Every call qmp makes passes the data file's
+// value_at_margin, so each thread keeps the last scale of each kind instead of taking a log and
+// a square root per call (the same numbers).
+double sigmoid_scale(double v, Sigmoid kind) {
+  const int k = kind == Sigmoid::kGaussian ? 0 : 1;
+  thread_local double last_v[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+  thread_local double last_scale[2];
+  if (!(v == last_v[k])) {
+    last_scale[k] = k == 0 ? std::sqrt(-2.0 * std::log(v)) : std::sqrt(1.0 / v - 1.0);
+    last_v[k] = v;
+  }
+  return last_scale[k];
+}
+}  // namespace
+
 float sigmoid(float x, float value_at_1, Sigmoid kind) {
   const double v = value_at_1, d = x;
-  if (kind == Sigmoid::kGaussian) {
-    const double scale = std::sqrt(-2.0 * std::log(v));
-    return static_cast<float>(std::exp(-0.5 * (d * scale) * (d * scale)));
-  }
-  const double scale = std::sqrt(1.0 / v - 1.0);
+  const double scale = sigmoid_scale(v, kind);
+  if (kind == Sigmoid::kGaussian) return static_cast<float>(std::exp(-0.5 * (d * scale) * (d * scale)));
   return static_cast<float>(1.0 / ((d * scale) * (d * scale) + 1.0));
 }
 
@@ -454,15 +468,26 @@ EpisodeInit episode_init(const TaskData& data, Task task, const TaskConfig& cfg,
   return e;
 }
 
+void door_observed_quat(const TaskData& data, const float door_quat_wxyz[4], float out_xyzw[4]) {
+  float qh[4];
+  quat_mul(door_quat_wxyz, data.geometry.door_handle_quat, qh);  // the handle geom's frame in the world
+  scipy_quat_xyzw(qh, out_xyzw);
+}
+
 void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s, float obs[kObsDim]) {
+  float door_quat[4];
+  door_observed_quat(data, s.door_quat, door_quat);
+  observation(data, task, cfg, s, door_quat, obs);
+}
+
+void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s,
+                 const float door_quat_xyzw[4], float obs[kObsDim]) {
   copy3(obs, s.hand);
   obs[3] = static_cast<float>(
       std::clamp((dist3(s.pad_r, s.pad_l) + data.gripper_distance_offset) / data.gripper_distance_scale, 0.0, 1.0));
   float door[7], drawer[7];
   copy3(door, s.door_handle);
-  float qh[4];
-  quat_mul(s.door_quat, data.geometry.door_handle_quat, qh);  // the handle geom's frame in the world
-  scipy_quat_xyzw(qh, door + 3);
+  std::copy(door_quat_xyzw, door_quat_xyzw + 4, door + 3);
   copy3(drawer, s.drawer_handle);
   std::copy(s.drawer_quat, s.drawer_quat + 4, drawer + 3);
   // The object of interest first (the spec: the authors put the door there for the door tasks).

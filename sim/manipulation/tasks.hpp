@@ -189,6 +189,13 @@ EpisodeInit episode_init(const TaskData& data, Task task, const TaskConfig& cfg,
 // geom's frame; drawer quaternion: the drawer link's (w, x, y, z), as the authors' env has them
 // in all four tasks (Meta-World's own drawer-close reports zeros there).
 void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s, float obs[kObsDim]);
+// The same, with the door's quaternion as observed (door_observed_quat of s.door_quat) given:
+// the env keeps it per instance while the door does not move.
+void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s,
+                 const float door_quat_xyzw[4], float obs[kObsDim]);
+// The observation's door quaternion: scipy's (x, y, z, w) of the handle geom's frame, for the
+// door link's orientation (w, x, y, z).
+void door_observed_quat(const TaskData& data, const float door_quat_wxyz[4], float out_xyzw[4]);
 
 struct StepResult {
   float reward;

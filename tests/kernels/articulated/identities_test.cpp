@@ -326,6 +326,24 @@ TEST(LanesGather, MatchesThePlainLoop) {
   }
 }
 
+// lanes_compress_indices (vpcompressd where the build has AVX-512) against the plain loop, on
+// random masks including none and all lanes.
+TEST(LanesCompress, MatchesThePlainLoop) {
+  std::mt19937 g(5);
+  for (int t = 0; t < 300; ++t) {
+    LanesI mask;
+    for (int l = 0; l < kLanes; ++l) mask[l] = t == 0 ? 0 : t == 1 ? -1 : (g() % 3 == 0 ? int(g() | 1) : 0);
+    const int base = int(g() % 1000) - 500;
+    std::vector<int> want;
+    for (int l = 0; l < kLanes; ++l)
+      if (mask[l]) want.push_back(base + l);
+    int out[kLanes];
+    const int n = lanes_compress_indices(mask, base, out);
+    ASSERT_EQ(n, int(want.size()));
+    EXPECT_EQ(std::vector<int>(out, out + n), want);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Sizes, Identities, ::testing::Range(0, 4));
 
 }  // namespace

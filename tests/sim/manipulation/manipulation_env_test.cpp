@@ -100,6 +100,39 @@ TEST(Manipulation, RandomPolicyStaysNearZero) {
   }
 }
 
+// The env keeps the door's derived values per instance while its angle stays (DoorMemo): its
+// observations must be the ones computed afresh from the scene state, bit for bit, on steps where
+// the door moved and where it rested, across a reset (new door placements).
+TEST(Manipulation, ObservationThroughTheDoorMemoIsTheFreshOne) {
+  ManipulationEnv env(ManipulationConfig{}, round_robin_tasks(64, kTasks), 4);
+  env.set_threads(2);
+  env.reset_all();
+  // The expert in half the instances (it opens and closes doors: the angle moves); the others
+  // hold still, so their doors keep their angle into the next episode's new placement.
+  auto expert = make_manipulation_expert(env);
+  const int door = env.engine().model().joint_id("door_hinge");
+  const auto& d = env.data();
+  std::vector<float> a(size_t(kActDim) * env.n_env()), angle(env.n_env());
+  int moved = 0, rested = 0;
+  for (int step = 0; step < 520; ++step) {
+    for (int i = 0; i < env.n_env(); ++i) angle[i] = d.qpos_[size_t(door) * d.n_pad + i];
+    expert->act(env, a.data());
+    for (int i = 0; i < env.n_env(); ++i)
+      if (i % 8 >= 4) std::fill_n(a.data() + size_t(i) * kActDim, kActDim, 0.0f);
+    env.step(a.data());
+    for (int i = 0; i < env.n_env(); ++i) {
+      const float now = d.qpos_[size_t(door) * d.n_pad + i];
+      (now == angle[i] ? rested : moved) += 1;
+      float fresh[kObsDim];
+      observation(env.task_data(), static_cast<Task>(env.task_ids()[i]), env.episode_config(i), env.scene_state(i), fresh);
+      ASSERT_EQ(std::memcmp(fresh, env.obs() + size_t(i) * kObsDim, sizeof fresh), 0) << "instance " << i << " step " << step;
+    }
+  }
+  std::printf("door moved in %d instance-steps, rested in %d\n", moved, rested);
+  EXPECT_GT(moved, 1000);
+  EXPECT_GT(rested, 1000);
+}
+
 TEST(Manipulation, JointsStayInRangeAndStateStaysFiniteUnderRandomActions) {
   // 1e6 env steps of random actions (4096 instances x 245 steps, crossing episode ends).
   ManipulationEnv env(ManipulationConfig{}, round_robin_tasks(4096, kTasks), 3);
