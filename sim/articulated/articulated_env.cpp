@@ -63,27 +63,28 @@ uint64_t ArticulatedEnv::state_hash() const {
 }
 
 void ArticulatedEnv::physics_step(const float* actions) {
-  const int n = n_env(), act_dim = spec_.act_dim;
+  const int act_dim = spec_.act_dim;
   const size_t np = data_.n_pad;
-  // Stage: actions (act_dim x n, column-major) -> ctrl (nu x n_pad). Each instance's own columns,
-  // so any schedule gives the same controls; in parallel above the engine's threshold (on one
-  // thread this loop was a serial few per cent of the 2-thread step).
-  const int threads = step_threads();
-  const bool parallel = threads > 1 && n >= kMinParallelBlocks * kernels::kLanes;
-#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
-  for (int i = 0; i < n; ++i) {
-    const float* a = actions + size_t(i) * act_dim;
-    for (const ActuatorDrive& d : drives_)
-      data_.ctrl_[size_t(d.actuator) * np + i] = d.scale * std::clamp(a[d.action], -1.0f, 1.0f);
-  }
-  drive_targets(actions);
-  // Stage: physics, frame_skip steps with the controls held (one parallel region for all of them;
-  // with contacts, one collision pass), then the sites the task logic reads, in the same pass.
-  engine_.step(data_, /*enforce_limits=*/true, threads_, frame_skip_, /*update_sites=*/true);
-  score_step(actions);
-  // BatchEnv::step() flags, counts and resets a blown-up instance.
-  for (int i = 0; i < n; ++i)
-    if (data_.blown[i]) blown_[i] = 1;
+  // One parallel pass: each unit of instances gets its controls, its frame_skip physics steps
+  // with them held (with contacts, one collision pass), its sites, then the family's scoring,
+  // while its state is in that core's cache. All of it is per instance (the hooks' contract).
+  InstanceHooks hooks;
+  hooks.before = [&](int first, int end) {
+    // actions (act_dim x n, column-major) -> ctrl (nu x n_pad), then the family's.
+    for (int i = first; i < end; ++i) {
+      const float* a = actions + size_t(i) * act_dim;
+      for (const ActuatorDrive& d : drives_)
+        data_.ctrl_[size_t(d.actuator) * np + i] = d.scale * std::clamp(a[d.action], -1.0f, 1.0f);
+    }
+    drive_targets(actions, first, end);
+  };
+  hooks.after = [&](int first, int end) {
+    score_step(actions, first, end);
+    // BatchEnv::step() flags, counts and resets a blown-up instance.
+    for (int i = first; i < end; ++i)
+      if (data_.blown[i]) blown_[i] = 1;
+  };
+  engine_.step(data_, /*enforce_limits=*/true, threads_, frame_skip_, /*update_sites=*/true, &hooks);
 }
 
 void ArticulatedEnv::reset_instances(std::span<const uint8_t> mask) {

@@ -4,12 +4,15 @@
 // so that BatchEnv::step() counts it and resets it alone. A family keeps only its task logic:
 // observation, reward, success, the initial state of an episode.
 //
-// One env step, for every instance (the family's hooks in brackets):
+// One env step, for every instance (the family's hooks in brackets), in one parallel pass over
+// the engine's units of instances (InstanceHooks):
 //   ctrl[actuator] = scale * clip(a[action], -1, 1) for each ActuatorDrive (set_drives),
 //   [drive_targets]   the ctrl of the other actuators (e.g. a servo tracking an integrated target),
 //   physics           frame_skip engine steps with the controls held, then the site positions,
 //   [score_step]      obs, reward, terminated, success of the transition,
 //   blown             BatchData::blown -> BatchEnv::blown_.
+// The two step hooks get a range of instances [first, end), on any thread, disjoint from the
+// other calls' ranges: they may read and write only those instances' own state.
 // One reset of the masked instances:
 //   [start_episodes]  the new initial state in data_ (its blown flag is cleared first),
 //   sites             the site positions (when any instance was reset),
@@ -62,10 +65,11 @@ class ArticulatedEnv : public BatchEnv {
   // Called by the family's constructor once it knows its actuators (none: every ctrl is the
   // family's). Each actuator at most once, each action in [0, act_dim).
   void set_drives(std::vector<ActuatorDrive> drives);
-  // The ctrl of the actuators without a drive; actions are the raw (act_dim x n_env).
-  virtual void drive_targets(const float* /*actions*/) {}
-  // After the physics and the sites: obs_, reward_, terminated_, success_ of every instance.
-  virtual void score_step(const float* actions) = 0;
+  // The ctrl of the actuators without a drive, for instances [first, end); actions are the raw
+  // (act_dim x n_env).
+  virtual void drive_targets(const float* /*actions*/, int /*first*/, int /*end*/) {}
+  // After the physics and the sites: obs_, reward_, terminated_, success_ of instances [first, end).
+  virtual void score_step(const float* actions, int first, int end) = 0;
   // The masked instances' new initial state in data_ (qpos, qvel, ctrl, placements).
   virtual void start_episodes(std::span<const uint8_t> mask) = 0;
   // With the sites of the new state placed: the first obs of each masked instance.

@@ -237,9 +237,17 @@ void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bo
 
 }  // namespace
 
-void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps, bool update_sites) const {
+void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps, bool update_sites,
+                  const InstanceHooks* hooks) const {
   const int nblock = d.n_pad / kLanes;
   const int nt = threads > 0 ? threads : omp_get_max_threads();
+  // Blocks b .. b + nb - 1 hold instances [16 b, 16 (b + nb)), the padding lanes left out.
+  auto before = [&](int b, int nb) {
+    if (hooks && hooks->before) hooks->before(b * kLanes, std::min((b + nb) * kLanes, d.n));
+  };
+  auto after = [&](int b, int nb) {
+    if (hooks && hooks->after) hooks->after(b * kLanes, std::min((b + nb) * kLanes, d.n));
+  };
   // Blocks are independent, so results do not depend on the schedule.
   const kernels::profile::Region region("arm.step");
   if (model_.npair > 0 && contact.enabled) {
@@ -251,9 +259,10 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps, b
     // back of theirs, so one slow or descheduled thread does not hold its half up.
     const int nunit = (nblock + kContactUnitBlocks - 1) / kContactUnitBlocks;
     auto run_unit = [&](int u) {
-      const int b = u * kContactUnitBlocks;
-      control_step_with_contacts(*this, d, b, std::min(kContactUnitBlocks, nblock - b), enforce_limits, n_steps,
-                                 update_sites);
+      const int b = u * kContactUnitBlocks, nb = std::min(kContactUnitBlocks, nblock - b);
+      before(b, nb);
+      control_step_with_contacts(*this, d, b, nb, enforce_limits, n_steps, update_sites);
+      after(b, nb);
     };
     constexpr int kMaxOwners = 64;
     std::atomic<uint64_t> left[kMaxOwners];  // per owner: (next << 32) | end of its unclaimed units
@@ -286,8 +295,10 @@ void Engine::step(BatchData& d, bool enforce_limits, int threads, int n_steps, b
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nt) if (nblock >= kMinParallelBlocks && nt > 1)
   for (int b = 0; b < nblock; ++b) {
     const kernels::profile::ThreadWork work;
+    before(b, 1);
     for (int k = 0; k < n_steps; ++k) substep(*this, d, b, enforce_limits);
     if (update_sites) block_site_positions(d, b);
+    after(b, 1);
   }
 }
 

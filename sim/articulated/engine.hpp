@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <vector>
@@ -98,6 +99,16 @@ struct BatchData {
   float contact_impulse(int pair, int row, int i) const { return lambda_[size_t(3 * pair + row) * n_pad + i]; }
 };
 
+// Per-instance work a caller runs inside step()'s parallel pass, on each unit (with contacts) or
+// block (without) as it is stepped: `before` ahead of its physics (the controls), `after` once
+// its physics and sites are done (rewards, observations), while its state is in that core's
+// cache, and with no fork/join of their own. Each call covers instances [first, end) (end <= n),
+// disjoint from every other call's, on whichever thread steps them: a hook may touch only those
+// instances' own data, so that any schedule gives the same results. Either may be empty.
+struct InstanceHooks {
+  std::function<void(int first, int end)> before, after;
+};
+
 class Engine {
  public:
   explicit Engine(kernels::ArticulatedModel model);
@@ -109,7 +120,9 @@ class Engine {
   // parallel region (one fork/join per call, and a block stays in L1 across its steps).
   // update_sites: then each block's site positions (as site_positions()) in the same pass, while
   // its state is in cache.
-  void step(BatchData& d, bool enforce_limits = true, int threads = 0, int n_steps = 1, bool update_sites = false) const;
+  // hooks (may be null): run on each unit's or block's instances in the same pass.
+  void step(BatchData& d, bool enforce_limits = true, int threads = 0, int n_steps = 1, bool update_sites = false,
+            const InstanceHooks* hooks = nullptr) const;
   // qacc of the current state without stepping; implicit_damping=false gives the explicit
   // acceleration (M^-1 (qfrc - bias)), as mj_forward reports it.
   void forward(BatchData& d, bool implicit_damping, int threads = 0) const;

@@ -142,12 +142,9 @@ SceneState ManipulationEnv::scene_state(int i, DoorMemo* memo) const {
   return s;
 }
 
-void ManipulationEnv::drive_targets(const float* actions) {
+void ManipulationEnv::drive_targets(const float* actions, int first, int end) {
   const size_t np = data_.n_pad;
-  const int threads = step_threads();
-  const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
-#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
-  for (int i = 0; i < n_env(); ++i) {
+  for (int i = first; i < end; ++i) {
     advance_target(cfg_, target_[i], actions + size_t(i) * kActDim);
     data_.ctrl_[size_t(id_.act_x) * np + i] = target_[i][0];
     data_.ctrl_[size_t(id_.act_y) * np + i] = target_[i][1];
@@ -155,13 +152,8 @@ void ManipulationEnv::drive_targets(const float* actions) {
   }
 }
 
-void ManipulationEnv::score_step(const float* actions) {
-  const int n = n_env();
-  const int threads = step_threads();
-  // Each instance's reward and observation are its own, so any schedule gives the same results.
-  const bool parallel = threads > 1 && n >= articulated::kMinParallelBlocks * kernels::kLanes;
-#pragma omp parallel for schedule(static) num_threads(threads) if (parallel)
-  for (int i = 0; i < n; ++i) {
+void ManipulationEnv::score_step(const float* actions, int first, int end) {
+  for (int i = first; i < end; ++i) {
     const SceneState s = observe(i);
     const Task t = static_cast<Task>(task_[i]);
     const TaskConfig& c = episode_config(i);

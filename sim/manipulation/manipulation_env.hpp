@@ -57,8 +57,8 @@ class ManipulationEnv final : public articulated::ArticulatedEnv {
 
  protected:
   // The hand's servos track the mocap target the actions move; the fingers are plain drives.
-  void drive_targets(const float* actions) override;
-  void score_step(const float* actions) override;
+  void drive_targets(const float* actions, int first, int end) override;
+  void score_step(const float* actions, int first, int end) override;
   void start_episodes(std::span<const uint8_t> mask) override;
   void observe_start(std::span<const uint8_t> mask) override;
 

@@ -68,11 +68,11 @@ void ReacherEnv::write_obs(int i) {
   }
 }
 
-void ReacherEnv::score_step(const float* /*actions*/) {
-  const int n = n_env(), nu = data_.nu;
+void ReacherEnv::score_step(const float* /*actions*/, int first, int end) {
+  const int nu = data_.nu;
   const size_t np = data_.n_pad;
   // Rewards, stage logic, observations; the control cost reads the clipped actions in ctrl.
-  for (int i = 0; i < n; ++i) {
+  for (int i = first; i < end; ++i) {
     const int t = task_[i];
     const auto h = hand(i), g = target(i);
     const float d = std::sqrt((h[0] - g[0]) * (h[0] - g[0]) + (h[1] - g[1]) * (h[1] - g[1]) + (h[2] - g[2]) * (h[2] - g[2]));

@@ -70,7 +70,7 @@ class ReacherEnv final : public articulated::ArticulatedEnv {
   int final_stages(int i) const { return final_stage_[i]; }
 
  protected:
-  void score_step(const float* actions) override;
+  void score_step(const float* actions, int first, int end) override;
   void start_episodes(std::span<const uint8_t> mask) override;
   void observe_start(std::span<const uint8_t> mask) override;
 

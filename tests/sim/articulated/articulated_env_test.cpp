@@ -5,6 +5,8 @@
 // 1 and 2 threads.
 #include <gtest/gtest.h>
 
+#include <atomic>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -34,18 +36,18 @@ class TestArm final : public ArticulatedEnv {
   }
   using ArticulatedEnv::set_drives;
   float target(int i) const { return target_[i]; }  // the integrated ctrl of motor 3
-  int target_calls = 0;
+  std::atomic<int> target_calls = 0;  // instance-calls of drive_targets
 
  protected:
-  void drive_targets(const float* actions) override {
-    ++target_calls;
-    for (int i = 0; i < n_env(); ++i) {
+  void drive_targets(const float* actions, int first, int end) override {
+    target_calls += end - first;
+    for (int i = first; i < end; ++i) {
       target_[i] += kTargetRate * std::clamp(actions[size_t(i) * kActDim + 1], -1.0f, 1.0f);
       data_.ctrl(3, i) = target_[i];
     }
   }
-  void score_step(const float*) override {
-    for (int i = 0; i < n_env(); ++i) {
+  void score_step(const float*, int first, int end) override {
+    for (int i = first; i < end; ++i) {
       write_obs(i);
       reward_[i] = 0.0f;
       terminated_[i] = success_[i] = 0;
@@ -79,7 +81,7 @@ TEST(ArticulatedEnv, ActionsReachTheControlsThroughTheDrivesAndTheHook) {
   const std::vector<float> a = {0.3f, -2.0f, /**/ -5.0f, 0.5f, /**/ 0.0f, 1.0f};
   env.step(a.data());
   env.step(a.data());
-  EXPECT_EQ(env.target_calls, 2);
+  EXPECT_EQ(env.target_calls, 2 * 3);  // two steps of three instances
   auto& d = mutable_data(env);
   for (int i = 0; i < 3; ++i) {
     const float a0 = std::clamp(a[2 * i], -1.0f, 1.0f), a1 = std::clamp(a[2 * i + 1], -1.0f, 1.0f);

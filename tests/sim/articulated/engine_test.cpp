@@ -169,6 +169,49 @@ TEST(Engine, SameResultForAnyThreadCount) {
   EXPECT_EQ(run(1), run(2));
 }
 
+// InstanceHooks, on 2 threads, with contacts (units) and without (blocks), at an n off the lane
+// multiple: each instance gets one `before` and one `after` and no padding lane gets either; the
+// controls `before` writes drive that step (the same state as when they are set ahead of the
+// call); `after` sees the instance's stepped state and sites.
+TEST(Engine, HooksRunOnceOnEveryInstanceAroundItsPhysics) {
+  for (const std::string path : {test::arm6_path(), std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"}) {
+    SCOPED_TRACE(path);
+    const Engine engine(mjcf::load_mjcf_file(path));
+    const int n = 300, nu = engine.model().nu;
+    auto ctrl_of = [](int k, int i) { return 0.5f * std::sin(0.37f * float(i) + float(k)); };
+    BatchData ahead(engine, n), hooked(engine, n);
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < nu; ++k) ahead.ctrl(k, i) = ctrl_of(k, i);
+    engine.step(ahead, true, 2, 5, /*update_sites=*/true);
+
+    std::vector<int> before(n + kernels::kLanes, 0), after(n + kernels::kLanes, 0);
+    std::vector<float> seen_q(n), seen_site(n);
+    InstanceHooks hooks;
+    hooks.before = [&](int first, int end) {
+      for (int i = first; i < end; ++i) {
+        ++before[i];
+        for (int k = 0; k < nu; ++k) hooked.ctrl(k, i) = ctrl_of(k, i);
+      }
+    };
+    hooks.after = [&](int first, int end) {
+      for (int i = first; i < end; ++i) {
+        ++after[i];
+        seen_q[i] = hooked.qpos(0, i);
+        seen_site[i] = hooked.site_pos(0, 2, i);
+      }
+    };
+    engine.step(hooked, true, 2, 5, /*update_sites=*/true, &hooks);
+    for (int i = 0; i < n + kernels::kLanes; ++i) {
+      ASSERT_EQ(before[i], i < n ? 1 : 0) << "instance " << i;
+      ASSERT_EQ(after[i], i < n ? 1 : 0) << "instance " << i;
+    }
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < hooked.nq; ++j) ASSERT_EQ(hooked.qpos(j, i), ahead.qpos(j, i)) << "instance " << i;
+      ASSERT_EQ(seen_q[i], ahead.qpos(0, i));
+      ASSERT_EQ(seen_site[i], ahead.site_pos(0, 2, i));
+    }
+  }
+}
 
 // The manipulation scene's trees are slides and one vertical hinge: A and the bias are constant,
 // and the engine's constants must equal bias_lanes and ABA's energy at any state.
