@@ -69,18 +69,33 @@ void BatchEnv::reset(std::span<const uint8_t> mask) {
 }
 
 void BatchEnv::step(const float* actions) {
+  settled_.store(0, std::memory_order_relaxed);
+  settled_blowups_.store(0, std::memory_order_relaxed);
+  settled_any_done_.store(false, std::memory_order_relaxed);
   physics_step(actions);
   const int n = n_env();
+  const int64_t settled = settled_.load();
+  if (settled == 0) {
+    // The flags and the copy of s' are a pass over every observation: split across threads for
+    // large batches (it was a serial section of the 2-thread step).
+    const bool parallel = int64_t(n) * spec_.obs_dim >= kMinParallelObsFloats && !omp_in_parallel();
+    const int threads = parallel ? step_threads() : 1;
+    const int chunks = threads;
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (int c = 0; c < chunks; ++c) settle_instances(int(int64_t(n) * c / chunks), int(int64_t(n) * (c + 1) / chunks));
+  } else if (settled != n) {
+    throw std::logic_error(spec_.name + ": physics_step settled " + std::to_string(settled) + " of " + std::to_string(n) +
+                           " instances (all or none)");
+  }
+  blowup_count_ += settled_blowups_.load();
+  if (settled_any_done_.load()) reset(done_mask_);
+}
+
+void BatchEnv::settle_instances(int first, int end) {
   const int d = spec_.obs_dim;
-  // The flags and the copy of s' are a pass over every observation: split across threads for
-  // large batches (it was a serial section of the 2-thread step). Integer sums: the same for
-  // any thread count.
-  const bool parallel = int64_t(n) * d >= kMinParallelObsFloats && !omp_in_parallel();
-  const int threads = parallel ? step_threads() : 1;
   int64_t blowups = 0;
-  int any_done = 0;
-#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : blowups) reduction(| : any_done)
-  for (int i = 0; i < n; ++i) {
+  bool any_done = false;
+  for (int i = first; i < end; ++i) {
     const float* o = obs_.data() + static_cast<size_t>(i) * d;
     // x - x is 0 for a finite x and NaN otherwise; no early exit, so the loop vectorises.
     bool obs_finite = true;
@@ -100,8 +115,9 @@ void BatchEnv::step(const float* actions) {
     any_done |= done_mask_[i] != 0;
     std::memcpy(final_obs_.data() + static_cast<size_t>(i) * d, o, sizeof(float) * d);
   }
-  blowup_count_ += blowups;
-  if (any_done) reset(done_mask_);
+  settled_.fetch_add(end - first, std::memory_order_relaxed);
+  if (blowups) settled_blowups_.fetch_add(blowups, std::memory_order_relaxed);
+  if (any_done) settled_any_done_.store(true, std::memory_order_relaxed);
 }
 
 std::vector<int> round_robin_tasks(int n_env, int n_task) {

@@ -16,8 +16,11 @@
 //     5. every instance that is done (terminated | truncated | invalid) is reset by the derived
 //        reset_instances(), which overwrites its column of obs with the new episode's first obs.
 // So after step(): final_obs is s' of the transition, obs is the state to act on next.
+// Steps 2-4 are per instance (settle_instances); the articulated families run them inside their
+// own parallel pass, the others get a pass of their own.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -86,8 +89,14 @@ class BatchEnv {
   // Called by a family's constructor; sizes must be n_task and obs_dim (empty bounds: unbounded).
   void describe(std::vector<std::string> task_names, std::vector<float> obs_low = {}, std::vector<float> obs_high = {});
 
-  // Advance all instances by one env step. Writes obs_, reward_, terminated_, success_.
+  // Advance all instances by one env step. Writes obs_, reward_, terminated_, success_. A family
+  // that scores its instances inside its own parallel pass may also call settle_instances() on
+  // each range there (steps 2-4 above, while the range is in cache); then it must do so for
+  // every instance, and step() skips its own pass.
   virtual void physics_step(const float* actions) = 0;
+  // Steps 2-4 for instances [first, end) of this step; safe to call from several threads on
+  // disjoint ranges.
+  void settle_instances(int first, int end);
   // Reset the masked instances: new initial state, drawn from rng(i); writes column i of obs_.
   virtual void reset_instances(std::span<const uint8_t> mask) = 0;
 
@@ -114,6 +123,9 @@ class BatchEnv {
  private:
   std::vector<kernels::RngStream> rng_;  // (n_env)
   std::vector<uint8_t> done_mask_;       // (n_env) scratch
+  // This step's settle_instances() tallies: instances settled, blow-ups, whether any is done.
+  std::atomic<int64_t> settled_{0}, settled_blowups_{0};
+  std::atomic<bool> settled_any_done_{false};
   std::vector<std::string> task_names_;  // (n_task)
   std::vector<float> obs_low_, obs_high_;  // (obs_dim)
   uint64_t seed_;

@@ -80,9 +80,10 @@ void ArticulatedEnv::physics_step(const float* actions) {
   };
   hooks.after = [&](int first, int end) {
     score_step(actions, first, end);
-    // BatchEnv::step() flags, counts and resets a blown-up instance.
+    // A blown-up instance is flagged, counted and (by BatchEnv::step) reset.
     for (int i = first; i < end; ++i)
       if (data_.blown[i]) blown_[i] = 1;
+    settle_instances(first, end);
   };
   engine_.step(data_, /*enforce_limits=*/true, threads_, frame_skip_, /*update_sites=*/true, &hooks);
 }
