@@ -38,10 +38,6 @@ void ArticulatedEnv::set_drives(std::vector<ActuatorDrive> drives) {
   drives_ = std::move(drives);
 }
 
-std::array<float, 3> ArticulatedEnv::site_position(int site, int i) const {
-  return {data_.site_pos(site, 0, i), data_.site_pos(site, 1, i), data_.site_pos(site, 2, i)};
-}
-
 void ArticulatedEnv::qpos(int i, double* out) const {
   for (int j = 0; j < data_.nq; ++j) out[j] = data_.qpos_[size_t(j) * data_.n_pad + i];
 }

@@ -50,7 +50,9 @@ class ArticulatedEnv : public BatchEnv {
   std::span<const ActuatorDrive> drives() const { return drives_; }
 
   // World position of site `site` of instance i (after the last step or reset).
-  std::array<float, 3> site_position(int site, int i) const;
+  std::array<float, 3> site_position(int site, int i) const {
+    return {data_.site_pos(site, 0, i), data_.site_pos(site, 1, i), data_.site_pos(site, 2, i)};
+  }
   void qpos(int i, double* out) const;  // (nq)
   void qvel(int i, double* out) const;  // (nv)
   // FNV-1a over the physics state of the n_env instances (qpos, qvel, contact impulses, placements):

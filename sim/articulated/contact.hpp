@@ -128,9 +128,11 @@ struct ContactScratch {
 
 // The narrow phase for every pair of the unit of nb lane blocks whose first instance is column
 // first_column, and the Jacobian rows of the contacts. Per block, dense over its lanes: the link
-// frames, the geom poses, and each pair's bound (bounding spheres, a box's distance to the other's
-// sphere, a plane's half-space), which rules most (pair, instance) candidates out (about 32 of the
-// 800 in a block of the manipulation scene); the narrow phase and the rows then run on the
+// frames, the bodies' spheres (ContactModel::bodies: a body pair apart in every lane skips its
+// pairs), the poses of the geoms of the body pairs left, and each of their pairs' bound (bounding
+// spheres, a box's distance to the other's sphere, a plane's half-space), which rules most
+// (pair, instance) candidates out (about 32 of the 800 in a block of the manipulation scene); the
+// narrow phase and the rows then run on the
 // remaining candidates gathered kLanes at a time across the unit's blocks, so their lanes are
 // full (per block they had about 2 of 16 busy).
 //   q: (nv x stride) joint values; top_offset (ntop x 3 x stride) per-instance placement of the

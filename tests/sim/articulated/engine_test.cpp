@@ -174,7 +174,7 @@ TEST(Engine, SameResultForAnyThreadCount) {
 // controls `before` writes drive that step (the same state as when they are set ahead of the
 // call); `after` sees the instance's stepped state and sites.
 TEST(Engine, HooksRunOnceOnEveryInstanceAroundItsPhysics) {
-  for (const std::string path : {test::arm6_path(), std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"}) {
+  for (const std::string& path : {test::arm6_path(), std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"}) {
     SCOPED_TRACE(path);
     const Engine engine(mjcf::load_mjcf_file(path));
     const int n = 300, nu = engine.model().nu;
