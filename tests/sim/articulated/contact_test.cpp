@@ -5,6 +5,7 @@
 // placed per instance, and the result is the same for 1 and 2 threads.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -235,6 +236,46 @@ std::string mixed_trees() {
   xml.insert(xml.find("</worldbody>"), cart);
   xml.insert(xml.find("</contact>"), R"(<pair geom1="floor" geom2="f"/>)");
   return xml;
+}
+
+// The broad phase's bodies (ContactModel::bodies): every pair geom is in the body of its link
+// (or placement), each body's sphere holds its geoms' bounding spheres, a body with a plane is
+// unbounded, and each pair's body pair is the pair of its geoms' bodies. So a body pair apart
+// never hides a candidate the pair's own bound would have kept.
+TEST(Contact, BroadPhaseBodiesHoldTheirGeomsBounds) {
+  for (const std::string& xml : {mixed_trees(), std::string(kBoxOnPlane)}) {
+    const kernels::ArticulatedModel m = mjcf::load_mjcf_string(xml, "inline");
+    const ContactModel cm(m);
+    SCOPED_TRACE(xml.substr(0, 40));
+    ASSERT_FALSE(cm.bodies.empty());
+    for (int g : cm.pair_geoms) {
+      const int b = cm.geom_body[g];
+      ASSERT_GE(b, 0);
+      const ContactModel::Body& body = cm.bodies[b];
+      EXPECT_EQ(body.link, m.geom_link[g]);
+      if (m.geom_link[g] < 0) EXPECT_EQ(body.top, m.geom_top[g]);
+      if (m.geom_type[g] == kernels::GeomType::kPlane) {
+        EXPECT_TRUE(std::isinf(body.radius));
+        continue;
+      }
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) d2 += (m.geom_pos[g][k] - body.center[k]) * (m.geom_pos[g][k] - body.center[k]);
+      EXPECT_LE(std::sqrt(d2) + cm.bound_radius[g], double(body.radius)) << "geom " << m.geom_name[g];
+    }
+    for (int p = 0; p < m.npair; ++p) {
+      const auto bp = cm.body_pairs[cm.pair_body_pair[p]];
+      EXPECT_EQ(bp[0], cm.geom_body[m.pair_geom1[p]]);
+      EXPECT_EQ(bp[1], cm.geom_body[m.pair_geom2[p]]);
+      for (int g : {m.pair_geom1[p], m.pair_geom2[p]}) {
+        const auto& slots = cm.body_pair_slots[cm.pair_body_pair[p]];
+        EXPECT_NE(std::find(slots.begin(), slots.end(), cm.geom_slot[g]), slots.end());
+      }
+    }
+  }
+  // The manipulation scene: the hand's three links against the door, the drawer and the table.
+  const ContactModel cm(mjcf::load_mjcf_file(std::string(QMP_SOURCE_DIR) + "/sim/data/models/door_drawer.xml"));
+  std::printf("door_drawer: %zu bodies, %zu body pairs for %d pairs\n", cm.bodies.size(), cm.body_pairs.size(), cm.npair);
+  EXPECT_LT(cm.body_pairs.size(), size_t(cm.npair) / 2);
 }
 
 TEST(Contact, InverseMassMatchesAbaSolvesPerLane) {
