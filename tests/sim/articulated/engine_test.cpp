@@ -178,7 +178,10 @@ TEST(Engine, HooksRunOnceOnEveryInstanceAroundItsPhysics) {
     SCOPED_TRACE(path);
     const Engine engine(mjcf::load_mjcf_file(path));
     const int n = 300, nu = engine.model().nu;
-    auto ctrl_of = [](int k, int i) { return 0.5f * std::sin(0.37f * float(i) + float(k)); };
+    // Computed once: two inlined copies of the expression may round differently (FMA contraction).
+    std::vector<float> ctrl(size_t(nu) * n);
+    for (size_t k = 0; k < ctrl.size(); ++k) ctrl[k] = 0.5f * std::sin(0.37f * float(k));
+    auto ctrl_of = [&](int k, int i) { return ctrl[size_t(k) * n + i]; };
     BatchData ahead(engine, n), hooked(engine, n);
     for (int i = 0; i < n; ++i)
       for (int k = 0; k < nu; ++k) ahead.ctrl(k, i) = ctrl_of(k, i);
