@@ -468,7 +468,9 @@ EpisodeInit episode_init(const TaskData& data, Task task, const TaskConfig& cfg,
   return e;
 }
 
-void door_observed_quat(const TaskData& data, const float door_quat_wxyz[4], float out_xyzw[4]) {
+// One compiled copy for every caller (the env's DoorMemo and observation() below): an inlined
+// copy may contract its products into FMAs differently, and the memo must give the same bits.
+[[gnu::noinline]] void door_observed_quat(const TaskData& data, const float door_quat_wxyz[4], float out_xyzw[4]) {
   float qh[4];
   quat_mul(door_quat_wxyz, data.geometry.door_handle_quat, qh);  // the handle geom's frame in the world
   scipy_quat_xyzw(qh, out_xyzw);
