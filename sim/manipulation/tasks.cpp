@@ -482,8 +482,9 @@ void observation(const TaskData& data, Task task, const TaskConfig& cfg, const S
   observation(data, task, cfg, s, door_quat, obs);
 }
 
-void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s,
-                 const float door_quat_xyzw[4], float obs[kObsDim]) {
+// noinline: as door_observed_quat, one copy for the env and for the overload above.
+[[gnu::noinline]] void observation(const TaskData& data, Task task, const TaskConfig& cfg, const SceneState& s,
+                                   const float door_quat_xyzw[4], float obs[kObsDim]) {
   copy3(obs, s.hand);
   obs[3] = static_cast<float>(
       std::clamp((dist3(s.pad_r, s.pad_l) + data.gripper_distance_offset) / data.gripper_distance_scale, 0.0, 1.0));
