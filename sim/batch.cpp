@@ -80,9 +80,8 @@ void BatchEnv::step(const float* actions) {
     // large batches (it was a serial section of the 2-thread step).
     const bool parallel = int64_t(n) * spec_.obs_dim >= kMinParallelObsFloats && !omp_in_parallel();
     const int threads = parallel ? step_threads() : 1;
-    const int chunks = threads;
 #pragma omp parallel for schedule(static) num_threads(threads)
-    for (int c = 0; c < chunks; ++c) settle_instances(int(int64_t(n) * c / chunks), int(int64_t(n) * (c + 1) / chunks));
+    for (int c = 0; c < threads; ++c) settle_instances(int(int64_t(n) * c / threads), int(int64_t(n) * (c + 1) / threads));
   } else if (settled != n) {
     throw std::logic_error(spec_.name + ": physics_step settled " + std::to_string(settled) + " of " + std::to_string(n) +
                            " instances (all or none)");

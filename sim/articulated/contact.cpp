@@ -62,6 +62,22 @@ void refine_separated_boxes(const kc::PoseLanes& A, const float* ha, const kc::P
   }
 }
 
+// World position, in one block, of the point c fixed to link `link`, or (link -1) fixed to the
+// world and moved by the top-level body `top`'s per-instance offset (none when top is -1).
+V3 world_point(const kernels::LinkFramesLanes& f, int link, int top, const float c[3], const float* top_offset,
+               size_t stride) {
+  Lanes w[3];
+  if (link >= 0) {  // p_WL + R_LW^T c
+    const Lanes* R = f.R_LW[link];
+    for (int a = 0; a < 3; ++a) w[a] = f.p_WL[link][a] + (R[a] * c[0] + R[3 + a] * c[1] + R[6 + a] * c[2]);
+  } else {
+    for (int a = 0; a < 3; ++a) w[a] = lanes_splat(c[a]);
+    if (top_offset && top >= 0)
+      for (int a = 0; a < 3; ++a) w[a] += lanes_load(top_offset + (3 * top + a) * stride);
+  }
+  return {w[0], w[1], w[2]};
+}
+
 // World pose of geom g in one block.
 kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactModel& cm,
                         const kernels::LinkFramesLanes& f, const float* top_offset, size_t stride, int g) {
@@ -70,17 +86,15 @@ kc::PoseLanes geom_pose(const kernels::ArticulatedModel& model, const ContactMod
   const int l = model.geom_link[g];
   if (l < 0) {
     for (int j = 0; j < 9; ++j) P.R[j] = lanes_splat(loc[j]);
-    for (int k = 0; k < 3; ++k) P.p[k] = lanes_splat(loc[9 + k]);
-    const int top = model.geom_top[g];
-    if (top_offset && top >= 0)
-      for (int k = 0; k < 3; ++k) P.p[k] += lanes_load(top_offset + (3 * top + k) * stride);
-    return P;
+  } else {  // R_WG = R_LW^T R_LG
+    const Lanes* R = f.R_LW[l];
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) P.R[3 * a + c] = R[a] * loc[c] + R[3 + a] * loc[3 + c] + R[6 + a] * loc[6 + c];
   }
-  // R_WG = R_LW^T R_LG;  p_WG = p_WL + R_LW^T p_LG
-  const Lanes* R = f.R_LW[l];
-  for (int a = 0; a < 3; ++a)
-    for (int c = 0; c < 3; ++c) P.R[3 * a + c] = R[a] * loc[c] + R[3 + a] * loc[3 + c] + R[6 + a] * loc[6 + c];
-  for (int a = 0; a < 3; ++a) P.p[a] = f.p_WL[l][a] + (R[a] * loc[9] + R[3 + a] * loc[10] + R[6 + a] * loc[11]);
+  const V3 p = world_point(f, l, model.geom_top[g], loc + 9, top_offset, stride);
+  P.p[0] = p.x;
+  P.p[1] = p.y;
+  P.p[2] = p.z;
   return P;
 }
 
@@ -275,10 +289,10 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
   if (u.body_pair_near.size() < size_t(nb) * nbp) u.body_pair_near.resize(size_t(nb) * nbp);
   // Dense over each block: link frames, the bodies' spheres, then the poses of the geoms of the
   // body pairs whose spheres are near in some lane.
-  thread_local std::vector<V3> body_center;
-  thread_local std::vector<uint8_t> slot_needed;
-  body_center.resize(nbody);
-  slot_needed.resize(ng);
+  if (u.body_center.size() < size_t(3) * nbody) u.body_center.resize(size_t(3) * nbody);
+  if (u.slot_needed.size() < size_t(ng)) u.slot_needed.resize(ng);
+  Lanes* body_center = u.body_center.data();
+  uint8_t* slot_needed = u.slot_needed.data();
   for (int b = 0; b < nb; ++b) {
     const size_t off = size_t(first_column) + size_t(b) * kLanes;
     const float* top = top_offset ? top_offset + off : nullptr;
@@ -286,24 +300,17 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
     const kernels::LinkFramesLanes& f = u.frames[b];
     for (int i = 0; i < nbody; ++i) {
       const ContactModel::Body& body = cm.bodies[i];
-      const float* c = body.center;
-      Lanes w[3];
-      if (body.link >= 0) {  // p_WL + R_LW^T c, as geom_pose
-        const Lanes* R = f.R_LW[body.link];
-        for (int a = 0; a < 3; ++a) w[a] = f.p_WL[body.link][a] + (R[a] * c[0] + R[3 + a] * c[1] + R[6 + a] * c[2]);
-      } else {
-        for (int a = 0; a < 3; ++a) w[a] = lanes_splat(c[a]);
-        if (top && body.top >= 0)
-          for (int a = 0; a < 3; ++a) w[a] += lanes_load(top + (3 * body.top + a) * stride);
-      }
-      body_center[i] = {w[0], w[1], w[2]};
+      const V3 w = world_point(f, body.link, body.top, body.center, top, stride);
+      body_center[3 * i] = w.x;
+      body_center[3 * i + 1] = w.y;
+      body_center[3 * i + 2] = w.z;
     }
-    std::fill_n(slot_needed.begin(), ng, uint8_t(b == 0));
+    std::fill_n(slot_needed, ng, uint8_t(b == 0));
     for (int k = 0; k < nbp; ++k) {
       const auto [b1, b2] = cm.body_pairs[k];
-      const V3& c1 = body_center[b1];
-      const V3& c2 = body_center[b2];
-      const V3 d{c2.x - c1.x, c2.y - c1.y, c2.z - c1.z};
+      const Lanes* c1 = &body_center[3 * b1];
+      const Lanes* c2 = &body_center[3 * b2];
+      const V3 d{c2[0] - c1[0], c2[1] - c1[1], c2[2] - c1[2]};
       const auto near = lanes_sqrt(dot(d, d)) - (cm.bodies[b1].radius + cm.bodies[b2].radius) < opt.speculative_distance;
       bool any = false;
       for (int l = 0; l < kLanes; ++l) any |= near[l] != 0;

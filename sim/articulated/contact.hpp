@@ -107,6 +107,10 @@ struct UnitContacts {
   std::vector<kernels::LinkFramesLanes> frames;
   std::vector<kernels::contact::PoseLanes> pose;
   std::vector<uint8_t> body_pair_near;
+  // One block's scratch for the broad phase: the bodies' sphere centres (bodies x 3) and which
+  // pose slots its near body pairs need (pair_geoms).
+  std::vector<kernels::Lanes> body_center;
+  std::vector<uint8_t> slot_needed;
   void reserve_groups(int n, int nv);
 };
 
