@@ -109,14 +109,14 @@ message(STATUS "qmp: native=${QMP_NATIVE} sanitize=${QMP_SANITIZE} mujoco=${QMP_
 
 # ---- the layers -----------------------------------------------------------------------------
 # Sources are collected per folder so that adding a file never means editing a shared list.
-# The commit the build was configured from, for the records runs and sweeps keep (summary.json,
-# sweep.json). Taken at configure time: "-dirty" marks a tree with uncommitted changes, and a
-# build after new commits without re-running cmake keeps the older name.
-execute_process(COMMAND git -C ${PROJECT_SOURCE_DIR} describe --always --dirty --abbrev=12
-                OUTPUT_VARIABLE QMP_BUILD_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT QMP_BUILD_COMMIT)
-  set(QMP_BUILD_COMMIT "unknown")
-endif()
+# The commit the build is made from, for the records runs and sweeps keep (summary.json,
+# sweep.json): git describe at every build (tools/cmake/build_commit.cmake), written into a
+# source of qmp_rl only when it changes. Run once here too, so the file exists at configure time.
+set(QMP_BUILD_COMMIT_SOURCE ${PROJECT_BINARY_DIR}/generated/build_commit.cpp)
+set(QMP_BUILD_COMMIT_COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${QMP_BUILD_COMMIT_SOURCE}
+                             -P ${PROJECT_SOURCE_DIR}/tools/cmake/build_commit.cmake)
+execute_process(COMMAND ${QMP_BUILD_COMMIT_COMMAND})
+add_custom_target(qmp_build_commit COMMAND ${QMP_BUILD_COMMIT_COMMAND} BYPRODUCTS ${QMP_BUILD_COMMIT_SOURCE} VERBATIM)
 
 add_subdirectory(kernels)
 add_subdirectory(sim)

@@ -108,6 +108,15 @@ else()
   message(STATUS "mpirun not found: the 2-rank sweep test is skipped (tools/setup.sh installs openmpi-bin)")
 endif()
 
+# The build's commit name (tools/cmake/build_commit.cmake) on a scratch git repository.
+find_program(QMP_GIT git)
+if(QMP_GIT)
+  add_test(NAME BuildCommitName COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/build_commit_test.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(BuildCommitName PROPERTIES TIMEOUT 60)
+else()
+  message(STATUS "git not found: the build-commit test is skipped")
+endif()
+
 # Installed as a user would: `cmake --install` into a temporary prefix, then `qmp eval` and a
 # short `qmp train` from an unrelated directory with no QMP_* variable set, and a program built
 # against the installed CMake package (find_package(qmp)). Then the .deb: its contents, its

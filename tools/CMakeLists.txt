@@ -8,10 +8,6 @@ if(TARGET qmp_sim_mujoco)
   target_link_libraries(qmp PRIVATE qmp_sim_mujoco)
 endif()
 target_compile_definitions(qmp PRIVATE QMP_VERSION_STRING="${PROJECT_VERSION}")
-# The commit the build was configured from (root CMakeLists.txt), for the records sweeps keep
-# (sweep.json).
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/qmp/sweep.cpp PROPERTIES
-                            COMPILE_DEFINITIONS QMP_BUILD_COMMIT="${QMP_BUILD_COMMIT}")
 set_target_properties(qmp PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 # `qmp profile --perf` says whether perf's call graphs can walk this build's frames.
 if(QMP_FRAME_POINTERS)

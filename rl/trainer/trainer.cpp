@@ -19,6 +19,7 @@
 #include <stdexcept>
 
 #include "kernels/param_block.hpp"
+#include "rl/build_info.hpp"
 #include "rl/eval.hpp"
 #include "rl/gate/gate.hpp"
 #include "rl/io/run_dir.hpp"
@@ -437,7 +438,7 @@ class Trainer {
     j["threads"] = threads_;
     j["blowups"] = blowups_;
     j["state_hash"] = fmt::format("{:016x}", state_hash());
-    j["build_commit"] = QMP_BUILD_COMMIT;  // git describe of the build's tree, "-dirty" if it had changes
+    j["build_commit"] = build_commit();
     io::write_atomic(dir_ + "/summary.json", j.dump(2) + "\n");
     result_.final_success_mean = last_eval_.mean_success;
     result_.env_steps = env_steps_;

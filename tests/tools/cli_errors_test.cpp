@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "common/qmp_cli.hpp"
+#include "rl/build_info.hpp"
 #include "rl/methods/method.hpp"
 #include "sim/registry.hpp"
 
@@ -124,6 +125,8 @@ TEST(Cli, VersionIsPrinted) {
   const QmpRun r = run_qmp("--version");
   EXPECT_EQ(r.exit_code, 0) << r.out;
   EXPECT_EQ(r.out.rfind("qmp ", 0), 0u) << r.out;
+  // The build's commit, as summary.json and sweep.json record it (tools/cmake/build_commit.cmake).
+  EXPECT_NE(r.out.find("(commit " + std::string(qmp::rl::build_commit()) + ")"), std::string::npos) << r.out;
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "kernels/cpu.hpp"
 #include "kernels/gemm_backend.hpp"
 #include "kernels/peak.hpp"
+#include "rl/build_info.hpp"
 #include "rl/config/train_config.hpp"
 #include "rl/trainer/trainer.hpp"
 #include "tools/qmp/commands.hpp"
@@ -28,7 +29,7 @@ void add_info_command(CLI::App& app) {
   cmd->add_option("--seconds", opt->seconds, "Seconds per peak measurement")->check(finite_number())->check(CLI::Range(0.01, 60.0));
   cmd->callback([opt] {
     const kernels::CpuInfo& cpu = kernels::cpu_info();
-    std::printf("qmp %s\n", QMP_VERSION_STRING);
+    std::printf("qmp %s (commit %s)\n", QMP_VERSION_STRING, rl::build_commit());
     std::printf("CPU        : %s\n", cpu.model.c_str());
     std::printf("caches     : L1d %zu KiB, L2 %zu KiB, L3 %zu MiB\n", cpu.l1d_bytes >> 10, cpu.l2_bytes >> 10,
                 cpu.l3_bytes >> 20);

@@ -5,6 +5,7 @@
 #include <string_view>
 #include <vector>
 
+#include "rl/build_info.hpp"
 #include "rl/io/run_lock.hpp"
 #include "sim/io/text_file.hpp"
 #include "tools/qmp/commands.hpp"
@@ -67,7 +68,7 @@ int main(int argc, char** argv) {
     }
     return where + ": error: " + what + " (see '" + where + " --help')\n";
   });
-  app.set_version_flag("--version", "qmp " QMP_VERSION_STRING);
+  app.set_version_flag("--version", std::string("qmp " QMP_VERSION_STRING " (commit ") + qmp::rl::build_commit() + ")");
 
   qmp::cli::add_info_command(app);
   qmp::cli::add_eval_command(app);

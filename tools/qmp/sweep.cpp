@@ -22,14 +22,12 @@
 
 #include "rl/io/run_dir.hpp"
 #include "rl/io/run_lock.hpp"
+#include "rl/build_info.hpp"
 #include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
 #include "tools/qmp/progress.hpp"
 #include "tools/qmp/spawn.hpp"
 
-#ifndef QMP_BUILD_COMMIT
-#define QMP_BUILD_COMMIT "unknown"
-#endif
 
 namespace qmp::cli {
 
@@ -285,7 +283,7 @@ class Sweep {
   void write_status() const {
     nlohmann::json j;
     j["spec"] = o_.spec;
-    j["commit"] = QMP_BUILD_COMMIT;
+    j["commit"] = rl::build_commit();
     j["host"] = rl::io::host_name();
     j["updated"] = rl::io::utc_now();
     j["env_steps"] = spec_.env_steps;
