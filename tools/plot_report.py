@@ -5,6 +5,8 @@
 
 Writes into DIR (created if missing), for every env of the report:
   curves_<env>.png             IQM success vs env steps per method, CI as a band (paper's Figure 4)
+  curves_mean_<env>.png        the same for the mean, which still moves while most (run, task)
+                               scores are 0 and the IQM is flat there
   tasks_<env>.png              one panel per task: mean success vs env steps per method (Figure 7)
   mixture_<env>_<method>.png   heatmap "share of task i's data chosen from policy j" (Figure 5),
                                for each method whose mixture is not null
@@ -91,6 +93,7 @@ class Method:
     n_runs: int
     final: dict                 # statistic -> (estimate, lo, hi)
     curve: np.ndarray           # (n_steps, 3): IQM over runs
+    mean_curve: np.ndarray      # (n_steps, 3): mean over runs
     task_curves: np.ndarray     # (n_task, n_steps, 3): mean over runs
     tau: np.ndarray
     profile: np.ndarray         # (n_tau, 3): fraction, lo, hi
@@ -151,6 +154,8 @@ def read_method(m, where, n_task, n_steps):
         final={key: interval(field(final, key, f"{where}.final"), f"{where}.final.{key}")
                for key, _, _ in FINAL_PANELS},
         curve=intervals(field(field(m, "curve", where), "iqm", f"{where}.curve"), f"{where}.curve.iqm", n_steps),
+        mean_curve=intervals(field(field(m, "curve", where), "mean", f"{where}.curve"), f"{where}.curve.mean",
+                             n_steps),
         task_curves=np.array([intervals(t, f"{where}.task_curves[{i}]", n_steps)
                               for i, t in enumerate(tasks)]).reshape(n_task, n_steps, 3),
         tau=tau, profile=profile,
@@ -295,6 +300,17 @@ def plot_curves(env, conf, threshold):
     return fig
 
 
+def plot_mean_curves(env, conf):
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for m in env.methods:
+        band_line(ax, env.steps, m.mean_curve, m.color, f"{m.name} ({plural(m.n_runs, 'run')})")
+    success_axes(ax, env.steps)
+    ax.set_ylabel("mean success")
+    fig.suptitle(f"{env.name}: mean success ({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
+    legend_below(ax)
+    return fig
+
+
 def plot_tasks(env, conf):
     ncol = min(5, env.n_task)
     nrow = math.ceil(env.n_task / ncol)
@@ -401,6 +417,7 @@ def plot_intervals(env, conf):
 def plot_env(env, out, conf, threshold):
     name = safe_name(env.name)
     save(plot_curves(env, conf, threshold), out, f"curves_{name}.png")
+    save(plot_mean_curves(env, conf), out, f"curves_mean_{name}.png")
     save(plot_tasks(env, conf), out, f"tasks_{name}.png")
     for m in env.methods:
         if m.mixture is not None:

@@ -64,9 +64,9 @@ def report():
             "envs": [reacher, point]}
 
 
-EXPECTED = {f"{kind}_reacher.png" for kind in ("curves", "tasks", "profile", "improvement", "intervals")}
+EXPECTED = {f"{kind}_reacher.png" for kind in ("curves", "curves_mean", "tasks", "profile", "improvement", "intervals")}
 EXPECTED |= {"mixture_reacher_qmp.png"}
-EXPECTED |= {f"{kind}_point.png" for kind in ("curves", "tasks", "profile", "intervals")}
+EXPECTED |= {f"{kind}_point.png" for kind in ("curves", "curves_mean", "tasks", "profile", "intervals")}
 
 
 def run(path, out):

@@ -88,8 +88,9 @@ TEST(TrainCli, TrainsSeedsAndReports) {
   // --plots: the JSON, the CSV, the page and the figures it links.
   o = run("report " + out + " --reps 200 --plots " + out + "/plots");
   ASSERT_EQ(o.code, 0) << o.text;
-  for (const char* f : {"README.md", "report.json", "report.csv", "curves_point.png", "tasks_point.png", "intervals_point.png",
-                        "profile_point.png", "improvement_point.png", "mixture_point_qmp.png"})
+  for (const char* f : {"README.md", "report.json", "report.csv", "curves_point.png", "curves_mean_point.png",
+                        "tasks_point.png", "intervals_point.png", "profile_point.png", "improvement_point.png",
+                        "mixture_point_qmp.png"})
     EXPECT_TRUE(fs::exists(out + "/plots/" + f)) << f << "\n" << o.text;
 }
 

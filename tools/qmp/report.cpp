@@ -91,6 +91,9 @@ std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const st
     const std::string env = file_part(e.env);
     o += fmt::format("## Figures: {}\n\n", e.env);
     o += fmt::format("IQM learning curves (95% CI bands):\n\n![](curves_{0}.png)\n\n", env);
+    o += fmt::format("Mean learning curves (95% CI bands; they move while most scores are 0 and the IQM is flat):\n\n"
+                     "![](curves_mean_{0}.png)\n\n",
+                     env);
     o += fmt::format("Per-task success (mean over runs, 95% CI):\n\n![](tasks_{0}.png)\n\n", env);
     o += fmt::format("Interval estimates at the report point:\n\n![](intervals_{0}.png)\n\n", env);
     if (!e.improvements.empty()) o += fmt::format("Probability of improvement:\n\n![](improvement_{0}.png)\n\n", env);
