@@ -284,29 +284,23 @@ def safe_name(s):
 # Figures
 
 
-def plot_curves(env, conf, threshold):
+def plot_curves(env, conf, label, curve_of, threshold=None):
+    """One statistic's curve per method (curve_of(m): (n_steps, 3)); with a threshold, its line
+    and where each method first reaches it (m.to_threshold, the IQM's)."""
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
-    ax.axhline(threshold, color="grey", linestyle=":", linewidth=1)
+    if threshold is not None:
+        ax.axhline(threshold, color="grey", linestyle=":", linewidth=1)
     for m in env.methods:
-        reach = (f"at {fmt_steps(m.to_threshold)}" if m.to_threshold is not None else "never")
-        band_line(ax, env.steps, m.curve, m.color,
-                  f"{m.name} ({plural(m.n_runs, 'run')}; IQM ≥ {threshold:g} {reach})")
-        if m.to_threshold is not None:
+        text = f"{m.name} ({plural(m.n_runs, 'run')}"
+        if threshold is not None:
+            reach = (f"at {fmt_steps(m.to_threshold)}" if m.to_threshold is not None else "never")
+            text += f"; {label} ≥ {threshold:g} {reach}"
+        band_line(ax, env.steps, curve_of(m), m.color, text + ")")
+        if threshold is not None and m.to_threshold is not None:
             ax.plot([m.to_threshold], [threshold], marker="v", color=m.color, markersize=8, linestyle="none")
     success_axes(ax, env.steps)
-    ax.set_ylabel("IQM success")
-    fig.suptitle(f"{env.name}: IQM success ({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
-    legend_below(ax)
-    return fig
-
-
-def plot_mean_curves(env, conf):
-    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
-    for m in env.methods:
-        band_line(ax, env.steps, m.mean_curve, m.color, f"{m.name} ({plural(m.n_runs, 'run')})")
-    success_axes(ax, env.steps)
-    ax.set_ylabel("mean success")
-    fig.suptitle(f"{env.name}: mean success ({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
+    ax.set_ylabel(f"{label} success")
+    fig.suptitle(f"{env.name}: {label} success ({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
     legend_below(ax)
     return fig
 
@@ -416,8 +410,8 @@ def plot_intervals(env, conf):
 
 def plot_env(env, out, conf, threshold):
     name = safe_name(env.name)
-    save(plot_curves(env, conf, threshold), out, f"curves_{name}.png")
-    save(plot_mean_curves(env, conf), out, f"curves_mean_{name}.png")
+    save(plot_curves(env, conf, "IQM", lambda m: m.curve, threshold), out, f"curves_{name}.png")
+    save(plot_curves(env, conf, "mean", lambda m: m.mean_curve), out, f"curves_mean_{name}.png")
     save(plot_tasks(env, conf), out, f"tasks_{name}.png")
     for m in env.methods:
         if m.mixture is not None:
