@@ -34,6 +34,15 @@ add_library(qmp_options INTERFACE)
 set_target_properties(qmp_options PROPERTIES EXPORT_NAME options)
 # -fno-math-errno: nothing reads errno, and with it GCC cannot vectorise sqrt/exp loops.
 target_compile_options(qmp_options INTERFACE "$<BUILD_INTERFACE:-Wall;-Wextra;-Wno-unused-parameter>" -fno-math-errno)
+# GCC 12.1-12.2 false positives (both fixed in 12.3), kept out of the build log so that qmp's own
+# warnings are seen: "'__Y' is used uninitialized" from inside the AVX-512 intrinsics headers
+# (PR 105593; the forced include silences those headers' lines only), and -Wrestrict on
+# std::string assignment and concatenation (PR 105329, libstdc++'s own inlined code).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12
+   AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 12.3)
+  target_compile_options(qmp_options INTERFACE
+    "$<BUILD_INTERFACE:$<$<COMPILE_LANGUAGE:CXX>:-include;${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake/gcc12_immintrin.hpp;-Wno-restrict>>")
+endif()
 if(QMP_NATIVE)
   target_compile_options(qmp_options INTERFACE -march=native)
 else()

@@ -33,7 +33,7 @@ struct Field {
   Kind kind;
   void* ptr;
   double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
-  std::vector<std::string> choices;  // kString: accepted values (empty: any)
+  std::vector<std::string> choices = {};  // kString: accepted values (empty: any)
 };
 
 std::vector<std::string> backend_choices() {

@@ -6,9 +6,9 @@
 // invalid_argument from the stored config), on one line.
 //
 // The seed, whole (.ckpt) and without its 24-byte envelope (.payload), is the checkpoint of
-//   qmp train --env point --method qmp --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8 \
-//             --set train.replay_capacity=64 --set train.min_buffer=32 --set eval.interval=200 \
-//             --set eval.episodes=1 --out DIR
+//   qmp train --env point --method qmp --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8
+//             --set train.replay_capacity=64 --set train.min_buffer=32 --set eval.interval=200
+//             --set eval.episodes=1 --out DIR   (one command)
 // Regenerate both when the format changes; Learner below has its shapes.
 #include <memory>
 #include <stdexcept>

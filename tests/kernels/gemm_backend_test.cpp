@@ -135,8 +135,9 @@ void expect_within_bound(const std::string& name, GemmFn gemm_fn, bool bf16_back
       const double fp32_round = (c.K + 4) * std::ldexp(mag, -24) + (c.f == Activation::kTanh ? 3.5e-7 : 0.0);
       const double bound = (bf16 ? std::ldexp(mag, -8) : 0.0) + fp32_round;
       ASSERT_LE(std::abs(double(got) - f(s)), bound) << name << " at (" << i << ", " << j << ")";
-      if (bf16)  // tighter: the exact product of the RNE-rounded inputs, up to fp32 sums
+      if (bf16) {  // tighter: the exact product of the RNE-rounded inputs, up to fp32 sums
         ASSERT_LE(std::abs(double(got) - f(s_rounded)), fp32_round) << name << " not RNE inputs at " << i << ", " << j;
+      }
     }
 }
 

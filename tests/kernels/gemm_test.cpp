@@ -41,7 +41,9 @@ TEST_P(GemmFastVsRef, AgreesOnRandomData) {
   for (ptrdiff_t j = 0; j < N; ++j)
     for (ptrdiff_t i = 0; i < ldc; ++i) {
       const float d = std::abs(C[i + j * ldc] - C_ref[i + j * ldc]);
-      if (i >= M) ASSERT_EQ(d, 0.0f) << "wrote padding row " << i;  // rows beyond M untouched
+      if (i >= M) {  // rows beyond M untouched
+        ASSERT_EQ(d, 0.0f) << "wrote padding row " << i;
+      }
       worst = std::max(worst, d);
     }
   EXPECT_LE(worst, 4e-5f * std::sqrt(float(K)) + 1e-6f) << "max |fast - ref|";

@@ -109,7 +109,9 @@ TEST(Activation, TanhFastMatchesStdTanh) {
       }
       EXPECT_LE(std::abs(y - r), 3.5e-7f) << "row " << i << " col " << j;
       EXPECT_LE(std::abs(y), 1.0f) << "row " << i << " col " << j;
-      if (std::abs(r) < 0.5f) EXPECT_LE(std::abs(y - r), 4 * std::numeric_limits<float>::epsilon() * std::abs(r) + 1e-45f);
+      if (std::abs(r) < 0.5f) {
+        EXPECT_LE(std::abs(y - r), 4 * std::numeric_limits<float>::epsilon() * std::abs(r) + 1e-45f);
+      }
       EXPECT_EQ(std::signbit(y), std::signbit(r)) << "row " << i << " col " << j;
     }
   float inf_col[2] = {INFINITY, -INFINITY};

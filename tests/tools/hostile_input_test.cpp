@@ -222,7 +222,7 @@ TEST_F(HostileInput, ReportRefusesBadRowsAndCountsARunOnce) {
     r.replace(c0 + 1, r.find(',', c0 + 1) - c0 - 1, v);
     return header + r;
   };
-  for (const std::string& v : {"1.5", "nan", "-0.1", "abc", ""}) {
+  for (const char* v : {"1.5", "nan", "-0.1", "abc", ""}) {
     spit(d + "/progress.csv", with_task0(v));
     expect_one_line_error("report --reps 200 " + d, "progress.csv: line 2, column success_task0");
   }

@@ -44,6 +44,9 @@ foreach(t qmp_kernels qmp_sim qmp_rl)
 endforeach()
 
 set(QMP_PYTHON_PACKAGE_DIR ${PROJECT_BINARY_DIR}/python/qmp)
+# No LTO: pybind11 would add -flto, which here covers module.cpp alone (qmp's libraries are not
+# LTO objects) and prints "lto-wrapper: warning: using serial compilation" at every build.
+set(CMAKE_INTERPROCEDURAL_OPTIMIZATION OFF)
 pybind11_add_module(qmp_python MODULE module.cpp)
 target_link_libraries(qmp_python PRIVATE qmp_rl qmp_sim qmp_kernels qmp_options)
 target_include_directories(qmp_python PRIVATE ${PROJECT_SOURCE_DIR})

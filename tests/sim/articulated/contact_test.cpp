@@ -253,7 +253,9 @@ TEST(Contact, BroadPhaseBodiesHoldTheirGeomsBounds) {
       ASSERT_GE(b, 0);
       const ContactModel::Body& body = cm.bodies[b];
       EXPECT_EQ(body.link, m.geom_link[g]);
-      if (m.geom_link[g] < 0) EXPECT_EQ(body.top, m.geom_top[g]);
+      if (m.geom_link[g] < 0) {
+        EXPECT_EQ(body.top, m.geom_top[g]);
+      }
       if (m.geom_type[g] == kernels::GeomType::kPlane) {
         EXPECT_TRUE(std::isinf(body.radius));
         continue;
