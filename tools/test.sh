@@ -7,7 +7,14 @@ cd "$(dirname "$0")/.."
 preset="${1:-release}"
 tools/setup.sh
 cmake --preset "$preset" >/dev/null
-cmake --build --preset "$preset" -j"$(nproc)"
+# The compiler's warnings are counted and repeated at the end of the build, where they are seen
+# (the build is warning-free with Debian 12's GCC; the count covers what this build recompiled).
+build_log=$(mktemp)
+trap 'rm -f "$build_log"' EXIT
+cmake --build --preset "$preset" -j"$(nproc)" 2>&1 | tee "$build_log"
+warnings=$(grep -c 'warning:' "$build_log" || true)
+echo "build: $warnings compiler warning(s) in the $preset build"
+grep 'warning:' "$build_log" | sort | uniq -c | sort -rn | head -20 || true
 # Which product backends this CPU runs, and so which backend tests ran or were skipped.
 "build/$preset/qmp" info --seconds 0.05 | sed -n '/^CPU/p;/^GEMM/,$p'
 ctest --preset "$preset"
