@@ -3,6 +3,8 @@
 #pragma once
 
 #include <chrono>
+#include <deque>
+#include <utility>
 
 namespace qmp::rl {
 
@@ -19,6 +21,31 @@ class Stopwatch {
 
  private:
   std::chrono::steady_clock::time_point t0_;
+};
+
+// A rate over the last `window` seconds, for progress lines: after a change of load (another
+// job on the cores, a run paused with SIGSTOP, a slow start) the ETA follows within one window,
+// where an average since the start would carry the change for the rest of the run.
+class RecentRate {
+ public:
+  explicit RecentRate(double window_s) : window_s_(window_s) {}
+
+  // `total` (a running count) was reached at time `t` (seconds, any origin; t non-decreasing).
+  void add(double t, double total) {
+    samples_.emplace_back(t, total);
+    // Keep the newest sample at or before t - window as the front: the rate spans a full window.
+    while (samples_.size() > 2 && samples_[1].first <= t - window_s_) samples_.pop_front();
+  }
+  // Per second, from the front sample to the newest; 0 before two samples span any time.
+  double per_second() const {
+    if (samples_.size() < 2) return 0.0;
+    const double dt = samples_.back().first - samples_.front().first;
+    return dt > 0 ? (samples_.back().second - samples_.front().second) / dt : 0.0;
+  }
+
+ private:
+  double window_s_;
+  std::deque<std::pair<double, double>> samples_;  // (t, total), oldest first
 };
 
 }  // namespace qmp::rl

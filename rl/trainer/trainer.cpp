@@ -167,7 +167,7 @@ class Trainer {
                        threads_ == 1 ? "" : "s", kernels::active_gemm_backend().name,
                        kernels::precision_name(kernels::active_gemm_backend().precision)));
     session_clock_ = std::chrono::steady_clock::now();
-    session_steps0_ = env_steps_;
+    recent_rate_.add(0.0, double(env_steps_));
     active_ = env_steps_ < cfg_.train.env_steps;
     if (!active_) finish();
     return true;
@@ -577,8 +577,8 @@ class Trainer {
     p.env_steps = env_steps_;
     p.env_steps_total = cfg_.train.env_steps;
     p.success = last_success_;
-    const double s = session_s();
-    p.env_steps_per_s = s > 0 ? double(env_steps_ - session_steps0_) / s : 0.0;
+    if (kind != TrainProgress::Kind::kStart) recent_rate_.add(session_s(), double(env_steps_));
+    p.env_steps_per_s = recent_rate_.per_second();
     p.eta_s = p.env_steps_per_s > 0 ? double(cfg_.train.env_steps - env_steps_) / p.env_steps_per_s : NAN;
     hooks_.progress(p);
   }
@@ -623,7 +623,7 @@ class Trainer {
   TrainResult result_;
   bool active_ = false;
   std::chrono::steady_clock::time_point session_clock_;
-  int64_t session_steps0_ = 0;
+  RecentRate recent_rate_{600.0};  // env steps/s over the last 10 minutes, for the ETA
   double last_print_ = -1;
 
  public:

@@ -54,7 +54,7 @@ struct TrainProgress {
   uint64_t seed = 0;
   int64_t env_steps = 0, env_steps_total = 0;
   double success = 0;          // the last evaluation's mean success
-  double env_steps_per_s = 0;  // in this session
+  double env_steps_per_s = 0;  // over the last 10 minutes of this session
   double eta_s = 0;            // NaN when unknown
 };
 using ProgressSink = std::function<void(const TrainProgress&)>;

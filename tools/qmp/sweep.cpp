@@ -24,6 +24,7 @@
 #include "rl/io/run_lock.hpp"
 #include "rl/build_info.hpp"
 #include "rl/sweep/sweep.hpp"
+#include "rl/timer.hpp"
 #include "tools/qmp/commands.hpp"
 #include "tools/qmp/progress.hpp"
 #include "tools/qmp/spawn.hpp"
@@ -119,11 +120,12 @@ class Sweep {
     std::deque<size_t> queue;
     // Ranks start at different places in the cell list, so their claims rarely collide.
     const size_t offset = cells_.size() * size_t(rank_) / size_t(ranks_);
+    int64_t steps_at_start = 0;
     for (size_t i = 0; i < cells_.size(); ++i) {
       const size_t k = (i + offset) % cells_.size();
       const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       records_[k].env_steps = st.env_steps;
-      steps_at_start_ += std::min(st.env_steps, spec_.env_steps);
+      steps_at_start += std::min(st.env_steps, spec_.env_steps);
       if (st.state == CellState::kDone) {
         mark_done(k);
       } else if (st.state == CellState::kRunning) {
@@ -133,6 +135,7 @@ class Sweep {
         queue.push_back(k);
       }
     }
+    recent_rate_.add(0.0, double(steps_at_start));
     say(fmt::format("qmp sweep: {} cells ({} done, {} to run), {} at a time, {} thread{} each -> {}{}", cells_.size(),
                     count("done"), queue.size(), jobs_, o_.threads, o_.threads == 1 ? "" : "s", o_.out,
                     ranks_ > 1 ? fmt::format(" (rank {} of {})", rank_, ranks_) : ""));
@@ -266,8 +269,8 @@ class Sweep {
       }
       steps += std::min(records_[k].env_steps, spec_.env_steps);
     }
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-    const double rate = s > 0 ? double(steps - steps_at_start_) / s : 0;
+    recent_rate_.add(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(), double(steps));
+    const double rate = recent_rate_.per_second();
     const double left = double(spec_.env_steps) * double(cells_.size()) - double(steps);
     say(fmt::format("qmp sweep: {}/{} done, {} failed, running: {}; {:.0f} env steps/s, ETA {}", count("done"),
                     cells_.size(), count("failed"), names.empty() ? "none" : names, rate,
@@ -316,7 +319,7 @@ class Sweep {
   std::vector<CellRecord> records_;
   std::map<pid_t, size_t> running_;
   int jobs_ = 1, rank_ = 0, ranks_ = 1, shard_ = 0, shards_ = 1;
-  int64_t steps_at_start_ = 0;
+  rl::RecentRate recent_rate_{600.0};  // env steps/s over the last 10 minutes, for the ETA
   std::chrono::steady_clock::time_point start_;
 };
 
