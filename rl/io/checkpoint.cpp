@@ -52,7 +52,7 @@ CheckpointPayload open_checkpoint(const std::string& bytes, const std::string& p
                       std::isdigit(static_cast<unsigned char>(magic[7]));
   if (magic.rfind(kMagicStem, 0) != 0 || !digits) throw std::runtime_error(path + ": not a qmp checkpoint");
   out.version = (magic[6] - '0') * 10 + (magic[7] - '0');
-  if (out.version != kCheckpointVersion)
+  if (out.version < kFirstEnvelopeVersion || out.version > kCheckpointVersion)
     throw std::runtime_error(fmt::format("{}: checkpoint format version {}, this qmp reads versions 1 to {}", path,
                                          out.version, kCheckpointVersion));
   Envelope e{};

@@ -8,8 +8,10 @@
 namespace qmp::rl::io {
 
 // Versions: 1 (FP32 only) and 2 (+ the GEMM backend) had neither size nor checksum; they are
-// still read, unverified. 3 adds the envelope.
-inline constexpr int kCheckpointVersion = 3;
+// still read, unverified. 3 adds the envelope; 4 (the same envelope) adds the list of the
+// sessions that trained the run (rl/trainer/checkpoint_state.hpp).
+inline constexpr int kCheckpointVersion = 4;
+inline constexpr int kFirstEnvelopeVersion = 3;
 
 struct CheckpointPayload {
   int version = 0;

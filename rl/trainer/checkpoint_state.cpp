@@ -30,6 +30,12 @@ std::string write_checkpoint(const CheckpointState& s, const Sac& sac, const std
   sac.save(os);
   for (const ReplayBuffer& rb : replay) rb.save(os);
   io::put_string(os, s.csv);
+  io::put(os, uint64_t(s.sessions.size()));
+  for (const TrainingSession& t : s.sessions) {
+    io::put(os, t.from_env_steps);
+    for (const std::string* text : {&t.build_commit, &t.backend, &t.host, &t.started_utc}) io::put_string(os, *text);
+    io::put(os, t.threads);
+  }
   return io::seal_checkpoint(os.str());
 }
 
@@ -55,6 +61,17 @@ CheckpointState read_checkpoint(const std::string& bytes, const std::string& pat
     throw std::runtime_error(path + ": " + e.what());
   }
   s.csv = io::get_string(is, what);
+  if (checkpoint.version >= 4) {
+    const uint64_t n = io::get<uint64_t>(is, what);
+    // Each session takes at least 44 bytes, so a damaged count cannot ask for more than the file.
+    if (n > checkpoint.payload.size() / 44) throw std::runtime_error(path + ": corrupt training-session count");
+    s.sessions.resize(n);
+    for (TrainingSession& t : s.sessions) {
+      t.from_env_steps = io::get<int64_t>(is, what);
+      for (std::string* text : {&t.build_commit, &t.backend, &t.host, &t.started_utc}) *text = io::get_string(is, what);
+      t.threads = io::get<int32_t>(is, what);
+    }
+  }
   if (is.peek() != std::char_traits<char>::eof()) throw std::runtime_error(path + ": bytes after the end of the checkpoint");
   return s;
 }

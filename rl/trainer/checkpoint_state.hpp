@@ -13,6 +13,15 @@
 
 namespace qmp::rl {
 
+// One stretch of training by one process, from `from_env_steps` to the next session's start
+// (or the run's end): which build, backend, thread count and host made those env steps. A
+// session killed before its next checkpoint is not listed; its steps were redone by the next.
+struct TrainingSession {
+  int64_t from_env_steps = 0;
+  std::string build_commit, backend, host, started_utc;
+  int32_t threads = 0;
+};
+
 // Everything but the learner and the buffers, in file order.
 struct CheckpointState {
   int version = 0;          // of the file's format (rl/io/checkpoint.hpp)
@@ -23,6 +32,7 @@ struct CheckpointState {
   double wall_s = 0, last_distill_kl = 0;
   uint64_t gate_counter = 0;
   std::string csv;  // progress.csv as of the checkpoint
+  std::vector<TrainingSession> sessions;  // oldest first; empty before version 4
 };
 
 // The checkpoint file's bytes (sealed: version, size, checksum).

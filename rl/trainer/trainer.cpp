@@ -169,6 +169,9 @@ class Trainer {
     session_clock_ = std::chrono::steady_clock::now();
     recent_rate_.add(0.0, double(env_steps_));
     active_ = env_steps_ < cfg_.train.env_steps;
+    if (active_)
+      sessions_.push_back({env_steps_, build_commit(), kernels::active_gemm_backend().name, io::host_name(),
+                           io::utc_now(), threads_});
     if (!active_) finish();
     return true;
   }
@@ -439,6 +442,16 @@ class Trainer {
     j["blowups"] = blowups_;
     j["state_hash"] = fmt::format("{:016x}", state_hash());
     j["build_commit"] = build_commit();
+    // Which builds made which env steps, when a run was extended or resumed by other binaries.
+    j["sessions"] = nlohmann::json::array();
+    for (size_t k = 0; k < sessions_.size(); ++k) {
+      const TrainingSession& t = sessions_[k];
+      const int64_t to = k + 1 < sessions_.size() ? sessions_[k + 1].from_env_steps : env_steps_;
+      nlohmann::json sj = {{"env_steps_from", t.from_env_steps}, {"env_steps_to", to},
+                           {"build_commit", t.build_commit}, {"backend", t.backend}};
+      if (t.threads > 0) sj.update({{"threads", t.threads}, {"host", t.host}, {"started", t.started_utc}});
+      j["sessions"].push_back(sj);
+    }
     io::write_atomic(dir_ + "/summary.json", j.dump(2) + "\n");
     result_.final_success_mean = last_eval_.mean_success;
     result_.env_steps = env_steps_;
@@ -509,6 +522,7 @@ class Trainer {
     s.last_distill_kl = last_distill_kl_;
     s.gate_counter = gate_->rng().counter();
     s.csv = csv_;
+    s.sessions = sessions_;
     io::write_atomic(dir_ + "/checkpoint.bin", write_checkpoint(s, *sac_, replay_));
   }
 
@@ -543,6 +557,9 @@ class Trainer {
     last_distill_kl_ = s.last_distill_kl;
     gate_->rng().set_counter(s.gate_counter);
     csv_ = s.csv;
+    sessions_ = s.sessions;
+    if (s.version < 4 && s.env_steps > 0)  // trained before sessions were recorded
+      sessions_.push_back({0, fmt::format("unrecorded (checkpoint format {})", s.version), s.backend, "", "", 0});
     io::write_atomic(dir_ + "/progress.csv", csv_);
   }
 
@@ -623,6 +640,7 @@ class Trainer {
   TrainResult result_;
   bool active_ = false;
   std::chrono::steady_clock::time_point session_clock_;
+  std::vector<TrainingSession> sessions_;  // in the checkpoint: every session that trained this run
   RecentRate recent_rate_{600.0};  // env steps/s over the last 10 minutes, for the ETA
   double last_print_ = -1;
 

@@ -34,7 +34,8 @@ inline std::string without_timing(const std::string& csv) {
 // summary.json without its wall time, rate and thread count.
 inline std::string summary_without_timing(const std::string& json_text) {
   nlohmann::json j = nlohmann::json::parse(json_text);
-  for (const char* k : {"wall_s", "env_steps_per_s", "threads"}) j.erase(k);
+  // sessions: which process made the steps (threads, host, start time), not what they are.
+  for (const char* k : {"wall_s", "env_steps_per_s", "threads", "sessions"}) j.erase(k);
   return j.dump(1);
 }
 

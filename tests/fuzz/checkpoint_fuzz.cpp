@@ -9,7 +9,8 @@
 //   qmp train --env point --method qmp --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8
 //             --set train.replay_capacity=64 --set train.min_buffer=32 --set eval.interval=200
 //             --set eval.episodes=1 --out DIR   (one command)
-// Regenerate both when the format changes; Learner below has its shapes.
+// Regenerate both when the format changes; Learner below has its shapes. The -v3.ckpt seed is
+// the same run in format 3 (no training sessions), which this qmp still reads.
 #include <memory>
 #include <stdexcept>
 #include <string>

@@ -12,6 +12,8 @@
 #include <sstream>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "common/qmp_cli.hpp"
 #include "rl/io/run_lock.hpp"
 
@@ -131,14 +133,24 @@ TEST_F(HostileInput, DamagedCheckpointsAreRefused) {
   EXPECT_EQ(run("train --resume --quiet --out " + d + " --env-steps 1600").code, 0);
 }
 
-// A checkpoint from before the D4RL maze (format 2: "QMPCKPT2" and the same payload, no
-// envelope) of a maze run that names no maze file was trained on another geometry.
+// A checkpoint from before the D4RL maze (format 2: "QMPCKPT2" and the same payload without the
+// training sessions, no envelope) of a maze run that names no maze file was trained on another
+// geometry.
 TEST_F(HostileInput, AMazeCheckpointFromBeforeTheD4rlMazeIsRefused) {
   const std::string maze = " --env maze --method separated --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8"
                            " --set train.min_buffer=32 --set eval.interval=200 --set eval.episodes=1 --quiet";
   auto as_legacy = [](const std::string& dir) {
-    const std::string v3 = slurp(dir + "/checkpoint.bin");
-    spit(dir + "/checkpoint.bin", "QMPCKPT2" + v3.substr(24));  // the 24-byte envelope off
+    const std::string v4 = slurp(dir + "/checkpoint.bin");
+    // The payload ends with the sessions: a count, then per session its first env step, four
+    // length-prefixed strings (as summary.json lists them) and the thread count.
+    size_t sessions_bytes = 8;
+    const nlohmann::json summary = nlohmann::json::parse(slurp(dir + "/summary.json"));
+    for (const auto& t : summary["sessions"]) {
+      sessions_bytes += 8 + 4;
+      for (const char* k : {"build_commit", "backend", "host", "started"})
+        sessions_bytes += 8 + t[k].get<std::string>().size();
+    }
+    spit(dir + "/checkpoint.bin", "QMPCKPT2" + v4.substr(24, v4.size() - 24 - sessions_bytes));  // envelope off
   };
   const std::string d = path("maze");
   ASSERT_EQ(run("train --out " + d + maze).code, 0);

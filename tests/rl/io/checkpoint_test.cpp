@@ -54,8 +54,11 @@ TEST(Checkpoint, NamesWhatIsWrong) {
   damaged.back() = char(damaged.back() ^ 1);
   EXPECT_THAT(error_of(damaged), HasSubstr("checksum mismatch"));
   std::string future = seal_checkpoint(kPayload);
-  future[6] = '1';  // "QMPCKv03" -> "QMPCKv13"
-  EXPECT_THAT(error_of(future), HasSubstr("format version 13, this qmp reads versions 1 to 3"));
+  future[6] = '1';  // "QMPCKv04" -> "QMPCKv14"
+  EXPECT_THAT(error_of(future), HasSubstr("format version 14, this qmp reads versions 1 to 4"));
+  std::string before_envelopes = seal_checkpoint(kPayload);
+  before_envelopes[7] = '2';  // "QMPCKv02": versions 1 and 2 never had the envelope
+  EXPECT_THAT(error_of(before_envelopes), HasSubstr("format version 2, this qmp reads versions 1 to 4"));
 }
 
 TEST(Checkpoint, LegacyVersionsOpenWithoutAnEnvelope) {

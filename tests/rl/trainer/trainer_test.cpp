@@ -14,9 +14,13 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "common/run_files.hpp"
 #include "kernels/gemm_backend.hpp"
+#include "rl/build_info.hpp"
 #include "rl/config/train_config.hpp"
+#include "rl/io/checkpoint.hpp"
 #include "rl/io/run_dir.hpp"
 #include "rl/methods/method.hpp"
 #include "rl/trainer/trainer.hpp"
@@ -146,6 +150,20 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
     EXPECT_TRUE(rest.finished);
     EXPECT_EQ(without_timing(io::read_file(full + "/progress.csv")), without_timing(io::read_file(cut + "/progress.csv")))
         << method;
+    // The summary lists both sessions, the one that was cut at its checkpoint and the one that
+    // resumed from it; the uninterrupted run has one.
+    const nlohmann::json sessions = nlohmann::json::parse(io::read_file(cut + "/summary.json"))["sessions"];
+    ASSERT_EQ(sessions.size(), 2u) << method;
+    EXPECT_EQ(sessions[0]["env_steps_from"], 0);
+    EXPECT_EQ(sessions[0]["env_steps_to"], part.env_steps);
+    EXPECT_EQ(sessions[1]["env_steps_from"], part.env_steps);
+    EXPECT_EQ(sessions[1]["env_steps_to"], 1600);
+    for (const nlohmann::json& t : sessions) {
+      EXPECT_EQ(t["build_commit"], build_commit());
+      EXPECT_EQ(t["backend"], choose_run_backend(small(method).sac, "", false, cut).name);
+      EXPECT_GE(t["threads"].get<int>(), 1);
+    }
+    EXPECT_EQ(nlohmann::json::parse(io::read_file(full + "/summary.json"))["sessions"].size(), 1u);
     // Resuming the finished run again changes nothing: its summary keeps the last results.
     const std::string summary = io::read_file(cut + "/summary.json");
     EXPECT_TRUE(train(TrainConfig{}, cut, true, quiet).finished);
@@ -153,6 +171,32 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
     // (progress.csv holds every evaluation's success, returns, losses and alpha, each a function
     // of the networks' weights bit for bit.)
   }
+}
+
+// A run trained before format 4 (the fuzz seed: point, qmp, 400 env steps, format 3) extends,
+// and its summary says that its first steps were made by builds it cannot name.
+TEST(Trainer, AFormatThreeRunExtendsWithItsEarlierTrainingUnrecorded) {
+  const std::string bytes = io::read_file(std::string(QMP_SOURCE_DIR) + "/tests/fuzz/corpus/checkpoint/point-qmp-8x8-v3.ckpt");
+  std::istringstream payload(io::open_checkpoint(bytes, "seed").payload, std::ios::binary);
+  const std::string dir = tmp_dir("format3");
+  fs::create_directories(dir);
+  io::write_atomic(dir + "/config.toml", io::get_string(payload, "seed"));  // the config it was written with
+  io::write_atomic(dir + "/checkpoint.bin", bytes);
+  TrainHooks extend;
+  extend.resume_env_steps = 600;
+  extend.allow_backend_change = true;  // the seed is bf16-avx512; a CPU without it continues in FP32
+  const TrainResult r = train(TrainConfig{}, dir, true, extend);
+  ASSERT_TRUE(r.finished);
+  const nlohmann::json sessions = nlohmann::json::parse(io::read_file(dir + "/summary.json"))["sessions"];
+  ASSERT_EQ(sessions.size(), 2u);
+  EXPECT_EQ(sessions[0]["env_steps_from"], 0);
+  EXPECT_EQ(sessions[0]["env_steps_to"], 400);
+  EXPECT_EQ(sessions[0]["build_commit"], "unrecorded (checkpoint format 3)");
+  EXPECT_EQ(sessions[0]["backend"], "bf16-avx512");
+  EXPECT_FALSE(sessions[0].contains("threads"));
+  EXPECT_EQ(sessions[1]["env_steps_from"], 400);
+  EXPECT_EQ(sessions[1]["env_steps_to"], r.env_steps);  // 600, rounded up to whole steps of all instances
+  EXPECT_EQ(sessions[1]["build_commit"], build_commit());
 }
 
 // Every bf16 backend this CPU runs: bit-identical on 1 and 2 threads, and really in bf16 (its
