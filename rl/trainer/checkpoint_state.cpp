@@ -63,8 +63,10 @@ CheckpointState read_checkpoint(const std::string& bytes, const std::string& pat
   s.csv = io::get_string(is, what);
   if (checkpoint.version >= 4) {
     const uint64_t n = io::get<uint64_t>(is, what);
-    // Each session takes at least 44 bytes, so a damaged count cannot ask for more than the file.
-    if (n > checkpoint.payload.size() / 44) throw std::runtime_error(path + ": corrupt training-session count");
+    // A session takes at least its first env step, four string lengths and the thread count, so a
+    // damaged count cannot allocate more sessions than the file could hold.
+    constexpr size_t kMinSessionBytes = 8 + 4 * 8 + 4;
+    if (n > checkpoint.payload.size() / kMinSessionBytes) throw std::runtime_error(path + ": corrupt training-session count");
     s.sessions.resize(n);
     for (TrainingSession& t : s.sessions) {
       t.from_env_steps = io::get<int64_t>(is, what);

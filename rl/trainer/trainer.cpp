@@ -172,7 +172,8 @@ class Trainer {
     if (active_)
       sessions_.push_back({env_steps_, build_commit(), kernels::active_gemm_backend().name, io::host_name(),
                            io::utc_now(), threads_});
-    if (!active_) finish();
+    else
+      finish();
     return true;
   }
 
