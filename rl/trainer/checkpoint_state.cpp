@@ -17,6 +17,12 @@ std::vector<int64_t CheckpointState::*> counters() {
           &CheckpointState::blowups};
 }
 
+// A training session's strings in file order, as the counters above.
+std::vector<std::string TrainingSession::*> session_texts() {
+  return {&TrainingSession::build_commit, &TrainingSession::backend, &TrainingSession::host,
+          &TrainingSession::started_utc};
+}
+
 }  // namespace
 
 std::string write_checkpoint(const CheckpointState& s, const Sac& sac, const std::vector<ReplayBuffer>& replay) {
@@ -33,7 +39,7 @@ std::string write_checkpoint(const CheckpointState& s, const Sac& sac, const std
   io::put(os, uint64_t(s.sessions.size()));
   for (const TrainingSession& t : s.sessions) {
     io::put(os, t.from_env_steps);
-    for (const std::string* text : {&t.build_commit, &t.backend, &t.host, &t.started_utc}) io::put_string(os, *text);
+    for (auto text : session_texts()) io::put_string(os, t.*text);
     io::put(os, t.threads);
   }
   return io::seal_checkpoint(os.str());
@@ -70,7 +76,7 @@ CheckpointState read_checkpoint(const std::string& bytes, const std::string& pat
     s.sessions.resize(n);
     for (TrainingSession& t : s.sessions) {
       t.from_env_steps = io::get<int64_t>(is, what);
-      for (std::string* text : {&t.build_commit, &t.backend, &t.host, &t.started_utc}) *text = io::get_string(is, what);
+      for (auto text : session_texts()) t.*text = io::get_string(is, what);
       t.threads = io::get<int32_t>(is, what);
     }
   }
