@@ -10,7 +10,8 @@ file(MAKE_DIRECTORY ${QMP_FUZZ_CRASH_DIR})
 
 add_library(qmp_fuzz_driver STATIC driver/fuzz_driver.cpp)
 target_link_libraries(qmp_fuzz_driver PUBLIC qmp_options)
-target_include_directories(qmp_fuzz_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# tests/fuzz for driver/, tests/ for common/ (helpers shared with the unit tests).
+target_include_directories(qmp_fuzz_driver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
 
 # qmp_fuzz_target(<name> <libraries>... [ARGS <driver options>...])
 function(qmp_fuzz_target name)

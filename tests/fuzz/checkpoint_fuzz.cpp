@@ -9,45 +9,20 @@
 //   qmp train --env point --method qmp --env-steps 400 --set sac.hidden=[8,8] --set sac.batch_size=8
 //             --set train.replay_capacity=64 --set train.min_buffer=32 --set eval.interval=200
 //             --set eval.episodes=1 --out DIR   (one command)
-// Regenerate both when the format changes; Learner below has its shapes. The -v3.ckpt seed is
+// Regenerate both when the format changes; tests/common/checkpoint_seed.hpp has its shapes. The -v3.ckpt seed is
 // the same run in format 3 (no training sessions), which this qmp still reads.
-#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "common/checkpoint_seed.hpp"
 #include "driver/fuzz_driver.hpp"
 #include "rl/config/train_config.hpp"
 #include "rl/io/checkpoint.hpp"
-#include "rl/methods/method.hpp"
 #include "rl/trainer/checkpoint_state.hpp"
-#include "sim/registry.hpp"
-
-namespace {
-
-// The learner and buffers of the seed's run.
-struct Learner {
-  Learner() {
-    const qmp::sim::BatchSpec spec = qmp::sim::find_env_family("point").make(1, 0, {})->spec();
-    qmp::rl::SacConfig sc;
-    sc.obs_dim = spec.obs_dim;
-    sc.act_dim = spec.act_dim;
-    sc.n_task = spec.n_task;
-    sc.variant = qmp::rl::find_method("qmp").variant;
-    sc.hidden = {8, 8};
-    sc.batch_size = 8;
-    sc.threads = 1;
-    sac = std::make_unique<qmp::rl::Sac>(sc);
-    for (int t = 0; t < spec.n_task; ++t) replay.emplace_back(spec.obs_dim, spec.act_dim, 64);
-  }
-  std::unique_ptr<qmp::rl::Sac> sac;
-  std::vector<qmp::rl::ReplayBuffer> replay;
-};
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  static Learner learner;
+  static qmp::test::SeedRunLearner learner;
   const std::string bytes(reinterpret_cast<const char*>(data), size);
   const std::string file = bytes.rfind("QMPCK", 0) == 0 ? bytes : qmp::rl::io::seal_checkpoint(bytes);
   try {

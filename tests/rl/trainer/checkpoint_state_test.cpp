@@ -6,37 +6,18 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "common/checkpoint_seed.hpp"
 #include "rl/io/checkpoint.hpp"
 #include "rl/io/run_dir.hpp"
-#include "rl/methods/method.hpp"
-#include "sim/registry.hpp"
 
 namespace qmp::rl {
 namespace {
 
-// The shapes of the fuzz seed's run (tests/fuzz/checkpoint_fuzz.cpp): point, qmp, 8 x 8.
-struct Learner {
-  Learner() {
-    const sim::BatchSpec spec = sim::find_env_family("point").make(1, 0, {})->spec();
-    SacConfig sc;
-    sc.obs_dim = spec.obs_dim;
-    sc.act_dim = spec.act_dim;
-    sc.n_task = spec.n_task;
-    sc.variant = find_method("qmp").variant;
-    sc.hidden = {8, 8};
-    sc.batch_size = 8;
-    sc.threads = 1;
-    sac = std::make_unique<Sac>(sc);
-    for (int t = 0; t < spec.n_task; ++t) replay.emplace_back(spec.obs_dim, spec.act_dim, 64);
-  }
-  std::unique_ptr<Sac> sac;
-  std::vector<ReplayBuffer> replay;
-};
+using Learner = test::SeedRunLearner;  // the fuzz seed run's shapes
 
 CheckpointState with_sessions() {
   CheckpointState s;
