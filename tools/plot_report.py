@@ -114,6 +114,8 @@ class Improvement:
 class Env:
     name: str
     n_task: int
+    task_ids: list         # the env's index of each reported task (a subset under --tasks)
+    title: str             # the name, and the task subset when there is one
     at_steps: float
     steps: np.ndarray
     methods: list
@@ -163,12 +165,32 @@ def read_method(m, where, n_task, n_steps):
         to_threshold=None if stt is None else number(stt, f"{where}.steps_to_threshold.iqm"))
 
 
+def ranges_text(ids):
+    """[4, 5, 6, 9] -> "4-6,9"."""
+    out, ids, i = [], sorted(ids), 0
+    while i < len(ids):
+        j = i
+        while j + 1 < len(ids) and ids[j + 1] == ids[j] + 1:
+            j += 1
+        out.append(f"{ids[i]}-{ids[j]}" if j > i else str(ids[i]))
+        i = j + 1
+    return ",".join(out)
+
+
 def read_env(e, k):
     name = name_of(e, "env", f"envs[{k}]")
     where = f"envs[{k}] ({name})"
     n_task = field(e, "n_task", where)
     if isinstance(n_task, bool) or not isinstance(n_task, int) or n_task < 1:
         raise ReportError(f"{where}.n_task: expected a positive integer")
+    task_ids = e.get("task_ids", list(range(n_task)))  # optional: reports before --tasks lack it
+    if (not isinstance(task_ids, list) or len(task_ids) != n_task
+            or any(isinstance(t, bool) or not isinstance(t, int) or t < 0 for t in task_ids)):
+        raise ReportError(f"{where}.task_ids: expected {n_task} task indices")
+    env_tasks = e.get("env_tasks", n_task)
+    if isinstance(env_tasks, bool) or not isinstance(env_tasks, int) or env_tasks < n_task:
+        raise ReportError(f"{where}.env_tasks: expected an integer of at least n_task ({n_task})")
+    title = name if task_ids == list(range(env_tasks)) else f"{name} (tasks {ranges_text(task_ids)} of {env_tasks})"
     steps = numbers(field(e, "steps", where), f"{where}.steps")
     if len(steps) == 0:
         raise ReportError(f"{where}.steps: is empty")
@@ -183,7 +205,7 @@ def read_env(e, k):
         w = f"{where}.improvement[{j}]"
         auc = interval(d["auc"], f"{w}.auc") if "auc" in d else None
         improvement.append(Improvement(str(field(d, "x", w)), str(field(d, "y", w)), interval(d, w), auc))
-    return Env(name=name, n_task=n_task, at_steps=number(field(e, "at_steps", where), f"{where}.at_steps"),
+    return Env(name=name, n_task=n_task, task_ids=task_ids, title=title, at_steps=number(field(e, "at_steps", where), f"{where}.at_steps"),
                steps=steps, methods=methods, improvement=improvement)
 
 
@@ -300,7 +322,7 @@ def plot_curves(env, conf, label, curve_of, threshold=None):
             ax.plot([m.to_threshold], [threshold], marker="v", color=m.color, markersize=8, linestyle="none")
     success_axes(ax, env.steps)
     ax.set_ylabel(f"{label} success")
-    fig.suptitle(f"{env.name}: {label} success ({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
+    fig.suptitle(f"{env.title}: {label} success ({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
     legend_below(ax)
     return fig
 
@@ -318,10 +340,10 @@ def plot_tasks(env, conf):
             band_line(ax, env.steps, m.task_curves[t], m.color, m.name)
         success_axes(ax, env.steps, xlabel=t + ncol >= env.n_task)
         ax.xaxis.set_tick_params(labelbottom=t + ncol >= env.n_task)
-        ax.set_title(f"task {t}")
+        ax.set_title(f"task {env.task_ids[t]}")
         if t % ncol == 0:
             ax.set_ylabel("success (mean)")
-    fig.suptitle(f"{env.name}: per-task mean success ({conf}% CI, {runs_text(env.methods)})")
+    fig.suptitle(f"{env.title}: per-task mean success ({conf}% CI, {runs_text(env.methods)})")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False)
     legend_h = 0.3 * math.ceil(len(labels) / 6)
@@ -346,7 +368,7 @@ def plot_mixture(env, m):
     ax.set_yticks(range(n))
     ax.set_xlabel("policy chosen (j)")
     ax.set_ylabel("task (i)")
-    ax.set_title(f"{env.name} / {m.name}:\nshare of task i's data from policy j", fontsize=10)
+    ax.set_title(f"{env.title} / {m.name}:\nshare of task i's data from policy j", fontsize=10)
     fig.colorbar(im, ax=ax, shrink=0.9)
     return fig
 
@@ -359,7 +381,7 @@ def plot_profile(env, conf):
     ax.set_ylim(-0.03, 1.03)
     ax.set_xlabel("success threshold tau")
     ax.set_ylabel("fraction of runs with score > tau")
-    fig.suptitle(f"{env.name}: performance profile at {fmt_steps(env.at_steps)} steps "
+    fig.suptitle(f"{env.title}: performance profile at {fmt_steps(env.at_steps)} steps "
                  f"({conf}% CI, {runs_text(env.methods)})")
     ax.grid(alpha=0.3)
     legend_below(ax)
@@ -383,7 +405,7 @@ def plot_improvement(env, conf):
     ax.set_ylim(n - 0.5, -0.5)
     ax.set_xlim(0, 1)
     ax.set_xlabel("probability of improvement")
-    fig.suptitle(f"{env.name}: probability of improvement at {fmt_steps(env.at_steps)} steps ({conf}% CI)")
+    fig.suptitle(f"{env.title}: probability of improvement at {fmt_steps(env.at_steps)} steps ({conf}% CI)")
     ax.grid(axis="x", alpha=0.3)
     return fig
 
@@ -403,7 +425,7 @@ def plot_intervals(env, conf):
     axes[0].set_yticks(y)
     axes[0].set_yticklabels([m.name for m in env.methods])
     axes[0].set_ylim(n - 0.5, -0.5)
-    fig.suptitle(f"{env.name}: final scores at {fmt_steps(env.at_steps)} steps "
+    fig.suptitle(f"{env.title}: final scores at {fmt_steps(env.at_steps)} steps "
                  f"({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
     return fig
 

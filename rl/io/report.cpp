@@ -98,9 +98,11 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
     else if (h.rfind("success_task", 0) == 0) col_success.push_back(k);
     else if (std::sscanf(h.c_str(), "mix_%d_%d", &i, &j) == 2) col_mix[{i, j}] = k;
   }
-  r.n_task = int(col_success.size());
+  r.n_task = r.env_tasks = int(col_success.size());
   if (col_steps < 0 || r.n_task == 0)
     throw std::runtime_error(csv_path + ": header lacks env_steps or success_task<t> columns");
+  r.task_ids.resize(r.n_task);
+  for (int t = 0; t < r.n_task; ++t) r.task_ids[t] = t;
   // A mixture method writes mix_<i>_<j> for every pair of tasks, and nothing else counts as one.
   bool mixture = int(col_mix.size()) == r.n_task * r.n_task;
   for (const auto& [ij, k] : col_mix) mixture &= ij.first >= 0 && ij.first < r.n_task && ij.second >= 0 && ij.second < r.n_task;
@@ -133,6 +135,38 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
   }
 }
 
+void parse_run_summary(const std::string& text, const std::string& source, RunCurve& r) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(source + ": not JSON: " + sim::io::one_line(e.what()));
+  }
+  if (!j.is_object()) throw std::runtime_error(source + ": expected a JSON object");
+  auto string_field = [&](const nlohmann::json& o, const char* key, const std::string& where) {
+    const auto it = o.find(key);
+    if (it == o.end()) return std::string();
+    if (!it->is_string()) throw std::runtime_error(source + ": " + where + key + ": expected a string");
+    return sim::io::one_line(it->get<std::string>().substr(0, 80));
+  };
+  r.builds.clear();
+  if (const auto sessions = j.find("sessions"); sessions != j.end()) {
+    if (!sessions->is_array()) throw std::runtime_error(source + ": sessions: expected an array");
+    for (size_t k = 0; k < sessions->size(); ++k) {
+      const nlohmann::json& e = (*sessions)[k];
+      const std::string where = fmt::format("sessions[{}].", k);
+      if (!e.is_object()) throw std::runtime_error(source + ": " + where.substr(0, where.size() - 1) + ": expected an object");
+      const std::string commit = string_field(e, "build_commit", where), backend = string_field(e, "backend", where);
+      r.builds.push_back((commit.empty() ? "unrecorded" : commit) + (backend.empty() ? "" : " (" + backend + ")"));
+    }
+  }
+  if (r.builds.empty()) {
+    const std::string commit = string_field(j, "build_commit", "");
+    // A summary from before the session record names only the build that wrote it, the last one.
+    r.builds.push_back(commit.empty() ? "unrecorded" : commit + " (the last build; sessions not recorded)");
+  }
+}
+
 RunCurve read_run(const std::string& dir_text) {
   const fs::path dir(dir_text);
   RunCurve r;
@@ -140,7 +174,10 @@ RunCurve read_run(const std::string& dir_text) {
   const std::string config_path = (dir / "config.toml").string();
   if (!fs::exists(config_path)) throw std::runtime_error(config_path + ": missing (every run directory has one)");
   parse_run_config(sim::io::read_text_file(config_path, sim::io::kMaxConfigBytes, "run config"), config_path, r);
-  r.finished = fs::exists(dir / "summary.json");
+  const std::string summary_path = (dir / "summary.json").string();
+  r.finished = fs::exists(summary_path);
+  if (r.finished)
+    parse_run_summary(sim::io::read_text_file(summary_path, sim::io::kMaxConfigBytes, "run summary"), summary_path, r);
   const std::string csv_path = (dir / "progress.csv").string();
   parse_progress_csv(sim::io::read_text_file(csv_path, kMaxProgressBytes, "progress file"), csv_path, r);
   return r;
@@ -156,6 +193,30 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key) {
     if (v.empty())
       throw std::runtime_error((fs::path(r.dir) / "config.toml").string() + ": no " + dotted_key + " to group by (--group-by)");
     r.method += "/" + v;
+  }
+}
+
+void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& tasks) {
+  if (tasks.empty()) throw std::invalid_argument("--tasks: expected at least one task");
+  for (RunCurve& r : runs) {
+    std::vector<int> keep;  // columns of r.success
+    for (uint64_t t : tasks) {
+      const auto it = t < uint64_t(r.env_tasks) ? std::find(r.task_ids.begin(), r.task_ids.end(), int(t)) : r.task_ids.end();
+      if (it == r.task_ids.end())
+        throw std::invalid_argument(fmt::format("--tasks: {}: env {} has no task {} (its tasks: 0-{})", r.dir, r.env, t,
+                                                r.env_tasks - 1));
+      keep.push_back(int(it - r.task_ids.begin()));
+    }
+    std::vector<int> ids;
+    for (int k : keep) ids.push_back(r.task_ids[k]);
+    for (std::vector<double>& row : r.success) {
+      std::vector<double> kept;
+      for (int k : keep) kept.push_back(row[k]);
+      row = std::move(kept);
+    }
+    r.task_ids = std::move(ids);
+    r.n_task = int(r.task_ids.size());
+    r.mixture.clear();
   }
 }
 
@@ -233,6 +294,9 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
   MethodReport m;
   m.method = method;
   m.runs = std::move(runs);
+  std::set<std::string> builds;
+  for (const RunCurve* r : m.runs) builds.insert(r->builds.begin(), r->builds.end());
+  m.builds.assign(builds.begin(), builds.end());
   const int T = env.n_task, K = int(env.steps.size());
   const int n_point = 4 + T;
   m.curve_iqm.resize(K);
@@ -297,8 +361,27 @@ std::vector<std::pair<std::string, std::string>> default_pairs(const std::vector
   return out;
 }
 
+// "0-4,7": sorted numbers with runs of consecutive ones as ranges.
+std::string ranges_text(std::vector<uint64_t> s) {
+  std::sort(s.begin(), s.end());
+  std::string out;
+  for (size_t i = 0; i < s.size();) {
+    size_t j = i;
+    while (j + 1 < s.size() && s[j + 1] == s[j] + 1) ++j;
+    out += (out.empty() ? "" : ",") + (j > i ? fmt::format("{}-{}", s[i], s[j]) : std::to_string(s[i]));
+    i = j + 1;
+  }
+  return out;
+}
+
+bool is_task_subset(const EnvReport& e) { return e.n_task != e.env_tasks; }
+
+std::string tasks_text(const EnvReport& e) {
+  return ranges_text(std::vector<uint64_t>(e.task_ids.begin(), e.task_ids.end()));
+}
+
 std::string steps_label(int64_t s) {
-  if (s >= 1000000 && s % 100000 == 0) return fmt::format("{:g}M", double(s) / 1e6);
+  if (s >= 1000000 && s % 10000 == 0) return fmt::format("{:g}M", double(s) / 1e6);
   if (s >= 1000 && s % 1000 == 0) return fmt::format("{}k", s / 1000);
   return std::to_string(s);
 }
@@ -317,6 +400,8 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
     env.env = env_name;
     const RunCurve* first = by_method.begin()->second.front();
     env.n_task = first->n_task;
+    env.env_tasks = first->env_tasks;
+    env.task_ids = first->task_ids;
     // The evaluations every run has.
     std::set<int64_t> common(first->steps.begin(), first->steps.end());
     int64_t shortest = first->steps.back(), longest = shortest;
@@ -325,6 +410,8 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
         if (r->n_task != env.n_task)
           throw std::runtime_error(fmt::format("{}: {} tasks, but {} has {} (both env {})", r->dir, r->n_task, first->dir,
                                                env.n_task, env_name));
+        if (r->task_ids != env.task_ids || r->env_tasks != env.env_tasks)
+          throw std::runtime_error(fmt::format("{}: its tasks differ from {}'s (both env {})", r->dir, first->dir, env_name));
         std::set<int64_t> keep;
         for (int64_t s : r->steps)
           if (common.count(s)) keep.insert(s);
@@ -347,6 +434,9 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
     if (shortest < longest && opt.at_steps == 0)
       env.notes.push_back(fmt::format("runs end between {} and {} env steps; the statistics use {}, the last evaluation all have",
                                       steps_label(shortest), steps_label(longest), steps_label(env.at_steps)));
+    if (is_task_subset(env))
+      env.notes.push_back(fmt::format("tasks {} of the env's {} only (--tasks): every statistic is over runs x these "
+                                      "tasks; the mixture is not shown for a subset", tasks_text(env), env.env_tasks));
     for (auto& [method, rs] : by_method) {
       if (rs.size() < kMinRunsToJudge)
         env.notes.push_back(fmt::format("{}: {} run{}; bootstrap intervals over fewer than {} runs are too narrow "
@@ -354,6 +444,14 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
                                         method, rs.size(), rs.size() == 1 ? "" : "s", kMinRunsToJudge));
       env.methods.push_back(report_method(method, rs, env, opt));
     }
+    // Runs of one comparison trained by different builds: a learner change between them, or
+    // another GEMM backend's rounding, is then part of the difference.
+    for (const MethodReport& m : env.methods)
+      if (m.builds != env.methods.front().builds) {
+        env.notes.push_back("the methods' runs were trained by different builds (Runs table): a change to the learner "
+                            "between those commits would be part of any difference");
+        break;
+      }
 
     auto find = [&](const std::string& name) -> const MethodReport* {
       for (const MethodReport& m : env.methods)
@@ -388,15 +486,7 @@ std::string iv(const Interval& i) { return fmt::format("{:.3f} [{:.3f}, {:.3f}]"
 std::string seeds_text(const std::vector<const RunCurve*>& runs) {
   std::vector<uint64_t> s;
   for (const RunCurve* r : runs) s.push_back(r->seed);
-  std::sort(s.begin(), s.end());
-  std::string out;
-  for (size_t i = 0; i < s.size();) {
-    size_t j = i;
-    while (j + 1 < s.size() && s[j + 1] == s[j] + 1) ++j;
-    out += (out.empty() ? "" : ",") + (j > i ? fmt::format("{}-{}", s[i], s[j]) : std::to_string(s[i]));
-    i = j + 1;
-  }
-  return out;
+  return ranges_text(std::move(s));
 }
 
 }  // namespace
@@ -452,7 +542,7 @@ std::string improvement_table(const EnvReport& e) {
 
 std::string per_task_table(const EnvReport& e) {
   std::vector<std::string> header = {"method"};
-  for (int k = 0; k < e.n_task; ++k) header.push_back(fmt::format("task {}", k));
+  for (int id : e.task_ids) header.push_back(fmt::format("task {}", id));
   MdTable t(header);
   for (const MethodReport& m : e.methods) {
     std::vector<std::string> cells = {m.method};
@@ -481,8 +571,14 @@ std::string threshold_table(const EnvReport& e) {
   return t.text();
 }
 
+std::string builds_text(const std::vector<std::string>& builds) {
+  std::string out;
+  for (const std::string& b : builds) out += (out.empty() ? "" : "; ") + b;
+  return out.empty() ? "-" : out;
+}
+
 std::string runs_table(const EnvReport& e) {
-  MdTable t({"method", "runs", "seeds", "last evaluation (env steps)", "wall s at the report point (mean)"});
+  MdTable t({"method", "runs", "seeds", "last evaluation (env steps)", "wall s at the report point (mean)", "builds"});
   for (const MethodReport& m : e.methods) {
     int64_t lo = INT64_MAX, hi = 0;
     double wall = 0;
@@ -492,7 +588,8 @@ std::string runs_table(const EnvReport& e) {
       wall += r->wall_s[row_at(*r, e.at_steps)] / double(m.runs.size());
     }
     t.row({m.method, std::to_string(m.runs.size()), seeds_text(m.runs),
-           lo == hi ? steps_label(lo) : steps_label(lo) + "-" + steps_label(hi), fmt::format("{:.0f}", wall)});
+           lo == hi ? steps_label(lo) : steps_label(lo) + "-" + steps_label(hi), fmt::format("{:.0f}", wall),
+           builds_text(m.builds)});
   }
   return t.text();
 }
@@ -505,7 +602,8 @@ std::string format_markdown(const std::vector<EnvReport>& reports, const ReportO
   std::string o;
   for (const EnvReport& e : reports) {
     const std::string at = steps_label(e.at_steps);
-    o += fmt::format("## {}: success at {} env steps ({} tasks)\n\n", e.env, at, e.n_task);
+    o += is_task_subset(e) ? fmt::format("## {}: success at {} env steps (tasks {} of {})\n\n", e.env, at, tasks_text(e), e.env_tasks)
+                           : fmt::format("## {}: success at {} env steps ({} tasks)\n\n", e.env, at, e.n_task);
     o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}:\n\n",
                      ci, at) + aggregates_table(e);
     if (!e.improvements.empty())
@@ -541,7 +639,8 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
       for (size_t k = 0; k < e.steps.size(); ++k) {
         row(e.env, m.method, "curve_iqm", e.steps[k], "", m.curve_iqm[k]);
         row(e.env, m.method, "curve_mean", e.steps[k], "", m.curve_mean[k]);
-        for (int t = 0; t < e.n_task; ++t) row(e.env, m.method, fmt::format("task{}", t), e.steps[k], "", m.task_curves[t][k]);
+        for (int t = 0; t < e.n_task; ++t)
+          row(e.env, m.method, fmt::format("task{}", e.task_ids[t]), e.steps[k], "", m.task_curves[t][k]);
       }
       for (size_t p = 0; p < m.tau.size(); ++p) row(e.env, m.method, "profile", e.at_steps, fmt::format("{:g}", m.tau[p]), m.profile[p]);
     }
@@ -572,7 +671,8 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
             {"threshold", opt.threshold},
             {"envs", json::array()}};
   for (const EnvReport& e : reports) {
-    json je{{"env", e.env}, {"n_task", e.n_task}, {"at_steps", e.at_steps}, {"steps", e.steps},
+    json je{{"env", e.env}, {"n_task", e.n_task}, {"env_tasks", e.env_tasks}, {"task_ids", e.task_ids},
+            {"at_steps", e.at_steps}, {"steps", e.steps},
             {"methods", json::array()}, {"improvement", json::array()}, {"notes", e.notes}};
     for (const MethodReport& m : e.methods) {
       json runs = json::array();
@@ -594,6 +694,7 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
       }
       je["methods"].push_back({{"method", m.method},
                                {"runs", runs},
+                               {"builds", m.builds},
                                {"final", jagg(m.final_point)},
                                {"auc", jagg(m.auc)},
                                {"per_task_final", jlist(m.per_task_final)},

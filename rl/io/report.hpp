@@ -18,13 +18,19 @@ namespace qmp::rl::io {
 struct RunCurve {
   std::string dir, env, method;
   uint64_t seed = 0;
-  int n_task = 0;
+  int n_task = 0;                            // tasks in `success`: the env's, or the subset select_tasks kept
+  int env_tasks = 0;                         // tasks the run's env has (progress.csv's success columns)
+  std::vector<int> task_ids;                 // (n_task) the env's index of each task in `success`
   std::vector<int64_t> steps;                // env steps of each evaluation (progress.csv rows)
   std::vector<std::vector<double>> success;  // (rows x n_task)
   std::vector<double> wall_s;                // (rows) wall time at each evaluation
   std::vector<std::vector<double>> mixture;  // (rows x n_task^2), empty unless a mixture method
   bool finished = false;                     // summary.json exists
   std::string config_toml;                   // its config.toml, as read (for group_runs_by)
+  // From summary.json: each training session's build and GEMM backend, "<commit> (<backend>)";
+  // for a run that predates the session record, the one build its summary names; empty while
+  // unfinished.
+  std::vector<std::string> builds;
 };
 
 // Every run directory (one holding progress.csv) at or below each path, sorted by path, each
@@ -37,11 +43,20 @@ RunCurve read_run(const std::string& dir);
 // config.toml gives env, method and seed; progress.csv the curves. Throw naming file and line.
 void parse_run_config(const std::string& toml, const std::string& source, RunCurve& r);
 void parse_progress_csv(const std::string& csv, const std::string& source, RunCurve& r);
+// summary.json's builds (RunCurve::builds): its `sessions`, else its `build_commit`, else
+// "unrecorded". Throws naming the file and the field on malformed JSON or a field of the wrong type.
+void parse_run_summary(const std::string& json, const std::string& source, RunCurve& r);
 
 // Splits each method's runs by a config value: method becomes "<method>/<value>", e.g.
 // "qmp/bf16" for key "sac.precision", so that runs of one method trained differently compare
 // like methods. Throws naming the run's config.toml when it lacks the key.
 void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key);
+
+// Keeps only the given tasks (the env's indices, e.g. 4-9 for the maze's medium and long ones)
+// in every run, so that every statistic is over runs x those tasks. The mixture is dropped: a
+// subset of its rows is not a mixture over the tasks kept. Throws naming the first run whose env
+// lacks one of the tasks.
+void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& tasks);
 
 // Below this many runs per method, percentile-bootstrap intervals are too narrow to judge by:
 // the report notes it, and gives no significance verdict.
@@ -74,6 +89,7 @@ struct MethodReport {
   std::vector<double> tau;                          // performance profile at at_steps
   std::vector<stats::Interval> profile;             // (tau)
   std::vector<double> mixture;                      // (n_task^2) mean over rows and runs, or empty
+  std::vector<std::string> builds;                  // every distinct RunCurve::builds entry, sorted
 };
 
 struct Improvement {
@@ -85,6 +101,8 @@ struct Improvement {
 struct EnvReport {
   std::string env;
   int n_task = 0;
+  int env_tasks = 0;          // the env's own task count (n_task unless a subset was selected)
+  std::vector<int> task_ids;  // (n_task) the env's index of each reported task
   int64_t at_steps = 0;
   std::vector<int64_t> steps;  // evaluations every run of the env has, up to at_steps
   std::vector<MethodReport> methods;

@@ -13,7 +13,8 @@ evaluations), runs `qmp report --format json` on them and checks:
   - the stratified-bootstrap CI of the mean and the IQM against a numpy stratified bootstrap
     with another generator (agreement within Monte Carlo error), and a plain bootstrap that
     ignores the tasks, which must give a visibly wider interval here (so the stratification
-    is really there).
+    is really there);
+  - with --tasks 3,1, the same statistics over those two tasks' columns alone, labelled 3 and 1.
 Exits 0 when all hold, 1 naming the first that does not.
 """
 import json
@@ -93,6 +94,13 @@ def main():
             print("qmp report failed:", out.stderr)
             return 1
         report = json.loads(out.stdout)
+        subset = [3, 1]
+        out = subprocess.run([qmp, "report", root, "--format", "json", "--reps", "200", "--tasks", "3,1"],
+                             capture_output=True, text=True)
+        if out.returncode != 0:
+            print("qmp report --tasks failed:", out.stderr)
+            return 1
+        sub_env = json.loads(out.stdout)["envs"][0]
     env = report["envs"][0]
     if env["steps"] != STEPS or env["at_steps"] != STEPS[-1]:
         failures.append(f"steps {env['steps']} / at_steps {env['at_steps']}, expected {STEPS}")
@@ -139,11 +147,30 @@ def main():
         check("P(qmp > separated) of the AUC", entry["auc"]["estimate"], poi(auc["qmp"], auc["separated"]))
         if not entry["lo"] <= entry["estimate"] <= entry["hi"]:
             failures.append(f"P(X > Y) interval {entry} does not hold its estimate")
+
+    # --tasks 3,1: every statistic over those columns, in that order.
+    if sub_env["task_ids"] != subset or sub_env["n_task"] != 2 or sub_env["env_tasks"] != len(TASK_P):
+        failures.append(f"--tasks 3,1: task_ids {sub_env['task_ids']}, n_task {sub_env['n_task']}")
+    sub_methods = {m["method"]: m for m in sub_env["methods"]}
+    for name, r in runs.items():
+        m, final = sub_methods[name], r[:, -1, subset]
+        check(f"--tasks {name} IQM", m["final"]["iqm"]["estimate"], iqm(final))
+        check(f"--tasks {name} mean", m["final"]["mean"]["estimate"], mean(final))
+        check(f"--tasks {name} AUC mean", m["auc"]["mean"]["estimate"], mean(normalised_auc(r)[:, subset]))
+        check(f"--tasks {name} task 3", m["per_task_final"][0]["estimate"], final[:, 0].mean())
+        if m["mixture"] is not None:
+            failures.append(f"--tasks {name}: a mixture for a task subset")
+    sub_poi = [p for p in sub_env["improvement"] if p["x"] == "qmp" and p["y"] == "separated"]
+    if len(sub_poi) == 1:
+        check("--tasks P(qmp > separated)", sub_poi[0]["estimate"],
+              poi(runs["qmp"][:, -1, subset], runs["separated"][:, -1, subset]))
+    else:
+        failures.append(f"--tasks: expected one qmp > separated comparison, got {sub_env['improvement']}")
     if failures:
         print("report_scipy_check: FAILED\n  " + "\n  ".join(failures))
         return 1
     print(f"report_scipy_check: OK (IQM, mean, median, optimality gap, per-task, AUC, profiles, P(X > Y) "
-          f"against scipy/numpy; CIs against a numpy stratified bootstrap)")
+          f"against scipy/numpy; CIs against a numpy stratified bootstrap; the same over --tasks 3,1)")
     return 0
 
 

@@ -3,6 +3,8 @@
 // the errors for bad input. (The statistics themselves: tests/rl/stats/rliable_test.cpp.)
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -29,7 +31,7 @@ class ReportRuns : public ::testing::Test {
 
   // A run of 2 tasks evaluated at 10k, 20k, ...: task t's success at row k is rows[k][t].
   std::string write_run(const std::string& method, int seed, const std::vector<std::vector<double>>& rows,
-                        bool mixture = false, bool finished = true) {
+                        bool mixture = false, bool finished = true, const std::string& summary = "{}\n") {
     const fs::path d = root_ / method / ("seed" + std::to_string(seed));
     fs::create_directories(d);
     std::ofstream(d / "config.toml") << "[env]\nname = \"toy\"\n\n[train]\nmethod = \"" << method << "\"\nseed = " << seed
@@ -42,7 +44,7 @@ class ReportRuns : public ::testing::Test {
       if (mixture) csv << "," << (k == 0 ? "0.5,0.5,0.5,0.5" : "1,0,0.2,0.8");
       csv << "," << 10.0 * (k + 1) << "\n";
     }
-    if (finished) std::ofstream(d / "summary.json") << "{}\n";
+    if (finished) std::ofstream(d / "summary.json") << summary;
     return d.string();
   }
 
@@ -197,6 +199,109 @@ TEST_F(ReportRuns, GroupByAConfigValueSplitsAMethod) {
     EXPECT_NE(std::string(e.what()).find("separated/seed0/config.toml: no sac.precision"), std::string::npos) << e.what();
   }
   EXPECT_THROW(group_runs_by(runs, "precision"), std::invalid_argument);
+}
+
+// --tasks: the report over a subset equals, bit for bit, the report of runs that only ever had
+// those tasks (the same bootstrap draws), with the env's task indices as labels.
+TEST_F(ReportRuns, ATaskSubsetIsReportedAsIfTheRunsHadOnlyThoseTasks) {
+  for (int seed = 0; seed < 5; ++seed) {
+    write_run("qmp", seed, {{0.1 * seed, 0.5}, {0.2 * seed, 0.9 - 0.1 * seed}}, true);
+    write_run("separated", seed, {{0.0, 0.1 * seed}, {0.05 * seed, 0.2 + 0.1 * seed}});
+  }
+  std::vector<RunCurve> runs = find_runs({root_.string()});
+  select_tasks(runs, {1});
+  // The same curves of task 1 alone, as a one-task env.
+  std::vector<RunCurve> alone = find_runs({root_.string()});
+  for (RunCurve& r : alone) {
+    for (std::vector<double>& row : r.success) row = {row[1]};
+    r.n_task = r.env_tasks = 1;
+    r.task_ids = {0};
+    r.mixture.clear();
+  }
+  const auto sub = build_report(runs, quick()), ref = build_report(alone, quick());
+  ASSERT_EQ(sub[0].methods.size(), 2u);
+  EXPECT_EQ(sub[0].n_task, 1);
+  EXPECT_EQ(sub[0].env_tasks, 2);
+  EXPECT_EQ(sub[0].task_ids, std::vector<int>{1});
+  for (size_t m = 0; m < 2; ++m) {
+    const MethodReport &a = sub[0].methods[m], &b = ref[0].methods[m];
+    for (auto [x, y] : {std::pair{a.final_point.iqm, b.final_point.iqm}, {a.final_point.mean, b.final_point.mean},
+                        {a.auc.mean, b.auc.mean}, {a.per_task_final[0], b.per_task_final[0]}}) {
+      EXPECT_EQ(x.estimate, y.estimate);
+      EXPECT_EQ(x.lo, y.lo);
+      EXPECT_EQ(x.hi, y.hi);
+    }
+    EXPECT_TRUE(a.mixture.empty());  // a row subset of the mixture is not a mixture
+  }
+  // qmp's task-1 scores at 20k: 0.9, 0.8, 0.7, 0.6, 0.5 (mean 0.7); separated's 0.2-0.6 (0.4).
+  EXPECT_NEAR(sub[0].methods[0].final_point.mean.estimate, 0.7, 1e-12);
+  EXPECT_NEAR(sub[0].methods[1].final_point.mean.estimate, 0.4, 1e-12);
+  EXPECT_EQ(sub[0].improvements[0].p.estimate, ref[0].improvements[0].p.estimate);
+  const std::string md = format_markdown(sub, quick());
+  EXPECT_NE(md.find("## toy: success at 20k env steps (tasks 1 of 2)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| method | task 1 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("tasks 1 of the env's 2 only (--tasks)"), std::string::npos) << md;
+  EXPECT_NE(format_csv(sub).find("toy,qmp,task1,20000,"), std::string::npos);
+  const nlohmann::json j = nlohmann::json::parse(format_json(sub, quick()));
+  EXPECT_EQ(j["envs"][0]["task_ids"], nlohmann::json::array({1}));
+  EXPECT_EQ(j["envs"][0]["env_tasks"], 2);
+
+  // Order as given; a task the env lacks is named with the run.
+  std::vector<RunCurve> both = find_runs({root_.string()});
+  select_tasks(both, {1, 0});
+  EXPECT_EQ(build_report(both, quick())[0].task_ids, (std::vector<int>{1, 0}));
+  std::vector<RunCurve> bad = find_runs({root_.string()});
+  try {
+    select_tasks(bad, {0, 2});
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("seed0: env toy has no task 2 (its tasks: 0-1)"), std::string::npos) << e.what();
+  }
+}
+
+// summary.json's sessions name the builds; groups trained by different builds are noted.
+TEST_F(ReportRuns, BuildsComeFromTheSummaryAndADifferenceIsNoted) {
+  const std::string two_sessions =
+      R"({"build_commit": "bbb", "sessions": [{"env_steps_from": 0, "env_steps_to": 10000, "build_commit": "aaa",
+          "backend": "bf16-avx512"}, {"env_steps_from": 10000, "env_steps_to": 20000, "build_commit": "bbb",
+          "backend": "bf16-avx512"}]})";
+  write_run("qmp", 0, {{0, 0}, {1, 1}}, false, true, two_sessions);
+  write_run("qmp", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "aaa"})");  // before sessions were kept
+  write_run("separated", 0, {{0, 0}, {1, 1}}, false, true, two_sessions);
+  write_run("separated", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "aaa"})");
+  const std::vector<RunCurve> runs = find_runs({root_.string()});
+  EXPECT_EQ(runs[0].builds, (std::vector<std::string>{"aaa (bf16-avx512)", "bbb (bf16-avx512)"}));
+  const std::string aaa_alone = "aaa (the last build; sessions not recorded)";
+  EXPECT_EQ(runs[1].builds, std::vector<std::string>{aaa_alone});
+  auto rep = build_report(runs, quick());
+  EXPECT_EQ(rep[0].methods[0].builds, (std::vector<std::string>{"aaa (bf16-avx512)", aaa_alone, "bbb (bf16-avx512)"}));
+  const std::string md = format_markdown(rep, quick());
+  EXPECT_NE(md.find("| aaa (bf16-avx512); " + aaa_alone + "; bbb (bf16-avx512) |"), std::string::npos) << md;
+  EXPECT_EQ(md.find("different builds"), std::string::npos) << md;  // both methods had the same builds
+  write_run("separated", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "ccc"})");
+  EXPECT_NE(format_markdown(build_report(find_runs({root_.string()}), quick()), quick()).find("different builds"),
+            std::string::npos);
+  write_run("separated", 2, {{0, 0}, {1, 1}}, false, true, "{}");
+  EXPECT_EQ(find_runs({(root_ / "separated" / "seed2").string()})[0].builds, std::vector<std::string>{"unrecorded"});
+}
+
+TEST(RunSummary, MalformedFieldsAreNamed) {
+  auto error_of = [](const std::string& json) {
+    RunCurve r;
+    try {
+      parse_run_summary(json, "s.json", r);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(error_of("[1]"), "s.json: expected a JSON object");
+  EXPECT_EQ(error_of(R"({"sessions": 3})"), "s.json: sessions: expected an array");
+  EXPECT_EQ(error_of(R"({"sessions": [1]})"), "s.json: sessions[0]: expected an object");
+  EXPECT_EQ(error_of(R"({"sessions": [{"build_commit": 7}]})"), "s.json: sessions[0].build_commit: expected a string");
+  EXPECT_EQ(error_of(R"({"build_commit": null})"), "s.json: build_commit: expected a string");
+  EXPECT_NE(error_of("{\"a\": ").find("s.json: not JSON: "), std::string::npos);
+  EXPECT_EQ(error_of(R"({"sessions": []})"), "no error");  // then the top-level build_commit, or "unrecorded"
 }
 
 TEST(ReportAuc, TrapezoidNormalisedBySpan) {

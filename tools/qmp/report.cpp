@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "rl/config/index_list.hpp"
 #include "rl/io/report.hpp"
 #include "rl/io/run_dir.hpp"
 #include "sim/io/data_path.hpp"
@@ -29,7 +30,7 @@ namespace fs = std::filesystem;
 
 struct ReportCliOptions {
   std::vector<std::string> dirs, compare;
-  std::string format = "md", plots, group_by;
+  std::string format = "md", plots, group_by, tasks;
   rl::io::ReportOptions report;
 };
 
@@ -113,6 +114,15 @@ void run_report(const ReportCliOptions& o) {
   std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs, &notes);
   for (const std::string& n : notes) std::fprintf(stderr, "qmp report: note: %s\n", n.c_str());
   if (!o.group_by.empty()) rl::io::group_runs_by(runs, o.group_by);
+  if (!o.tasks.empty()) {
+    std::vector<uint64_t> tasks;
+    try {
+      tasks = rl::config::parse_index_list(o.tasks, "task", 100000);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("--tasks '" + o.tasks + "': " + e.what());
+    }
+    rl::io::select_tasks(runs, tasks);
+  }
   const std::vector<rl::io::EnvReport> reports = rl::io::build_report(runs, opt);
   const std::string md = rl::io::format_markdown(reports, opt);
   const bool plots = !o.plots.empty();
@@ -153,6 +163,8 @@ void add_report_command(CLI::App& app) {
   c->add_option("--compare", o->compare, "method pair X:Y for P(X > Y), repeatable (default: qmp against every other)");
   c->add_option("--group-by", o->group_by,
                  "split each method's runs by a config value, e.g. sac.precision: methods become qmp/fp32, qmp/bf16");
+  c->add_option("--tasks", o->tasks,
+                 "report on these tasks only, e.g. 4-9 or 0,2,5-7 (the env's task indices): every statistic is over them");
   c->add_option("--plots", o->plots, "also write report.json, report.csv, the figures and a README.md page into DIR")
       ->check(non_empty());
   c->callback([o] { run_report(*o); });
