@@ -149,6 +149,12 @@ void parse_run_summary(const std::string& text, const std::string& source, RunCu
     if (!it->is_string()) throw std::runtime_error(source + ": " + where + key + ": expected a string");
     return sim::io::one_line(it->get<std::string>().substr(0, 80));
   };
+  r.blowups = -1;
+  if (const auto it = j.find("blowups"); it != j.end()) {
+    if (!it->is_number_integer() || it->get<int64_t>() < 0)
+      throw std::runtime_error(source + ": blowups: expected a whole number >= 0");
+    r.blowups = it->get<int64_t>();
+  }
   r.builds.clear();
   if (const auto sessions = j.find("sessions"); sessions != j.end()) {
     if (!sessions->is_array()) throw std::runtime_error(source + ": sessions: expected an array");
@@ -444,6 +450,15 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
                                         method, rs.size(), rs.size() == 1 ? "" : "s", kMinRunsToJudge));
       env.methods.push_back(report_method(method, rs, env, opt));
     }
+    for (const MethodReport& m : env.methods) {
+      int64_t total = 0, runs_with = 0;
+      for (const RunCurve* r : m.runs)
+        if (r->blowups > 0) total += r->blowups, ++runs_with;
+      if (runs_with > 0)
+        env.notes.push_back(fmt::format("{}: {} env instance blow-up{} in {} run{} (each instance was reset and its "
+                                        "transition dropped; summary.json blowups)",
+                                        m.method, total, total == 1 ? "" : "s", runs_with, runs_with == 1 ? "" : "s"));
+    }
     // Runs of one comparison trained by different builds: a learner change between them, or
     // another GEMM backend's rounding, is then part of the difference.
     for (const MethodReport& m : env.methods)
@@ -578,18 +593,21 @@ std::string builds_text(const std::vector<std::string>& builds) {
 }
 
 std::string runs_table(const EnvReport& e) {
-  MdTable t({"method", "runs", "seeds", "last evaluation (env steps)", "wall s at the report point (mean)", "builds"});
+  MdTable t({"method", "runs", "seeds", "last evaluation (env steps)", "wall s at the report point (mean)", "blow-ups",
+             "builds"});
   for (const MethodReport& m : e.methods) {
     int64_t lo = INT64_MAX, hi = 0;
     double wall = 0;
+    int64_t blowups = 0;
     for (const RunCurve* r : m.runs) {
+      blowups = blowups < 0 || r->blowups < 0 ? -1 : blowups + r->blowups;
       lo = std::min(lo, r->steps.back());
       hi = std::max(hi, r->steps.back());
       wall += r->wall_s[row_at(*r, e.at_steps)] / double(m.runs.size());
     }
     t.row({m.method, std::to_string(m.runs.size()), seeds_text(m.runs),
            lo == hi ? steps_label(lo) : steps_label(lo) + "-" + steps_label(hi), fmt::format("{:.0f}", wall),
-           builds_text(m.builds)});
+           blowups < 0 ? "-" : std::to_string(blowups), builds_text(m.builds)});
   }
   return t.text();
 }

@@ -31,6 +31,7 @@ struct RunCurve {
   // for a run that predates the session record, the one build its summary names; empty while
   // unfinished.
   std::vector<std::string> builds;
+  int64_t blowups = -1;  // summary.json's count of env instances reset after a numerical blow-up; -1: unknown
 };
 
 // Every run directory (one holding progress.csv) at or below each path, sorted by path, each
@@ -44,7 +45,8 @@ RunCurve read_run(const std::string& dir);
 void parse_run_config(const std::string& toml, const std::string& source, RunCurve& r);
 void parse_progress_csv(const std::string& csv, const std::string& source, RunCurve& r);
 // summary.json's builds (RunCurve::builds): its `sessions`, else its `build_commit`, else
-// "unrecorded". Throws naming the file and the field on malformed JSON or a field of the wrong type.
+// "unrecorded"; and its `blowups`. Throws naming the file and the field on malformed JSON or a
+// field of the wrong type.
 void parse_run_summary(const std::string& json, const std::string& source, RunCurve& r);
 
 // Splits each method's runs by a config value: method becomes "<method>/<value>", e.g.

@@ -268,8 +268,10 @@ TEST_F(ReportRuns, BuildsComeFromTheSummaryAndADifferenceIsNoted) {
   write_run("qmp", 0, {{0, 0}, {1, 1}}, false, true, two_sessions);
   write_run("qmp", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "aaa"})");  // before sessions were kept
   write_run("separated", 0, {{0, 0}, {1, 1}}, false, true, two_sessions);
-  write_run("separated", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "aaa"})");
+  write_run("separated", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "aaa", "blowups": 3})");
   const std::vector<RunCurve> runs = find_runs({root_.string()});
+  EXPECT_EQ(runs[0].blowups, -1);  // not in that summary
+  EXPECT_EQ(runs[3].blowups, 3);
   EXPECT_EQ(runs[0].builds, (std::vector<std::string>{"aaa (bf16-avx512)", "bbb (bf16-avx512)"}));
   const std::string aaa_alone = "aaa (the last build; sessions not recorded)";
   EXPECT_EQ(runs[1].builds, std::vector<std::string>{aaa_alone});
@@ -278,6 +280,8 @@ TEST_F(ReportRuns, BuildsComeFromTheSummaryAndADifferenceIsNoted) {
   const std::string md = format_markdown(rep, quick());
   EXPECT_NE(md.find("| aaa (bf16-avx512); " + aaa_alone + "; bbb (bf16-avx512) |"), std::string::npos) << md;
   EXPECT_EQ(md.find("different builds"), std::string::npos) << md;  // both methods had the same builds
+  EXPECT_NE(md.find("separated: 3 env instance blow-ups in 1 run (each instance was reset"), std::string::npos) << md;
+  EXPECT_NE(md.find("| - | aaa (bf16-avx512);"), std::string::npos) << md;  // a run's count unknown: the sum is too
   write_run("separated", 1, {{0, 0}, {1, 1}}, false, true, R"({"build_commit": "ccc"})");
   EXPECT_NE(format_markdown(build_report(find_runs({root_.string()}), quick()), quick()).find("different builds"),
             std::string::npos);
@@ -300,6 +304,8 @@ TEST(RunSummary, MalformedFieldsAreNamed) {
   EXPECT_EQ(error_of(R"({"sessions": [1]})"), "s.json: sessions[0]: expected an object");
   EXPECT_EQ(error_of(R"({"sessions": [{"build_commit": 7}]})"), "s.json: sessions[0].build_commit: expected a string");
   EXPECT_EQ(error_of(R"({"build_commit": null})"), "s.json: build_commit: expected a string");
+  EXPECT_EQ(error_of(R"({"blowups": -2})"), "s.json: blowups: expected a whole number >= 0");
+  EXPECT_EQ(error_of(R"({"blowups": 1.5})"), "s.json: blowups: expected a whole number >= 0");
   EXPECT_NE(error_of("{\"a\": ").find("s.json: not JSON: "), std::string::npos);
   EXPECT_EQ(error_of(R"({"sessions": []})"), "no error");  // then the top-level build_commit, or "unrecorded"
 }
