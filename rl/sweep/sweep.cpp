@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -218,8 +219,23 @@ CellStatus cell_status(const std::string& dir, int64_t budget) {
       st.finished = false;  // unreadable: treat as a run to resume, whose trainer will say what is wrong
     }
   }
+  // An interrupted run counts its evaluations so far, so a resumed sweep's rate starts from them.
+  if (!st.finished) st.env_steps = last_evaluation_steps(dir);
   st.state = st.finished && st.env_steps >= budget ? CellState::kDone : CellState::kInterrupted;
   return st;
+}
+
+int64_t last_evaluation_steps(const std::string& dir) {
+  std::ifstream in(dir + "/progress.csv");
+  std::string line, last;
+  std::getline(in, line);  // header
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  try {
+    return last.empty() ? 0 : std::stoll(last.substr(0, last.find(',')));
+  } catch (const std::exception&) {
+    return 0;
+  }
 }
 
 }  // namespace qmp::rl::sweep

@@ -50,12 +50,15 @@ enum class CellState { kPending, kInterrupted, kRunning, kDone };
 const char* state_name(CellState s);
 struct CellStatus {
   CellState state = CellState::kPending;
-  int64_t env_steps = 0;  // the last evaluation's, from progress.csv
+  int64_t env_steps = 0;  // summary.json's when finished, else the last evaluation's (progress.csv)
   bool finished = false;  // summary.json exists (at env_steps)
 };
 // The state of a cell's run directory for a budget: done when finished at (or beyond) the
 // budget; running while a trainer holds its lock; interrupted when a run is there to resume
 // (including a finished one whose budget grew); else pending.
 CellStatus cell_status(const std::string& run_dir, int64_t budget);
+
+// The env steps of a run's last evaluation (progress.csv's last row), 0 if there is none.
+int64_t last_evaluation_steps(const std::string& run_dir);
 
 }  // namespace qmp::rl::sweep

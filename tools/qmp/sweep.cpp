@@ -86,20 +86,6 @@ std::string last_error(const std::string& log_path) {
   return err.empty() ? "failed without an error line; see " + log_path : err;
 }
 
-// The env steps of a run's last evaluation (progress.csv's last row), 0 if none.
-int64_t last_env_steps(const std::string& dir) {
-  std::ifstream in(dir + "/progress.csv");
-  std::string line, last;
-  std::getline(in, line);  // header
-  while (std::getline(in, line))
-    if (!line.empty()) last = line;
-  try {
-    return last.empty() ? 0 : std::stoll(last.substr(0, last.find(',')));
-  } catch (const std::exception&) {
-    return 0;
-  }
-}
-
 class Sweep {
  public:
   Sweep(const SweepOptions& o) : o_(o), spec_(rl::sweep::load_sweep_spec(o.spec)) {
@@ -211,7 +197,7 @@ class Sweep {
     CellRecord& r = records_[k];
     r.status = "done";
     r.error.clear();
-    r.env_steps = last_env_steps(dir_of(k));
+    r.env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
     try {
       r.wall_s = nlohmann::json::parse(rl::io::read_file(dir_of(k) + "/summary.json")).value("wall_s", 0.0);
     } catch (const std::exception&) {
@@ -264,7 +250,7 @@ class Sweep {
     std::string names;
     for (size_t k = 0; k < cells_.size(); ++k) {
       if (records_[k].status == "running" && running_by_me(k)) {
-        records_[k].env_steps = last_env_steps(dir_of(k));
+        records_[k].env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
         names += (names.empty() ? "" : ", ") + cells_[k].dir;
       }
       steps += std::min(records_[k].env_steps, spec_.env_steps);

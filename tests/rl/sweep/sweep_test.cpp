@@ -4,8 +4,13 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
 #include <set>
 #include <stdexcept>
+#include <string>
 
 namespace qmp::rl::sweep {
 namespace {
@@ -101,6 +106,33 @@ TEST(SweepSpec, BadSpecsAreNamedErrors) {
   EXPECT_THAT(error_of(base + "[set]\n\"sac.lrr\" = 1\n"), HasSubstr("cell point/qmp seed 0: --set: sac.lrr"));
   EXPECT_THAT(error_of("envs = [\"mars\"]\nmethods = [\"qmp\"]\nseeds = [0]\nenv_steps = 1\n"), HasSubstr("mars"));
   EXPECT_THAT(error_of(base + "env_steps = 2\n"), HasSubstr("spec.toml:5"));  // TOML's own error, with its line
+}
+
+// A cell's state from its run directory. An interrupted run counts the env steps of its last
+// evaluation, so that a resumed sweep's rate and ETA start from them (they once started at 0,
+// and the first minutes of a resumed sweep said "ETA 20s").
+TEST(CellStatus, AnInterruptedRunCountsItsLastEvaluation) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("qmp_cell_status_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  EXPECT_EQ(cell_status(dir.string(), 300).state, CellState::kPending);
+  fs::create_directories(dir);
+  std::ofstream(dir / "config.toml") << "[train]\nmethod = \"qmp\"\n";
+  EXPECT_EQ(cell_status(dir.string(), 300).env_steps, 0);  // no evaluation yet
+  std::ofstream(dir / "progress.csv") << "env_steps,success_mean\n100,0\n200,0.5\n";
+  CellStatus st = cell_status(dir.string(), 300);
+  EXPECT_EQ(st.state, CellState::kInterrupted);
+  EXPECT_EQ(st.env_steps, 200);
+  EXPECT_FALSE(st.finished);
+  EXPECT_EQ(last_evaluation_steps(dir.string()), 200);
+  std::ofstream(dir / "summary.json") << "{\"env_steps\": 300}\n";
+  st = cell_status(dir.string(), 300);
+  EXPECT_EQ(st.state, CellState::kDone);
+  EXPECT_EQ(st.env_steps, 300);
+  st = cell_status(dir.string(), 600);  // its budget grew: to resume, from where it finished
+  EXPECT_EQ(st.state, CellState::kInterrupted);
+  EXPECT_EQ(st.env_steps, 300);
+  fs::remove_all(dir);
 }
 
 }  // namespace
