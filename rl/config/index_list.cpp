@@ -5,15 +5,10 @@
 
 namespace qmp::rl::config {
 
-namespace {
-
-// A whole number in [0, 2^63) in decimal digits only: no sign, no spaces, no exponent.
 bool is_index_text(const std::string& s) {
   const bool digits = !s.empty() && s.size() <= 19 && s.find_first_not_of("0123456789") == std::string::npos;
   return digits && (s.size() < 19 || s <= "9223372036854775807");
 }
-
-}  // namespace
 
 std::vector<uint64_t> parse_index_list(const std::string& text, const std::string& noun, uint64_t max_count) {
   const std::string expected = "expected A-B (A <= B), A, or a comma list of those (e.g. 0-4,7), each in [0, 2^63), "

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "rl/config/index_list.hpp"
+
 namespace qmp::cli {
 
 // CLI11's Range lets NaN through (every comparison with NaN is false); check this first.
@@ -21,15 +23,12 @@ inline CLI::Validator finite_number() {
       "FINITE");
 }
 
-// A seed is a plain decimal in [0, 2^63), the range of a TOML integer (config.toml records it):
-// CLI11 would read "-1" as 2^64 - 1 and "" as 0.
-inline bool is_seed_text(const std::string& s) {
-  const bool digits = !s.empty() && s.size() <= 19 && s.find_first_not_of("0123456789") == std::string::npos;
-  return digits && (s.size() < 19 || s <= "9223372036854775807");
-}
+// A seed is a plain decimal in [0, 2^63), the range of a TOML integer (config.toml records it).
 inline CLI::Validator seed_number() {
   return CLI::Validator(
-      [](std::string& s) { return is_seed_text(s) ? std::string() : "expected a seed, a whole number in [0, 2^63)"; },
+      [](std::string& s) {
+        return rl::config::is_index_text(s) ? std::string() : "expected a seed, a whole number in [0, 2^63)";
+      },
       "SEED");
 }
 

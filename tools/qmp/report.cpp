@@ -28,6 +28,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// More than any env has: select_tasks names a task the runs lack; this only bounds the list.
+constexpr uint64_t kMaxTasks = 100000;
+
 struct ReportCliOptions {
   std::vector<std::string> dirs, compare;
   std::string format = "md", plots, group_by, tasks;
@@ -117,7 +120,7 @@ void run_report(const ReportCliOptions& o) {
   if (!o.tasks.empty()) {
     std::vector<uint64_t> tasks;
     try {
-      tasks = rl::config::parse_index_list(o.tasks, "task", 100000);
+      tasks = rl::config::parse_index_list(o.tasks, "task", kMaxTasks);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument("--tasks '" + o.tasks + "': " + e.what());
     }
