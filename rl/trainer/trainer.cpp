@@ -193,14 +193,16 @@ class Trainer {
     return true;
   }
 
-  // After the step and any update: evaluation, checkpoint, the interrupt hook, the end.
+  // After the step and any update: evaluation, checkpoint, the stop hooks, the end.
   void after_step() {
     const int64_t total = cfg_.train.env_steps;
+    const TrainHooks::Stop request = hooks_.stop_request ? hooks_.stop_request() : TrainHooks::Stop::kNo;
     if (env_steps_ >= next_eval_ || env_steps_ >= total) {
       evaluate_stage();
       if (env_steps_ < total && cfg_.train.checkpoint_every > 0 && n_evals_ % cfg_.train.checkpoint_every == 0) {
         save_checkpoint();
         env_.reset();  // the next segment starts from a fresh env (see trainer.hpp)
+        if (request != TrainHooks::Stop::kNo) return stop(request == TrainHooks::Stop::kAtCheckpoint);
         if (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)) {
           result_.finished = false;
           result_.env_steps = env_steps_;
@@ -212,7 +214,17 @@ class Trainer {
     } else {
       progress_step();
     }
-    if (env_steps_ >= total) finish();
+    if (env_steps_ >= total) return finish();
+    if (request == TrainHooks::Stop::kNow || (request != TrainHooks::Stop::kNo && cfg_.train.checkpoint_every == 0))
+      return stop(false);
+    if (request == TrainHooks::Stop::kAtCheckpoint && !stop_announced_) {
+      stop_announced_ = true;
+      const int64_t at = next_checkpoint_steps();
+      const double rate = recent_rate_.per_second();
+      report(TrainProgress::Kind::kNote,
+             fmt::format("stop requested at {} env steps: stopping at the next checkpoint, at {} env steps{}", env_steps_,
+                         at, rate > 0 ? fmt::format(" (in about {:.0f} s)", double(at - env_steps_) / rate) : ""));
+    }
   }
 
   const TrainResult& result() const { return result_; }
@@ -272,12 +284,38 @@ class Trainer {
     ++grad_steps_;
   }
 
+  // The env steps at which the next checkpoint falls (the evaluation schedule is fixed).
+  int64_t next_checkpoint_steps() const {
+    const int every = cfg_.train.checkpoint_every;
+    const int64_t evals_left = every - 1 - n_evals_ % every;  // evaluations before the checkpoint's own
+    return std::min(cfg_.train.env_steps, next_eval_ + evals_left * cfg_.eval.interval);
+  }
+
+  // A requested stop (hooks.stop_request): at a checkpoint just written, or at once, where the
+  // last checkpoint (if any) stays what --resume continues from.
+  void stop(bool at_checkpoint) {
+    result_.finished = false;
+    result_.stopped = true;
+    result_.env_steps = env_steps_;
+    result_.wall_s = wall_s();
+    result_.checkpoint_env_steps = checkpoint_steps_;
+    active_ = false;
+    report(TrainProgress::Kind::kNote,
+           at_checkpoint ? fmt::format("stopped at its checkpoint at {} env steps", env_steps_)
+           : checkpoint_steps_ < 0
+               ? fmt::format("stopped at {} env steps, before its first checkpoint: --resume starts it again",
+                             env_steps_)
+               : fmt::format("stopped at {} env steps: --resume continues from its checkpoint at {} env steps",
+                             env_steps_, checkpoint_steps_));
+  }
+
   // A final checkpoint lets `--resume --env-steps M` extend a finished run (its env segment
   // is cut here, as at any checkpoint).
   void finish() {
     if (cfg_.train.checkpoint_every > 0) save_checkpoint();
     write_summary();
     result_.finished = true;
+    result_.checkpoint_env_steps = checkpoint_steps_;
     active_ = false;
   }
 
@@ -525,6 +563,7 @@ class Trainer {
     s.csv = csv_;
     s.sessions = sessions_;
     io::write_atomic(dir_ + "/checkpoint.bin", write_checkpoint(s, *sac_, replay_));
+    checkpoint_steps_ = env_steps_;
   }
 
   void load_checkpoint() {
@@ -545,6 +584,7 @@ class Trainer {
                                  "'; pass --allow-backend-change to continue anyway (results then differ)");
     });
     env_steps_ = s.env_steps;
+    checkpoint_steps_ = s.env_steps;
     iteration_ = s.iteration;
     grad_steps_ = s.grad_steps;
     steps_since_update_ = s.steps_since_update;
@@ -644,6 +684,8 @@ class Trainer {
   std::vector<TrainingSession> sessions_;  // in the checkpoint: every session that trained this run
   RecentRate recent_rate_{600.0};  // env steps/s over the last 10 minutes, for the ETA
   double last_print_ = -1;
+  int64_t checkpoint_steps_ = -1;  // the env steps of the last checkpoint written or loaded
+  bool stop_announced_ = false;
 
  public:
   void init_next_eval() { next_eval_ = cfg_.eval.interval; }

@@ -36,7 +36,9 @@ struct TrainResult {
   int64_t env_steps = 0;
   double wall_s = 0;
   int evaluations = 0;
-  bool finished = false;  // false when stopped by the hook
+  bool finished = false;  // false when stopped by a hook
+  bool stopped = false;   // stopped by hooks.stop_request (a signal to qmp train), not at its budget
+  int64_t checkpoint_env_steps = -1;  // the last checkpoint, what --resume continues from (-1: none)
 };
 
 // What a run reports as it goes. The trainer prints nothing itself: the caller's sink decides
@@ -64,6 +66,11 @@ struct TrainHooks {
   // Called after each checkpoint with the env steps so far; returning true stops the run there
   // (tests use it to simulate an interrupt).
   std::function<bool(int64_t env_steps)> stop_after_checkpoint;
+  // Polled after every batched env step (qmp train: SIGINT/SIGTERM). kAtCheckpoint stops the
+  // run at its next checkpoint, so nothing is lost; kNow stops it at once, and --resume then
+  // continues from its last checkpoint. Without checkpoints, both stop at once.
+  enum class Stop { kNo, kAtCheckpoint, kNow };
+  std::function<Stop()> stop_request;
   int64_t resume_env_steps = 0;  // with resume: a new total (0: keep the run's own)
   // With resume: continue on this machine's backend when the run's own (sac.backend in its
   // config.toml and checkpoint) cannot run here or QMP_GEMM_BACKEND asks for another. The rest

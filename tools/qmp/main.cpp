@@ -9,6 +9,7 @@
 #include "rl/io/run_lock.hpp"
 #include "sim/io/text_file.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/interrupt.hpp"
 
 // An error is one line: control characters echoed from the input (a newline in a --set value,
 // a layout, a path) are shown escaped, so logs and scripts see one line per error.
@@ -98,6 +99,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const qmp::cli::Interrupted& e) {  // stopped on SIGINT/SIGTERM, resumable: not an error
+    std::fprintf(stderr, "qmp %s\n", one_line(e.what()).c_str());
+    return qmp::cli::interrupted_exit_code();
   } catch (const qmp::rl::io::RunInUseError& e) {
     std::fprintf(stderr, "qmp: error: %s\n", one_line(e.what()).c_str());
     return qmp::rl::io::kExitRunInUse;

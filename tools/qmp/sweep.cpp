@@ -26,6 +26,7 @@
 #include "rl/sweep/sweep.hpp"
 #include "rl/timer.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/interrupt.hpp"
 #include "tools/qmp/progress.hpp"
 #include "tools/qmp/spawn.hpp"
 
@@ -46,7 +47,7 @@ struct SweepOptions {
 
 // What the sweep knows of a cell beyond its directory: attempts this session and the outcome.
 struct CellRecord {
-  std::string status = "pending";  // pending, running, done, failed
+  std::string status = "pending";  // pending, running, done, failed, stopped (by a signal; resumable)
   int attempts = 0;
   double wall_s = 0;  // the run's own wall time (summary.json), once done
   std::string error;
@@ -127,7 +128,14 @@ class Sweep {
                     ranks_ > 1 ? fmt::format(" (rank {} of {})", rank_, ranks_) : ""));
     write_status();
     auto last_line = std::chrono::steady_clock::now(), last_poll = last_line;
-    while (!queue.empty() || !running_.empty() || count("running") > 0) {
+    bool interrupted = false;
+    while (interrupted ? !running_.empty() : !queue.empty() || !running_.empty() || count("running") > 0) {
+      if (!interrupted && interrupt_count() > 0) {
+        interrupted = true;
+        say(fmt::format("qmp sweep: {}: each running cell stops at its next checkpoint and no cell starts (again: "
+                        "stop them now; the same command continues)",
+                        interrupt_name()));
+      }
       // Cells held by other processes: taken over if their holder dies before finishing them.
       if (queue.empty() && std::chrono::steady_clock::now() - last_poll > std::chrono::seconds(1)) {
         last_poll = std::chrono::steady_clock::now();
@@ -143,7 +151,7 @@ class Sweep {
           }
         }
       }
-      while (!queue.empty() && int(running_.size()) < jobs_) {
+      while (!interrupted && !queue.empty() && int(running_.size()) < jobs_) {
         const size_t k = queue.front();
         queue.pop_front();
         start_cell(k);
@@ -153,12 +161,17 @@ class Sweep {
       if (pid > 0 && running_.count(pid)) {
         const size_t k = running_[pid];
         running_.erase(pid);
-        if (WIFEXITED(status) && WEXITSTATUS(status) == rl::io::kExitRunInUse) {
+        stop_forwarding_to(pid);
+        const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+        if (!ok && (interrupted || interrupt_count() > 0 ||
+                    (WIFEXITED(status) && is_interrupted_exit_code(WEXITSTATUS(status))))) {
+          mark_stopped(k);  // on a request to stop: not a failure, and not an attempt
+        } else if (WIFEXITED(status) && WEXITSTATUS(status) == rl::io::kExitRunInUse) {
           records_[k].status = "running";  // another process claimed it first: it is that one's
           records_[k].error = "held by another process; left to it";
           --records_[k].attempts;
         } else {
-          finish_cell(k, WIFEXITED(status) && WEXITSTATUS(status) == 0, queue);
+          finish_cell(k, ok, queue);
         }
         write_status();
         progress_line();
@@ -172,9 +185,15 @@ class Sweep {
       }
     }
     write_status();
-    const int failed = count("failed");
-    say(fmt::format("qmp sweep: {} of {} cells done, {} failed (status in {})", count("done"), cells_.size(), failed,
-                    status_path()));
+    const int failed = count("failed"), stopped = count("stopped");
+    say(fmt::format("qmp sweep: {} of {} cells done, {} failed{} (status in {})", count("done"), cells_.size(), failed,
+                    stopped ? fmt::format(", {} stopped", stopped) : "", status_path()));
+    if (interrupted || stopped > 0)
+      throw Interrupted(fmt::format("sweep: stopped by {}: {} of {} cells done, {} stopped{}{}; the same command "
+                                    "continues",
+                                    interrupted ? interrupt_name() : "a signal to a cell", count("done"), cells_.size(),
+                                    stopped, interrupted ? fmt::format(", {} not started", count("pending")) : "",
+                                    failed ? fmt::format(", {} failed (see {})", failed, status_path()) : ""));
     return failed;
   }
 
@@ -204,6 +223,16 @@ class Sweep {
     }
   }
 
+  void mark_stopped(size_t k) {
+    CellRecord& r = records_[k];
+    r.status = "stopped";
+    --r.attempts;
+    r.env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
+    r.error = fmt::format("stopped by {} (its train.log says where it can continue from)",
+                          interrupt_count() > 0 ? interrupt_name() : "a signal");
+    say(fmt::format("qmp sweep: {} stopped at {} env steps", cells_[k].dir, r.env_steps));
+  }
+
   void start_cell(size_t k) {
     const Cell& c = cells_[k];
     const std::string dir = dir_of(k);
@@ -220,6 +249,7 @@ class Sweep {
     args.insert(args.end(), {"--env-steps", std::to_string(spec_.env_steps), "--threads", std::to_string(o_.threads),
                              "--out", dir, "--plain"});
     const pid_t pid = spawn_self(args, dir + "/train.log", /*append=*/true);
+    forward_interrupts_to(pid);
     running_[pid] = k;
     records_[k].status = "running";
     ++records_[k].attempts;
@@ -321,6 +351,7 @@ void add_sweep_command(CLI::App& app) {
   c->add_option("--shard", o->shard, "i/K: run only every K-th cell from the i-th (for job arrays)");
   c->add_flag("--quiet", o->quiet, "no progress output");
   c->callback([o] {
+    install_interrupt_handlers();
     const int failed = Sweep(*o).run();
     if (failed) throw std::runtime_error(std::to_string(failed) + " cell(s) failed twice; their errors are in " + o->out +
                                          "/sweep.json");

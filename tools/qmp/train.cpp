@@ -4,6 +4,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <fmt/format.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -18,6 +20,7 @@
 #include "rl/trainer/trainer.hpp"
 #include "rl/sweep/sweep.hpp"
 #include "tools/qmp/commands.hpp"
+#include "tools/qmp/interrupt.hpp"
 #include "tools/qmp/progress.hpp"
 #include "tools/qmp/registry_help.hpp"
 #include "tools/qmp/spawn.hpp"
@@ -81,22 +84,26 @@ int run_groups(const TrainOptions& o, const std::vector<std::string>& base_args,
   const std::string child_threads = o.batch_seeds > 0 ? std::to_string(o.threads > 0 ? o.threads : cores) : "1";
   rl::io::make_dirs(o.out);
   std::map<pid_t, size_t> running;
-  int failed = 0;
+  int failed = 0, stopped = 0;
   auto log_of = [&](size_t g) { return o.out + "/seed" + std::to_string(groups[g].front()) + "/train.log"; };
   auto wait_one = [&] {
     int status = 0;
     const pid_t pid = ::wait(&status);
     if (pid <= 0) return;
+    stop_forwarding_to(pid);
     const size_t g = running[pid];
     running.erase(pid);
     const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-    if (!ok) ++failed;
+    // On a request to stop, a child that did not finish stopped on it (at its checkpoint).
+    const bool was_stopped = !ok && (interrupt_count() > 0 || (WIFEXITED(status) && is_interrupted_exit_code(WEXITSTATUS(status))));
+    (was_stopped ? stopped : failed) += !ok;
     std::printf("qmp train: seed%s %s %s (%s)\n", groups[g].size() > 1 ? "s" : "", seed_text(groups[g]).c_str(),
-                ok ? "done" : "FAILED", log_of(g).c_str());
+                ok ? "done" : was_stopped ? "stopped" : "FAILED", log_of(g).c_str());
     std::fflush(stdout);
   };
   for (size_t g = 0; g < groups.size(); ++g) {
     while (static_cast<int>(running.size()) >= jobs) wait_one();
+    if (interrupt_count() > 0) break;  // no new runs after a request to stop
     for (uint64_t s : groups[g]) rl::io::make_dirs(o.out + "/seed" + std::to_string(s));
     std::vector<std::string> args = base_args;
     if (groups[g].size() == 1) {
@@ -109,12 +116,18 @@ int run_groups(const TrainOptions& o, const std::vector<std::string>& base_args,
     }
     args.insert(args.end(), {"--threads", child_threads, "--plain"});
     const pid_t pid = spawn_self(args, log_of(g), o.resume);
+    forward_interrupts_to(pid);
     running[pid] = g;
     std::printf("qmp train: seed%s %s started (pid %d) -> %s/seed%s\n", groups[g].size() > 1 ? "s" : "",
                 seed_text(groups[g]).c_str(), int(pid), o.out.c_str(),
                 groups[g].size() > 1 ? "<s>" : std::to_string(groups[g].front()).c_str());
   }
   while (!running.empty()) wait_one();
+  if (interrupt_count() > 0 || stopped > 0)
+    throw Interrupted(fmt::format("train: stopped by {}: {} seed run(s) stopped{}; `qmp train --resume --seeds {} "
+                                  "--out {}` continues them",
+                                  interrupt_count() > 0 ? interrupt_name() : "a signal", stopped,
+                                  failed ? fmt::format(", {} failed (see their train.log)", failed) : "", o.seeds, o.out));
   return failed;
 }
 
@@ -123,7 +136,25 @@ rl::TrainHooks hooks_of(const TrainOptions& o) {
   if (!o.quiet) hooks.progress = terminal_progress(o.plain);
   hooks.allow_backend_change = o.allow_backend_change;
   if (o.resume) hooks.resume_env_steps = o.env_steps;
+  hooks.stop_request = stop_requested;
   return hooks;
+}
+
+// After runs that returned: a run stopped on a request (SIGINT/SIGTERM) ends the command with
+// Interrupted, naming where each run can continue from.
+void throw_if_stopped(const std::vector<rl::TrainResult>& results, const std::vector<std::string>& dirs) {
+  std::string where;
+  for (size_t k = 0; k < results.size(); ++k) {
+    const rl::TrainResult& r = results[k];
+    if (!r.stopped) continue;
+    where += fmt::format("{}{} at {} env steps, ", where.empty() ? "" : "; ", dirs[k], r.env_steps);
+    where += r.checkpoint_env_steps < 0          ? "no checkpoint yet (--resume starts it again)"
+             : r.checkpoint_env_steps == r.env_steps ? "at its checkpoint"
+                                                 : fmt::format("its checkpoint at {}", r.checkpoint_env_steps);
+  }
+  if (where.empty()) return;
+  throw Interrupted(fmt::format("train: stopped by {}: {}; `qmp train --resume --out DIR` continues a run",
+                                interrupt_name().empty() ? "a request" : interrupt_name(), where));
 }
 
 // The config of a new run with these options and seed (with --resume, only its threads).
@@ -162,14 +193,18 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
       std::vector<rl::RunRequest> runs;
       for (uint64_t s : seeds)
         runs.push_back({config_of(o, s), o.out + "/seed" + std::to_string(s), o.resume});
-      rl::train_batch(runs, hooks_of(o));
+      std::vector<std::string> dirs;
+      for (const rl::RunRequest& r : runs) dirs.push_back(r.dir);
+      throw_if_stopped(rl::train_batch(runs, hooks_of(o)), dirs);
       return;
     }
     const int failed = run_groups(o, base_args, groups);
     if (failed) throw std::runtime_error(std::to_string(failed) + " seed run(s) failed; see their train.log");
     return;
   }
-  rl::train(config_of(o, o.seed_given ? std::optional<uint64_t>(o.seed) : std::nullopt), o.out, o.resume, hooks_of(o));
+  throw_if_stopped({rl::train(config_of(o, o.seed_given ? std::optional<uint64_t>(o.seed) : std::nullopt), o.out,
+                              o.resume, hooks_of(o))},
+                   {o.out});
 }
 
 }  // namespace
@@ -210,6 +245,7 @@ void add_train_command(CLI::App& app) {
     if (o->allow_backend_change) base.push_back("--allow-backend-change");
     if (o->quiet) base.push_back("--quiet");
     (void)c;
+    install_interrupt_handlers();
     run(*o, base);
   });
 }

@@ -173,6 +173,48 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
   }
 }
 
+// A request to stop (qmp train's SIGINT/SIGTERM, polled after every batched env step): the
+// first kind runs on to the next checkpoint, the second stops at once, leaving the last
+// checkpoint to continue from; either resumed run ends bit for bit as the uninterrupted one.
+// Without checkpoints both stop at once.
+TEST(Trainer, AStopRequestStopsAtTheNextCheckpointOrAtOnceAndTheResumeIsExact) {
+  using Stop = TrainHooks::Stop;
+  TrainHooks quiet;
+  const std::vector<std::string> every2 = {"train.checkpoint_every=2", "train.env_steps=2400"};
+  const std::string full = tmp_dir("stop_full");
+  train(small("qmp", every2), full, false, quiet);
+  struct Case {
+    Stop request;
+    int from_call;               // the request starts at this after-step call (16 env steps each)
+    int64_t stops_at, checkpoint;  // evaluations every 400 env steps, checkpoints every 800
+  };
+  for (const Case c : {Case{Stop::kAtCheckpoint, 1, 800, 800}, Case{Stop::kAtCheckpoint, 60, 1600, 1600},
+                       Case{Stop::kNow, 60, 960, 800}, Case{Stop::kNow, 3, 48, -1}}) {
+    const std::string dir = tmp_dir("stop_" + std::to_string(int(c.request)) + "_" + std::to_string(c.from_call));
+    TrainHooks stop = quiet;
+    int calls = 0;
+    stop.stop_request = [&] { return ++calls >= c.from_call ? c.request : Stop::kNo; };
+    const TrainResult part = train(small("qmp", every2), dir, false, stop);
+    const std::string tag = "request " + std::to_string(int(c.request)) + " from call " + std::to_string(c.from_call);
+    EXPECT_TRUE(part.stopped) << tag;
+    EXPECT_FALSE(part.finished) << tag;
+    EXPECT_EQ(part.env_steps, c.stops_at) << tag;
+    EXPECT_EQ(part.checkpoint_env_steps, c.checkpoint) << tag;
+    EXPECT_FALSE(fs::exists(dir + "/summary.json")) << tag;
+    const TrainResult rest = train(TrainConfig{}, dir, true, quiet);
+    EXPECT_TRUE(rest.finished && !rest.stopped) << tag;
+    EXPECT_EQ(without_timing(io::read_file(full + "/progress.csv")), without_timing(io::read_file(dir + "/progress.csv")))
+        << tag;
+  }
+  const std::string no_checkpoints = tmp_dir("stop_no_checkpoints");
+  TrainHooks stop = quiet;
+  stop.stop_request = [] { return Stop::kAtCheckpoint; };
+  const TrainResult r = train(small("qmp", {"train.checkpoint_every=0"}), no_checkpoints, false, stop);
+  EXPECT_TRUE(r.stopped);
+  EXPECT_EQ(r.env_steps, 16);  // the first batched env step: there is no checkpoint to wait for
+  EXPECT_EQ(r.checkpoint_env_steps, -1);
+}
+
 // A run trained before format 4 (the fuzz seed: point, qmp, 400 env steps, format 3) extends,
 // and its summary says that its first steps were made by builds it cannot name.
 TEST(Trainer, AFormatThreeRunExtendsWithItsEarlierTrainingUnrecorded) {
