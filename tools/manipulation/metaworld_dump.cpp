@@ -1,8 +1,9 @@
 // Random states of the four Manipulation tasks with our observation, reward, success and expert
 // action, one line each, for tools/manipulation/metaworld_check.py to recompute with Meta-World's own
 // Python. Not part of the build:
-//   g++ -std=c++20 -O1 -I. tools/manipulation/metaworld_dump.cpp sim/manipulation/tasks.cpp \
-//       kernels/rng.cpp sim/io/data_path.cpp sim/io/text_file.cpp -ldl -o /tmp/mw_dump
+//   g++ -std=c++20 -O1 -I. -o /tmp/mw_dump tools/manipulation/metaworld_dump.cpp
+//       sim/manipulation/tasks.cpp kernels/rng.cpp sim/io/data_path.cpp sim/io/text_file.cpp sim/io/toml_text.cpp -ldl
+//   (one command; a trailing backslash would continue the // comment)
 //   /tmp/mw_dump sim/data/manipulation/tasks.toml > /tmp/states.txt
 #include "sim/manipulation/tasks.hpp"
 #include "kernels/rng.hpp"
