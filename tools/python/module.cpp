@@ -6,7 +6,8 @@
 // alive through a capsule, so a view kept after its Env is gone stays valid. The blocks are
 // overwritten in place by the next step(): copy an array to keep it.
 //
-// The GIL is released while the env steps, an expert acts and the trainer runs. Bad input
+// The GIL is released while the env steps, an expert acts and the trainer runs (which asks
+// Python for Ctrl-C every 50 ms: see train()). Bad input
 // raises (TypeError / ValueError / RuntimeError) before anything reaches the env.
 #include <omp.h>
 
@@ -291,10 +292,39 @@ py::dict train(const std::string& env, const std::string& method, const std::str
       }
       std::fflush(stdout);
     };
+  // Ctrl-C, as in `qmp train`: the first stops the run at its next checkpoint, a second at once.
+  // Python runs its signal handlers only when asked (the GIL is released here), so the trainer's
+  // poll asks it, at most every 50 ms; each KeyboardInterrupt it raises is one request.
+  int requests = 0;
+  auto last_poll = std::chrono::steady_clock::now();
+  hooks.stop_request = [&]() {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_poll >= std::chrono::milliseconds(50)) {
+      last_poll = now;
+      py::gil_scoped_acquire gil;
+      if (PyErr_CheckSignals() != 0) {
+        PyErr_Clear();
+        ++requests;
+      }
+    }
+    return requests == 0 ? rl::TrainHooks::Stop::kNo
+           : requests == 1 ? rl::TrainHooks::Stop::kAtCheckpoint
+                           : rl::TrainHooks::Stop::kNow;
+  };
   rl::TrainResult r;
   {
     py::gil_scoped_release nogil;
     r = rl::train(cfg, out, resume, hooks);
+  }
+  if (r.stopped) {
+    const std::string where = r.checkpoint_env_steps < 0 ? "it has no checkpoint yet (resume starts it again)"
+                              : r.checkpoint_env_steps == r.env_steps
+                                  ? "at its checkpoint"
+                                  : "resume continues from its checkpoint at " + std::to_string(r.checkpoint_env_steps);
+    PyErr_SetString(PyExc_KeyboardInterrupt, ("train: " + out + " stopped at " + std::to_string(r.env_steps) +
+                                              " env steps, " + where + " (qmp.train(..., resume=True) continues it)")
+                                                 .c_str());
+    throw py::error_already_set();
   }
   py::dict d;
   d["final_success_mean"] = r.final_success_mean;

@@ -180,8 +180,10 @@ def train(env, method, out, seed=0, *, preset="", env_steps=None, threads=0, qui
 
     Config overrides are the CLI's --set KEY=VALUE: pass sets={"sac.batch_size": 64}, or
     keyword arguments with "__" for the dot (sac__batch_size=64). threads: train.threads (the
-    process's OpenMP thread count is restored afterwards). The GIL is released while training
-    (Ctrl-C is seen when the run ends); with resume=True the run continues from out."""
+    process's OpenMP thread count is restored afterwards). The GIL is released while training.
+    Ctrl-C stops the run at its next checkpoint and a second one at once, as with `qmp train`;
+    either raises KeyboardInterrupt saying where the run stands. With resume=True the run
+    continues from out."""
     all_sets = dict(sets or {})
     for k, v in more_sets.items():
         all_sets[k.replace("__", ".")] = v
