@@ -128,7 +128,7 @@ class Sweep {
                     ranks_ > 1 ? fmt::format(" (rank {} of {})", rank_, ranks_) : ""));
     write_status();
     auto last_line = std::chrono::steady_clock::now(), last_poll = last_line;
-    bool interrupted = false;
+    bool& interrupted = stopping_;
     while (interrupted ? !running_.empty() : !queue.empty() || !running_.empty() || count("running") > 0) {
       if (!interrupted && interrupt_count() > 0) {
         interrupted = true;
@@ -288,6 +288,9 @@ class Sweep {
     recent_rate_.add(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(), double(steps));
     const double rate = recent_rate_.per_second();
     const double left = double(spec_.env_steps) * double(cells_.size()) - double(steps);
+    if (stopping_)  // the cells run on to their checkpoints; no ETA for the whole sweep
+      return say(fmt::format("qmp sweep: {}/{} done, {} failed, stopping at their next checkpoints: {}", count("done"),
+                             cells_.size(), count("failed"), names.empty() ? "none" : names));
     say(fmt::format("qmp sweep: {}/{} done, {} failed, running: {}; {:.0f} env steps/s, ETA {}", count("done"),
                     cells_.size(), count("failed"), names.empty() ? "none" : names, rate,
                     rate > 0 ? duration(left / rate) : "?"));
@@ -335,6 +338,7 @@ class Sweep {
   std::vector<CellRecord> records_;
   std::map<pid_t, size_t> running_;
   int jobs_ = 1, rank_ = 0, ranks_ = 1, shard_ = 0, shards_ = 1;
+  bool stopping_ = false;  // a SIGINT/SIGTERM came: the running cells stop at their checkpoints
   rl::RecentRate recent_rate_{600.0};  // env steps/s over the last 10 minutes, for the ETA
   std::chrono::steady_clock::time_point start_;
 };
