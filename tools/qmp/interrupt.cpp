@@ -72,7 +72,10 @@ rl::TrainHooks::Stop stop_requested() {
 void forward_interrupts_to(pid_t child) {
   for (auto& c : g_children) {
     pid_t empty = 0;
-    if (c.compare_exchange_strong(empty, child)) return;
+    if (!c.compare_exchange_strong(empty, child)) continue;
+    // A signal that came while the child was being started has not reached it.
+    if (const int sig = interrupt_signal(); sig != 0) ::kill(child, sig);
+    return;
   }
 }
 

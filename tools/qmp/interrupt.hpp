@@ -24,7 +24,8 @@ std::string interrupt_name();  // "SIGINT", "SIGTERM" ("" before any)
 // What the trainer polls (rl::TrainHooks::stop_request).
 rl::TrainHooks::Stop stop_requested();
 
-// A supervisor's children, to pass signals on to (at most 4096 at a time).
+// A supervisor's children, to pass signals on to (at most 4096 at a time). A child registered
+// after a signal gets it at once.
 void forward_interrupts_to(pid_t child);
 void stop_forwarding_to(pid_t child);
 
