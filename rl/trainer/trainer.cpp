@@ -788,7 +788,9 @@ PreparedRun prepare_run(const TrainConfig& cfg_in, const std::string& out_dir, b
     apply_toml_file(saved, path);
     if (hooks.resume_env_steps > 0) saved.train.env_steps = hooks.resume_env_steps;  // extending (or shortening)
     p.recorded_cfg = saved;  // keeps the run's own train.threads: this session's may differ
-    saved.train.threads = cfg_in.train.threads;
+    // This session's threads when given, else the run's own (all cores would be a surprise
+    // for a run trained on one, among others sharing the machine).
+    if (cfg_in.train.threads > 0) saved.train.threads = cfg_in.train.threads;
     p.cfg = saved;
   }
   // A config.toml from before backends existed (sac.backend never resolved) was trained in FP32.
@@ -870,7 +872,7 @@ std::vector<TrainResult> train_batch(std::span<const RunRequest> requests, const
       throw std::invalid_argument("batch: " + requests[k].dir + " trains on GEMM backend " + prepared[k].backend->name +
                                   " but " + requests[0].dir + " on " + prepared[0].backend->name +
                                   "; runs batched in one process share one backend");
-  const int threads = requests[0].cfg.train.threads;
+  const int threads = prepared[0].cfg.train.threads;  // on resume without threads given: the run's own
   for (PreparedRun& p : prepared) p.cfg.train.threads = threads;
   const kernels::ScopedGemmBackend use_backend(*prepared[0].backend);  // for these runs only
   std::vector<std::unique_ptr<Trainer>> trainers;

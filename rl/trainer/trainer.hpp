@@ -86,7 +86,8 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
 
 // Trains with cfg into out_dir (created), on cfg.train.threads threads (0: the OpenMP default;
 // no process-wide setting is changed). resume: continue from out_dir/checkpoint.bin, with
-// out_dir/config.toml as the config (cfg is then only used for train.threads).
+// out_dir/config.toml as the config (cfg is then only used for train.threads; 0 keeps the run's
+// own).
 TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks = {});
 
 // One run of a batch: its config and directory.

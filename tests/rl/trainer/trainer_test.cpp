@@ -215,6 +215,22 @@ TEST(Trainer, AStopRequestStopsAtTheNextCheckpointOrAtOnceAndTheResumeIsExact) {
   EXPECT_EQ(r.checkpoint_env_steps, -1);
 }
 
+// `--resume` without `--threads` continues on the run's own train.threads, not on every core.
+TEST(Trainer, AResumeKeepsTheRunsThreadsUnlessGiven) {
+  TrainHooks stop;
+  stop.stop_after_checkpoint = [](int64_t) { return true; };
+  for (const int given : {0, 2}) {
+    const std::string dir = tmp_dir("threads_" + std::to_string(given));
+    train(small("separated", {"train.threads=1"}), dir, false, stop);
+    TrainConfig this_session;
+    this_session.train.threads = given;
+    ASSERT_TRUE(train(this_session, dir, true, TrainHooks{}).finished);
+    const nlohmann::json sessions = nlohmann::json::parse(io::read_file(dir + "/summary.json"))["sessions"];
+    ASSERT_EQ(sessions.size(), 2u);
+    EXPECT_EQ(sessions[1]["threads"], given == 0 ? 1 : given) << "given " << given;
+  }
+}
+
 // A run trained before format 4 (the fuzz seed: point, qmp, 400 env steps, format 3) extends,
 // and its summary says that its first steps were made by builds it cannot name.
 TEST(Trainer, AFormatThreeRunExtendsWithItsEarlierTrainingUnrecorded) {
