@@ -202,14 +202,8 @@ class Trainer {
       if (env_steps_ < total && cfg_.train.checkpoint_every > 0 && n_evals_ % cfg_.train.checkpoint_every == 0) {
         save_checkpoint();
         env_.reset();  // the next segment starts from a fresh env (see trainer.hpp)
-        if (request != TrainHooks::Stop::kNo) return stop(request == TrainHooks::Stop::kAtCheckpoint);
-        if (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)) {
-          result_.finished = false;
-          result_.env_steps = env_steps_;
-          result_.wall_s = wall_s();
-          active_ = false;
-          return;
-        }
+        if (request != TrainHooks::Stop::kNo || (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)))
+          return stop(/*at_checkpoint=*/true);
       }
     } else {
       progress_step();
@@ -291,8 +285,8 @@ class Trainer {
     return std::min(cfg_.train.env_steps, next_eval_ + evals_left * cfg_.eval.interval);
   }
 
-  // A requested stop (hooks.stop_request): at a checkpoint just written, or at once, where the
-  // last checkpoint (if any) stays what --resume continues from.
+  // A requested stop (hooks.stop_request, stop_after_checkpoint): at a checkpoint just written,
+  // or at once, where the last checkpoint (if any) stays what --resume continues from.
   void stop(bool at_checkpoint) {
     result_.finished = false;
     result_.stopped = true;

@@ -37,7 +37,7 @@ struct TrainResult {
   double wall_s = 0;
   int evaluations = 0;
   bool finished = false;  // false when stopped by a hook
-  bool stopped = false;   // stopped by hooks.stop_request (a signal to qmp train), not at its budget
+  bool stopped = false;   // stopped by a hook (qmp train: a signal), not at its budget
   int64_t checkpoint_env_steps = -1;  // the last checkpoint, what --resume continues from (-1: none)
 };
 
