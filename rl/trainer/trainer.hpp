@@ -71,6 +71,10 @@ struct TrainHooks {
   // continues from its last checkpoint. Without checkpoints, both stop at once.
   enum class Stop { kNo, kAtCheckpoint, kNow };
   std::function<Stop()> stop_request;
+  // The rule of qmp train and qmp.train: the first request stops at the checkpoint, the next at once.
+  static Stop stop_after(int requests) {
+    return requests <= 0 ? Stop::kNo : requests == 1 ? Stop::kAtCheckpoint : Stop::kNow;
+  }
   int64_t resume_env_steps = 0;  // with resume: a new total (0: keep the run's own)
   // With resume: continue on this machine's backend when the run's own (sac.backend in its
   // config.toml and checkpoint) cannot run here or QMP_GEMM_BACKEND asks for another. The rest

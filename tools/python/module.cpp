@@ -307,9 +307,7 @@ py::dict train(const std::string& env, const std::string& method, const std::str
         ++requests;
       }
     }
-    return requests == 0 ? rl::TrainHooks::Stop::kNo
-           : requests == 1 ? rl::TrainHooks::Stop::kAtCheckpoint
-                           : rl::TrainHooks::Stop::kNow;
+    return rl::TrainHooks::stop_after(requests);
   };
   rl::TrainResult r;
   {

@@ -33,8 +33,9 @@ void on_signal(int sig) {
     errno = saved_errno;
     return;
   }
-  if (g_count.fetch_add(1) == 0) g_first_signal.store(sig);
-  if (g_count.load() >= 3) {  // stuck, or in a hurry: end as the signal would
+  const int requests = g_count.fetch_add(1) + 1;
+  if (requests == 1) g_first_signal.store(sig);
+  if (requests >= 3) {  // stuck, or in a hurry: end as the signal would
     ::signal(sig, SIG_DFL);
     ::raise(sig);
   }
@@ -64,10 +65,7 @@ std::string interrupt_name() {
   }
 }
 
-rl::TrainHooks::Stop stop_requested() {
-  const int n = interrupt_count();
-  return n == 0 ? rl::TrainHooks::Stop::kNo : n == 1 ? rl::TrainHooks::Stop::kAtCheckpoint : rl::TrainHooks::Stop::kNow;
-}
+rl::TrainHooks::Stop stop_requested() { return rl::TrainHooks::stop_after(interrupt_count()); }
 
 void forward_interrupts_to(pid_t child) {
   for (auto& c : g_children) {

@@ -128,10 +128,9 @@ class Sweep {
                     ranks_ > 1 ? fmt::format(" (rank {} of {})", rank_, ranks_) : ""));
     write_status();
     auto last_line = std::chrono::steady_clock::now(), last_poll = last_line;
-    bool& interrupted = stopping_;
-    while (interrupted ? !running_.empty() : !queue.empty() || !running_.empty() || count("running") > 0) {
-      if (!interrupted && interrupt_count() > 0) {
-        interrupted = true;
+    while (stopping_ ? !running_.empty() : !queue.empty() || !running_.empty() || count("running") > 0) {
+      if (!stopping_ && interrupt_count() > 0) {
+        stopping_ = true;
         say(fmt::format("qmp sweep: {}: each running cell stops at its next checkpoint and no cell starts (again: "
                         "stop them now; the same command continues)",
                         interrupt_name()));
@@ -151,7 +150,7 @@ class Sweep {
           }
         }
       }
-      while (!interrupted && !queue.empty() && int(running_.size()) < jobs_) {
+      while (!stopping_ && !queue.empty() && int(running_.size()) < jobs_) {
         const size_t k = queue.front();
         queue.pop_front();
         start_cell(k);
@@ -163,8 +162,7 @@ class Sweep {
         running_.erase(pid);
         stop_forwarding_to(pid);
         const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-        if (!ok && (interrupted || interrupt_count() > 0 ||
-                    (WIFEXITED(status) && is_interrupted_exit_code(WEXITSTATUS(status))))) {
+        if (!ok && (interrupt_count() > 0 || (WIFEXITED(status) && is_interrupted_exit_code(WEXITSTATUS(status))))) {
           mark_stopped(k);  // on a request to stop: not a failure, and not an attempt
         } else if (WIFEXITED(status) && WEXITSTATUS(status) == rl::io::kExitRunInUse) {
           records_[k].status = "running";  // another process claimed it first: it is that one's
@@ -188,11 +186,11 @@ class Sweep {
     const int failed = count("failed"), stopped = count("stopped");
     say(fmt::format("qmp sweep: {} of {} cells done, {} failed{} (status in {})", count("done"), cells_.size(), failed,
                     stopped ? fmt::format(", {} stopped", stopped) : "", status_path()));
-    if (interrupted || stopped > 0)
+    if (stopping_ || stopped > 0)
       throw Interrupted(fmt::format("sweep: stopped by {}: {} of {} cells done, {} stopped{}{}; the same command "
                                     "continues",
-                                    interrupted ? interrupt_name() : "a signal to a cell", count("done"), cells_.size(),
-                                    stopped, interrupted ? fmt::format(", {} not started", count("pending")) : "",
+                                    stopping_ ? interrupt_name() : "a signal to a cell", count("done"), cells_.size(),
+                                    stopped, stopping_ ? fmt::format(", {} not started", count("pending")) : "",
                                     failed ? fmt::format(", {} failed (see {})", failed, status_path()) : ""));
     return failed;
   }
