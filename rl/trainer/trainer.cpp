@@ -203,14 +203,14 @@ class Trainer {
         save_checkpoint();
         env_.reset();  // the next segment starts from a fresh env (see trainer.hpp)
         if (request != TrainHooks::Stop::kNo || (hooks_.stop_after_checkpoint && hooks_.stop_after_checkpoint(env_steps_)))
-          return stop(/*at_checkpoint=*/true);
+          return stop();
       }
     } else {
       progress_step();
     }
     if (env_steps_ >= total) return finish();
     if (request == TrainHooks::Stop::kNow || (request != TrainHooks::Stop::kNo && cfg_.train.checkpoint_every == 0))
-      return stop(false);
+      return stop();
     if (request == TrainHooks::Stop::kAtCheckpoint && !stop_announced_) {
       stop_announced_ = true;
       const int64_t at = next_checkpoint_steps();
@@ -287,20 +287,14 @@ class Trainer {
 
   // A requested stop (hooks.stop_request, stop_after_checkpoint): at a checkpoint just written,
   // or at once, where the last checkpoint (if any) stays what --resume continues from.
-  void stop(bool at_checkpoint) {
+  void stop() {
     result_.finished = false;
     result_.stopped = true;
     result_.env_steps = env_steps_;
     result_.wall_s = wall_s();
     result_.checkpoint_env_steps = checkpoint_steps_;
     active_ = false;
-    report(TrainProgress::Kind::kNote,
-           at_checkpoint ? fmt::format("stopped at its checkpoint at {} env steps", env_steps_)
-           : checkpoint_steps_ < 0
-               ? fmt::format("stopped at {} env steps, before its first checkpoint: --resume starts it again",
-                             env_steps_)
-               : fmt::format("stopped at {} env steps: --resume continues from its checkpoint at {} env steps",
-                             env_steps_, checkpoint_steps_));
+    report(TrainProgress::Kind::kNote, "stopped " + where_stopped(result_, "--resume"));
   }
 
   // A final checkpoint lets `--resume --env-steps M` extend a finished run (its env segment
@@ -838,6 +832,15 @@ void run_lockstep(std::span<Trainer* const> runs, int threads) {
 }
 
 }  // namespace
+
+std::string where_stopped(const TrainResult& r, std::string_view resume) {
+  if (r.checkpoint_env_steps < 0)
+    return fmt::format("at {} env steps, before its first checkpoint: {} starts it again", r.env_steps, resume);
+  if (r.checkpoint_env_steps == r.env_steps)
+    return fmt::format("at its checkpoint at {} env steps: {} continues it", r.env_steps, resume);
+  return fmt::format("at {} env steps: {} continues from its checkpoint at {} env steps", r.env_steps, resume,
+                     r.checkpoint_env_steps);
+}
 
 TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks) {
   const RunRequest one{cfg, out_dir, resume};

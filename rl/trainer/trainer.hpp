@@ -23,6 +23,7 @@
 #include <functional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "kernels/gemm_backend.hpp"
@@ -40,6 +41,11 @@ struct TrainResult {
   bool stopped = false;   // stopped by a hook (qmp train: a signal), not at its budget
   int64_t checkpoint_env_steps = -1;  // the last checkpoint, what --resume continues from (-1: none)
 };
+
+// Where a stopped run stands, in the words every front end uses: "at its checkpoint at N env
+// steps: <resume> continues it", "at N env steps, before its first checkpoint: <resume> starts it
+// again", or "at N env steps: <resume> continues from its checkpoint at M env steps".
+std::string where_stopped(const TrainResult& r, std::string_view resume);
 
 // What a run reports as it goes. The trainer prints nothing itself: the caller's sink decides
 // where reports go (a terminal, a log file, a sweep's status line, nowhere).

@@ -113,7 +113,8 @@ TEST_F(InterruptCli, ATermStopsTheRunAtItsNextCheckpointAndTheResumeEndsAsTheUni
   ASSERT_EQ(code, 128 + SIGTERM) << log;
   EXPECT_NE(log.find("stop requested at"), std::string::npos) << log;
   EXPECT_NE(log.find("qmp train: stopped by SIGTERM: " + run + " at "), std::string::npos) << log;
-  EXPECT_NE(log.find(", at its checkpoint;"), std::string::npos) << log;
+  EXPECT_NE(log.find(" at its checkpoint at "), std::string::npos) << log;
+  EXPECT_NE(log.find("`qmp train --resume --out " + run + "` continues it"), std::string::npos) << log;
   EXPECT_TRUE(unlocked(run));
   EXPECT_FALSE(fs::exists(run + "/summary.json"));
   const int64_t stopped_at = last_row_env_steps(run);  // the checkpoint's evaluation is the last row
@@ -150,8 +151,8 @@ TEST_F(InterruptCli, ASecondSignalASecondLaterStopsAtOnce) {
   EXPECT_TRUE(unlocked(run));
 }
 
-std::string sweep_spec(int64_t env_steps) {
-  return "envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"0-1\"\nenv_steps = " + std::to_string(env_steps) +
+std::string sweep_spec(int64_t env_steps, const std::string& seeds = "0-1") {
+  return "envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"" + seeds + "\"\nenv_steps = " + std::to_string(env_steps) +
          "\n[set]\n\"sac.hidden\" = [32, 32]\n\"sac.batch_size\" = 32\n\"train.min_buffer\" = 64\n"
          "\"eval.interval\" = 1000\n\"eval.episodes\" = 2\n\"train.checkpoint_every\" = 2\n";
 }
@@ -185,6 +186,32 @@ TEST_F(InterruptCli, ACtrlCToASweepsGroupStopsEachCellOnceAtItsCheckpointAndTheS
   for (const auto& c : done["cells"]) EXPECT_EQ(c["status"], "done") << c.dump();
 }
 
+// Two sweeps on one directory: B stops while A's cell is free again but B has not looked at it
+// since (its own queue was not empty). B's last word on that cell is what its directory says,
+// not the "running" of when B started.
+TEST_F(InterruptCli, ASweepStoppedAfterAnotherSweepsCellWasFreedDoesNotCallItRunning) {
+  std::ofstream(path("spec.toml")) << sweep_spec(200000, "0-2");
+  const std::vector<std::string> sweep = {"sweep", path("spec.toml"), "--out", path("out"), "--jobs", "1"};
+  const std::string cell0 = path("out/point/qmp/seed0"), cell1 = path("out/point/qmp/seed1");
+  const pid_t a = start(sweep, path("a.log"));
+  ASSERT_TRUE(wait_for([&] { return evaluations(cell0) >= 1; })) << slurp(path("a.log"));
+  const pid_t b = start(sweep, path("b.log"));
+  ASSERT_TRUE(wait_for([&] { return evaluations(cell1) >= 1; })) << slurp(path("b.log"));
+  ::kill(a, SIGTERM);
+  ASSERT_EQ(exit_code(a), 128 + SIGTERM) << slurp(path("a.log"));
+  ASSERT_TRUE(unlocked(cell0));
+  ::kill(b, SIGTERM);
+  const int code = exit_code(b);
+  const std::string log = slurp(path("b.log"));
+  ASSERT_EQ(code, 128 + SIGTERM) << log;
+  EXPECT_NE(log.find(", 1 stopped, 2 not started;"), std::string::npos) << log;
+  const nlohmann::json status = nlohmann::json::parse(slurp(path("out/sweep.json")));  // B wrote it last
+  ASSERT_EQ(status["cells"].size(), 3u);
+  for (const auto& c : status["cells"]) EXPECT_NE(c["status"], "running") << c.dump();
+  EXPECT_EQ(status["cells"][0]["status"], "pending") << status.dump();
+  EXPECT_EQ(status["cells"][1]["status"], "stopped") << status.dump();
+}
+
 // SIGTERM to `qmp train --seeds`'s parent alone (as `kill PID` sends it): the parent passes it
 // on, and its children stop at their checkpoints.
 TEST_F(InterruptCli, ATermToTheParentOfSeedsReachesEverySeedsRun) {
@@ -199,12 +226,30 @@ TEST_F(InterruptCli, ATermToTheParentOfSeedsReachesEverySeedsRun) {
   const std::string log = slurp(path("seeds.log"));
   ASSERT_EQ(code, 128 + SIGTERM) << log;
   EXPECT_NE(log.find("qmp train: stopped by SIGTERM: "), std::string::npos) << log;
+  EXPECT_NE(log.find("`qmp train --resume --seeds 0-1 --out " + path("runs") + "` continues them"), std::string::npos)
+      << log;
   EXPECT_EQ(log.find("FAILED"), std::string::npos) << log;
   for (const std::string& r : runs) {
     EXPECT_TRUE(unlocked(r)) << r;
     const std::string train_log = slurp(r + "/train.log");
     EXPECT_NE(train_log.find("stopped at its checkpoint at"), std::string::npos) << train_log;
   }
+}
+
+// A batch of seeds in one process, stopped: the command it prints continues it batched.
+TEST_F(InterruptCli, AStoppedBatchOfSeedsNamesTheBatchedResume) {
+  std::vector<std::string> args = train_args(path("runs"), "200000", "1000", "2");
+  args.insert(args.end(), {"--seeds", "0-1", "--batch-seeds", "2"});
+  const pid_t pid = start(args, path("batch.log"));
+  ASSERT_TRUE(wait_for([&] { return evaluations(path("runs/seed0")) >= 1; })) << slurp(path("batch.log"));
+  ::kill(pid, SIGTERM);
+  const int code = exit_code(pid);
+  const std::string log = slurp(path("batch.log"));
+  ASSERT_EQ(code, 128 + SIGTERM) << log;
+  EXPECT_NE(log.find(path("runs/seed1") + " at its checkpoint at "), std::string::npos) << log;
+  EXPECT_NE(log.find("`qmp train --resume --seeds 0-1 --batch-seeds 2 --out " + path("runs") + "` continues it"),
+            std::string::npos)
+      << log;
 }
 
 }  // namespace

@@ -315,13 +315,8 @@ py::dict train(const std::string& env, const std::string& method, const std::str
     r = rl::train(cfg, out, resume, hooks);
   }
   if (r.stopped) {
-    const std::string where = r.checkpoint_env_steps < 0 ? "it has no checkpoint yet (resume starts it again)"
-                              : r.checkpoint_env_steps == r.env_steps
-                                  ? "at its checkpoint"
-                                  : "resume continues from its checkpoint at " + std::to_string(r.checkpoint_env_steps);
-    PyErr_SetString(PyExc_KeyboardInterrupt, ("train: " + out + " stopped at " + std::to_string(r.env_steps) +
-                                              " env steps, " + where + " (qmp.train(..., resume=True) continues it)")
-                                                 .c_str());
+    PyErr_SetString(PyExc_KeyboardInterrupt,
+                    ("train: " + out + " stopped " + rl::where_stopped(r, "qmp.train(..., resume=True)")).c_str());
     throw py::error_already_set();
   }
   py::dict d;

@@ -138,17 +138,7 @@ class Sweep {
       // Cells held by other processes: taken over if their holder dies before finishing them.
       if (queue.empty() && std::chrono::steady_clock::now() - last_poll > std::chrono::seconds(1)) {
         last_poll = std::chrono::steady_clock::now();
-        for (size_t k = 0; k < cells_.size(); ++k) {
-          if (records_[k].status != "running" || running_by_me(k)) continue;
-          const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
-          if (st.state == CellState::kDone) {
-            mark_done(k);
-          } else if (st.state != CellState::kRunning) {
-            records_[k].status = "pending";
-            records_[k].error.clear();
-            queue.push_back(k);
-          }
-        }
+        poll_held_cells(queue);
       }
       while (!stopping_ && !queue.empty() && int(running_.size()) < jobs_) {
         const size_t k = queue.front();
@@ -182,6 +172,7 @@ class Sweep {
         write_status();
       }
     }
+    poll_held_cells(queue);  // a stop ends the loop early: say what the other processes' cells are now
     write_status();
     const int failed = count("failed"), stopped = count("stopped");
     say(fmt::format("qmp sweep: {} of {} cells done, {} failed{} (status in {})", count("done"), cells_.size(), failed,
@@ -197,6 +188,23 @@ class Sweep {
 
  private:
   std::string dir_of(size_t k) const { return o_.out + "/" + cells_[k].dir; }
+
+  // Cells marked running by other processes, read again from their directories: done, still
+  // held, or free again (then pending, and queued).
+  void poll_held_cells(std::deque<size_t>& queue) {
+    for (size_t k = 0; k < cells_.size(); ++k) {
+      if (records_[k].status != "running" || running_by_me(k)) continue;
+      const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
+      if (st.state == CellState::kDone) {
+        mark_done(k);
+      } else if (st.state != CellState::kRunning) {
+        records_[k].status = "pending";
+        records_[k].error.clear();
+        records_[k].env_steps = st.env_steps;
+        queue.push_back(k);
+      }
+    }
+  }
 
   int count(const std::string& status) const {
     int n = 0;

@@ -72,6 +72,12 @@ std::string seed_text(const std::vector<uint64_t>& group) {
   return t;
 }
 
+// The command that continues a --seeds run (batched as it was, which its results do not depend on).
+std::string seeds_resume_command(const TrainOptions& o) {
+  return fmt::format("qmp train --resume --seeds {}{} --out {}", o.seeds,
+                     o.batch_seeds > 0 ? " --batch-seeds " + std::to_string(o.batch_seeds) : "", o.out);
+}
+
 // Runs one child `qmp train ...` per group of seeds, at most `jobs` at a time; each child's
 // output goes to its first directory's train.log. Returns the number of failed children.
 int run_groups(const TrainOptions& o, const std::vector<std::string>& base_args,
@@ -124,10 +130,10 @@ int run_groups(const TrainOptions& o, const std::vector<std::string>& base_args,
   }
   while (!running.empty()) wait_one();
   if (interrupt_count() > 0 || stopped > 0)
-    throw Interrupted(fmt::format("train: stopped by {}: {} seed run(s) stopped{}; `qmp train --resume --seeds {} "
-                                  "--out {}` continues them",
+    throw Interrupted(fmt::format("train: stopped by {}: {} seed run(s) stopped{}; `{}` continues them",
                                   interrupt_count() > 0 ? interrupt_name() : "a signal", stopped,
-                                  failed ? fmt::format(", {} failed (see their train.log)", failed) : "", o.seeds, o.out));
+                                  failed ? fmt::format(", {} failed (see their train.log)", failed) : "",
+                                  seeds_resume_command(o)));
   return failed;
 }
 
@@ -141,20 +147,17 @@ rl::TrainHooks hooks_of(const TrainOptions& o) {
 }
 
 // After runs that returned: a run stopped on a request (SIGINT/SIGTERM) ends the command with
-// Interrupted, naming where each run can continue from.
-void throw_if_stopped(const std::vector<rl::TrainResult>& results, const std::vector<std::string>& dirs) {
+// Interrupted, naming where each stopped run stands and the command that continues it.
+void throw_if_stopped(const std::vector<rl::TrainResult>& results, const std::vector<std::string>& dirs,
+                      const std::string& resume_command) {
   std::string where;
-  for (size_t k = 0; k < results.size(); ++k) {
-    const rl::TrainResult& r = results[k];
-    if (!r.stopped) continue;
-    where += fmt::format("{}{} at {} env steps, ", where.empty() ? "" : "; ", dirs[k], r.env_steps);
-    where += r.checkpoint_env_steps < 0          ? "no checkpoint yet (--resume starts it again)"
-             : r.checkpoint_env_steps == r.env_steps ? "at its checkpoint"
-                                                 : fmt::format("its checkpoint at {}", r.checkpoint_env_steps);
-  }
+  for (size_t k = 0; k < results.size(); ++k)
+    if (results[k].stopped)
+      where += fmt::format("{}{} {}", where.empty() ? "" : "; ", dirs[k],
+                           rl::where_stopped(results[k], "`" + resume_command + "`"));
   if (where.empty()) return;
-  throw Interrupted(fmt::format("train: stopped by {}: {}; `qmp train --resume --out DIR` continues a run",
-                                interrupt_name().empty() ? "a request" : interrupt_name(), where));
+  throw Interrupted(
+      fmt::format("train: stopped by {}: {}", interrupt_name().empty() ? "a request" : interrupt_name(), where));
 }
 
 // The config of a new run with these options and seed (with --resume, only its threads).
@@ -195,7 +198,7 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
         runs.push_back({config_of(o, s), o.out + "/seed" + std::to_string(s), o.resume});
       std::vector<std::string> dirs;
       for (const rl::RunRequest& r : runs) dirs.push_back(r.dir);
-      throw_if_stopped(rl::train_batch(runs, hooks_of(o)), dirs);
+      throw_if_stopped(rl::train_batch(runs, hooks_of(o)), dirs, seeds_resume_command(o));
       return;
     }
     const int failed = run_groups(o, base_args, groups);
@@ -204,7 +207,7 @@ void run(const TrainOptions& o, const std::vector<std::string>& base_args) {
   }
   throw_if_stopped({rl::train(config_of(o, o.seed_given ? std::optional<uint64_t>(o.seed) : std::nullopt), o.out,
                               o.resume, hooks_of(o))},
-                   {o.out});
+                   {o.out}, "qmp train --resume --out " + o.out);
 }
 
 }  // namespace
