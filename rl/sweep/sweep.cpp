@@ -183,6 +183,7 @@ std::vector<Cell> expand(const SweepSpec& spec) {
           } catch (const std::exception& e) {
             throw std::invalid_argument(fmt::format("cell {}/{} seed {}: {}", env, method, seed, e.what()));
           }
+          c.config = cfg;
           // The id is of what the cell computes: not its budget (which may grow) or threads.
           cfg.train.env_steps = 1;
           cfg.train.threads = 0;
@@ -223,6 +224,16 @@ CellStatus cell_status(const std::string& dir, int64_t budget) {
   if (!st.finished) st.env_steps = last_evaluation_steps(dir);
   st.state = st.finished && st.env_steps >= budget ? CellState::kDone : CellState::kInterrupted;
   return st;
+}
+
+ConfigDifference cell_config_difference(const Cell& cell, const std::string& dir) {
+  const std::string path = dir + "/config.toml";
+  if (!fs::exists(path)) return {};
+  TrainConfig stored;
+  apply_toml(stored, io::read_file(path), path);
+  std::vector<std::string> may_change = {"train.env_steps", "train.threads", "sac.backend"};
+  if (cell.config.sac.precision == "auto") may_change.push_back("sac.precision");
+  return first_difference(stored, cell.config, may_change);
 }
 
 int64_t last_evaluation_steps(const std::string& dir) {

@@ -8,6 +8,8 @@
 #include <utility>
 #include <vector>
 
+#include "rl/config/train_config.hpp"
+
 namespace qmp::rl::sweep {
 
 struct SweepSpec {
@@ -40,6 +42,7 @@ struct Cell {
   std::vector<std::string> sets;   // its --set overrides: the spec's [set], then the point
   std::string dir;                 // relative to the sweep's --out: env/method[/point]/seed<s>
   std::string id;                  // 16 hex digits from the resolved config (less budget and threads)
+  TrainConfig config;              // resolved: what `qmp train` starts the cell with
 };
 
 // Every cell of the spec, in a stable order (env, method, grid point, seed). Resolves each
@@ -57,6 +60,13 @@ struct CellStatus {
 // budget; running while a trainer holds its lock; interrupted when a run is there to resume
 // (including a finished one whose budget grew); else pending.
 CellStatus cell_status(const std::string& run_dir, int64_t budget);
+
+// Where a cell's run directory was started with another config than the spec now gives the cell
+// (the spec was edited, or a run copied in from elsewhere): the first field of its config.toml
+// that differs, outside what a sweep may change (the budget, the threads, and the backend and an
+// "auto" precision, which the trainer's resume checks itself). An empty key when they agree or
+// the directory holds no run yet. Throws if config.toml cannot be read.
+ConfigDifference cell_config_difference(const Cell& cell, const std::string& run_dir);
 
 // The env steps of a run's last evaluation (progress.csv's last row), 0 if there is none.
 int64_t last_evaluation_steps(const std::string& run_dir);

@@ -198,6 +198,28 @@ TEST_F(SweepCli, AFailingCellIsRetriedOnceAndRecorded) {
   EXPECT_FALSE(st["host"].get<std::string>().empty());
 }
 
+// An edited spec does not silently continue the runs started under the old one: the sweep
+// refuses before anything runs, naming the cell's config.toml, the field and both values. What a
+// sweep may change (the budget here) still goes through.
+TEST_F(SweepCli, CellsStartedWithAnotherConfigAreRefusedNamingTheField) {
+  write_spec(spec_text(2000, "\"qmp\""));
+  const std::string sweep = "sweep " + path("spec.toml") + " --out " + path("out") + " --quiet";
+  ASSERT_EQ(run(sweep).code, 0);
+  const std::string csv = slurp(path("out/point/qmp/seed0/progress.csv"));
+  write_spec(spec_text(4000, "\"qmp\"") + "\"sac.lr\" = 0.002\n");
+  const Out o = run(sweep);
+  EXPECT_NE(o.code, 0);
+  EXPECT_EQ(std::count(o.text.begin(), o.text.end(), '\n'), 1) << o.text;
+  EXPECT_NE(o.text.find("2 of 2 cells in " + path("out") + " were started with another config"), std::string::npos)
+      << o.text;
+  EXPECT_NE(o.text.find(path("out/point/qmp/seed0") + "/config.toml has sac.lr = 0.001, the spec gives 0.002; 1 more"),
+            std::string::npos)
+      << o.text;
+  EXPECT_EQ(slurp(path("out/point/qmp/seed0/progress.csv")), csv) << "nothing ran";
+  write_spec(spec_text(4000, "\"qmp\""));
+  EXPECT_EQ(run(sweep).code, 0) << "a larger budget alone is a sweep's to change";
+}
+
 TEST_F(SweepCli, BadSpecIsAOneLineError) {
   write_spec("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"0-1\"\nenv_steps = 100\n[set]\n\"sac.lrr\" = 1\n");
   const Out o = run("sweep " + path("spec.toml") + " --out " + path("out"));

@@ -107,6 +107,7 @@ class Sweep {
     std::deque<size_t> queue;
     // Ranks start at different places in the cell list, so their claims rarely collide.
     const size_t offset = cells_.size() * size_t(rank_) / size_t(ranks_);
+    check_cells_match_spec();
     int64_t steps_at_start = 0;
     for (size_t i = 0; i < cells_.size(); ++i) {
       const size_t k = (i + offset) % cells_.size();
@@ -188,6 +189,26 @@ class Sweep {
 
  private:
   std::string dir_of(size_t k) const { return o_.out + "/" + cells_[k].dir; }
+
+  // A sweep continues each cell's run as it was started, so a cell whose config.toml says other
+  // than the spec (an edited spec, a run copied in) would silently not be the spec's run: refused
+  // before anything starts, naming the first such cell and field.
+  void check_cells_match_spec() const {
+    int mismatched = 0;
+    std::string first;
+    for (size_t k = 0; k < cells_.size(); ++k) {
+      const rl::ConfigDifference d = rl::sweep::cell_config_difference(cells_[k], dir_of(k));
+      if (d.key.empty()) continue;
+      if (mismatched++ == 0)
+        first = fmt::format("{}/config.toml has {} = {}, the spec gives {}", dir_of(k), d.key, d.first, d.second);
+    }
+    if (mismatched == 0) return;
+    throw std::invalid_argument(fmt::format(
+        "{}: {} of {} cells in {} were started with another config than this spec gives them ({}{}); a sweep "
+        "continues runs as they were started: restore the spec, or give a new --out",
+        o_.spec, mismatched, cells_.size(), o_.out, first,
+        mismatched > 1 ? fmt::format("; {} more", mismatched - 1) : ""));
+  }
 
   // Cells marked running by other processes, read again from their directories: done, still
   // held, or free again (then pending, and queued).

@@ -111,6 +111,34 @@ TEST(SweepSpec, BadSpecsAreNamedErrors) {
 // A cell's state from its run directory. An interrupted run counts the env steps of its last
 // evaluation, so that a resumed sweep's rate and ETA start from them (they once started at 0,
 // and the first minutes of a resumed sweep said "ETA 20s").
+// A cell's config.toml against the spec: the budget, the threads, the backend and (when the spec
+// leaves it to the machine) the resolved precision may differ; any other field is named.
+TEST(CellConfig, OnlyWhatASweepMayChangeIsIgnored) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("qmp_cell_config_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const Cell cell = expand(parse_sweep_spec(kSpec, "spec.toml"))[0];
+  EXPECT_TRUE(cell_config_difference(cell, dir.string()).key.empty()) << "no run there yet";
+  fs::create_directories(dir);
+  TrainConfig ran = cell.config;
+  ran.train.env_steps *= 4;
+  ran.train.threads = 2;
+  ran.sac.backend = "fp32";
+  ran.sac.precision = "fp32";  // what "auto" resolved to
+  std::ofstream(dir / "config.toml") << ran.to_toml();
+  EXPECT_TRUE(cell_config_difference(cell, dir.string()).key.empty()) << cell_config_difference(cell, dir.string()).key;
+  Cell pinned = cell;
+  pinned.config.sac.precision = "bf16";
+  EXPECT_EQ(cell_config_difference(pinned, dir.string()).key, "sac.precision");
+  ran.eval.interval = 200;
+  std::ofstream(dir / "config.toml") << ran.to_toml();
+  const ConfigDifference d = cell_config_difference(cell, dir.string());
+  EXPECT_EQ(d.key, "eval.interval");
+  EXPECT_EQ(d.first, "200");
+  EXPECT_EQ(d.second, "400");
+  fs::remove_all(dir);
+}
+
 TEST(CellStatus, AnInterruptedRunCountsItsLastEvaluation) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("qmp_cell_status_" + std::to_string(::getpid()));
