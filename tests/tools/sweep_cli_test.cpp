@@ -220,6 +220,32 @@ TEST_F(SweepCli, CellsStartedWithAnotherConfigAreRefusedNamingTheField) {
   EXPECT_EQ(run(sweep).code, 0) << "a larger budget alone is a sweep's to change";
 }
 
+// --plan reads the cells' states off their directories and changes nothing.
+TEST_F(SweepCli, APlanSaysWhatTheSweepWouldDoAndRunsNothing) {
+  write_spec(spec_text(4000, "\"qmp\""));
+  const Out fresh = run("sweep " + path("spec.toml") + " --out " + path("out") + " --plan");
+  ASSERT_EQ(fresh.code, 0) << fresh.text;
+  EXPECT_NE(fresh.text.find("2 cells to 4000 env steps: 0 done, 0 to continue, 2 new, 0 running elsewhere; about 8000 "
+                            "env steps left"),
+            std::string::npos)
+      << fresh.text;
+  EXPECT_FALSE(fs::exists(path("out"))) << "a plan creates nothing";
+  write_spec(spec_text(2000, "\"qmp\""));
+  ASSERT_EQ(run("sweep " + path("spec.toml") + " --out " + path("out") + " --quiet").code, 0);
+  const std::string status_before = slurp(path("out/sweep.json")), csv = slurp(path("out/point/qmp/seed0/progress.csv"));
+  write_spec(spec_text(4000, "\"qmp\""));
+  const Out o = run("sweep " + path("spec.toml") + " --out " + path("out") + " --plan");
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("point/qmp/seed0"), std::string::npos) << o.text;
+  EXPECT_EQ(count_of(o.text, "extend from 2000"), 2) << o.text;
+  EXPECT_NE(o.text.find("0 done, 2 to continue, 0 new, 0 running elsewhere; about 4000 env steps left"), std::string::npos)
+      << o.text;
+  EXPECT_EQ(slurp(path("out/sweep.json")), status_before);
+  EXPECT_EQ(slurp(path("out/point/qmp/seed0/progress.csv")), csv);
+  write_spec(spec_text(4000, "\"qmp\"") + "\"sac.lr\" = 0.002\n");
+  EXPECT_NE(run("sweep " + path("spec.toml") + " --out " + path("out") + " --plan").code, 0) << "the plan checks the cells too";
+}
+
 TEST_F(SweepCli, BadSpecIsAOneLineError) {
   write_spec("envs = [\"point\"]\nmethods = [\"qmp\"]\nseeds = \"0-1\"\nenv_steps = 100\n[set]\n\"sac.lrr\" = 1\n");
   const Out o = run("sweep " + path("spec.toml") + " --out " + path("out"));

@@ -42,7 +42,7 @@ using rl::sweep::CellState;
 struct SweepOptions {
   std::string spec, out, shard;
   int jobs = 0, threads = 1;
-  bool quiet = false;
+  bool quiet = false, plan = false;
 };
 
 // What the sweep knows of a cell beyond its directory: attempts this session and the outcome.
@@ -185,6 +185,37 @@ class Sweep {
                                     stopped, stopping_ ? fmt::format(", {} not started", count("pending")) : "",
                                     failed ? fmt::format(", {} failed (see {})", failed, status_path()) : ""));
     return failed;
+  }
+
+  // --plan: what the same command would do, read off the cell directories (after the check
+  // against the spec); nothing is started or written.
+  void plan() const {
+    check_cells_match_spec();
+    int64_t left = 0;
+    std::map<std::string, int> count;
+    for (size_t k = 0; k < cells_.size(); ++k) {
+      rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
+      if (st.state == CellState::kRunning) st.env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
+      std::string what;
+      switch (st.state) {
+        case CellState::kDone: what = "done"; break;
+        case CellState::kRunning:
+          what = fmt::format("running (held by another process; last evaluation at {})", st.env_steps);
+          break;
+        case CellState::kPending: what = "new"; break;
+        case CellState::kInterrupted:
+          what = st.finished ? fmt::format("extend from {}", st.env_steps)
+                             : fmt::format("resume (last evaluation at {})", st.env_steps);
+          break;
+      }
+      ++count[st.state == CellState::kInterrupted ? "to continue" : what.substr(0, what.find(' '))];
+      left += spec_.env_steps - std::min(st.env_steps, spec_.env_steps);
+      std::printf("%-48s %s\n", cells_[k].dir.c_str(), what.c_str());
+    }
+    std::printf("qmp sweep --plan: %zu cells to %s env steps: %d done, %d to continue, %d new, %d running elsewhere; "
+                "about %s env steps left (a resumed cell starts again from its last checkpoint)\n",
+                cells_.size(), std::to_string(spec_.env_steps).c_str(), count["done"], count["to continue"], count["new"],
+                count["running"], std::to_string(left).c_str());
   }
 
  private:
@@ -381,7 +412,10 @@ void add_sweep_command(CLI::App& app) {
   c->add_option("--threads", o->threads, "threads per cell (default 1)")->check(CLI::Range(1, 1024));
   c->add_option("--shard", o->shard, "i/K: run only every K-th cell from the i-th (for job arrays)");
   c->add_flag("--quiet", o->quiet, "no progress output");
+  c->add_flag("--plan", o->plan,
+              "print each cell's state and the env steps left, after checking the cells against the spec; run nothing");
   c->callback([o] {
+    if (o->plan) return Sweep(*o).plan();
     install_interrupt_handlers();
     const int failed = Sweep(*o).run();
     if (failed) throw std::runtime_error(std::to_string(failed) + " cell(s) failed twice; their errors are in " + o->out +
