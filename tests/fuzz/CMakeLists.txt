@@ -28,7 +28,14 @@ function(qmp_fuzz_target name)
   endif()
   list(APPEND args ${F_ARGS})
   add_test(NAME fuzz_${name} COMMAND qmp_fuzz_${name} ${args})
-  set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT 300)
+  # Under ASan the same mutants take several times longer (fuzz_report: about 140 s of CPU
+  # alone, 300 s beside a loaded machine's other work), so the bound grows with the build.
+  if(QMP_SANITIZE)
+    set(timeout 900)
+  else()
+    set(timeout 300)
+  endif()
+  set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT ${timeout})
 endfunction()
 
 qmp_fuzz_target(mjcf qmp_sim)
