@@ -237,13 +237,20 @@ ConfigDifference cell_config_difference(const Cell& cell, const std::string& dir
 }
 
 int64_t last_evaluation_steps(const std::string& dir) {
-  std::ifstream in(dir + "/progress.csv");
-  std::string line, last;
-  std::getline(in, line);  // header
-  while (std::getline(in, line))
-    if (!line.empty()) last = line;
+  // Only the file's tail is read: a sweep asks this of every unfinished cell every few seconds,
+  // and progress.csv is written whole (renamed into place), so its tail holds a whole last row.
+  std::ifstream in(dir + "/progress.csv", std::ios::binary | std::ios::ate);
+  if (!in) return 0;
+  const std::streamoff size = in.tellg(), from = std::max<std::streamoff>(0, size - 16384);
+  std::string tail(size_t(size - from), '\0');
+  in.seekg(from);
+  in.read(tail.data(), std::streamsize(tail.size()));
+  while (!tail.empty() && (tail.back() == '\n' || tail.back() == '\r')) tail.pop_back();
+  const size_t start = tail.rfind('\n');
+  if (start == std::string::npos) return 0;  // the header alone: no evaluation yet
+  const std::string last = tail.substr(start + 1);
   try {
-    return last.empty() ? 0 : std::stoll(last.substr(0, last.find(',')));
+    return std::stoll(last.substr(0, last.find(',')));
   } catch (const std::exception&) {
     return 0;
   }

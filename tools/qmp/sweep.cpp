@@ -336,11 +336,11 @@ class Sweep {
     if (o_.quiet) return;
     int64_t steps = 0;
     std::string names;
+    // Every unfinished cell is read again, whoever runs it, so the rate and the ETA are the
+    // whole sweep's: with two copies, each would otherwise see half the rate and all the work.
     for (size_t k = 0; k < cells_.size(); ++k) {
-      if (records_[k].status == "running" && running_by_me(k)) {
-        records_[k].env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
-        names += (names.empty() ? "" : ", ") + cells_[k].dir;
-      }
+      if (records_[k].status != "done") records_[k].env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
+      if (records_[k].status == "running" && running_by_me(k)) names += (names.empty() ? "" : ", ") + cells_[k].dir;
       steps += std::min(records_[k].env_steps, spec_.env_steps);
     }
     recent_rate_.add(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(), double(steps));

@@ -153,6 +153,15 @@ TEST(CellStatus, AnInterruptedRunCountsItsLastEvaluation) {
   EXPECT_EQ(st.env_steps, 200);
   EXPECT_FALSE(st.finished);
   EXPECT_EQ(last_evaluation_steps(dir.string()), 200);
+  {  // longer than the tail it reads: the last row still
+    std::ofstream csv(dir / "progress.csv");
+    csv << "env_steps,success_mean\n";
+    for (int r = 1; r <= 5000; ++r) csv << r * 100 << ",0.25\n";
+  }
+  EXPECT_EQ(last_evaluation_steps(dir.string()), 500000);
+  std::ofstream(dir / "progress.csv") << "env_steps,success_mean\n";
+  EXPECT_EQ(last_evaluation_steps(dir.string()), 0);
+  std::ofstream(dir / "progress.csv") << "env_steps,success_mean\n100,0\n200,0.5\n";
   std::ofstream(dir / "summary.json") << "{\"env_steps\": 300}\n";
   st = cell_status(dir.string(), 300);
   EXPECT_EQ(st.state, CellState::kDone);
