@@ -210,6 +210,7 @@ CellStatus cell_status(const std::string& dir, int64_t budget) {
   if (!fs::exists(dir + "/config.toml")) return st;
   if (io::run_lock_held(dir)) {
     st.state = CellState::kRunning;
+    st.env_steps = last_evaluation_steps(dir);  // its trainer writes progress.csv whole: safe to read
     return st;
   }
   st.finished = fs::exists(dir + "/summary.json");

@@ -53,7 +53,7 @@ enum class CellState { kPending, kInterrupted, kRunning, kDone };
 const char* state_name(CellState s);
 struct CellStatus {
   CellState state = CellState::kPending;
-  int64_t env_steps = 0;  // summary.json's when finished, else the last evaluation's (progress.csv)
+  int64_t env_steps = 0;  // summary.json's when finished, else the last evaluation's (progress.csv), also while running
   bool finished = false;  // summary.json exists (at env_steps)
 };
 // The state of a cell's run directory for a budget: done when finished at (or beyond) the

@@ -194,8 +194,7 @@ class Sweep {
     int64_t left = 0;
     std::map<std::string, int> count;
     for (size_t k = 0; k < cells_.size(); ++k) {
-      rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
-      if (st.state == CellState::kRunning) st.env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
+      const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       std::string what;
       switch (st.state) {
         case CellState::kDone: what = "done"; break;
