@@ -192,7 +192,7 @@ class Sweep {
   void plan() const {
     check_cells_match_spec();
     int64_t left = 0;
-    std::map<std::string, int> count;
+    int cells_in[4] = {};  // by CellState
     for (size_t k = 0; k < cells_.size(); ++k) {
       const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       std::string what;
@@ -207,14 +207,15 @@ class Sweep {
                              : fmt::format("resume (last evaluation at {})", st.env_steps);
           break;
       }
-      ++count[st.state == CellState::kInterrupted ? "to continue" : what.substr(0, what.find(' '))];
+      ++cells_in[int(st.state)];
       left += spec_.env_steps - std::min(st.env_steps, spec_.env_steps);
       std::printf("%-48s %s\n", cells_[k].dir.c_str(), what.c_str());
     }
     std::printf("qmp sweep --plan: %zu cells to %s env steps: %d done, %d to continue, %d new, %d running elsewhere; "
                 "about %s env steps left (a resumed cell starts again from its last checkpoint)\n",
-                cells_.size(), std::to_string(spec_.env_steps).c_str(), count["done"], count["to continue"], count["new"],
-                count["running"], std::to_string(left).c_str());
+                cells_.size(), std::to_string(spec_.env_steps).c_str(), cells_in[int(CellState::kDone)],
+                cells_in[int(CellState::kInterrupted)], cells_in[int(CellState::kPending)],
+                cells_in[int(CellState::kRunning)], std::to_string(left).c_str());
   }
 
  private:

@@ -108,9 +108,6 @@ TEST(SweepSpec, BadSpecsAreNamedErrors) {
   EXPECT_THAT(error_of(base + "env_steps = 2\n"), HasSubstr("spec.toml:5"));  // TOML's own error, with its line
 }
 
-// A cell's state from its run directory. An interrupted run counts the env steps of its last
-// evaluation, so that a resumed sweep's rate and ETA start from them (they once started at 0,
-// and the first minutes of a resumed sweep said "ETA 20s").
 // A cell's config.toml against the spec: the budget, the threads, the backend and (when the spec
 // leaves it to the machine) the resolved precision may differ; any other field is named.
 TEST(CellConfig, OnlyWhatASweepMayChangeIsIgnored) {
@@ -139,6 +136,9 @@ TEST(CellConfig, OnlyWhatASweepMayChangeIsIgnored) {
   fs::remove_all(dir);
 }
 
+// A cell's state from its run directory. An interrupted run counts the env steps of its last
+// evaluation, so that a resumed sweep's rate and ETA start from them (they once started at 0,
+// and the first minutes of a resumed sweep said "ETA 20s").
 TEST(CellStatus, AnInterruptedRunCountsItsLastEvaluation) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("qmp_cell_status_" + std::to_string(::getpid()));
