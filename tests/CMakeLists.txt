@@ -127,7 +127,9 @@ set_tests_properties(InstallRelocated PROPERTIES TIMEOUT 300 LABELS install)
 find_program(QMP_DPKG_DEB dpkg-deb)
 if(QMP_DPKG_DEB)
   add_test(NAME DebPackage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/deb_test.sh ${PROJECT_BINARY_DIR})
-  set_tests_properties(DebPackage PROPERTIES TIMEOUT 300 LABELS "install;slow")
+  # cpack builds the tree before it packages (its preinstall step): after a commit that relinks
+  # qmp (the build-commit name), so other tests must not be running qmp meanwhile.
+  set_tests_properties(DebPackage PROPERTIES TIMEOUT 300 LABELS "install;slow" RUN_SERIAL TRUE)
 else()
   message(STATUS "dpkg-deb not found: the .deb test is skipped (it is part of Debian's dpkg)")
 endif()

@@ -43,7 +43,7 @@ ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, 
     if (k == cfg_.stay_task) name += ": stay at the start";
     else if (k < static_cast<int>(cfg_.task_subgoals.size()))
       name += fmt::format(": subgoals {}-{}-{}{}", cfg_.task_subgoals[k][0], cfg_.task_subgoals[k][1],
-                          cfg_.task_subgoals[k][2], k == cfg_.sparse_task ? ", sparse" : "");
+                          cfg_.task_subgoals[k][2], cfg_.rewards[k].distance == 0.0f ? ", sparse" : "");
     names.push_back(std::move(name));
   }
   describe(std::move(names));
@@ -77,18 +77,16 @@ void ReacherEnv::score_step(const float* /*actions*/, int first, int end) {
     const auto h = hand(i), g = target(i);
     const float d = std::sqrt((h[0] - g[0]) * (h[0] - g[0]) + (h[1] - g[1]) * (h[1] - g[1]) + (h[2] - g[2]) * (h[2] - g[2]));
     const bool hit = d <= cfg_.success_radius;
+    const int stage_before = stage_[i];
     if (t == cfg_.stay_task) {
       stay_count_[i] += hit;
       stage_[i] = std::min(kStages, stay_count_[i] / cfg_.stay_steps_per_stage);
     } else if (hit) {
       stage_[i] = std::min(kStages, stage_[i] + 1);
     }
-    float r = 0.0f;
-    if (t == cfg_.sparse_task) {
-      r += hit ? cfg_.sparse_subgoal_reward : 0.0f;
-    } else {
-      r += -d - cfg_.stage_penalty * static_cast<float>(kStages - stage_[i]);
-    }
+    const TaskReward& w = cfg_.rewards[t];
+    float r = -w.distance * d - w.time * static_cast<float>(kStages - stage_[i]) + w.shift;
+    if (stage_[i] > stage_before) r += w.subgoal;
     float a2 = 0, mv = 0, ma = 0;
     for (int k = 0; k < nu; ++k) a2 += data_.ctrl_[k * np + i] * data_.ctrl_[k * np + i];
     for (int j = 0; j < data_.nv; ++j) {
@@ -97,8 +95,6 @@ void ReacherEnv::score_step(const float* /*actions*/, int first, int end) {
     }
     r -= cfg_.ctrl_cost * a2 + cfg_.qvel_cost * mv / data_.nv + cfg_.qacc_cost * ma / data_.nv;
     const bool done = stage_[i] >= kStages;
-    if (cfg_.preset == RewardPreset::kReleased && t == cfg_.released_shift_task)
-      r += cfg_.released_shift + (done ? cfg_.released_success_bonus : 0.0f);
     reward_[i] = r;
     terminated_[i] = done;
     success_[i] = done;
@@ -191,8 +187,8 @@ EnvFamily reacher_family() {
     ReacherConfig cfg;
     for (const auto& [key, value] : options) {
       if (key == "reward") {
-        if (value == "paper") cfg.preset = RewardPreset::kPaper;
-        else if (value == "released") cfg.preset = RewardPreset::kReleased;
+        if (value == "paper") cfg.rewards = paper_rewards();
+        else if (value == "released") cfg.rewards = released_rewards();
         else throw std::invalid_argument("reacher: env.reward = '" + value + "', expected paper or released");
       } else if (key == "obs_hand") {
         if (value != "0" && value != "1") throw std::invalid_argument("reacher: env.obs_hand = '" + value + "', expected 0 or 1");

@@ -7,13 +7,17 @@
 // Per env step (frame skip 4 physics steps, actions held):
 //   d = |hand - target(stage)|; a step with d <= 0.05 succeeds and advances the stage
 //   (T4: stage = successful steps / 30); the episode terminates, successfully, at stage 3.
-//   reward = distance + stage + control (+ preset shift):
-//     distance  -d                    (0 for T3)
-//     stage     -0.4 (3 - stage)      for the time-penalised tasks T0, T1, T2, T4 (stage after the step)
-//               +1 per subgoal reached for T3 (the paper)
+//   reward = distance + time + subgoal + control + shift, each term weighted per task
+//   (TaskReward; two tables, the env option reward=paper|released):
+//     distance  -w_d d
+//     time      -w_t (3 - stage)      (stage after the step)
+//     subgoal   +b on the step that advances the stage
 //     control   -0.01 |a|^2 - 0.001 mean|qvel| - 1e-5 mean|qacc|   (every task)
-//   The released code's preset ("released") also shifts T1 by -2 per step and adds a success
-//   bonus on completing T1.
+//     shift     +s per step
+//   paper (default):   T0, T1, T2, T4: w_d 1, w_t 0.4;  T3: w_d 0, b 1 (+1 per subgoal reached).
+//   released (the authors' code, jaco_reach_multistage*.py): T0, T2: w_d 1, w_t 0.4;
+//     T1: w_d 1, b 200 ((|s| + 1) 200 / 3), s -2, no time term;  T3: w_d 0, w_t 0.4 (its only
+//     signal is the time term's rise at each subgoal);  T4: w_d 1 only.
 // Observation (15): [qpos 6, qvel 6, stage one-hot 3]; optionally the hand position appended (18).
 // Reset: qpos = qpos0 + U(-0.01, 0.01), qvel = U(-0.001, 0.001).
 #pragma once
@@ -28,7 +32,28 @@
 
 namespace qmp::sim::reacher {
 
-enum class RewardPreset { kPaper, kReleased };
+inline constexpr int kReacherTasks = 5;
+inline constexpr int kStages = 3;
+
+// One task's reward weights (see the formula above).
+struct TaskReward {
+  float distance = 1.0f;      // w_d: weight of -|hand - target|
+  float time = 0.4f;          // w_t: per stage still to go, per step
+  float subgoal = 0.0f;       // b: on the step that advances the stage
+  float shift = 0.0f;         // s: per step
+};
+
+// The seed paper's rewards: distance and time terms everywhere but the sparse T3, which gets only
+// +1 per subgoal reached.
+constexpr std::array<TaskReward, kReacherTasks> paper_rewards() {
+  return {TaskReward{}, TaskReward{}, TaskReward{}, TaskReward{0.0f, 0.0f, 1.0f, 0.0f}, TaskReward{}};
+}
+// The authors' released code (JacoReachMT5Env): T1 shifted by -2 with a 200 bonus per subgoal and
+// no time term, T3 with the time term only, T4 with the distance term only.
+constexpr std::array<TaskReward, kReacherTasks> released_rewards() {
+  return {TaskReward{}, TaskReward{1.0f, 0.0f, 200.0f, -2.0f}, TaskReward{}, TaskReward{0.0f, 0.4f, 0.0f, 0.0f},
+          TaskReward{1.0f, 0.0f, 0.0f, 0.0f}};
+}
 
 struct ReacherConfig {
   std::string model_path;  // the arm's MJCF; empty: the data root's models/arm6.xml (sim/io/data_path.hpp)
@@ -38,22 +63,13 @@ struct ReacherConfig {
   float success_radius = 0.05f;                 // m
   std::array<std::array<float, 3>, 4> subgoals = {{{0.2f, 0.3f, 0.5f}, {0.3f, 0.0f, 0.3f}, {0.4f, -0.3f, 0.4f}, {0.4f, 0.3f, 0.2f}}};
   std::array<std::array<int, 3>, 4> task_subgoals = {{{0, 1, 2}, {0, 1, 3}, {1, 3, 2}, {1, 2, 0}}};  // T0..T3
-  int sparse_task = 3;                          // distance term 0, +1 per subgoal reached, no time penalty
   int stay_task = 4;                            // target = initial hand position
   int stay_steps_per_stage = 30;                // T4: stage = successful steps / 30
-  float stage_penalty = 0.4f;                   // -0.4 (3 - stage)
-  float sparse_subgoal_reward = 1.0f;
+  std::array<TaskReward, kReacherTasks> rewards = paper_rewards();  // per task; released_rewards() is the preset
   float ctrl_cost = 0.01f, qvel_cost = 0.001f, qacc_cost = 1e-5f;
   float qpos_noise = 0.01f, qvel_noise = 0.001f;  // reset noise half-widths
-  RewardPreset preset = RewardPreset::kPaper;
-  int released_shift_task = 1;                  // the released code's per-task shift ...
-  float released_shift = -2.0f;                 // ... per step
-  float released_success_bonus = 10.0f;         // ... and its success bonus (the spec says "large"; our value)
   bool obs_hand = false;                        // append the hand position (obs 18)
 };
-
-inline constexpr int kReacherTasks = 5;
-inline constexpr int kStages = 3;
 
 class ReacherEnv final : public articulated::ArticulatedEnv {
  public:

@@ -88,6 +88,61 @@ TEST(Reacher, RewardTermsAtRest) {
   EXPECT_NEAR(env.reward()[2], -1.2f, 0.06f);  // stay: the hand is still near its start
 }
 
+TEST(Reacher, ReleasedRewardsAtRest) {
+  // The authors' code: T1 has no time term but a -2 shift, T3 only the time term, T4 only the
+  // distance term (its target is where the hand starts, so about 0).
+  ReacherConfig cfg;
+  cfg.rewards = released_rewards();
+  ReacherEnv env(cfg, {0, 1, 3, 4}, 5);
+  env.reset_all();
+  std::vector<float> a(6 * 4, 0.0f);
+  env.step(a.data());
+  const auto dist = [&](int i) {
+    const auto h = env.hand(i), g = env.target(i);
+    return std::hypot(h[0] - g[0], h[1] - g[1], h[2] - g[2]);
+  };
+  EXPECT_NEAR(env.reward()[0], -dist(0) - 1.2f, 0.02f);
+  EXPECT_NEAR(env.reward()[1], -dist(1) - 2.0f, 0.02f);
+  EXPECT_NEAR(env.reward()[2], -1.2f, 0.02f);
+  EXPECT_NEAR(env.reward()[3], 0.0f, 0.06f);
+}
+
+// The expert drives every task through its stages; the rewards on the steps that advance a stage
+// against the steps that do not, per preset, show the subgoal bonus and the time term's rise.
+TEST(Reacher, SubgoalBonusAndTimeTermPerPreset) {
+  for (const bool released : {false, true}) {
+    ReacherConfig cfg;
+    if (released) cfg.rewards = released_rewards();
+    ReacherEnv env(cfg, {1, 3}, 7);
+    auto expert = make_reacher_expert(env);
+    env.reset_all();
+    std::vector<float> actions(6 * 2);
+    std::vector<int> stages_reached(2, 0);
+    for (int step = 0; step < 200 && (stages_reached[0] < 3 || stages_reached[1] < 3); ++step) {
+      const int stage1 = env.stage(1), stage0 = env.stage(0);
+      expert->act(env, actions.data());
+      env.step(actions.data());
+      expert->observe_step(env);
+      // The env resets an instance in the step that ends its episode: its stage is then 3.
+      const auto stage_after = [&](int i) { return env.terminated()[i] ? 3 : env.stage(i); };
+      // T3 (instance 1): no distance term; only its subgoal bonus (paper) or time term (released).
+      if (stages_reached[1] < 3) {
+        const float time_term = released ? -0.4f * static_cast<float>(3 - stage_after(1)) : 0.0f;
+        const float bonus = (!released && stage_after(1) > stage1) ? 1.0f : 0.0f;
+        EXPECT_NEAR(env.reward()[1], time_term + bonus, 0.1f) << "released " << released << " step " << step;
+      }
+      // T1 (instance 0) on a step that advances the stage: 200 more than its other steps in the released code.
+      if (stages_reached[0] < 3 && stage_after(0) > stage0) {
+        if (released) EXPECT_GT(env.reward()[0], 190.0f) << "step " << step;
+        else EXPECT_LT(env.reward()[0], 0.0f) << "step " << step;
+      }
+      for (int i = 0; i < 2; ++i) stages_reached[i] = std::max(stages_reached[i], stage_after(i));
+    }
+    EXPECT_EQ(stages_reached[0], 3);
+    EXPECT_EQ(stages_reached[1], 3);
+  }
+}
+
 TEST(Reacher, ExpertCompletesAllStagesOfAllTasks) {
   constexpr int kPerTask = 8;
   ReacherEnv env(ReacherConfig{}, round_robin_tasks(5 * kPerTask, 5), 11);
