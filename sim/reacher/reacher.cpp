@@ -195,10 +195,16 @@ EnvFamily reacher_family() {
         cfg.obs_hand = value == "1";
       } else if (key == "model") {
         cfg.model_path = value;
+      } else if (key == "arm") {
+        if (value == "standard") cfg.model_path = io::data_path("models/arm6.xml");
+        else if (value == "compact") cfg.model_path = io::data_path("models/arm6-compact.xml");
+        else throw std::invalid_argument("reacher: env.arm = '" + value + "', expected standard or compact");
       } else {
-        throw std::invalid_argument("reacher: unknown env option '" + key + "' (expected reward, obs_hand, model)");
+        throw std::invalid_argument("reacher: unknown env option '" + key + "' (expected reward, obs_hand, arm, model)");
       }
     }
+    if (options.count("arm") && options.count("model"))
+      throw std::invalid_argument("reacher: env.arm and env.model both name the arm's model; give one");
     return std::make_unique<ReacherEnv>(cfg, round_robin_tasks(n_env, kReacherTasks), seed);
   };
   f.make_expert = [](const BatchEnv& env) { return make_reacher_expert(env); };

@@ -42,7 +42,7 @@ std::vector<Case> cases() {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("qmp_articulated_mj_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
-  std::vector<Case> out{{"arm6", test::arm6_path()}};
+  std::vector<Case> out{{"arm6", test::arm6_path()}, {"arm6_compact", test::arm6_compact_path()}};
   out.push_back({"door_drawer", door_drawer_path()});
   for (const test::NamedModel& nm : std::vector<test::NamedModel>{
            {"arm7", test::kArm7}, {"tree", test::kTree}, {"slides", test::kSlideChain}}) {
@@ -72,8 +72,10 @@ TEST_P(VsMujoco, EveryMeasureWithinTolerance) {
 // The fullinertia really is the reason for arm7's relaxed bound: at the diaginertia defaults
 // the double measures fail, the float ones (bounded by float rounding) still pass.
 TEST(VsMujocoTolerances, FullinertiaNeedsTheRelaxedDoubleBound) {
-  const Case c = cases()[2];
-  ASSERT_EQ(c.name, "arm7");
+  const std::vector<Case> all = cases();
+  const auto it = std::find_if(all.begin(), all.end(), [](const Case& k) { return k.name == "arm7"; });
+  ASSERT_NE(it, all.end());
+  const Case c = *it;
   const art::MujocoComparison res = art::compare_with_mujoco(c.path, art::MujocoTolerances{});
   EXPECT_FALSE(res.ok());
   EXPECT_FALSE(res.measures[0].ok()) << res.measures[0].what;
@@ -215,7 +217,7 @@ TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
 }
 
 std::string case_name(const ::testing::TestParamInfo<int>& info) { return cases()[info.param].name; }
-INSTANTIATE_TEST_SUITE_P(Models, VsMujoco, ::testing::Range(0, 5), case_name);
+INSTANTIATE_TEST_SUITE_P(Models, VsMujoco, ::testing::Range(0, 6), case_name);
 
 }  // namespace
 }  // namespace qmp

@@ -14,6 +14,7 @@ struct NamedModel {
 };
 
 inline std::string arm6_path() { return std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6.xml"; }
+inline std::string arm6_compact_path() { return std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6-compact.xml"; }
 
 // A 7-DoF arm with the awkward cases: non-axis joint axes, joint anchors off the body origin,
 // euler and quat body frames, a joint ref, an explicit <inertial>, sphere/cylinder/box geoms,

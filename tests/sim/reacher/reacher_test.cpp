@@ -17,6 +17,8 @@
 namespace qmp::sim::reacher {
 namespace {
 
+std::string test_arm6() { return std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6.xml"; }
+
 // Damped-least-squares IK to a point, from a start configuration; returns the final error.
 double solve_ik(const kernels::ArticulatedModel& m, kernels::RefData& d, int site, const kernels::spatial::Vec3& goal,
                 std::vector<double>& q) {
@@ -33,15 +35,28 @@ double solve_ik(const kernels::ArticulatedModel& m, kernels::RefData& d, int sit
   return (goal - kernels::site_position(m, d, site)).norm();
 }
 
-TEST(Reacher, SubgoalsReachableAndHoldableAgainstGravity) {
-  const ReacherEnv env(ReacherConfig{}, {0}, 1);
+// Both arms (sim/data/models): arm6.xml and arm6-compact.xml.
+class ReacherArm : public ::testing::TestWithParam<const char*> {
+ protected:
+  ReacherConfig config() const {
+    ReacherConfig cfg;
+    cfg.model_path = std::string(QMP_SOURCE_DIR) + "/sim/data/models/" + GetParam() + ".xml";
+    return cfg;
+  }
+};
+
+TEST_P(ReacherArm, SubgoalsReachableAndHoldableAgainstGravity) {
+  const ReacherEnv env(config(), {0}, 1);
   const kernels::ArticulatedModel& m = env.engine().model();
   kernels::RefData d(m);
   for (int s = 0; s < 4; ++s) {
     const auto& g = env.config().subgoals[s];
+    // The standard arm starts straight up: a bent guess; the compact arm starts bent.
     std::vector<double> q(m.nq(), 0.0);
-    q[1] = 0.3;
-    q[2] = 0.6;
+    if (std::string(GetParam()) == "arm6") {
+      q[1] = 0.3;
+      q[2] = 0.6;
+    }
     const double err = solve_ik(m, d, env.hand_site(), {g[0], g[1], g[2]}, q);
     EXPECT_LT(err, 1e-4) << "subgoal " << s << " is outside the workspace";
     // Holding torque g(q) = rnea(q, 0, 0) must be within the motors' reach (ctrl 1 x gear), with margin.
@@ -143,9 +158,9 @@ TEST(Reacher, SubgoalBonusAndTimeTermPerPreset) {
   }
 }
 
-TEST(Reacher, ExpertCompletesAllStagesOfAllTasks) {
+TEST_P(ReacherArm, ExpertCompletesAllStagesOfAllTasks) {
   constexpr int kPerTask = 8;
-  ReacherEnv env(ReacherConfig{}, round_robin_tasks(5 * kPerTask, 5), 11);
+  ReacherEnv env(config(), round_robin_tasks(5 * kPerTask, 5), 11);
   auto expert = make_reacher_expert(env);
   env.reset_all();
   const int n = env.n_env();
@@ -169,6 +184,39 @@ TEST(Reacher, ExpertCompletesAllStagesOfAllTasks) {
     std::printf("task %d instance %d: %d stages in %d steps\n", env.task_ids()[i], i, stages[i], done_at[i]);
     EXPECT_EQ(stages[i], 3) << "instance " << i << " task " << env.task_ids()[i];
   }
+}
+
+INSTANTIATE_TEST_SUITE_P(Arms, ReacherArm, ::testing::Values("arm6", "arm6-compact"),
+                         [](const auto& info) { return std::string(info.param) == "arm6" ? "standard" : "compact"; });
+
+// env.arm=compact: the hand starts where the authors' Jaco's does, 0.17-0.45 m from the subgoals
+// (the standard arm: straight up, 0.7-1.1 m).
+TEST(Reacher, CompactArmStartsNearTheSubgoals) {
+  const EnvFamily& f = find_env_family("reacher");
+  for (const char* arm : {"standard", "compact"}) {
+    auto env = f.make(5, 3, {{"arm", arm}});
+    env->reset_all();
+    const auto& r = dynamic_cast<const ReacherEnv&>(*env);
+    const auto h = r.hand(0);
+    double nearest = 1e9, farthest = 0;
+    for (const auto& g : r.config().subgoals) {
+      const double d = std::hypot(h[0] - g[0], h[1] - g[1], h[2] - g[2]);
+      nearest = std::min(nearest, d);
+      farthest = std::max(farthest, d);
+    }
+    std::printf("%s arm: hand starts at (%.3f, %.3f, %.3f), %.2f-%.2f m from the subgoals\n", arm, h[0], h[1], h[2],
+                nearest, farthest);
+    if (std::string(arm) == "compact") {
+      EXPECT_NEAR(h[0], 0.41, 0.02);
+      EXPECT_NEAR(h[1], 0.12, 0.02);
+      EXPECT_NEAR(h[2], 0.24, 0.02);
+      EXPECT_LT(farthest, 0.5);
+    } else {
+      EXPECT_GT(nearest, 0.7);
+    }
+  }
+  EXPECT_THROW(f.make(2, 3, {{"arm", "bogus"}}), std::invalid_argument);
+  EXPECT_THROW(f.make(2, 3, {{"arm", "compact"}, {"model", test_arm6()}}), std::invalid_argument);
 }
 
 TEST(Reacher, BlowUpIsFlaggedCountedAndReset) {
