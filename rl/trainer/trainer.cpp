@@ -554,7 +554,9 @@ class Trainer {
     checkpoint_steps_ = env_steps_;
   }
 
-  void load_checkpoint() {
+  // restore_progress: progress.csv is rewritten as the checkpoint has it (a resume continues
+  // from there); false for a read-only evaluation of the run.
+  void load_checkpoint(bool restore_progress = true) {
     const std::string path = dir_ + "/checkpoint.bin";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no checkpoint to resume from");
     const CheckpointState s = read_checkpoint(io::read_file(path), path, *sac_, replay_, [&](const CheckpointState& head) {
@@ -589,8 +591,29 @@ class Trainer {
     sessions_ = s.sessions;
     if (s.version < 4 && s.env_steps > 0)  // trained before sessions were recorded
       sessions_.push_back({0, fmt::format("unrecorded (checkpoint format {})", s.version), s.backend, "", "", 0});
-    io::write_atomic(dir_ + "/progress.csv", csv_);
+    if (restore_progress) io::write_atomic(dir_ + "/progress.csv", csv_);
   }
+
+ public:
+  // The policies as the run's checkpoint holds them, evaluated on a fresh env of `episodes`
+  // instances per task: the run's env.<option>s with `env_overrides` over them. Writes nothing.
+  TrainedRunEval evaluate_checkpoint(const sim::EnvOptions& env_overrides, int episodes, uint64_t seed) {
+    if (int64_t(T_) * episodes > (1 << 22))
+      throw std::invalid_argument(std::to_string(episodes) + " episodes x " + std::to_string(T_) +
+                                  " tasks is more than 4194304 episodes");
+    load_checkpoint(/*restore_progress=*/false);
+    sim::EnvOptions options = cfg_.env.options;
+    for (const auto& [k, v] : env_overrides) options[k] = v;
+    auto env = family_.make(T_ * episodes, seed, options);
+    env->set_threads(threads_);
+    TrainedRunEval out;
+    out.result = evaluate(*env, *sac_);
+    out.env_steps = env_steps_;
+    out.options = options;
+    return out;
+  }
+
+ private:
 
   // A checkpoint holds the config it was written with; config.toml must still say the same, so
   // an edited, cut or swapped file (or a checkpoint copied from another run) is refused.
@@ -840,6 +863,27 @@ std::string where_stopped(const TrainResult& r, std::string_view resume) {
     return fmt::format("at its checkpoint at {} env steps: {} continues it", r.env_steps, resume);
   return fmt::format("at {} env steps: {} continues from its checkpoint at {} env steps", r.env_steps, resume,
                      r.checkpoint_env_steps);
+}
+
+TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& env_overrides, int episodes,
+                            uint64_t seed, int threads) {
+  if (episodes < 1) throw std::invalid_argument("evaluate_run: episodes must be at least 1");
+  const std::string config_path = run_dir + "/config.toml";
+  if (!io::file_exists(config_path)) throw std::runtime_error(config_path + ": no config.toml (not a run directory?)");
+  if (!io::file_exists(run_dir + "/checkpoint.bin"))
+    throw std::runtime_error(run_dir + "/checkpoint.bin: no checkpoint to evaluate (train.checkpoint_every = 0, or the "
+                             "run has not reached its first one)");
+  TrainConfig cfg;
+  apply_toml_file(cfg, config_path);
+  cfg.train.threads = threads;
+  // The run's own backend (a config.toml from before backends: FP32); another one is refused.
+  const std::string recorded = cfg.sac.backend == "auto" ? "fp32" : cfg.sac.backend;
+  const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded, false, run_dir);
+  const kernels::ScopedGemmBackend use_backend(backend);
+  Trainer t(cfg, run_dir, TrainHooks{});
+  TrainedRunEval out = t.evaluate_checkpoint(env_overrides, episodes, seed);
+  out.backend = backend.name;
+  return out;
 }
 
 TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks) {

@@ -28,6 +28,8 @@
 
 #include "kernels/gemm_backend.hpp"
 #include "rl/config/train_config.hpp"
+#include "rl/eval.hpp"
+#include "sim/registry.hpp"
 
 namespace qmp::rl {
 
@@ -99,6 +101,20 @@ const kernels::GemmBackend& choose_run_backend(const SacSection& sac, const std:
 // out_dir/config.toml as the config (cfg is then only used for train.threads; 0 keeps the run's
 // own).
 TrainResult train(const TrainConfig& cfg, const std::string& out_dir, bool resume, const TrainHooks& hooks = {});
+
+// A trained run's deterministic policies, as its checkpoint holds them, evaluated read-only
+// (`qmp eval --run`): `episodes` per task on the run's env with env_overrides over its
+// env.<option>s (another success rule or arm, say), the env's reset noise from `seed`, on the
+// run's own GEMM backend and `threads` threads (0: the OpenMP default). Nothing in run_dir is
+// written. Throws naming the file when config.toml or checkpoint.bin is missing or unreadable.
+struct TrainedRunEval {
+  EvalResult result;
+  int64_t env_steps = 0;     // of the checkpoint
+  std::string backend;       // the GEMM backend it ran on
+  sim::EnvOptions options;   // the env options it ran with
+};
+TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& env_overrides, int episodes,
+                            uint64_t seed, int threads = 0);
 
 // One run of a batch: its config and directory.
 struct RunRequest {

@@ -97,7 +97,7 @@ void ReacherEnv::score_step(const float* /*actions*/, int first, int end) {
     const bool done = stage_[i] >= kStages;
     reward_[i] = r;
     terminated_[i] = done;
-    success_[i] = done;
+    success_[i] = cfg_.success_rule == ReacherConfig::SuccessRule::kEpisode ? done : hit;
     write_obs(i);
   }
 }
@@ -190,6 +190,10 @@ EnvFamily reacher_family() {
         if (value == "paper") cfg.rewards = paper_rewards();
         else if (value == "released") cfg.rewards = released_rewards();
         else throw std::invalid_argument("reacher: env.reward = '" + value + "', expected paper or released");
+      } else if (key == "success") {
+        if (value == "episode") cfg.success_rule = ReacherConfig::SuccessRule::kEpisode;
+        else if (value == "subgoal") cfg.success_rule = ReacherConfig::SuccessRule::kSubgoal;
+        else throw std::invalid_argument("reacher: env.success = '" + value + "', expected episode or subgoal");
       } else if (key == "obs_hand") {
         if (value != "0" && value != "1") throw std::invalid_argument("reacher: env.obs_hand = '" + value + "', expected 0 or 1");
         cfg.obs_hand = value == "1";
@@ -200,7 +204,7 @@ EnvFamily reacher_family() {
         else if (value == "compact") cfg.model_path = io::data_path("models/arm6-compact.xml");
         else throw std::invalid_argument("reacher: env.arm = '" + value + "', expected standard or compact");
       } else {
-        throw std::invalid_argument("reacher: unknown env option '" + key + "' (expected reward, obs_hand, arm, model)");
+        throw std::invalid_argument("reacher: unknown env option '" + key + "' (expected reward, success, obs_hand, arm, model)");
       }
     }
     if (options.count("arm") && options.count("model"))

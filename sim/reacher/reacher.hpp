@@ -69,6 +69,11 @@ struct ReacherConfig {
   float ctrl_cost = 0.01f, qvel_cost = 0.001f, qacc_cost = 1e-5f;
   float qpos_noise = 0.01f, qvel_noise = 0.001f;  // reset noise half-widths
   bool obs_hand = false;                        // append the hand position (obs 18)
+  // What a step's success flag reports (the evaluator counts an episode a success if any step
+  // reports one): kEpisode, the episode completing all three stages (the spec's rule); kSubgoal,
+  // the hand within success_radius of its current target (the authors' code: their
+  // SuccessRate is then "reached the first subgoal", and for T4 "was near its start").
+  enum class SuccessRule { kEpisode, kSubgoal } success_rule = SuccessRule::kEpisode;
 };
 
 class ReacherEnv final : public articulated::ArticulatedEnv {
@@ -101,7 +106,7 @@ class ReacherEnv final : public articulated::ArticulatedEnv {
   std::vector<std::array<float, 3>> stay_target_;  // (n_env)
 };
 
-// The family: "reacher". Options: reward=paper|released, obs_hand=0|1, arm=standard|compact (models/arm6.xml,
+// The family: "reacher". Options: reward=paper|released, success=episode|subgoal, obs_hand=0|1, arm=standard|compact (models/arm6.xml,
 // models/arm6-compact.xml), model=PATH (another MJCF; not with arm).
 EnvFamily reacher_family();
 

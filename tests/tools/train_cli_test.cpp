@@ -66,6 +66,18 @@ TEST(TrainCli, TrainsSeedsAndReports) {
   ASSERT_EQ(o.code, 0) << o.text;
   for (const char* d : {"/qmp/seed0", "/qmp/seed1", "/separated"})
     EXPECT_TRUE(fs::exists(out + d + "/summary.json")) << d;
+  // qmp eval --run: the trained policies from the checkpoint; with --env too, a one-line error.
+  o = run("eval --run " + out + "/separated --episodes 3 --json " + out + "/eval.json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_NE(o.text.find("policy trained (separated"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("checkpoint at 800 env steps"), std::string::npos) << o.text;
+  EXPECT_TRUE(fs::exists(out + "/eval.json"));
+  for (const std::string& args : {"eval --run " + out + "/separated --env point", std::string("eval"),
+                                  "eval --run " + out + " --episodes 1"}) {
+    o = run(args);
+    EXPECT_NE(o.code, 0) << args;
+    EXPECT_EQ(lines(o.text), 1) << args << "\n" << o.text;
+  }
   // A second train into the same directory is refused unless --resume.
   o = run("train --method separated --seed 3 --out " + out + "/separated" + common);
   EXPECT_NE(o.code, 0);

@@ -1,10 +1,13 @@
 // `qmp eval`: runs a scripted policy (the family's expert, or the random floor) for K episodes
 // per task and reports success rate, return and length per task and in total. Works for every
-// registered env family (sim::find_env_family).
+// registered env family (sim::find_env_family). `qmp eval --run DIR` evaluates a trained run's
+// deterministic policies from its checkpoint instead (rl::evaluate_run), read-only, with --set
+// env.<option>s over the run's own (another success rule, another arm).
 //
 // The episodes go through rl::evaluate, the trainer's evaluator: K x n_task instances (tasks
 // round-robin, so K per task), each running exactly one episode; an episode succeeds if any
 // of its steps reports success; a numerical blow-up counts as a failure and is reported.
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include <chrono>
@@ -17,6 +20,7 @@
 
 #include "rl/eval.hpp"
 #include "rl/io/run_dir.hpp"
+#include "rl/trainer/trainer.hpp"
 #include "sim/registry.hpp"
 #include "tools/qmp/commands.hpp"
 #include "tools/qmp/registry_help.hpp"
@@ -27,6 +31,7 @@ namespace {
 
 struct EvalOptions {
   std::string env;
+  std::string run;  // a run directory: its trained policies instead of a scripted one
   std::string policy = "expert";
   std::vector<std::string> sets;
   int episodes = 10;
@@ -83,27 +88,44 @@ void run_eval(const EvalOptions& o) {
       throw std::runtime_error(std::string("--json ") + e.what());
     }
   }
-  const sim::EnvOptions env_options = parse_sets(o.sets);
-  const sim::EnvFamily& family = sim::find_env_family(o.env);
-  const int n_task = family.make(1, o.seed, env_options)->n_task();
-  const int64_t n_env64 = static_cast<int64_t>(n_task) * o.episodes;
-  if (n_env64 > (1 << 22))
-    throw std::invalid_argument("--episodes " + std::to_string(o.episodes) + " x " + std::to_string(n_task) +
-                                " tasks is more than 4194304 episodes");
-  const int n_env = static_cast<int>(n_env64);
-  std::unique_ptr<sim::BatchEnv> env = family.make(n_env, o.seed, env_options);
-  env->set_threads(o.threads);
-  std::unique_ptr<sim::BatchPolicy> policy =
-      o.policy == "expert" ? family.make_expert(*env)
-                           : sim::make_random_policy(o.seed ^ 0xE7A1u);  // its own key, apart from the env's
-
+  const sim::EnvOptions sets = parse_sets(o.sets);
+  if (o.run.empty() && o.env.empty()) throw std::invalid_argument("--env or --run is required");
+  rl::EvalResult res;
+  sim::EnvOptions env_options = sets;
+  std::string env_name = o.env, policy_name = o.policy;
   const auto t0 = std::chrono::steady_clock::now();
-  const rl::EvalResult res = rl::evaluate(*env, *policy);
+  if (!o.run.empty()) {
+    const rl::TrainedRunEval r = rl::evaluate_run(o.run, sets, o.episodes, o.seed, o.threads);
+    res = r.result;
+    env_options = r.options;
+    rl::TrainConfig cfg;
+    rl::apply_toml_file(cfg, o.run + "/config.toml");
+    env_name = cfg.env.name;
+    policy_name = fmt::format("trained ({} {} seed {}, checkpoint at {} env steps, backend {})", cfg.train.method,
+                              o.run, cfg.train.seed, r.env_steps, r.backend);
+  } else {
+    const sim::EnvFamily& family = sim::find_env_family(o.env);
+    const int n_task = family.make(1, o.seed, env_options)->n_task();
+    const int64_t n_env64 = static_cast<int64_t>(n_task) * o.episodes;
+    if (n_env64 > (1 << 22))
+      throw std::invalid_argument("--episodes " + std::to_string(o.episodes) + " x " + std::to_string(n_task) +
+                                  " tasks is more than 4194304 episodes");
+    const int n_env = static_cast<int>(n_env64);
+    std::unique_ptr<sim::BatchEnv> env = family.make(n_env, o.seed, env_options);
+    env->set_threads(o.threads);
+    std::unique_ptr<sim::BatchPolicy> policy =
+        o.policy == "expert" ? family.make_expert(*env)
+                             : sim::make_random_policy(o.seed ^ 0xE7A1u);  // its own key, apart from the env's
+    res = rl::evaluate(*env, *policy);
+  }
+  const int n_task = static_cast<int>(res.tasks.size());
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const rl::TaskEval total = pooled(res.tasks);
 
-  std::printf("qmp eval: env %s, policy %s, %d episodes per task, seed %llu\n", o.env.c_str(), o.policy.c_str(), o.episodes,
-              static_cast<unsigned long long>(o.seed));
+  std::string options_text;
+  for (const auto& [k, v] : env_options) options_text += fmt::format(" env.{}={}", k, v);
+  std::printf("qmp eval: env %s%s, policy %s, %d episodes per task, seed %llu\n", env_name.c_str(), options_text.c_str(),
+              policy_name.c_str(), o.episodes, static_cast<unsigned long long>(o.seed));
   std::printf("%-6s %9s %8s %12s %12s\n", "task", "episodes", "success", "return", "length");
   auto row = [](const std::string& name, const rl::TaskEval& e) {
     std::printf("%-6s %9d %8.3f %12.2f %12.1f\n", name.c_str(), e.episodes, e.success_rate, e.mean_return, e.mean_length);
@@ -114,8 +136,9 @@ void run_eval(const EvalOptions& o) {
 
   if (!o.json.empty()) {
     nlohmann::json j;
-    j["env"] = o.env;
-    j["policy"] = o.policy;
+    j["env"] = env_name;
+    j["policy"] = o.run.empty() ? o.policy : "trained";
+    if (!o.run.empty()) j["run"] = o.run;
     j["episodes_per_task"] = o.episodes;
     j["seed"] = o.seed;
     j["options"] = env_options;
@@ -139,10 +162,17 @@ void run_eval(const EvalOptions& o) {
 
 void add_eval_command(CLI::App& app) {
   auto opt = std::make_shared<EvalOptions>();
-  CLI::App* cmd = app.add_subcommand("eval", "Run a scripted policy (expert or random) for K episodes per task; print success, return, length");
-  cmd->add_option("--env", opt->env, "Env family: " + env_names())->required();
-  cmd->add_option("--policy", opt->policy, "expert (the family's scripted expert) or random (the floor)")
-      ->check(CLI::IsMember({"expert", "random"}));
+  CLI::App* cmd = app.add_subcommand(
+      "eval", "Run a scripted policy (expert or random), or a trained run's policies (--run), for K episodes per task; "
+              "print success, return, length");
+  CLI::Option* env = cmd->add_option("--env", opt->env, "Env family: " + env_names());
+  CLI::Option* run = cmd->add_option("--run", opt->run,
+                                     "A run directory: evaluate its trained policies from its checkpoint (read-only), "
+                                     "on its env with --set env.<option>s over its own")
+                         ->check(CLI::ExistingDirectory);
+  CLI::Option* policy = cmd->add_option("--policy", opt->policy, "expert (the family's scripted expert) or random (the floor)")
+                            ->check(CLI::IsMember({"expert", "random"}));
+  run->excludes(env)->excludes(policy);
   cmd->add_option("--set", opt->sets, "Env option KEY=VALUE, e.g. env.maze=PATH (repeatable)");
   cmd->add_option("--episodes", opt->episodes, "Episodes per task")->check(CLI::Range(1, 1000000));
   cmd->add_option("--seed", opt->seed, "Seed for the env's reset noise and the random policy")

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -24,6 +25,7 @@
 #include "rl/io/run_dir.hpp"
 #include "rl/methods/method.hpp"
 #include "rl/trainer/trainer.hpp"
+#include "kernels/rng_streams.hpp"
 
 namespace qmp::rl {
 namespace {
@@ -121,6 +123,69 @@ TEST(Trainer, EveryMethodCompletesOnTheReacher) {
                            "dnc.distill_steps=5"});
   };
   expect_every_method_completes("reacher", reacher, 5, 2);
+}
+
+// A run's files, path -> contents (evaluate_run must leave them as they are).
+std::map<std::string, std::string> files_of(const std::string& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out[e.path().filename().string()] = io::read_file(e.path().string());
+  return out;
+}
+
+// qmp eval --run: the checkpoint's policies, evaluated on the env seed of the run's last
+// evaluation, give that evaluation's row of progress.csv exactly (so it evaluates what was
+// trained, as the trainer did); the run directory is not touched; env options apply over the
+// run's own (the authors' success rule counts at least every success of the spec's rule).
+TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
+  const std::string dir = tmp_dir("evaluate_run");
+  const TrainConfig cfg =
+      resolve_config("reacher", "qmp", "",
+                     {"env.n_per_task=2", "sac.hidden=[16, 16]", "sac.batch_size=16", "train.env_steps=2000",
+                      "train.min_buffer=40", "train.steps_per_update=20", "train.grad_steps=2", "eval.interval=1000",
+                      "eval.episodes=3", "train.checkpoint_every=1"});
+  const TrainResult r = train(cfg, dir, false);
+  const auto rows = rows_of(io::read_file(dir + "/progress.csv"));
+  ASSERT_EQ(rows.size(), 3u);  // header + 2 evaluations
+  const auto& header = rows[0];
+  const auto& last = rows.back();
+  auto column = [&](const std::string& name) {
+    const auto it = std::find(header.begin(), header.end(), name);
+    EXPECT_NE(it, header.end()) << name;
+    return std::stod(last[size_t(it - header.begin())]);
+  };
+  const auto before = files_of(dir);
+  const TrainedRunEval ev = evaluate_run(dir, {}, 3, kernels::streams::eval_env_seed(cfg.train.seed, 1), 1);
+  EXPECT_EQ(ev.env_steps, r.env_steps);
+  TrainConfig recorded;
+  apply_toml_file(recorded, dir + "/config.toml");
+  EXPECT_EQ(ev.backend, recorded.sac.backend);
+  ASSERT_EQ(ev.result.tasks.size(), 5u);
+  EXPECT_EQ(ev.result.mean_success, column("success_mean"));
+  for (int t = 0; t < 5; ++t) {
+    EXPECT_EQ(ev.result.tasks[t].episodes, 3);
+    EXPECT_EQ(ev.result.tasks[t].mean_return, column("return_task" + std::to_string(t))) << "task " << t;
+  }
+  EXPECT_EQ(files_of(dir), before);
+
+  const TrainedRunEval episode = evaluate_run(dir, {{"success", "episode"}}, 4, 9, 1);
+  const TrainedRunEval subgoal = evaluate_run(dir, {{"success", "subgoal"}}, 4, 9, 1);
+  EXPECT_EQ(subgoal.options.at("success"), "subgoal");
+  for (int t = 0; t < 5; ++t) {
+    EXPECT_GE(subgoal.result.tasks[t].successes, episode.result.tasks[t].successes) << "task " << t;
+    EXPECT_EQ(subgoal.result.tasks[t].mean_return, episode.result.tasks[t].mean_return) << "task " << t;
+  }
+  // T4 ("stay") starts at its target: its first step already succeeds under the authors' rule.
+  EXPECT_EQ(subgoal.result.tasks[4].success_rate, 1.0);
+  EXPECT_EQ(files_of(dir), before);
+
+  fs::remove(fs::path(dir) / "checkpoint.bin");
+  try {
+    evaluate_run(dir, {}, 1, 1, 1);
+    ADD_FAILURE() << "no checkpoint: expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("checkpoint.bin"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(evaluate_run(dir, {{"success", "sometimes"}}, 1, 1, 1), std::exception);
 }
 
 TEST(Trainer, SameSeedSameProgressOnOneAndTwoThreads) {

@@ -122,6 +122,46 @@ TEST(Reacher, ReleasedRewardsAtRest) {
   EXPECT_NEAR(env.reward()[3], 0.0f, 0.06f);
 }
 
+// env.success=subgoal (the authors' rule): a step succeeds when it reaches its current target, so
+// the first subgoal already counts; T4 succeeds on its first step (it starts at its target).
+// The default rule: only the step that completes the third stage.
+TEST(Reacher, SuccessRulePerOption) {
+  const EnvFamily& f = find_env_family("reacher");
+  for (const char* rule : {"episode", "subgoal"}) {
+    auto env = f.make(5, 7, {{"success", rule}});
+    auto expert = f.make_expert(*env);
+    env->reset_all();
+    const auto& r = dynamic_cast<const ReacherEnv&>(*env);
+    std::vector<float> actions(6 * 5);
+    std::vector<int> first_success(5, -1), first_advance(5, -1), done_at(5, -1);
+    for (int step = 0; step < 200; ++step) {
+      std::vector<int> stage_before(5);
+      for (int i = 0; i < 5; ++i) stage_before[i] = r.stage(i);
+      expert->act(*env, actions.data());
+      env->step(actions.data());
+      for (int i = 0; i < 5; ++i) {
+        if (done_at[i] >= 0) continue;
+        if (env->success()[i] && first_success[i] < 0) first_success[i] = step;
+        const bool advanced = env->terminated()[i] || r.stage(i) > stage_before[i];
+        if (advanced && first_advance[i] < 0) first_advance[i] = step;
+        if (env->terminated()[i] || env->truncated()[i]) done_at[i] = step;
+      }
+    }
+    for (int i = 0; i < 5; ++i) {
+      ASSERT_GE(done_at[i], 0) << rule << " task " << i;
+      if (std::string(rule) == "episode") {
+        EXPECT_EQ(first_success[i], done_at[i]) << "task " << i;
+      } else if (i == 4) {
+        EXPECT_EQ(first_success[i], 0);
+      } else {
+        EXPECT_EQ(first_success[i], first_advance[i]) << "task " << i;
+        EXPECT_LT(first_success[i], done_at[i]) << "task " << i;
+      }
+    }
+  }
+  EXPECT_THROW(f.make(2, 3, {{"success", "sometimes"}}), std::invalid_argument);
+}
+
 // The expert drives every task through its stages; the rewards on the steps that advance a stage
 // against the steps that do not, per preset, show the subgoal bonus and the time term's rise.
 TEST(Reacher, SubgoalBonusAndTimeTermPerPreset) {
