@@ -22,3 +22,27 @@ def test_benchmark_prints_both_loops():
               "--repeats", "1", "--envs", "point,maze")
     assert "C++ env steps/s" in out and "Python env steps/s" in out
     assert "point" in out and "maze" in out
+
+
+def test_eval_table_means_and_intervals(tmp_path):
+    # Three runs of two tasks with known success rates: run means 0.5, 0.75, 1.0 (mean 0.75);
+    # a group whose runs all score 0.4 has the degenerate interval [0.4, 0.4].
+    import json
+    for k, (a, b) in enumerate([(0.0, 1.0), (0.5, 1.0), (1.0, 1.0)]):
+        (tmp_path / f"x-{k}.json").write_text(json.dumps({"tasks": [{"success_rate": a}, {"success_rate": b}]}))
+    for k in range(2):
+        (tmp_path / f"y-{k}.json").write_text(json.dumps({"tasks": [{"success_rate": 0.4}, {"success_rate": 0.4}]}))
+    out = run(os.path.join(ROOT, "tools/eval_table.py"), f"x={tmp_path}/x-*.json", f"y={tmp_path}/y-*.json",
+              "--reps", "4000")
+    rows = {line.split("|")[1].strip(): line for line in out.splitlines() if line.startswith("| x") or line.startswith("| y")}
+    x = rows["x"].split("|")
+    assert x[2].strip() == "3"
+    mean, interval = x[3].split("[")
+    assert mean.strip() == "0.750"
+    lo, hi = (float(v) for v in interval.rstrip("] ").split(","))
+    assert 0.5 <= lo < 0.75 < hi <= 1.0
+    assert x[4].strip() == "0.50" and x[5].strip() == "1.00"
+    assert "0.400 [0.400, 0.400]" in rows["y"]
+    bad = subprocess.run([sys.executable, os.path.join(ROOT, "tools/eval_table.py"), f"z={tmp_path}/none-*.json"],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "no file matches" in bad.stderr
