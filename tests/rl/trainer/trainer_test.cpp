@@ -174,7 +174,8 @@ TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
     EXPECT_GE(subgoal.result.tasks[t].successes, episode.result.tasks[t].successes) << "task " << t;
     EXPECT_EQ(subgoal.result.tasks[t].mean_return, episode.result.tasks[t].mean_return) << "task " << t;
   }
-  // T4 ("stay") starts at its target: its first step already succeeds under the authors' rule.
+  // T4 ("stay") starts at its target: this run's policy does not carry the hand 5 cm away in one
+  // step, so its first step already succeeds under the authors' rule.
   EXPECT_EQ(subgoal.result.tasks[4].success_rate, 1.0);
   EXPECT_EQ(files_of(dir), before);
 

@@ -123,7 +123,7 @@ TEST(Reacher, ReleasedRewardsAtRest) {
 }
 
 // env.success=subgoal (the authors' rule): a step succeeds when it reaches its current target, so
-// the first subgoal already counts; T4 succeeds on its first step (it starts at its target).
+// the first subgoal already counts; T4 (the expert, which holds its start) on its first step.
 // The default rule: only the step that completes the third stage.
 TEST(Reacher, SuccessRulePerOption) {
   const EnvFamily& f = find_env_family("reacher");
