@@ -614,7 +614,6 @@ class Trainer {
   }
 
  private:
-
   // A checkpoint holds the config it was written with; config.toml must still say the same, so
   // an edited, cut or swapped file (or a checkpoint copied from another run) is refused.
   void check_stored_config(const std::string& stored_toml, const std::string& path) const {
