@@ -106,8 +106,9 @@ class ReacherEnv final : public articulated::ArticulatedEnv {
   std::vector<std::array<float, 3>> stay_target_;  // (n_env)
 };
 
-// The family: "reacher". Options: reward=paper|released, success=episode|subgoal, obs_hand=0|1, arm=standard|compact (models/arm6.xml,
-// models/arm6-compact.xml), model=PATH (another MJCF; not with arm).
+// The family: "reacher". Options: reward=paper|released, success=episode|subgoal, obs_hand=0|1,
+// arm=standard|compact (models/arm6.xml, models/arm6-compact.xml), model=PATH (another MJCF; not
+// with arm).
 EnvFamily reacher_family();
 
 // The scripted expert: damped-least-squares IK on the hand site's Jacobian toward the current

@@ -11,13 +11,12 @@
 #include <random>
 
 #include "kernels/articulated/reference.hpp"
+#include "sim/articulated/test_models.hpp"
 #include "sim/reacher/reacher.hpp"
 #include "sim/registry.hpp"
 
 namespace qmp::sim::reacher {
 namespace {
-
-std::string test_arm6() { return std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6.xml"; }
 
 // Damped-least-squares IK to a point, from a start configuration; returns the final error.
 double solve_ik(const kernels::ArticulatedModel& m, kernels::RefData& d, int site, const kernels::spatial::Vec3& goal,
@@ -38,9 +37,10 @@ double solve_ik(const kernels::ArticulatedModel& m, kernels::RefData& d, int sit
 // Both arms (sim/data/models): arm6.xml and arm6-compact.xml.
 class ReacherArm : public ::testing::TestWithParam<const char*> {
  protected:
+  bool standard() const { return std::string(GetParam()) == "standard"; }
   ReacherConfig config() const {
     ReacherConfig cfg;
-    cfg.model_path = std::string(QMP_SOURCE_DIR) + "/sim/data/models/" + GetParam() + ".xml";
+    cfg.model_path = standard() ? test::arm6_path() : test::arm6_compact_path();
     return cfg;
   }
 };
@@ -53,7 +53,7 @@ TEST_P(ReacherArm, SubgoalsReachableAndHoldableAgainstGravity) {
     const auto& g = env.config().subgoals[s];
     // The standard arm starts straight up: a bent guess; the compact arm starts bent.
     std::vector<double> q(m.nq(), 0.0);
-    if (std::string(GetParam()) == "arm6") {
+    if (standard()) {
       q[1] = 0.3;
       q[2] = 0.6;
     }
@@ -226,8 +226,8 @@ TEST_P(ReacherArm, ExpertCompletesAllStagesOfAllTasks) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Arms, ReacherArm, ::testing::Values("arm6", "arm6-compact"),
-                         [](const auto& info) { return std::string(info.param) == "arm6" ? "standard" : "compact"; });
+INSTANTIATE_TEST_SUITE_P(Arms, ReacherArm, ::testing::Values("standard", "compact"),
+                         [](const auto& info) { return std::string(info.param); });
 
 // env.arm=compact: the hand starts where the authors' Jaco's does, 0.17-0.45 m from the subgoals
 // (the standard arm: straight up, 0.7-1.1 m).
@@ -256,13 +256,13 @@ TEST(Reacher, CompactArmStartsNearTheSubgoals) {
     }
   }
   EXPECT_THROW(f.make(2, 3, {{"arm", "bogus"}}), std::invalid_argument);
-  EXPECT_THROW(f.make(2, 3, {{"arm", "compact"}, {"model", test_arm6()}}), std::invalid_argument);
+  EXPECT_THROW(f.make(2, 3, {{"arm", "compact"}, {"model", test::arm6_path()}}), std::invalid_argument);
 }
 
 TEST(Reacher, BlowUpIsFlaggedCountedAndReset) {
   // The arm under absurd gravity and without limits: still finite after one env step, but its
   // kinetic energy is out of bounds, so every instance is flagged invalid, counted and reset.
-  std::ifstream in(std::string(QMP_SOURCE_DIR) + "/sim/data/models/arm6.xml");
+  std::ifstream in(test::arm6_path());
   std::stringstream ss;
   ss << in.rdbuf();
   std::string xml = ss.str();
