@@ -44,6 +44,14 @@ void TaskActor::act(const float* obs, const float* eps, float* actions) {
   }
 }
 
+int eval_instances(int64_t episodes_per_task, int n_task) {
+  const int64_t n = episodes_per_task * n_task;
+  if (episodes_per_task < 1 || n > (1 << 22))
+    throw std::invalid_argument(std::to_string(episodes_per_task) + " episodes per task x " + std::to_string(n_task) +
+                                " tasks: expected 1 to 4194304 episodes in all");
+  return static_cast<int>(n);
+}
+
 EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
   const int T = env.n_task(), n = env.n_env();
   const TaskColumns groups(env.task_ids(), T);

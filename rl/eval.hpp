@@ -56,6 +56,9 @@ struct EvalResult {
 // slow failures finish.) An episode succeeds if any of its steps reports success, Meta-World's
 // rule; a blow-up is a failure. Runs at most max_episode_steps batched steps.
 EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy);
+// The env instances an evaluation of `episodes_per_task` episodes of each of n_task tasks needs
+// (one episode per instance); throws std::invalid_argument above 4194304.
+int eval_instances(int64_t episodes_per_task, int n_task);
 // The SAC policies pi_i, deterministic (tanh of the mean).
 EvalResult evaluate(sim::BatchEnv& env, const Sac& sac);
 

@@ -598,18 +598,15 @@ class Trainer {
   // The policies as the run's checkpoint holds them, evaluated on a fresh env of `episodes`
   // instances per task: the run's env.<option>s with `env_overrides` over them. Writes nothing.
   TrainedRunEval evaluate_checkpoint(const sim::EnvOptions& env_overrides, int episodes, uint64_t seed) {
-    if (int64_t(T_) * episodes > (1 << 22))
-      throw std::invalid_argument(std::to_string(episodes) + " episodes x " + std::to_string(T_) +
-                                  " tasks is more than 4194304 episodes");
+    const int n_env = eval_instances(episodes, T_);
     load_checkpoint(/*restore_progress=*/false);
-    sim::EnvOptions options = cfg_.env.options;
-    for (const auto& [k, v] : env_overrides) options[k] = v;
-    auto env = family_.make(T_ * episodes, seed, options);
-    env->set_threads(threads_);
     TrainedRunEval out;
+    out.config = cfg_;
+    for (const auto& [k, v] : env_overrides) out.config.env.options[k] = v;
+    auto env = family_.make(n_env, seed, out.config.env.options);
+    env->set_threads(threads_);
     out.result = evaluate(*env, *sac_);
     out.env_steps = env_steps_;
-    out.options = options;
     return out;
   }
 
@@ -700,6 +697,10 @@ class Trainer {
  public:
   void init_next_eval() { next_eval_ = cfg_.eval.interval; }
 };
+
+// The GEMM backend a run's config.toml says it was trained on. A config.toml from before backends
+// existed (sac.backend never resolved) was trained in FP32.
+std::string recorded_backend(const SacSection& sac) { return sac.backend == "auto" ? "fp32" : sac.backend; }
 
 }  // namespace
 
@@ -803,8 +804,7 @@ PreparedRun prepare_run(const TrainConfig& cfg_in, const std::string& out_dir, b
     if (cfg_in.train.threads > 0) saved.train.threads = cfg_in.train.threads;
     p.cfg = saved;
   }
-  // A config.toml from before backends existed (sac.backend never resolved) was trained in FP32.
-  const std::string recorded = !resume ? "" : p.cfg.sac.backend == "auto" ? "fp32" : p.cfg.sac.backend;
+  const std::string recorded = !resume ? "" : recorded_backend(p.cfg.sac);
   p.backend = &choose_run_backend(p.cfg.sac, recorded, hooks.allow_backend_change, out_dir);
   for (TrainConfig* c : {&p.cfg, &p.recorded_cfg}) {
     c->sac.precision = kernels::precision_name(p.backend->precision);
@@ -866,7 +866,6 @@ std::string where_stopped(const TrainResult& r, std::string_view resume) {
 
 TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& env_overrides, int episodes,
                             uint64_t seed, int threads) {
-  if (episodes < 1) throw std::invalid_argument("evaluate_run: episodes must be at least 1");
   const std::string config_path = run_dir + "/config.toml";
   if (!io::file_exists(config_path)) throw std::runtime_error(config_path + ": no config.toml (not a run directory?)");
   if (!io::file_exists(run_dir + "/checkpoint.bin"))
@@ -875,9 +874,8 @@ TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& e
   TrainConfig cfg;
   apply_toml_file(cfg, config_path);
   cfg.train.threads = threads;
-  // The run's own backend (a config.toml from before backends: FP32); another one is refused.
-  const std::string recorded = cfg.sac.backend == "auto" ? "fp32" : cfg.sac.backend;
-  const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded, false, run_dir);
+  // The run's own backend; another one is refused.
+  const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded_backend(cfg.sac), false, run_dir);
   const kernels::ScopedGemmBackend use_backend(backend);
   Trainer t(cfg, run_dir, TrainHooks{});
   TrainedRunEval out = t.evaluate_checkpoint(env_overrides, episodes, seed);

@@ -111,7 +111,7 @@ struct TrainedRunEval {
   EvalResult result;
   int64_t env_steps = 0;     // of the checkpoint
   std::string backend;       // the GEMM backend it ran on
-  sim::EnvOptions options;   // the env options it ran with
+  TrainConfig config;        // the run's config.toml, env_overrides applied (train.threads: this evaluation's)
 };
 TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& env_overrides, int episodes,
                             uint64_t seed, int threads = 0);

@@ -97,20 +97,18 @@ void run_eval(const EvalOptions& o) {
   if (!o.run.empty()) {
     const rl::TrainedRunEval r = rl::evaluate_run(o.run, sets, o.episodes, o.seed, o.threads);
     res = r.result;
-    env_options = r.options;
-    rl::TrainConfig cfg;
-    rl::apply_toml_file(cfg, o.run + "/config.toml");
-    env_name = cfg.env.name;
-    policy_name = fmt::format("trained ({} {} seed {}, checkpoint at {} env steps, backend {})", cfg.train.method,
-                              o.run, cfg.train.seed, r.env_steps, r.backend);
+    env_options = r.config.env.options;
+    env_name = r.config.env.name;
+    policy_name = fmt::format("trained ({} {} seed {}, checkpoint at {} env steps, backend {})", r.config.train.method,
+                              o.run, r.config.train.seed, r.env_steps, r.backend);
   } else {
     const sim::EnvFamily& family = sim::find_env_family(o.env);
-    const int n_task = family.make(1, o.seed, env_options)->n_task();
-    const int64_t n_env64 = static_cast<int64_t>(n_task) * o.episodes;
-    if (n_env64 > (1 << 22))
-      throw std::invalid_argument("--episodes " + std::to_string(o.episodes) + " x " + std::to_string(n_task) +
-                                  " tasks is more than 4194304 episodes");
-    const int n_env = static_cast<int>(n_env64);
+    int n_env = 0;
+    try {
+      n_env = rl::eval_instances(o.episodes, family.make(1, o.seed, env_options)->n_task());
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("--episodes: ") + e.what());
+    }
     std::unique_ptr<sim::BatchEnv> env = family.make(n_env, o.seed, env_options);
     env->set_threads(o.threads);
     std::unique_ptr<sim::BatchPolicy> policy =

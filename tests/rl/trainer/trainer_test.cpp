@@ -169,7 +169,7 @@ TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
 
   const TrainedRunEval episode = evaluate_run(dir, {{"success", "episode"}}, 4, 9, 1);
   const TrainedRunEval subgoal = evaluate_run(dir, {{"success", "subgoal"}}, 4, 9, 1);
-  EXPECT_EQ(subgoal.options.at("success"), "subgoal");
+  EXPECT_EQ(subgoal.config.env.options.at("success"), "subgoal");
   for (int t = 0; t < 5; ++t) {
     EXPECT_GE(subgoal.result.tasks[t].successes, episode.result.tasks[t].successes) << "task " << t;
     EXPECT_EQ(subgoal.result.tasks[t].mean_return, episode.result.tasks[t].mean_return) << "task " << t;
