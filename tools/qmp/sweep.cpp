@@ -192,7 +192,7 @@ class Sweep {
   void plan() const {
     check_cells_match_spec();
     int64_t left = 0;
-    int cells_in[4] = {};  // by CellState
+    int cells_in[int(CellState::kDone) + 1] = {};  // by CellState (kDone is its last)
     for (size_t k = 0; k < cells_.size(); ++k) {
       const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       std::string what;

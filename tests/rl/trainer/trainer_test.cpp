@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -19,13 +20,13 @@
 
 #include "common/run_files.hpp"
 #include "kernels/gemm_backend.hpp"
+#include "kernels/rng_streams.hpp"
 #include "rl/build_info.hpp"
 #include "rl/config/train_config.hpp"
 #include "rl/io/checkpoint.hpp"
 #include "rl/io/run_dir.hpp"
 #include "rl/methods/method.hpp"
 #include "rl/trainer/trainer.hpp"
-#include "kernels/rng_streams.hpp"
 
 namespace qmp::rl {
 namespace {
@@ -150,7 +151,10 @@ TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
   const auto& last = rows.back();
   auto column = [&](const std::string& name) {
     const auto it = std::find(header.begin(), header.end(), name);
-    EXPECT_NE(it, header.end()) << name;
+    if (it == header.end()) {
+      ADD_FAILURE() << "progress.csv has no column " << name;
+      return std::nan("");
+    }
     return std::stod(last[size_t(it - header.begin())]);
   };
   const auto before = files_of(dir);
