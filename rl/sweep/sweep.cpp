@@ -8,7 +8,9 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <stdexcept>
 
 #include "rl/config/index_list.hpp"
@@ -193,6 +195,16 @@ std::vector<Cell> expand(const SweepSpec& spec) {
           cells.push_back(std::move(c));
         }
   return cells;
+}
+
+std::vector<size_t> start_order(const std::vector<Cell>& cells) {
+  // A seed's rank is its first appearance in expand's order, which follows the spec's seed list.
+  std::map<uint64_t, size_t> rank;
+  for (const Cell& c : cells) rank.emplace(c.seed, rank.size());
+  std::vector<size_t> order(cells.size());
+  std::iota(order.begin(), order.end(), size_t(0));
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return rank.at(cells[a].seed) < rank.at(cells[b].seed); });
+  return order;
 }
 
 const char* state_name(CellState s) {

@@ -49,6 +49,11 @@ struct Cell {
 // cell's config, so a bad key or value fails here, before anything runs.
 std::vector<Cell> expand(const SweepSpec& spec);
 
+// The order a sweep starts its cells in: seed by seed, every env, method and grid point's first
+// seed before any one's second (expand's order within a seed), so a sweep stopped early holds
+// about as many seeds of each method and the comparison stays balanced. Indices into `cells`.
+std::vector<size_t> start_order(const std::vector<Cell>& cells);
+
 enum class CellState { kPending, kInterrupted, kRunning, kDone };
 const char* state_name(CellState s);
 struct CellStatus {

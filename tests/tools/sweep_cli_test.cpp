@@ -165,8 +165,9 @@ TEST_F(SweepCli, ACellOfADeadRankIsTakenOver) {
   write_spec(spec_text(8000));
   const pid_t rank0 = start_rank(path("spec.toml"), path("out"), 0, 2);
   const pid_t rank1 = start_rank(path("spec.toml"), path("out"), 1, 2);
-  // Rank 1 starts half-way down the list: cells are qmp/seed0, qmp/seed1, separated/seed0, ...
-  const std::string its_cell = path("out/point/separated/seed0");
+  // Rank 1 starts half-way down the start order, which goes seed by seed: qmp/seed0,
+  // separated/seed0, qmp/seed1, separated/seed1.
+  const std::string its_cell = path("out/point/qmp/seed1");
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   while (std::chrono::steady_clock::now() < deadline &&
          !(fs::exists(its_cell + "/checkpoint.bin") && !fs::exists(its_cell + "/summary.json")))

@@ -105,12 +105,14 @@ class Sweep {
     rl::io::make_dirs(o_.out);
     start_ = std::chrono::steady_clock::now();
     std::deque<size_t> queue;
-    // Ranks start at different places in the cell list, so their claims rarely collide.
+    // Seed by seed (rl::sweep::start_order); ranks start at different places in that order, so
+    // their claims rarely collide.
+    const std::vector<size_t> order = rl::sweep::start_order(cells_);
     const size_t offset = cells_.size() * size_t(rank_) / size_t(ranks_);
     check_cells_match_spec();
     int64_t steps_at_start = 0;
     for (size_t i = 0; i < cells_.size(); ++i) {
-      const size_t k = (i + offset) % cells_.size();
+      const size_t k = order[(i + offset) % cells_.size()];
       const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       records_[k].env_steps = st.env_steps;
       steps_at_start += std::min(st.env_steps, spec_.env_steps);

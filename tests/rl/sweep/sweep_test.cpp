@@ -57,6 +57,27 @@ TEST(SweepSpec, ExpandsEnvMethodPointSeedInOrder) {
   EXPECT_EQ(ids.size(), cells.size()) << "every cell computes something different";
 }
 
+// Cells start seed by seed: all 8 (method, point) cells of the first seed, then those of the
+// second, each seed's in expand's order; a spec's seed list order is kept ("4,3" starts with 4).
+TEST(SweepSpec, CellsStartSeedBySeed) {
+  const std::vector<Cell> cells = expand(parse_sweep_spec(kSpec, "spec.toml"));
+  const std::vector<size_t> order = start_order(cells);
+  ASSERT_EQ(order.size(), cells.size());
+  EXPECT_EQ(std::set<size_t>(order.begin(), order.end()).size(), cells.size());
+  for (size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(cells[order[i]].seed, i < 8 ? 3u : 4u) << i;
+    if (i % 8 > 0) {
+      EXPECT_LT(order[i - 1], order[i]) << i;  // expand's order within a seed
+    }
+  }
+  EXPECT_EQ(cells[order[1]].dir, "point/qmp/sac.batch_size=16,sac.lr=0.001/seed3");
+  EXPECT_EQ(cells[order[4]].dir, "point/separated/sac.batch_size=16,sac.lr=0.0003/seed3");
+  std::string reversed = kSpec;
+  reversed.replace(reversed.find("seeds = "), std::string("seeds = \"3-4\"").size(), "seeds = \"4,3\"");
+  const std::vector<Cell> r = expand(parse_sweep_spec(reversed, "spec.toml"));
+  EXPECT_EQ(r[start_order(r)[0]].seed, 4u);
+}
+
 TEST(SweepSpec, IdsIgnoreTheBudgetButNotTheConfig) {
   std::string longer = kSpec;
   longer.replace(longer.find("1200"), 4, "9600");
