@@ -58,7 +58,7 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
   for (int t = 0; t < T; ++t)
     if (groups.cols[t].empty()) throw std::invalid_argument("evaluate: the env has no instance of task " + std::to_string(t));
   std::vector<double> ret(n, 0.0), ret_sq(T, 0.0);
-  std::vector<uint8_t> succ(n, 0), counted(n, 0);
+  std::vector<uint8_t> succ(n, 0), subgoal(n, 0), stages(n, 0), counted(n, 0);
   std::vector<float> actions(static_cast<size_t>(env.act_dim()) * n);
   std::vector<TaskEval> res(T);
   env.reset_all();
@@ -72,6 +72,8 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
       if (counted[i]) continue;  // its first episode is over; later ones do not count
       ret[i] += env.reward()[i];
       succ[i] |= env.success()[i];
+      subgoal[i] |= env.subgoal()[i];
+      stages[i] = std::max(stages[i], env.stages()[i]);
       const bool blowup = env.invalid()[i] != 0;
       if (!(env.terminated()[i] || env.truncated()[i] || blowup)) continue;
       counted[i] = 1;
@@ -80,6 +82,8 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
       TaskEval& e = res[t];
       ++e.episodes;
       e.successes += succ[i] && !blowup;
+      e.subgoal_successes += subgoal[i] && !blowup;
+      e.mean_stages += blowup ? 0 : stages[i];
       e.blowups += blowup;
       e.mean_return += ret[i];
       ret_sq[t] += ret[i] * ret[i];
@@ -91,14 +95,18 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
                            "' did not end within max_episode_steps = " + std::to_string(env.spec().max_episode_steps));
   EvalResult out;
   out.tasks = std::move(res);
+  out.n_stages = env.spec().n_stages;
   for (int t = 0; t < T; ++t) {
     TaskEval& e = out.tasks[t];
     const double m = e.episodes;
     e.success_rate = e.successes / m;
+    e.subgoal_rate = e.subgoal_successes / m;
+    e.mean_stages /= m;
     e.mean_return /= m;
     e.return_std = std::sqrt(std::max(0.0, ret_sq[t] / m - e.mean_return * e.mean_return));
     e.mean_length /= m;
     out.mean_success += e.success_rate / T;
+    out.mean_subgoal += e.subgoal_rate / T;
     out.blowups += e.blowups;
   }
   return out;

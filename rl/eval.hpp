@@ -38,6 +38,12 @@ struct TaskEval {
   int successes = 0;
   int blowups = 0;          // episodes ended by a numerical blow-up (counted as failures)
   double success_rate = 0;  // successes / episodes
+  // Families of several stages (the Reacher): episodes in which some step reached the goal of
+  // its stage (the authors' success rule), and the stages an episode completed, on average.
+  // With one stage these repeat the success counts.
+  int subgoal_successes = 0;
+  double subgoal_rate = 0;  // subgoal_successes / episodes
+  double mean_stages = 0;   // 0..n_stages
   double mean_return = 0;
   double return_std = 0;
   double mean_length = 0;
@@ -45,6 +51,8 @@ struct TaskEval {
 struct EvalResult {
   std::vector<TaskEval> tasks;  // (n_task)
   double mean_success = 0;      // average over tasks
+  double mean_subgoal = 0;      // average over tasks of subgoal_rate
+  int n_stages = 1;             // the env's spec().n_stages
   int blowups = 0;
 };
 
@@ -54,7 +62,8 @@ struct EvalResult {
 // task t, and which episodes count does not depend on how long they take. (Counting episodes
 // in the order they end would let a fast-succeeding instance fill its task's quota before the
 // slow failures finish.) An episode succeeds if any of its steps reports success, Meta-World's
-// rule; a blow-up is a failure. Runs at most max_episode_steps batched steps.
+// rule (likewise for subgoal), and completed the most stages any of its steps reports; a blow-up
+// is a failure on every count. Runs at most max_episode_steps batched steps.
 EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy);
 // The env instances an evaluation of `episodes_per_task` episodes of each of n_task tasks needs
 // (one episode per instance); throws std::invalid_argument above 4194304.

@@ -14,8 +14,9 @@ namespace qmp::sim {
 
 BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t seed)
     : spec_(std::move(spec)), task_(std::move(task_of_instance)), seed_(seed) {
-  if (spec_.obs_dim <= 0 || spec_.act_dim <= 0 || spec_.n_task <= 0 || spec_.max_episode_steps <= 0)
-    throw std::invalid_argument("BatchEnv '" + spec_.name + "': obs_dim, act_dim, n_task and max_episode_steps must be positive");
+  if (spec_.obs_dim <= 0 || spec_.act_dim <= 0 || spec_.n_task <= 0 || spec_.max_episode_steps <= 0 || spec_.n_stages <= 0)
+    throw std::invalid_argument("BatchEnv '" + spec_.name +
+                                "': obs_dim, act_dim, n_task, max_episode_steps and n_stages must be positive");
   if (task_.empty()) throw std::invalid_argument("BatchEnv '" + spec_.name + "': n_env must be at least 1");
   for (size_t i = 0; i < task_.size(); ++i)
     if (task_[i] < 0 || task_[i] >= spec_.n_task)
@@ -28,6 +29,8 @@ BatchEnv::BatchEnv(BatchSpec spec, std::vector<int> task_of_instance, uint64_t s
   terminated_.assign(n, 0);
   truncated_.assign(n, 0);
   success_.assign(n, 0);
+  subgoal_.assign(n, 0);
+  stages_.assign(n, 0);
   invalid_.assign(n, 0);
   blown_.assign(n, 0);
   elapsed_.assign(n, 0);
@@ -106,8 +109,10 @@ void BatchEnv::settle_instances(int first, int end) {
       ++blowups;
       terminated_[i] = 0;
       success_[i] = 0;
+      subgoal_[i] = 0;
       reward_[i] = 0.0f;
     }
+    if (spec_.n_stages == 1) subgoal_[i] = stages_[i] = success_[i];
     ++elapsed_[i];
     truncated_[i] = finite && !terminated_[i] && elapsed_[i] >= spec_.max_episode_steps;
     done_mask_[i] = terminated_[i] | truncated_[i] | invalid_[i];

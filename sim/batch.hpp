@@ -8,7 +8,7 @@
 // Auto-reset semantics are defined here, once, for every environment:
 //   step(actions):
 //     1. derived physics_step() advances every instance and writes obs, reward, terminated,
-//        success for the *transition* just taken;
+//        success (and, with several stages, subgoal and stages) for the *transition* just taken;
 //     2. a blow-up the family reports (blown_) or non-finite observations or rewards flag the instance `invalid` (counted in
 //        blowup_count()); its transition must not be stored; it is reset;
 //     3. elapsed steps are counted; truncated = (elapsed == max_episode_steps) && !terminated;
@@ -36,6 +36,9 @@ struct BatchSpec {
   int act_dim = 0;            // actions are in [-1, 1]^act_dim
   int n_task = 0;
   int max_episode_steps = 0;  // truncation (time-out, bootstraps)
+  // Stages an episode passes through (the Reacher: 3 subgoals); success is completing them all.
+  // Families of more than one write subgoal() and stages() themselves.
+  int n_stages = 1;
 };
 
 class BatchEnv {
@@ -68,6 +71,13 @@ class BatchEnv {
   std::span<const uint8_t> truncated() const { return truncated_; }    // (n_env)
   std::span<const uint8_t> success() const { return success_; }        // (n_env) per step
   std::span<const uint8_t> invalid() const { return invalid_; }        // (n_env) blow-up
+  // Progress inside an episode, for families of several stages (spec().n_stages > 1; the others
+  // report success in both): subgoal, this step reached the goal of the stage it was in (the
+  // authors' Reacher success); stages, the stages its episode had completed after the step
+  // (0..n_stages, the ended episode's for a done instance; a one-stage family reports this step's
+  // success, so an episode's count is its most over its steps, as the evaluator takes it).
+  std::span<const uint8_t> subgoal() const { return subgoal_; }        // (n_env) per step
+  std::span<const uint8_t> stages() const { return stages_; }          // (n_env)
   std::span<const int> elapsed() const { return elapsed_; }            // (n_env) steps so far
   int64_t blowup_count() const { return blowup_count_; }
 
@@ -111,6 +121,7 @@ class BatchEnv {
   std::vector<float> final_obs_;   // (obs_dim x n_env)
   std::vector<float> reward_;      // (n_env)
   std::vector<uint8_t> terminated_, truncated_, success_, invalid_;  // (n_env)
+  std::vector<uint8_t> subgoal_, stages_;  // (n_env) written by families of n_stages > 1
   std::vector<int> elapsed_;       // (n_env)
   // (n_env) set by physics_step() for an instance whose physics blew up: step() flags it invalid,
   // counts it and resets it, as it does for a non-finite observation or reward.

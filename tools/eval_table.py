@@ -3,9 +3,11 @@
 success over tasks per run, averaged over the group's runs, with a 95% percentile-bootstrap
 interval over runs, and the mean success per task.
 
-  tools/eval_table.py NAME=GLOB [NAME=GLOB ...] [--reps N] [--seed S]
+  tools/eval_table.py NAME=GLOB [NAME=GLOB ...] [--score success|subgoal|stages] [--reps N] [--seed S]
 
-e.g. tools/eval_table.py qmp='evals/qmp-*-subgoal.json' separated='evals/separated-*-subgoal.json'
+e.g. tools/eval_table.py qmp='evals/qmp-*.json' separated='evals/separated-*.json' --score subgoal
+--score picks the per-task field: success_rate (default), subgoal_rate (envs of several stages:
+the Reacher under the authors' rule) or stages_mean (stages completed per episode; not a rate).
 The bootstrap resamples runs (seeds) with replacement, N times (default 20000), from seed S.
 """
 import argparse
@@ -15,13 +17,21 @@ import random
 import sys
 
 
-def load(path):
+FIELDS = {"success": "success_rate", "subgoal": "subgoal_rate", "stages": "stages_mean"}
+
+
+def load(path, field):
     try:
         with open(path) as f:
             doc = json.load(f)
-        return [float(t["success_rate"]) for t in doc["tasks"]]
+        tasks = doc["tasks"]
     except (OSError, ValueError, KeyError, TypeError) as e:
         sys.exit(f"eval_table: {path}: not a `qmp eval --json` file ({e})")
+    try:
+        return [float(t[field]) for t in tasks]
+    except (KeyError, TypeError, ValueError):
+        sys.exit(f"eval_table: {path}: a task lacks '{field}' (subgoal_rate and stages_mean are written for envs of "
+                 "several stages, by qmp builds from 2026-12-22 on)")
 
 
 def bootstrap_interval(values, reps, seed):
@@ -32,8 +42,8 @@ def bootstrap_interval(values, reps, seed):
     return means[int(0.025 * reps)], means[max(int(0.975 * reps) - 1, 0)]
 
 
-def summarise(name, paths, reps, seed):
-    per_run = [load(p) for p in paths]
+def summarise(name, paths, field, reps, seed):
+    per_run = [load(p, field) for p in paths]
     n_task = len(per_run[0])
     if any(len(r) != n_task for r in per_run):
         sys.exit(f"eval_table: {name}: the files have different numbers of tasks")
@@ -47,6 +57,7 @@ def summarise(name, paths, reps, seed):
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("groups", nargs="+", help="NAME=GLOB: the eval JSON files of one group")
+    ap.add_argument("--score", choices=sorted(FIELDS), default="success")
     ap.add_argument("--reps", type=int, default=20000)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
@@ -58,9 +69,10 @@ def main(argv):
         paths = sorted(glob.glob(pattern))
         if not paths:
             sys.exit(f"eval_table: {name}: no file matches {pattern}")
-        rows.append(summarise(name, paths, a.reps, a.seed))
+        rows.append(summarise(name, paths, FIELDS[a.score], a.reps, a.seed))
     n_task = max(len(r["tasks"]) for r in rows)
-    print("| group | runs | mean success [95% CI] | " + " | ".join(f"T{k}" for k in range(n_task)) + " |")
+    label = {"success": "mean success", "subgoal": "mean subgoal success", "stages": "mean stages completed"}[a.score]
+    print(f"| group | runs | {label} [95% CI] | " + " | ".join(f"T{k}" for k in range(n_task)) + " |")
     print("|---|---|---|" + "---|" * n_task)
     for r in rows:
         tasks = " | ".join(f"{v:.2f}" for v in r["tasks"])

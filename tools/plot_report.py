@@ -115,7 +115,7 @@ class Env:
     name: str
     n_task: int
     task_ids: list         # the env's index of each reported task (a subset under --tasks)
-    title: str             # the name, and the task subset when there is one
+    title: str             # qmp report's: the name, the task subset, the score when not the env's
     at_steps: float
     steps: np.ndarray
     methods: list
@@ -165,18 +165,6 @@ def read_method(m, where, n_task, n_steps):
         to_threshold=None if stt is None else number(stt, f"{where}.steps_to_threshold.iqm"))
 
 
-def ranges_text(ids):
-    """[4, 5, 6, 9] -> "4-6,9"."""
-    out, ids, i = [], sorted(ids), 0
-    while i < len(ids):
-        j = i
-        while j + 1 < len(ids) and ids[j + 1] == ids[j] + 1:
-            j += 1
-        out.append(f"{ids[i]}-{ids[j]}" if j > i else str(ids[i]))
-        i = j + 1
-    return ",".join(out)
-
-
 def read_env(e, k):
     name = name_of(e, "env", f"envs[{k}]")
     where = f"envs[{k}] ({name})"
@@ -190,7 +178,9 @@ def read_env(e, k):
     env_tasks = e.get("env_tasks", n_task)
     if isinstance(env_tasks, bool) or not isinstance(env_tasks, int) or env_tasks < n_task:
         raise ReportError(f"{where}.env_tasks: expected an integer of at least n_task ({n_task})")
-    title = name if task_ids == list(range(env_tasks)) else f"{name} (tasks {ranges_text(task_ids)} of {env_tasks})"
+    title = e.get("title", name)  # qmp report's: the task subset and the score it was read with
+    if not isinstance(title, str) or not title:
+        raise ReportError(f"{where}.title: expected a non-empty string")
     steps = numbers(field(e, "steps", where), f"{where}.steps")
     if len(steps) == 0:
         raise ReportError(f"{where}.steps: is empty")

@@ -82,25 +82,30 @@ void parse_run_config(const std::string& toml, const std::string& source, RunCur
   }
 }
 
-void parse_progress_csv(const std::string& csv, const std::string& csv_path, RunCurve& r) {
+void parse_progress_csv(const std::string& csv, const std::string& csv_path, RunCurve& r, const std::string& score) {
+  if (score != "success" && score != "subgoal")
+    throw std::invalid_argument("score '" + score + "': expected success or subgoal");
+  const std::string score_prefix = score + "_task";
   std::istringstream in(csv);
   std::string line;
   if (!std::getline(in, line)) throw std::runtime_error(csv_path + ": empty (expected a header line)");
   const std::vector<std::string> header = split_csv_line(line);
   int col_steps = -1, col_wall = -1;
-  std::vector<int> col_success;
+  std::vector<int> col_success, col_stages;
   std::map<std::pair<int, int>, int> col_mix;
   for (int k = 0; k < int(header.size()); ++k) {
     const std::string& h = header[k];
     int i = 0, j = 0;
     if (h == "env_steps") col_steps = k;
     else if (h == "wall_s") col_wall = k;
-    else if (h.rfind("success_task", 0) == 0) col_success.push_back(k);
+    else if (h.rfind(score_prefix, 0) == 0) col_success.push_back(k);
+    else if (h.rfind("stages_task", 0) == 0) col_stages.push_back(k);
     else if (std::sscanf(h.c_str(), "mix_%d_%d", &i, &j) == 2) col_mix[{i, j}] = k;
   }
   r.n_task = r.env_tasks = int(col_success.size());
   if (col_steps < 0 || r.n_task == 0)
-    throw std::runtime_error(csv_path + ": header lacks env_steps or success_task<t> columns");
+    throw std::runtime_error(csv_path + ": header lacks env_steps or " + score_prefix + "<t> columns" +
+                             (score == "subgoal" ? " (only runs of envs with several stages, the Reacher, have them)" : ""));
   r.task_ids.resize(r.n_task);
   for (int t = 0; t < r.n_task; ++t) r.task_ids[t] = t;
   // A mixture method writes mix_<i>_<j> for every pair of tasks, and nothing else counts as one.
@@ -124,6 +129,17 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
                                              row, sim::io::one_line(header[col_success[t]]),
                                              sim::io::one_line(v[col_success[t]])));
     r.success.push_back(std::move(s));
+    if (col_stages.size() == size_t(r.n_task)) {
+      std::vector<double> st(r.n_task);
+      for (int t = 0; t < r.n_task; ++t) {
+        st[t] = parse_number(v[col_stages[t]], csv_path, row, header[col_stages[t]]);
+        if (!(st[t] >= 0.0))
+          throw std::runtime_error(fmt::format("{}: line {}, column {}: stages completed must be at least 0, got {}",
+                                               csv_path, row, sim::io::one_line(header[col_stages[t]]),
+                                               sim::io::one_line(v[col_stages[t]])));
+      }
+      r.stages.push_back(std::move(st));
+    }
     r.wall_s.push_back(col_wall >= 0 ? parse_number(v[col_wall], csv_path, row, "wall_s") : 0.0);
     if (mixture) {
       std::vector<double> m(size_t(r.n_task) * r.n_task);
@@ -173,7 +189,7 @@ void parse_run_summary(const std::string& text, const std::string& source, RunCu
   }
 }
 
-RunCurve read_run(const std::string& dir_text) {
+RunCurve read_run(const std::string& dir_text, const std::string& score) {
   const fs::path dir(dir_text);
   RunCurve r;
   r.dir = dir_text;
@@ -185,7 +201,7 @@ RunCurve read_run(const std::string& dir_text) {
   if (r.finished)
     parse_run_summary(sim::io::read_text_file(summary_path, sim::io::kMaxConfigBytes, "run summary"), summary_path, r);
   const std::string csv_path = (dir / "progress.csv").string();
-  parse_progress_csv(sim::io::read_text_file(csv_path, kMaxProgressBytes, "progress file"), csv_path, r);
+  parse_progress_csv(sim::io::read_text_file(csv_path, kMaxProgressBytes, "progress file"), csv_path, r, score);
   return r;
 }
 
@@ -215,18 +231,20 @@ void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& task
     }
     std::vector<int> ids;
     for (int k : keep) ids.push_back(r.task_ids[k]);
-    for (std::vector<double>& row : r.success) {
-      std::vector<double> kept;
-      for (int k : keep) kept.push_back(row[k]);
-      row = std::move(kept);
-    }
+    for (auto* rows : {&r.success, &r.stages})
+      for (std::vector<double>& row : *rows) {
+        std::vector<double> kept;
+        for (int k : keep) kept.push_back(row[k]);
+        row = std::move(kept);
+      }
     r.task_ids = std::move(ids);
     r.n_task = int(r.task_ids.size());
     r.mixture.clear();
   }
 }
 
-std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes) {
+std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes,
+                                const std::string& score) {
   std::vector<RunCurve> out;
   std::set<fs::path> seen;
   auto add = [&](const fs::path& dir) {
@@ -234,7 +252,7 @@ std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vect
       if (notes) notes->push_back(dir.string() + ": named more than once; counted once");
       return;
     }
-    RunCurve r = read_run(dir.string());
+    RunCurve r = read_run(dir.string(), score);
     if (r.steps.empty()) {
       if (notes) notes->push_back(dir.string() + ": no evaluation yet; left out");
       return;
@@ -274,10 +292,12 @@ size_t row_at(const RunCurve& run, int64_t step) {
   return size_t(std::lower_bound(run.steps.begin(), run.steps.end(), step) - run.steps.begin());
 }
 
-Scores scores_at(const std::vector<const RunCurve*>& runs, int64_t step, int n_task) {
+// Each run's row at `step` of `curve` (RunCurve::success, or ::stages).
+Scores scores_at(const std::vector<const RunCurve*>& runs, int64_t step, int n_task,
+                 std::vector<std::vector<double>> RunCurve::*curve = &RunCurve::success) {
   Scores s(int(runs.size()), n_task);
   for (size_t r = 0; r < runs.size(); ++r) {
-    const std::vector<double>& row = runs[r]->success[row_at(*runs[r], step)];
+    const std::vector<double>& row = (runs[r]->*curve)[row_at(*runs[r], step)];
     for (int t = 0; t < n_task; ++t) s.at(int(r), t) = row[t];
   }
   return s;
@@ -322,6 +342,16 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
     if (!m.steps_to_threshold && iv[0].estimate >= opt.threshold) m.steps_to_threshold = env.steps[k];
     if (!m.steps_to_threshold_lower && iv[0].lo >= opt.threshold) m.steps_to_threshold_lower = env.steps[k];
   }
+
+  // Stages completed per episode at the final point, per task, when every run recorded them.
+  if (std::all_of(m.runs.begin(), m.runs.end(), [](const RunCurve* r) { return !r->stages.empty(); }))
+    m.per_task_stages = stats::stratified_bootstrap(
+        scores_at(m.runs, env.steps.back(), T, &RunCurve::stages),
+        [](const Scores& s, double* out) {
+          const std::vector<double> per_task = stats::task_means(s);
+          std::copy(per_task.begin(), per_task.end(), out);
+        },
+        T, opt.bootstrap);
 
   // Performance profile at the final point.
   const int P = std::max(2, opt.profile_points);
@@ -555,16 +585,23 @@ std::string improvement_table(const EnvReport& e) {
   return t.text();
 }
 
-std::string per_task_table(const EnvReport& e) {
+// One row per method of a per-task statistic (MethodReport::per_task_final, ::per_task_stages);
+// methods without it are left out.
+std::string per_task_table(const EnvReport& e, std::vector<Interval> MethodReport::*per_task = &MethodReport::per_task_final) {
   std::vector<std::string> header = {"method"};
   for (int id : e.task_ids) header.push_back(fmt::format("task {}", id));
   MdTable t(header);
   for (const MethodReport& m : e.methods) {
+    if ((m.*per_task).empty()) continue;
     std::vector<std::string> cells = {m.method};
-    for (const Interval& x : m.per_task_final) cells.push_back(iv(x));
+    for (const Interval& x : m.*per_task) cells.push_back(iv(x));
     t.row(cells);
   }
   return t.text();
+}
+
+bool any_stages(const EnvReport& e) {
+  return std::any_of(e.methods.begin(), e.methods.end(), [](const MethodReport& m) { return !m.per_task_stages.empty(); });
 }
 
 std::string efficiency_table(const EnvReport& e) {
@@ -622,12 +659,18 @@ std::string format_markdown(const std::vector<EnvReport>& reports, const ReportO
     const std::string at = steps_label(e.at_steps);
     o += is_task_subset(e) ? fmt::format("## {}: success at {} env steps (tasks {} of {})\n\n", e.env, at, tasks_text(e), e.env_tasks)
                            : fmt::format("## {}: success at {} env steps ({} tasks)\n\n", e.env, at, e.n_task);
+    if (opt.score == "subgoal")
+      o += "Success here is the authors' rule (progress.csv's subgoal_task<t>): an episode counts once a step reaches "
+           "the goal of its stage, i.e. its first subgoal.\n\n";
     o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}:\n\n",
                      ci, at) + aggregates_table(e);
     if (!e.improvements.empty())
       o += fmt::format("\nProbability of improvement, of the success at {} and of the AUC (Mann-Whitney U over runs, "
                        "averaged over tasks; {}):\n\n", at, ci) + improvement_table(e);
     o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n", at, ci) + per_task_table(e);
+    if (any_stages(e))
+      o += fmt::format("\nStages completed per episode at {} (mean over runs, {}):\n\n", at, ci) +
+           per_task_table(e, &MethodReport::per_task_stages);
     o += fmt::format("\nSample efficiency: IQM at each evaluation ({}):\n\n", ci) + efficiency_table(e);
     o += fmt::format("\nEnv steps until the IQM reaches {:g} (first evaluation; \"-\": not within {}):\n\n", opt.threshold,
                      at) + threshold_table(e);
@@ -660,6 +703,8 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
         for (int t = 0; t < e.n_task; ++t)
           row(e.env, m.method, fmt::format("task{}", e.task_ids[t]), e.steps[k], "", m.task_curves[t][k]);
       }
+      for (size_t t = 0; t < m.per_task_stages.size(); ++t)
+        row(e.env, m.method, fmt::format("stages_task{}", e.task_ids[t]), e.at_steps, "", m.per_task_stages[t]);
       for (size_t p = 0; p < m.tau.size(); ++p) row(e.env, m.method, "profile", e.at_steps, fmt::format("{:g}", m.tau[p]), m.profile[p]);
     }
     for (const Improvement& p : e.improvements) {
@@ -687,9 +732,14 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
             {"reps", opt.bootstrap.reps},
             {"seed", opt.bootstrap.seed},
             {"threshold", opt.threshold},
+            {"score", opt.score},
             {"envs", json::array()}};
   for (const EnvReport& e : reports) {
-    json je{{"env", e.env}, {"n_task", e.n_task}, {"env_tasks", e.env_tasks}, {"task_ids", e.task_ids},
+    // The figures' title: the env, its task subset, the score when it is not the env's own.
+    std::string title = e.env;
+    if (is_task_subset(e)) title += fmt::format(" (tasks {} of {})", tasks_text(e), e.env_tasks);
+    if (opt.score == "subgoal") title += ", authors' success rule";
+    json je{{"env", e.env}, {"title", title}, {"n_task", e.n_task}, {"env_tasks", e.env_tasks}, {"task_ids", e.task_ids},
             {"at_steps", e.at_steps}, {"steps", e.steps},
             {"methods", json::array()}, {"improvement", json::array()}, {"notes", e.notes}};
     for (const MethodReport& m : e.methods) {
@@ -716,6 +766,7 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
                                {"final", jagg(m.final_point)},
                                {"auc", jagg(m.auc)},
                                {"per_task_final", jlist(m.per_task_final)},
+                               {"per_task_stages", jlist(m.per_task_stages)},
                                {"curve", {{"iqm", jlist(m.curve_iqm)}, {"mean", jlist(m.curve_mean)}}},
                                {"task_curves", tasks},
                                {"steps_to_threshold", {{"iqm", jopt(m.steps_to_threshold)}, {"iqm_lower", jopt(m.steps_to_threshold_lower)}}},

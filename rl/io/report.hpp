@@ -25,6 +25,9 @@ struct RunCurve {
   std::vector<std::vector<double>> success;  // (rows x n_task)
   std::vector<double> wall_s;                // (rows) wall time at each evaluation
   std::vector<std::vector<double>> mixture;  // (rows x n_task^2), empty unless a mixture method
+  // (rows x n_task) stages completed per episode (progress.csv's stages_task<t>: envs of several
+  // stages, the Reacher), empty when the run has none.
+  std::vector<std::vector<double>> stages;
   bool finished = false;                     // summary.json exists
   std::string config_toml;                   // its config.toml, as read (for group_runs_by)
   // From summary.json: each training session's build and GEMM backend, "<commit> (<backend>)";
@@ -38,12 +41,16 @@ struct RunCurve {
 // once however often the paths name it. A run with no evaluation yet (a header-only
 // progress.csv) is left out, and named in `notes` when given, as is a repeated run.
 // Throws naming a path that does not exist or holds no run, or a file that is malformed.
-std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes = nullptr);
-RunCurve read_run(const std::string& dir);
+// `score` picks the columns read as a run's per-task score: "success" (success_task<t>, the
+// env's own rule) or "subgoal" (subgoal_task<t>, which runs of envs with several stages have:
+// the Reacher under the authors' rule, an episode counting once it reaches a subgoal).
+std::vector<RunCurve> find_runs(const std::vector<std::string>& paths, std::vector<std::string>* notes = nullptr,
+                                const std::string& score = "success");
+RunCurve read_run(const std::string& dir, const std::string& score = "success");
 // read_run's two parsers, on text (for tests and fuzzing); `source` names the file in errors.
 // config.toml gives env, method and seed; progress.csv the curves. Throw naming file and line.
 void parse_run_config(const std::string& toml, const std::string& source, RunCurve& r);
-void parse_progress_csv(const std::string& csv, const std::string& source, RunCurve& r);
+void parse_progress_csv(const std::string& csv, const std::string& source, RunCurve& r, const std::string& score = "success");
 // summary.json's builds (RunCurve::builds): its `sessions`, else its `build_commit`, else
 // "unrecorded"; and its `blowups`. Throws naming the file and the field on malformed JSON or a
 // field of the wrong type.
@@ -70,6 +77,7 @@ struct ReportOptions {
   double threshold = 0.5;  // success level for "env steps to reach"
   std::vector<std::pair<std::string, std::string>> compare;  // (x, y) pairs; empty: the default
   int profile_points = 101;  // tau = 0, 1/(n-1), ..., 1
+  std::string score = "success";  // the columns the runs were read with (find_runs), for the titles
 };
 
 struct Aggregates {
@@ -84,6 +92,7 @@ struct MethodReport {
   stats::Scores auc_scores;                        // (runs x tasks) those areas
   stats::Scores final_scores;                      // (runs x tasks) success at at_steps
   std::vector<stats::Interval> per_task_final;     // (n_task) mean over runs at at_steps
+  std::vector<stats::Interval> per_task_stages;    // (n_task) stages completed at at_steps; empty unless every run has them
   std::vector<stats::Interval> curve_iqm, curve_mean;  // (steps)
   std::vector<std::vector<stats::Interval>> task_curves;  // (n_task x steps)
   std::optional<int64_t> steps_to_threshold;        // first step whose IQM >= threshold

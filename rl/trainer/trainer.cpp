@@ -388,9 +388,15 @@ class Trainer {
 
   // ---- progress.csv ----------------------------------------------------------------------
 
-  std::string header() const {
+  // The columns this build writes, in order; header() joins them.
+  std::vector<std::string> columns() const {
     std::vector<std::string> c = {"env_steps", "iteration", "grad_steps", "success_mean"};
     for (int t = 0; t < T_; ++t) c.push_back(fmt::format("success_task{}", t));
+    if (spec_.n_stages > 1) {  // the authors' success rule beside the spec's, and stages completed
+      c.push_back("subgoal_mean");
+      for (int t = 0; t < T_; ++t) c.push_back(fmt::format("subgoal_task{}", t));
+      for (int t = 0; t < T_; ++t) c.push_back(fmt::format("stages_task{}", t));
+    }
     c.push_back("return_mean");
     for (int t = 0; t < T_; ++t) c.push_back(fmt::format("return_task{}", t));
     for (const std::string& m : metric_names()) c.push_back(m.substr(m.find('/') + 1));
@@ -403,9 +409,32 @@ class Trainer {
     // Timing columns last (they differ between runs; everything before them must not).
     for (const char* s : {"env_steps_per_s", "wall_s", "sim_s", "policy_s", "qswitch_s", "replay_s", "update_s", "eval_s"})
       c.push_back(s);
-    std::string h;
-    for (const auto& s : c) h += (h.empty() ? "" : ",") + s;
-    return h;
+    return c;
+  }
+  std::string header() const { return join_csv(columns()); }
+  static std::string join_csv(const std::vector<std::string>& cells) {
+    std::string line;
+    for (const auto& s : cells) line += (line.empty() ? "" : ",") + s;
+    return line;
+  }
+
+  // A run resumed from an older build keeps the columns its progress.csv began with (a later
+  // build may write more, e.g. the Reacher's subgoal and stages): which of columns() each of
+  // its header's columns is. Empty when the header is this build's. Throws naming a column this
+  // build does not write.
+  void map_run_columns(const std::string& path) {
+    run_columns_.clear();
+    const std::string run_header = csv_.substr(0, csv_.find('\n'));
+    const std::vector<std::string> mine = columns();
+    if (run_header == join_csv(mine)) return;
+    std::istringstream in(run_header);
+    for (std::string name; std::getline(in, name, ',');) {
+      const auto at = std::find(mine.begin(), mine.end(), name);
+      if (at == mine.end())
+        throw std::runtime_error(path + ": progress.csv has a column '" + name +
+                                 "' that this build does not write; resume the run with the qmp it was trained with");
+      run_columns_.push_back(int(at - mine.begin()));
+    }
   }
 
   void append_row(const EvalResult& ev) {
@@ -413,6 +442,11 @@ class Trainer {
                                   num(ev.mean_success)};
     double ret = 0;
     for (const TaskEval& e : ev.tasks) v.push_back(num(e.success_rate)), ret += e.mean_return / T_;
+    if (spec_.n_stages > 1) {
+      v.push_back(num(ev.mean_subgoal));
+      for (const TaskEval& e : ev.tasks) v.push_back(num(e.subgoal_rate));
+      for (const TaskEval& e : ev.tasks) v.push_back(num(e.mean_stages));
+    }
     v.push_back(num(ret));
     for (const TaskEval& e : ev.tasks) v.push_back(num(e.mean_return));
     const size_t M = metric_names().size();
@@ -439,9 +473,12 @@ class Trainer {
     v.push_back(num(interval_wall > 0 ? steps / interval_wall : 0.0));
     v.push_back(num(wall_s()));
     for (double s : {times_.sim, times_.policy, times_.qswitch, times_.replay, times_.update, times_.eval}) v.push_back(num(s));
-    std::string line;
-    for (const auto& s : v) line += (line.empty() ? "" : ",") + s;
-    csv_ += line + "\n";
+    if (!run_columns_.empty()) {
+      std::vector<std::string> kept;
+      for (int k : run_columns_) kept.push_back(v[k]);
+      v = std::move(kept);
+    }
+    csv_ += join_csv(v) + "\n";
     // The next interval starts empty.
     std::fill(mix_.begin(), mix_.end(), 0);
     std::fill(metric_sum_.begin(), metric_sum_.end(), 0.0);
@@ -465,6 +502,13 @@ class Trainer {
     std::vector<double> per_task;
     for (const TaskEval& e : last_eval_.tasks) per_task.push_back(e.success_rate);
     j["final_success_task"] = per_task;
+    if (spec_.n_stages > 1) {
+      std::vector<double> subgoal, stages;
+      for (const TaskEval& e : last_eval_.tasks) subgoal.push_back(e.subgoal_rate), stages.push_back(e.mean_stages);
+      j["final_subgoal_mean"] = last_eval_.mean_subgoal;
+      j["final_subgoal_task"] = subgoal;
+      j["final_stages_task"] = stages;
+    }
     j["threads"] = threads_;
     j["blowups"] = blowups_;
     j["state_hash"] = fmt::format("{:016x}", state_hash());
@@ -591,7 +635,10 @@ class Trainer {
     sessions_ = s.sessions;
     if (s.version < 4 && s.env_steps > 0)  // trained before sessions were recorded
       sessions_.push_back({0, fmt::format("unrecorded (checkpoint format {})", s.version), s.backend, "", "", 0});
-    if (restore_progress) io::write_atomic(dir_ + "/progress.csv", csv_);
+    if (restore_progress) {  // rows follow: in the run's own columns
+      map_run_columns(path);
+      io::write_atomic(dir_ + "/progress.csv", csv_);
+    }
   }
 
  public:
@@ -683,6 +730,7 @@ class Trainer {
   int64_t metric_count_ = 0;
   StageTimes times_;
   std::string csv_;
+  std::vector<int> run_columns_;  // see map_run_columns
   EvalResult last_eval_;
   double last_success_ = 0;
   TrainResult result_;

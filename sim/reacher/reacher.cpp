@@ -15,7 +15,8 @@ namespace qmp::sim::reacher {
 
 namespace {
 BatchSpec reacher_spec(const ReacherConfig& cfg, const kernels::ArticulatedModel& m) {
-  return BatchSpec{"reacher", m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0), m.nu, kReacherTasks, cfg.max_episode_steps};
+  return BatchSpec{"reacher", m.nq() + m.nv() + kStages + (cfg.obs_hand ? 3 : 0), m.nu, kReacherTasks, cfg.max_episode_steps,
+                   kStages};
 }
 
 kernels::ArticulatedModel load_arm(const ReacherConfig& cfg) {
@@ -35,7 +36,6 @@ ReacherEnv::ReacherEnv(ReacherConfig config, std::vector<int> task_of_instance, 
   const int n = n_env();
   stage_.assign(n, 0);
   stay_count_.assign(n, 0);
-  final_stage_.assign(n, 0);
   stay_target_.assign(n, {0, 0, 0});
   std::vector<std::string> names;
   for (int k = 0; k < kReacherTasks; ++k) {
@@ -98,6 +98,8 @@ void ReacherEnv::score_step(const float* /*actions*/, int first, int end) {
     reward_[i] = r;
     terminated_[i] = done;
     success_[i] = cfg_.success_rule == ReacherConfig::SuccessRule::kEpisode ? done : hit;
+    subgoal_[i] = hit;
+    stages_[i] = static_cast<uint8_t>(stage_[i]);
     write_obs(i);
   }
 }
@@ -107,7 +109,6 @@ void ReacherEnv::start_episodes(std::span<const uint8_t> mask) {
   const size_t np = data_.n_pad;
   for (int i = 0; i < n_env(); ++i) {
     if (!mask[i]) continue;
-    final_stage_[i] = stage_[i];
     kernels::RngStream& g = rng(i);
     for (int j = 0; j < m.nq(); ++j)
       data_.qpos_[j * np + i] = static_cast<float>(m.qpos0[j]) + g.uniform(-cfg_.qpos_noise, cfg_.qpos_noise);

@@ -73,6 +73,8 @@ struct ReacherConfig {
   // reports one): kEpisode, the episode completing all three stages (the spec's rule); kSubgoal,
   // the hand within success_radius of its current target (the authors' code: their
   // SuccessRate is then "reached the first subgoal", and for T4 "was near its start").
+  // Either way every step also reports subgoal() (the hand within success_radius of its target)
+  // and stages() (stage after the step), so an evaluation gives both rules.
   enum class SuccessRule { kEpisode, kSubgoal } success_rule = SuccessRule::kEpisode;
 };
 
@@ -86,9 +88,6 @@ class ReacherEnv final : public articulated::ArticulatedEnv {
   int stage(int i) const { return stage_[i]; }
   std::array<float, 3> target(int i) const;
   std::array<float, 3> hand(int i) const { return site_position(hand_site_, i); }
-  // Stages completed in the episode that just ended for an instance reset in the last step()
-  // (valid when terminated/truncated is set), for evaluation.
-  int final_stages(int i) const { return final_stage_[i]; }
 
  protected:
   void score_step(const float* actions, int first, int end) override;
@@ -102,7 +101,6 @@ class ReacherEnv final : public articulated::ArticulatedEnv {
   int hand_site_ = 0;
   std::vector<int> stage_;                  // (n_env) 0..3
   std::vector<int> stay_count_;             // (n_env) T4 successful steps
-  std::vector<int> final_stage_;            // (n_env)
   std::vector<std::array<float, 3>> stay_target_;  // (n_env)
 };
 

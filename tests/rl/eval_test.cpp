@@ -2,9 +2,11 @@
 // episode succeeds with a known probability p, successes end early and failures run to the
 // time limit. The estimate must match p within its binomial interval. The loop the evaluator
 // replaced (episodes counted in the order they end) is kept here as a negative control: it
-// must fail the same check, which shows the check can fail.
+// must fail the same check, which shows the check can fail. A staged twin (three subgoals, each
+// reached with a known probability) checks the subgoal rate and the stages completed likewise.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -197,6 +199,103 @@ TEST(Evaluate, BlowUpIsACountedFailure) {
   EXPECT_EQ(r.tasks[0].blowups, 6);
   EXPECT_EQ(r.blowups, 6);
   EXPECT_DOUBLE_EQ(r.tasks[0].mean_length, kSuccessStep);
+}
+
+// Three stages, each reached with probability q given the one before (at steps 50, 100, 150), so
+// an episode completes k or more stages with probability q^k: the subgoal rate (some stage's
+// goal reached) is q, the mean stages q + q^2 + q^3, and success (all three, which ends the
+// episode) q^3. Stages reached report subgoal on their step only; stages() holds the count.
+class StagedCoinEnv final : public sim::BatchEnv {
+ public:
+  static constexpr int kStageSteps = 50;
+  StagedCoinEnv(std::vector<double> q, int per_task, uint64_t seed)
+      : BatchEnv({"staged-coin", 1, 1, static_cast<int>(q.size()), kMaxSteps, 3},
+                 sim::round_robin_tasks(per_task * static_cast<int>(q.size()), static_cast<int>(q.size())), seed),
+        q_(std::move(q)),
+        will_reach_(n_env(), 0),
+        step_(n_env(), 0) {}
+
+ protected:
+  void physics_step(const float*) override {
+    for (int i = 0; i < n_env(); ++i) {
+      ++step_[i];
+      const int reached = std::min(will_reach_[i], step_[i] / kStageSteps);
+      subgoal_[i] = step_[i] % kStageSteps == 0 && step_[i] / kStageSteps <= will_reach_[i];
+      stages_[i] = static_cast<uint8_t>(reached);
+      success_[i] = terminated_[i] = reached == 3;
+      reward_[i] = subgoal_[i];
+      obs_col(i)[0] = float(step_[i]) / kMaxSteps;
+    }
+  }
+  void reset_instances(std::span<const uint8_t> mask) override {
+    for (int i = 0; i < n_env(); ++i) {
+      if (!mask[i]) continue;
+      int k = 0;
+      while (k < 3 && rng(i).uniform() < q_[task_[i]]) ++k;
+      will_reach_[i] = k;
+      step_[i] = 0;
+      obs_col(i)[0] = 0.0f;
+    }
+  }
+
+ private:
+  std::vector<double> q_;
+  std::vector<int> will_reach_, step_;
+};
+
+TEST(Evaluate, StagedEpisodesMatchKnownSubgoalStageAndSuccessProbabilities) {
+  const std::vector<double> q = {0.5, 0.9, 0.2};
+  constexpr int kEvals = 300;
+  ZeroPolicy policy;
+  std::vector<long> episodes(q.size(), 0), subgoals(q.size(), 0), successes(q.size(), 0);
+  std::vector<double> stage_sum(q.size(), 0.0);
+  for (int k = 0; k < kEvals; ++k) {
+    StagedCoinEnv env(q, kPerTask, 2000 + uint64_t(k));
+    const EvalResult r = evaluate(env, policy);
+    EXPECT_EQ(r.n_stages, 3);
+    for (size_t t = 0; t < q.size(); ++t) {
+      const TaskEval& e = r.tasks[t];
+      episodes[t] += e.episodes;
+      subgoals[t] += e.subgoal_successes;
+      successes[t] += e.successes;
+      stage_sum[t] += e.mean_stages * e.episodes;
+      EXPECT_DOUBLE_EQ(e.subgoal_rate, double(e.subgoal_successes) / e.episodes);
+    }
+  }
+  for (size_t t = 0; t < q.size(); ++t) {
+    const double p1 = q[t], p3 = q[t] * q[t] * q[t];
+    const double mean = q[t] + q[t] * q[t] + p3;
+    // E[K^2] = sum over k of (2k - 1) P(K >= k).
+    const double var = (q[t] + 3 * q[t] * q[t] + 5 * p3) - mean * mean;
+    const long n = episodes[t];
+    double lo, hi;
+    EXPECT_TRUE(binomial_interval_holds(subgoals[t], n, p1, &lo, &hi))
+        << "task " << t << ": subgoal rate " << double(subgoals[t]) / n << ", expected " << p1;
+    EXPECT_TRUE(binomial_interval_holds(successes[t], n, p3, &lo, &hi))
+        << "task " << t << ": success " << double(successes[t]) / n << ", expected " << p3;
+    const double half = 3.29 * std::sqrt(var / n);
+    EXPECT_NEAR(stage_sum[t] / n, mean, half) << "task " << t;
+    std::printf("staged task %zu: q = %.1f, subgoal %.4f (%.4f), stages %.4f (%.4f), success %.4f (%.4f), %ld episodes\n",
+                t, q[t], double(subgoals[t]) / n, p1, stage_sum[t] / n, mean, double(successes[t]) / n, p3, n);
+  }
+}
+
+// One-stage families report success as their subgoal and stage: the three counts agree.
+TEST(Evaluate, OneStageFamiliesRepeatSuccessInSubgoalAndStages) {
+  ZeroPolicy policy;
+  for (const Mode mode : {Mode::kTerminate, Mode::kFlash, Mode::kBlowUp}) {
+    CoinFlipEnv env({0.5, 1.0}, 40, 6, mode);
+    const EvalResult r = evaluate(env, policy);
+    EXPECT_EQ(r.n_stages, 1);
+    for (const TaskEval& e : r.tasks) {
+      EXPECT_EQ(e.subgoal_successes, e.successes);
+      EXPECT_DOUBLE_EQ(e.mean_stages, e.success_rate);
+    }
+    EXPECT_DOUBLE_EQ(r.mean_subgoal, r.mean_success);
+    if (mode != Mode::kBlowUp) {
+      EXPECT_GT(r.tasks[1].successes, 0);
+    }
+  }
 }
 
 }  // namespace

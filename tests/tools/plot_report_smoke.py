@@ -55,7 +55,7 @@ def report():
     separated["curve"]["iqm"][2] = {"estimate": 0.3, "lo": None, "hi": None}  # NaN bounds
     separated["steps_to_threshold"]["iqm"] = None
     separated["final"]["median"] = {"estimate": None, "lo": None, "hi": None}
-    reacher = {"env": "reacher", "n_task": 3, "at_steps": steps[-1], "steps": steps,
+    reacher = {"env": "reacher", "title": "reacher, authors' success rule", "n_task": 3, "at_steps": steps[-1], "steps": steps,
                "methods": [qmp, separated],
                "improvement": [{"x": "qmp", "y": "separated", "estimate": 0.7, "lo": 0.5, "hi": 0.9}]}
     point = {"env": "point", "n_task": 1, "at_steps": 5000, "steps": [5000],
@@ -117,11 +117,22 @@ def check_missing_envs(tmp, failures):
         failures.append(f"a report without 'envs' created {out}")
 
 
+def check_bad_title(tmp, failures):
+    path = os.path.join(tmp, "bad_title.json")
+    doc = report()
+    doc["envs"][0]["title"] = 5
+    write_json(path, doc)
+    r = run(path, os.path.join(tmp, "bad_title_figs"))
+    if r.returncode == 0 or "envs[0] (reacher).title" not in r.stderr:
+        failures.append(f"a numeric title: exit {r.returncode}, stderr {r.stderr.strip()!r}")
+
+
 def main():
     failures = []
     with tempfile.TemporaryDirectory() as tmp:
         check_good(tmp, failures)
         check_missing_envs(tmp, failures)
+        check_bad_title(tmp, failures)
     for f in failures:
         print(f"plot_report_smoke: FAIL: {f}")
     if failures:

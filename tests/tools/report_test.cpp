@@ -29,13 +29,19 @@ class ReportRuns : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(root_); }
 
-  // A run of 2 tasks evaluated at 10k, 20k, ...: task t's success at row k is rows[k][t].
-  std::string write_run(const std::string& method, int seed, const std::vector<std::vector<double>>& rows,
-                        bool mixture = false, bool finished = true, const std::string& summary = "{}\n") {
+  // A run directory of env "toy" with its config.toml; the caller writes progress.csv.
+  fs::path make_run_dir(const std::string& method, int seed) {
     const fs::path d = root_ / method / ("seed" + std::to_string(seed));
     fs::create_directories(d);
     std::ofstream(d / "config.toml") << "[env]\nname = \"toy\"\n\n[train]\nmethod = \"" << method << "\"\nseed = " << seed
                                      << "\n";
+    return d;
+  }
+
+  // A run of 2 tasks evaluated at 10k, 20k, ...: task t's success at row k is rows[k][t].
+  std::string write_run(const std::string& method, int seed, const std::vector<std::vector<double>>& rows,
+                        bool mixture = false, bool finished = true, const std::string& summary = "{}\n") {
+    const fs::path d = make_run_dir(method, seed);
     std::ofstream csv(d / "progress.csv");
     csv << "env_steps,success_mean,success_task0,success_task1" << (mixture ? ",mix_0_0,mix_0_1,mix_1_0,mix_1_1" : "")
         << ",wall_s\n";
@@ -244,6 +250,10 @@ TEST_F(ReportRuns, ATaskSubsetIsReportedAsIfTheRunsHadOnlyThoseTasks) {
   EXPECT_NE(format_csv(sub).find("toy,qmp,task1,20000,"), std::string::npos);
   const nlohmann::json j = nlohmann::json::parse(format_json(sub, quick()));
   EXPECT_EQ(j["envs"][0]["task_ids"], nlohmann::json::array({1}));
+  EXPECT_EQ(j["envs"][0]["title"], "toy (tasks 1 of 2)");  // the figures' title (tools/plot_report.py)
+  ReportOptions subgoal = quick();
+  subgoal.score = "subgoal";
+  EXPECT_EQ(nlohmann::json::parse(format_json(sub, subgoal))["envs"][0]["title"], "toy (tasks 1 of 2), authors' success rule");
   EXPECT_EQ(j["envs"][0]["env_tasks"], 2);
 
   // Order as given; a task the env lacks is named with the run.
@@ -260,6 +270,39 @@ TEST_F(ReportRuns, ATaskSubsetIsReportedAsIfTheRunsHadOnlyThoseTasks) {
 }
 
 // summary.json's sessions name the builds; groups trained by different builds are noted.
+// Runs that record stages completed (the Reacher's stages_task<t>) get a per-task stages table at
+// the report point: each task's mean over runs; a method with a run lacking them gets none.
+TEST_F(ReportRuns, StagesCompletedAreReportedPerTaskWhenEveryRunHasThem) {
+  auto staged = [&](const std::string& method, int seed, double s0, double s1) {
+    const fs::path d = make_run_dir(method, seed);
+    std::ofstream(d / "progress.csv") << "env_steps,success_task0,success_task1,stages_task0,stages_task1\n"
+                                      << "10000,0,0,0,0\n20000,0.5,0," << s0 << "," << s1 << "\n";
+    std::ofstream(d / "summary.json") << "{}\n";
+  };
+  staged("qmp", 0, 3.0, 1.0);
+  staged("qmp", 1, 2.0, 0.5);
+  write_run("separated", 0, {{0, 0}, {0.1, 0.0}});  // no stages columns
+  const auto runs = find_runs({root_.string()});
+  ASSERT_EQ(runs[0].stages.size(), 2u);
+  const std::vector<EnvReport> rep = build_report(runs, quick());
+  const MethodReport& q = rep[0].methods[0];
+  ASSERT_EQ(q.method, "qmp");
+  ASSERT_EQ(q.per_task_stages.size(), 2u);
+  EXPECT_DOUBLE_EQ(q.per_task_stages[0].estimate, 2.5);
+  EXPECT_DOUBLE_EQ(q.per_task_stages[1].estimate, 0.75);
+  EXPECT_TRUE(rep[0].methods[1].per_task_stages.empty());
+  const std::string md = format_markdown(rep, quick());
+  const size_t table = md.find("Stages completed per episode at 20k");
+  ASSERT_NE(table, std::string::npos) << md;
+  EXPECT_NE(md.find("| qmp | 2.500 [", table), std::string::npos) << md.substr(table);
+  EXPECT_EQ(md.find("| separated |", table), md.find("| separated |", md.find("Sample efficiency")));
+  EXPECT_NE(format_csv(rep).find("toy,qmp,stages_task1,20000,,0.75,"), std::string::npos);
+  // A task subset keeps its stages.
+  std::vector<RunCurve> sub = runs;
+  select_tasks(sub, {1});
+  EXPECT_EQ(sub[0].stages.back(), std::vector<double>{1.0});
+}
+
 TEST_F(ReportRuns, BuildsComeFromTheSummaryAndADifferenceIsNoted) {
   const std::string two_sessions =
       R"({"build_commit": "bbb", "sessions": [{"env_steps_from": 0, "env_steps_to": 10000, "build_commit": "aaa",
@@ -325,6 +368,29 @@ TEST(ProgressCsv, MixColumnsOutsideTheTasksAreNotAMixture) {
   EXPECT_EQ(r.n_task, 2);
   EXPECT_TRUE(r.mixture.empty());
   EXPECT_EQ(r.steps, std::vector<int64_t>{100});
+}
+
+// --score subgoal reads the subgoal_task<t> columns (the Reacher under the authors' rule) in
+// place of success_task<t>; a run without them is named.
+TEST(ProgressCsv, TheSubgoalScoreReadsItsOwnColumns) {
+  const std::string csv =
+      "env_steps,success_mean,success_task0,success_task1,subgoal_mean,subgoal_task0,subgoal_task1,stages_task0,"
+      "stages_task1\n100,0.25,0.5,0,0.75,1,0.5,2.5,1\n";
+  RunCurve success, subgoal;
+  parse_progress_csv(csv, "p.csv", success);
+  parse_progress_csv(csv, "p.csv", subgoal, "subgoal");
+  EXPECT_EQ(success.success, (std::vector<std::vector<double>>{{0.5, 0.0}}));
+  EXPECT_EQ(subgoal.success, (std::vector<std::vector<double>>{{1.0, 0.5}}));
+  EXPECT_EQ(subgoal.n_task, 2);
+  RunCurve maze;
+  try {
+    parse_progress_csv("env_steps,success_task0\n100,0.5\n", "m.csv", maze, "subgoal");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("m.csv: header lacks env_steps or subgoal_task<t> columns"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(parse_progress_csv(csv, "p.csv", maze, "stages"), std::invalid_argument);
 }
 
 TEST(ProgressCsv, ParseErrorsNameFileLineAndColumn) {

@@ -50,7 +50,7 @@ py::array view(const py::dtype& dt, const void* p, py::ssize_t n_rows, py::ssize
 
 struct Spec {
   std::string name;
-  int num_envs = 0, obs_dim = 0, act_dim = 0, n_task = 0, max_episode_steps = 0;
+  int num_envs = 0, obs_dim = 0, act_dim = 0, n_task = 0, max_episode_steps = 0, n_stages = 1;
   std::vector<std::string> task_names;
   py::array obs_low, obs_high, act_low, act_high;
   sim::EnvOptions options;
@@ -123,6 +123,8 @@ class Env : public std::enable_shared_from_this<Env> {
     py::dict info;
     info["final_obs"] = final_obs_;
     info["success"] = success_;
+    info["subgoal"] = subgoal_;
+    info["stages"] = stages_;
     info["task_id"] = task_id_;
     info["invalid"] = invalid_;
     info["elapsed"] = elapsed_;
@@ -131,7 +133,8 @@ class Env : public std::enable_shared_from_this<Env> {
 
   Spec spec() const {
     const sim::BatchSpec& s = env_->spec();
-    Spec out{s.name, n_, s.obs_dim, s.act_dim, s.n_task, s.max_episode_steps, env_->task_names(), {}, {}, {}, {}, options_};
+    Spec out{s.name, n_, s.obs_dim, s.act_dim, s.n_task, s.max_episode_steps, s.n_stages, env_->task_names(), {}, {}, {}, {},
+             options_};
     out.obs_low = py::array_t<float>(s.obs_dim, env_->obs_low().data());
     out.obs_high = py::array_t<float>(s.obs_dim, env_->obs_high().data());
     // The batch interface's action box (sim/batch.hpp).
@@ -212,6 +215,8 @@ class Env : public std::enable_shared_from_this<Env> {
     terminated_ = view(b, e.terminated().data(), n, 0, owner);
     truncated_ = view(b, e.truncated().data(), n, 0, owner);
     success_ = view(b, e.success().data(), n, 0, owner);
+    subgoal_ = view(b, e.subgoal().data(), n, 0, owner);
+    stages_ = view(py::dtype::of<uint8_t>(), e.stages().data(), n, 0, owner);
     invalid_ = view(b, e.invalid().data(), n, 0, owner);
     task_id_ = view(i32, e.task_ids().data(), n, 0, owner);
     elapsed_ = view(i32, e.elapsed().data(), n, 0, owner);
@@ -241,7 +246,7 @@ class Env : public std::enable_shared_from_this<Env> {
   bool was_reset_ = false;
   bool busy_ = false;
   std::vector<std::weak_ptr<ExpertSlot>> experts_;
-  py::array obs_, final_obs_, reward_, terminated_, truncated_, success_, invalid_, task_id_, elapsed_;
+  py::array obs_, final_obs_, reward_, terminated_, truncated_, success_, subgoal_, stages_, invalid_, task_id_, elapsed_;
 };
 
 // The family's scripted expert acting on an Env's current state (the obs argument, when given,
@@ -346,6 +351,7 @@ PYBIND11_MODULE(_qmp, m) {
       .def_readonly("act_dim", &Spec::act_dim)
       .def_readonly("n_task", &Spec::n_task)
       .def_readonly("max_episode_steps", &Spec::max_episode_steps)
+      .def_readonly("n_stages", &Spec::n_stages)
       .def_readonly("task_names", &Spec::task_names)
       .def_readonly("obs_low", &Spec::obs_low)
       .def_readonly("obs_high", &Spec::obs_high)

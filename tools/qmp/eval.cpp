@@ -6,10 +6,12 @@
 //
 // The episodes go through rl::evaluate, the trainer's evaluator: K x n_task instances (tasks
 // round-robin, so K per task), each running exactly one episode; an episode succeeds if any
-// of its steps reports success; a numerical blow-up counts as a failure and is reported.
+// of its steps reports success; a numerical blow-up counts as a failure and is reported. Envs of
+// several stages (the Reacher) also get the authors' rule (subgoal) and the stages completed.
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -54,10 +56,14 @@ sim::EnvOptions parse_sets(const std::vector<std::string>& sets) {
   return out;
 }
 
-nlohmann::json stats_json(const rl::TaskEval& e) {
-  return {{"episodes", e.episodes},     {"successes", e.successes},     {"success_rate", e.success_rate},
-          {"return_mean", e.mean_return}, {"return_std", e.return_std}, {"length_mean", e.mean_length},
-          {"blowups", e.blowups}};
+// With several stages (the Reacher) also the authors' rule and the stages completed.
+nlohmann::json stats_json(const rl::TaskEval& e, int n_stages) {
+  nlohmann::json j = {{"episodes", e.episodes},     {"successes", e.successes},     {"success_rate", e.success_rate},
+                      {"return_mean", e.mean_return}, {"return_std", e.return_std}, {"length_mean", e.mean_length},
+                      {"blowups", e.blowups}};
+  if (n_stages > 1)
+    j.update({{"subgoal_successes", e.subgoal_successes}, {"subgoal_rate", e.subgoal_rate}, {"stages_mean", e.mean_stages}});
+  return j;
 }
 
 // All tasks' episodes pooled into one row.
@@ -67,6 +73,8 @@ rl::TaskEval pooled(const std::vector<rl::TaskEval>& tasks) {
   for (const rl::TaskEval& e : tasks) {
     p.episodes += e.episodes;
     p.successes += e.successes;
+    p.subgoal_successes += e.subgoal_successes;
+    p.mean_stages += e.mean_stages * e.episodes;
     p.blowups += e.blowups;
     ret += e.mean_return * e.episodes;
     ret_sq += (e.return_std * e.return_std + e.mean_return * e.mean_return) * e.episodes;
@@ -74,6 +82,8 @@ rl::TaskEval pooled(const std::vector<rl::TaskEval>& tasks) {
   }
   const double n = std::max(p.episodes, 1);
   p.success_rate = p.successes / n;
+  p.subgoal_rate = p.subgoal_successes / n;
+  p.mean_stages /= n;
   p.mean_return = ret / n;
   p.return_std = std::sqrt(std::max(0.0, ret_sq / n - p.mean_return * p.mean_return));
   p.mean_length = len / n;
@@ -124,12 +134,19 @@ void run_eval(const EvalOptions& o) {
   for (const auto& [k, v] : env_options) options_text += fmt::format(" env.{}={}", k, v);
   std::printf("qmp eval: env %s%s, policy %s, %d episodes per task, seed %llu\n", env_name.c_str(), options_text.c_str(),
               policy_name.c_str(), o.episodes, static_cast<unsigned long long>(o.seed));
-  std::printf("%-6s %9s %8s %12s %12s\n", "task", "episodes", "success", "return", "length");
-  auto row = [](const std::string& name, const rl::TaskEval& e) {
-    std::printf("%-6s %9d %8.3f %12.2f %12.1f\n", name.c_str(), e.episodes, e.success_rate, e.mean_return, e.mean_length);
+  const bool staged = res.n_stages > 1;
+  std::printf("%-6s %9s %8s%s %12s %12s\n", "task", "episodes", "success", staged ? "  subgoal   stages" : "", "return",
+              "length");
+  auto row = [staged](const std::string& name, const rl::TaskEval& e) {
+    const std::string stage_cells = staged ? fmt::format(" {:8.3f} {:8.3f}", e.subgoal_rate, e.mean_stages) : "";
+    std::printf("%-6s %9d %8.3f%s %12.2f %12.1f\n", name.c_str(), e.episodes, e.success_rate, stage_cells.c_str(),
+                e.mean_return, e.mean_length);
   };
   for (int k = 0; k < n_task; ++k) row(std::to_string(k), res.tasks[k]);
   row("total", total);
+  if (staged)
+    std::printf("subgoal: episodes in which some step reached its stage's goal (the authors' success rule); stages: "
+                "completed per episode, of %d\n", res.n_stages);
   if (total.blowups > 0) std::printf("blow-ups (counted as failures): %d\n", total.blowups);
 
   if (!o.json.empty()) {
@@ -143,11 +160,12 @@ void run_eval(const EvalOptions& o) {
     j["seconds"] = seconds;
     j["tasks"] = nlohmann::json::array();
     for (int k = 0; k < n_task; ++k) {
-      nlohmann::json tj = stats_json(res.tasks[k]);
+      nlohmann::json tj = stats_json(res.tasks[k], res.n_stages);
       tj["task"] = k;
       j["tasks"].push_back(tj);
     }
-    j["total"] = stats_json(total);
+    j["total"] = stats_json(total, res.n_stages);
+    j["n_stages"] = res.n_stages;
     try {
       rl::io::write_atomic(o.json, j.dump(2) + "\n");
     } catch (const std::runtime_error& e) {

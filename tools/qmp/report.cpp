@@ -114,7 +114,7 @@ void run_report(const ReportCliOptions& o) {
   rl::io::ReportOptions opt = o.report;
   for (const std::string& c : o.compare) opt.compare.push_back(parse_pair(c));
   std::vector<std::string> notes;
-  std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs, &notes);
+  std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs, &notes, opt.score);
   for (const std::string& n : notes) std::fprintf(stderr, "qmp report: note: %s\n", n.c_str());
   if (!o.group_by.empty()) rl::io::group_runs_by(runs, o.group_by);
   if (!o.tasks.empty()) {
@@ -163,6 +163,10 @@ void add_report_command(CLI::App& app) {
   c->add_option("--threshold", o->report.threshold, "success level for 'env steps until the IQM reaches' (default 0.5)")
       ->check(finite_number())
       ->check(CLI::Range(0.0, 1.0));
+  c->add_option("--score", o->report.score,
+                 "success (success_task<t>, the env's rule; default) or subgoal (subgoal_task<t>: the Reacher under the "
+                 "authors' rule, an episode counting once it reaches a subgoal)")
+      ->check(CLI::IsMember({"success", "subgoal"}));
   c->add_option("--compare", o->compare, "method pair X:Y for P(X > Y), repeatable (default: qmp against every other)");
   c->add_option("--group-by", o->group_by,
                  "split each method's runs by a config value, e.g. sac.precision: methods become qmp/fp32, qmp/bf16");

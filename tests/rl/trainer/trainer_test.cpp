@@ -136,7 +136,8 @@ std::map<std::string, std::string> files_of(const std::string& dir) {
 // qmp eval --run: the checkpoint's policies, evaluated on the env seed of the run's last
 // evaluation, give that evaluation's row of progress.csv exactly (so it evaluates what was
 // trained, as the trainer did); the run directory is not touched; env options apply over the
-// run's own (the authors' success rule counts at least every success of the spec's rule).
+// run's own (the authors' success rule counts at least every success of the spec's rule, and is
+// what every evaluation reports as subgoal).
 TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
   const std::string dir = tmp_dir("evaluate_run");
   const TrainConfig cfg =
@@ -168,7 +169,10 @@ TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
   for (int t = 0; t < 5; ++t) {
     EXPECT_EQ(ev.result.tasks[t].episodes, 3);
     EXPECT_EQ(ev.result.tasks[t].mean_return, column("return_task" + std::to_string(t))) << "task " << t;
+    EXPECT_EQ(ev.result.tasks[t].subgoal_rate, column("subgoal_task" + std::to_string(t))) << "task " << t;
+    EXPECT_EQ(ev.result.tasks[t].mean_stages, column("stages_task" + std::to_string(t))) << "task " << t;
   }
+  EXPECT_EQ(ev.result.mean_subgoal, column("subgoal_mean"));
   EXPECT_EQ(files_of(dir), before);
 
   const TrainedRunEval episode = evaluate_run(dir, {{"success", "episode"}}, 4, 9, 1);
@@ -177,6 +181,12 @@ TEST(Trainer, EvaluateRunReproducesTheLastEvaluationAndWritesNothing) {
   for (int t = 0; t < 5; ++t) {
     EXPECT_GE(subgoal.result.tasks[t].successes, episode.result.tasks[t].successes) << "task " << t;
     EXPECT_EQ(subgoal.result.tasks[t].mean_return, episode.result.tasks[t].mean_return) << "task " << t;
+    // Every evaluation reports the authors' rule beside its own: the same counts either way.
+    EXPECT_EQ(subgoal.result.tasks[t].successes, episode.result.tasks[t].subgoal_successes) << "task " << t;
+    EXPECT_EQ(subgoal.result.tasks[t].subgoal_successes, episode.result.tasks[t].subgoal_successes) << "task " << t;
+    EXPECT_EQ(subgoal.result.tasks[t].mean_stages, episode.result.tasks[t].mean_stages) << "task " << t;
+    EXPECT_GE(episode.result.tasks[t].mean_stages, 3.0 * episode.result.tasks[t].success_rate) << "task " << t;
+    EXPECT_LE(episode.result.tasks[t].mean_stages, 3.0) << "task " << t;
   }
   // T4 ("stay") starts at its target: this run's policy does not carry the hand 5 cm away in one
   // step, so its first step already succeeds under the authors' rule.
@@ -247,6 +257,81 @@ TEST(Trainer, ResumeAfterInterruptReproducesTheUninterruptedRun) {
 // first kind runs on to the next checkpoint, the second stops at once, leaving the last
 // checkpoint to continue from; either resumed run ends bit for bit as the uninterrupted one.
 // Without checkpoints both stop at once.
+// progress.csv without the columns whose names start with one of `prefixes`.
+std::string without_columns(const std::string& csv, const std::vector<std::string>& prefixes) {
+  std::string out;
+  std::vector<bool> keep;
+  for (const auto& row : rows_of(csv)) {
+    if (keep.empty())
+      for (const std::string& h : row)
+        keep.push_back(std::none_of(prefixes.begin(), prefixes.end(), [&](const std::string& p) { return h.rfind(p, 0) == 0; }));
+    std::string line;
+    for (size_t k = 0; k < row.size(); ++k)
+      if (keep[k]) line += (line.empty() ? "" : ",") + row[k];
+    out += line + "\n";
+  }
+  return out;
+}
+
+// The run's checkpoint with its stored progress.csv replaced (as an older build would have
+// written it); progress.csv on disk too.
+void replace_stored_progress(const std::string& dir, const std::string& csv) {
+  const std::string path = dir + "/checkpoint.bin", stored = io::read_file(dir + "/progress.csv");
+  std::string payload = io::open_checkpoint(io::read_file(path), path).payload;
+  auto encoded = [](const std::string& text) {
+    std::ostringstream os(std::ios::binary);
+    io::put_string(os, text);
+    return os.str();
+  };
+  const size_t at = payload.find(encoded(stored));
+  ASSERT_NE(at, std::string::npos) << "the checkpoint does not hold progress.csv as a string";
+  payload.replace(at, encoded(stored).size(), encoded(csv));
+  io::write_atomic(path, io::seal_checkpoint(payload));
+  io::write_atomic(dir + "/progress.csv", csv);
+}
+
+// A Reacher run begun by a build before the subgoal and stages columns keeps its own columns
+// when a later build resumes it (every row as long as its header), with the values the
+// uninterrupted run has in them; a column the build does not know is refused by name.
+TEST(Trainer, AResumedRunKeepsTheColumnsItsProgressBeganWith) {
+  const auto reacher = resolve_config("reacher", "qmp", "",
+                                      {"env.n_per_task=2", "sac.hidden=[16, 16]", "sac.batch_size=16",
+                                       "train.env_steps=3000", "train.min_buffer=40", "train.steps_per_update=20",
+                                       "train.grad_steps=2", "eval.interval=1000", "eval.episodes=2",
+                                       "train.checkpoint_every=1"});
+  TrainHooks quiet;
+  const std::string full = tmp_dir("columns_full"), cut = tmp_dir("columns_cut");
+  train(reacher, full, false, quiet);
+  const std::string full_csv = io::read_file(full + "/progress.csv");
+  ASSERT_NE(full_csv.find(",subgoal_task0,"), std::string::npos);
+  ASSERT_NE(full_csv.find(",stages_task4,"), std::string::npos);
+  TrainHooks stop = quiet;
+  stop.stop_after_checkpoint = [](int64_t steps) { return steps >= 1000; };
+  ASSERT_FALSE(train(reacher, cut, false, stop).finished);
+  const std::vector<std::string> newer = {"subgoal_", "stages_"};
+  replace_stored_progress(cut, without_columns(io::read_file(cut + "/progress.csv"), newer));
+  ASSERT_TRUE(train(TrainConfig{}, cut, true, quiet).finished);
+  const std::string resumed = io::read_file(cut + "/progress.csv");
+  const auto rows = rows_of(resumed);
+  ASSERT_EQ(rows.size(), 4u);  // header + 3 evaluations
+  for (const auto& row : rows) EXPECT_EQ(row.size(), rows[0].size());
+  EXPECT_EQ(resumed.find("subgoal_"), std::string::npos);
+  EXPECT_EQ(without_timing(resumed), without_timing(without_columns(full_csv, newer)));
+
+  // A column this build does not write (renamed here) is refused, naming it.
+  const std::string again = tmp_dir("columns_unknown");
+  ASSERT_FALSE(train(reacher, again, false, stop).finished);
+  std::string odd = io::read_file(again + "/progress.csv");
+  odd.replace(odd.find("replay_min"), 10, "replay_max");
+  replace_stored_progress(again, odd);
+  try {
+    train(TrainConfig{}, again, true, quiet);
+    ADD_FAILURE() << "expected the unknown column to be refused";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("'replay_max'"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Trainer, AStopRequestStopsAtTheNextCheckpointOrAtOnceAndTheResumeIsExact) {
   using Stop = TrainHooks::Stop;
   TrainHooks quiet;

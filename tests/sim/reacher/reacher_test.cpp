@@ -215,7 +215,7 @@ TEST_P(ReacherArm, ExpertCompletesAllStagesOfAllTasks) {
       if (done_at[i] >= 0) continue;
       if (env.terminated()[i] || env.truncated()[i]) {
         done_at[i] = step + 1;
-        stages[i] = env.final_stages(i);
+        stages[i] = env.stages()[i];  // the ended episode's, after its reset
         EXPECT_TRUE(env.success()[i]) << "instance " << i << " task " << env.task_ids()[i];
       }
     }

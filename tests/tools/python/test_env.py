@@ -71,6 +71,22 @@ def test_termination_reports_success():
     assert ended.all()
 
 
+def test_reacher_reports_subgoal_and_stages():
+    # The Reacher's expert completes all three stages of every task: stages counts them up to 3,
+    # and the step that completes an episode reached a subgoal.
+    env = qmp.make("reacher", num_envs=10, seed=3)
+    expert = qmp.expert(env)
+    obs, _ = env.reset()
+    best = np.zeros(10, np.int64)
+    for _ in range(200):
+        obs, _, terminated, truncated, info = env.step(expert(obs))
+        assert info["stages"].dtype == np.uint8 and info["subgoal"].dtype == np.bool_
+        assert np.all(info["stages"] <= 3)
+        assert np.all(info["subgoal"][terminated]) and np.all(info["stages"][terminated] == 3)
+        best = np.maximum(best, info["stages"])
+    np.testing.assert_array_equal(best, 3)
+
+
 def test_views_are_zero_copy_stable_and_read_only():
     env = qmp.make("maze", num_envs=64, seed=0)
     obs, info = env.reset()

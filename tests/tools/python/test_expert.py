@@ -21,6 +21,10 @@ def test_expert_matches_qmp_eval(name, episodes, qmp_binary, tmp_path):
     env = qmp.make(name, num_envs=n_task * episodes, seed=7, threads=2)
     got = [t["successes"] for t in qmp.evaluate(env, qmp.expert(env))]
     assert got == [t["successes"] for t in cli["tasks"]]
+    if env.spec.n_stages > 1:  # the Reacher: the authors' rule and the stages, as the CLI counts them
+        py = qmp.evaluate(env, qmp.expert(env))
+        assert [t["subgoal_successes"] for t in py] == [t["subgoal_successes"] for t in cli["tasks"]]
+        assert [t["stages_mean"] for t in py] == [t["stages_mean"] for t in cli["tasks"]]
     # The experts solve their tasks (docs/ENVIRONMENTS.md): well above the random floor.
     assert sum(got) / (n_task * episodes) >= 0.8
 

@@ -46,3 +46,13 @@ def test_eval_table_means_and_intervals(tmp_path):
     bad = subprocess.run([sys.executable, os.path.join(ROOT, "tools/eval_table.py"), f"z={tmp_path}/none-*.json"],
                          capture_output=True, text=True)
     assert bad.returncode != 0 and "no file matches" in bad.stderr
+    # --score reads another field of the same files; a file without it is named.
+    (tmp_path / "s-0.json").write_text(json.dumps({"tasks": [{"success_rate": 0, "subgoal_rate": 0.5, "stages_mean": 2.0},
+                                                           {"success_rate": 0, "subgoal_rate": 1.0, "stages_mean": 1.0}]}))
+    out = run(os.path.join(ROOT, "tools/eval_table.py"), f"s={tmp_path}/s-*.json", "--score", "subgoal", "--reps", "100")
+    assert "mean subgoal success" in out and "| s | 1 | 0.750 [0.750, 0.750] | 0.50 | 1.00 |" in out
+    out = run(os.path.join(ROOT, "tools/eval_table.py"), f"s={tmp_path}/s-*.json", "--score", "stages", "--reps", "100")
+    assert "| s | 1 | 1.500 [1.500, 1.500] | 2.00 | 1.00 |" in out
+    bad = subprocess.run([sys.executable, os.path.join(ROOT, "tools/eval_table.py"), f"x={tmp_path}/x-*.json",
+                          "--score", "subgoal"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "lacks 'subgoal_rate'" in bad.stderr

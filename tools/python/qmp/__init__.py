@@ -13,7 +13,10 @@ inside the same step(), as in qmp's trainer):
     first obs of its new episode, and info["final_obs"] holds the last obs of the old one.
   * info: final_obs (N, obs_dim), success (N,) bool for the transition just taken, task_id (N,)
     int32, invalid (N,) bool (a numerical blow-up: that transition must not be learned from),
-    elapsed (N,) int32 steps into the current episode.
+    elapsed (N,) int32 steps into the current episode; for envs of several stages (the
+    Reacher) subgoal (N,) bool, the step reached the goal of its stage (the authors' success
+    rule), and stages (N,) uint8, stages its episode had completed after the step (one-stage
+    envs repeat success in both).
   * Every array is a read-only numpy view on the env's own memory, the same object on every
     call and overwritten by the next step(): np.copy() what you keep.
   * actions: (N, act_dim) float32, finite; the env clips them to [-1, 1]. Anything else raises.
@@ -135,11 +138,15 @@ def evaluate(env, policy):
     """`qmp eval`'s rule (rl::evaluate) in numpy: resets env, then every instance runs exactly
     one episode, to its first end; an episode succeeds if any of its steps reported success,
     and a blow-up is a failure. policy(obs) -> (N, act_dim) float32 actions. Returns a list,
-    per task, of dicts: episodes, successes, success_rate, blowups, return_mean, length_mean."""
+    per task, of dicts: episodes, successes, success_rate, blowups, return_mean, length_mean;
+    for envs of several stages (the Reacher) also subgoal_successes, subgoal_rate (the authors'
+    rule: some step reached its stage's goal) and stages_mean (stages completed per episode)."""
     n, n_task = env.num_envs, env.spec.n_task
     obs, info = env.reset()
     task = info["task_id"].copy()
     success = np.zeros(n, bool)
+    subgoal = np.zeros(n, bool)
+    stages = np.zeros(n, np.int64)
     counted = np.zeros(n, bool)
     won = np.zeros(n, bool)
     blown = np.zeros(n, bool)
@@ -150,6 +157,8 @@ def evaluate(env, policy):
         live = ~counted
         ret[live] += reward[live]
         success[live] |= info["success"][live]
+        subgoal[live] |= info["subgoal"][live]
+        stages[live] = np.maximum(stages[live], info["stages"][live])
         ended = live & (terminated | truncated | info["invalid"])
         won[ended] = success[ended] & ~info["invalid"][ended]
         blown[ended] = info["invalid"][ended]
@@ -159,6 +168,9 @@ def evaluate(env, policy):
             break
     if not counted.all():
         raise RuntimeError(f"evaluate: {int((~counted).sum())} episodes did not end within max_episode_steps")
+    # A blow-up is a failure on every count.
+    subgoal &= ~blown
+    stages[blown] = 0
     out = []
     for t in range(n_task):
         m = task == t
@@ -167,6 +179,10 @@ def evaluate(env, policy):
                     "success_rate": float(won[m].mean()) if e else 0.0, "blowups": int(blown[m].sum()),
                     "return_mean": float(ret[m].mean()) if e else 0.0,
                     "length_mean": float(length[m].mean()) if e else 0.0})
+        if env.spec.n_stages > 1:
+            out[-1].update({"subgoal_successes": int(subgoal[m].sum()),
+                            "subgoal_rate": float(subgoal[m].mean()) if e else 0.0,
+                            "stages_mean": float(stages[m].mean()) if e else 0.0})
     return out
 
 
