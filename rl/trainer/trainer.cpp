@@ -17,6 +17,7 @@
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "kernels/param_block.hpp"
 #include "rl/build_info.hpp"
@@ -388,28 +389,74 @@ class Trainer {
 
   // ---- progress.csv ----------------------------------------------------------------------
 
-  // The columns this build writes, in order; header() joins them.
-  std::vector<std::string> columns() const {
-    std::vector<std::string> c = {"env_steps", "iteration", "grad_steps", "success_mean"};
-    for (int t = 0; t < T_; ++t) c.push_back(fmt::format("success_task{}", t));
+  // One progress.csv row as (column, value) cells, in the order this build writes them: the
+  // header and every row come from here, so names and values cannot drift apart. The values
+  // are the interval's since the last evaluation; `ev` is the evaluation just made.
+  using Cells = std::vector<std::pair<std::string, std::string>>;
+  Cells progress_cells(const EvalResult& ev) const {
+    Cells c;
+    auto add = [&c](std::string name, std::string value) { c.emplace_back(std::move(name), std::move(value)); };
+    auto per_task = [&](const char* prefix, auto value_of) {
+      for (int t = 0; t < T_; ++t) add(fmt::format("{}_task{}", prefix, t), num(value_of(ev.tasks[size_t(t)])));
+    };
+    add("env_steps", std::to_string(env_steps_));
+    add("iteration", std::to_string(iteration_));
+    add("grad_steps", std::to_string(grad_steps_));
+    add("success_mean", num(ev.mean_success));
+    per_task("success", [](const TaskEval& e) { return e.success_rate; });
     if (spec_.n_stages > 1) {  // the authors' success rule beside the spec's, and stages completed
-      c.push_back("subgoal_mean");
-      for (int t = 0; t < T_; ++t) c.push_back(fmt::format("subgoal_task{}", t));
-      for (int t = 0; t < T_; ++t) c.push_back(fmt::format("stages_task{}", t));
+      add("subgoal_mean", num(ev.mean_subgoal));
+      per_task("subgoal", [](const TaskEval& e) { return e.subgoal_rate; });
+      per_task("stages", [](const TaskEval& e) { return e.mean_stages; });
     }
-    c.push_back("return_mean");
-    for (int t = 0; t < T_; ++t) c.push_back(fmt::format("return_task{}", t));
-    for (const std::string& m : metric_names()) c.push_back(m.substr(m.find('/') + 1));
-    for (int t = 0; t < T_; ++t) c.push_back(fmt::format("alpha_task{}", t));
-    if (method_.mixture())
-      for (int i = 0; i < T_; ++i)
-        for (int j = 0; j < T_; ++j) c.push_back(fmt::format("mix_{}_{}", i, j));
-    if (method_.dnc_distill) c.push_back("distill_kl");
-    c.push_back("replay_min");
+    double mean_return = 0;
+    for (const TaskEval& e : ev.tasks) mean_return += e.mean_return / T_;
+    add("return_mean", num(mean_return));
+    per_task("return", [](const TaskEval& e) { return e.mean_return; });
+    // SAC's metrics, averaged over the interval's updates (and over tasks; alpha per task too).
+    const std::vector<std::string> metrics = metric_names();
+    const size_t M = metrics.size();
+    const double updates = double(std::max<int64_t>(metric_count_, 1));
+    for (size_t k = 0; k < M; ++k) {
+      double sum = 0;
+      for (int t = 0; t < T_; ++t) sum += metric_sum_[t * M + k];
+      add(metrics[k].substr(metrics[k].find('/') + 1), num(sum / updates / T_));
+    }
+    const size_t k_alpha = size_t(std::find(metrics.begin(), metrics.end(), "losses/alpha") - metrics.begin());
+    if (k_alpha == M) throw std::logic_error("progress_cells: SAC's metrics lack losses/alpha");
+    for (int t = 0; t < T_; ++t) add(fmt::format("alpha_task{}", t), num(metric_sum_[t * M + k_alpha] / updates));
+    if (method_.mixture())  // fraction of task i's collected data chosen from policy j
+      for (int i = 0; i < T_; ++i) {
+        double row = 0;
+        for (int j = 0; j < T_; ++j) row += double(mix_[size_t(i) * T_ + j]);
+        for (int j = 0; j < T_; ++j)
+          add(fmt::format("mix_{}_{}", i, j), num(row > 0 ? double(mix_[size_t(i) * T_ + j]) / row : 0.0));
+      }
+    if (method_.dnc_distill) add("distill_kl", num(last_distill_kl_));
+    size_t replay_min = replay_[0].size();
+    for (const auto& rb : replay_) replay_min = std::min(replay_min, rb.size());
+    add("replay_min", std::to_string(replay_min));
     // Timing columns last (they differ between runs; everything before them must not).
-    for (const char* s : {"env_steps_per_s", "wall_s", "sim_s", "policy_s", "qswitch_s", "replay_s", "update_s", "eval_s"})
-      c.push_back(s);
+    const double interval_wall = times_.sim + times_.policy + times_.qswitch + times_.replay + times_.update + times_.eval;
+    const double steps = double(env_steps_ - steps_at_last_eval_);
+    add("env_steps_per_s", num(interval_wall > 0 ? steps / interval_wall : 0.0));
+    add("wall_s", num(wall_s()));
+    add("sim_s", num(times_.sim));
+    add("policy_s", num(times_.policy));
+    add("qswitch_s", num(times_.qswitch));
+    add("replay_s", num(times_.replay));
+    add("update_s", num(times_.update));
+    add("eval_s", num(times_.eval));
     return c;
+  }
+
+  // The columns this build writes, in order.
+  std::vector<std::string> columns() const {
+    EvalResult blank;
+    blank.tasks.resize(size_t(T_));
+    std::vector<std::string> names;
+    for (auto& [name, value] : progress_cells(blank)) names.push_back(std::move(name));
+    return names;
   }
   std::string header() const { return join_csv(columns()); }
   static std::string join_csv(const std::vector<std::string>& cells) {
@@ -438,47 +485,13 @@ class Trainer {
   }
 
   void append_row(const EvalResult& ev) {
-    std::vector<std::string> v = {std::to_string(env_steps_), std::to_string(iteration_), std::to_string(grad_steps_),
-                                  num(ev.mean_success)};
-    double ret = 0;
-    for (const TaskEval& e : ev.tasks) v.push_back(num(e.success_rate)), ret += e.mean_return / T_;
-    if (spec_.n_stages > 1) {
-      v.push_back(num(ev.mean_subgoal));
-      for (const TaskEval& e : ev.tasks) v.push_back(num(e.subgoal_rate));
-      for (const TaskEval& e : ev.tasks) v.push_back(num(e.mean_stages));
-    }
-    v.push_back(num(ret));
-    for (const TaskEval& e : ev.tasks) v.push_back(num(e.mean_return));
-    const size_t M = metric_names().size();
-    const double n = std::max<int64_t>(metric_count_, 1);
-    for (size_t k = 0; k < M; ++k) {
-      double s = 0;
-      for (int t = 0; t < T_; ++t) s += metric_sum_[t * M + k];
-      v.push_back(num(s / n / T_));
-    }
-    const size_t k_alpha = 5;  // losses/alpha in metric_names()
-    for (int t = 0; t < T_; ++t) v.push_back(num(metric_sum_[t * M + k_alpha] / n));
-    if (method_.mixture())
-      for (int i = 0; i < T_; ++i) {
-        double row = 0;
-        for (int j = 0; j < T_; ++j) row += double(mix_[size_t(i) * T_ + j]);
-        for (int j = 0; j < T_; ++j) v.push_back(num(row > 0 ? double(mix_[size_t(i) * T_ + j]) / row : 0.0));
-      }
-    if (method_.dnc_distill) v.push_back(num(last_distill_kl_));
-    size_t rmin = replay_[0].size();
-    for (const auto& rb : replay_) rmin = std::min(rmin, rb.size());
-    v.push_back(std::to_string(rmin));
-    const double interval_wall = times_.sim + times_.policy + times_.qswitch + times_.replay + times_.update + times_.eval;
-    const double steps = double(env_steps_ - steps_at_last_eval_);
-    v.push_back(num(interval_wall > 0 ? steps / interval_wall : 0.0));
-    v.push_back(num(wall_s()));
-    for (double s : {times_.sim, times_.policy, times_.qswitch, times_.replay, times_.update, times_.eval}) v.push_back(num(s));
-    if (!run_columns_.empty()) {
-      std::vector<std::string> kept;
-      for (int k : run_columns_) kept.push_back(v[k]);
-      v = std::move(kept);
-    }
-    csv_ += join_csv(v) + "\n";
+    Cells cells = progress_cells(ev);
+    std::vector<std::string> values;
+    if (run_columns_.empty())
+      for (auto& [name, value] : cells) values.push_back(std::move(value));
+    else
+      for (int k : run_columns_) values.push_back(std::move(cells[size_t(k)].second));
+    csv_ += join_csv(values) + "\n";
     // The next interval starts empty.
     std::fill(mix_.begin(), mix_.end(), 0);
     std::fill(metric_sum_.begin(), metric_sum_.end(), 0.0);
