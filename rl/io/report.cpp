@@ -205,17 +205,31 @@ RunCurve read_run(const std::string& dir_text, const std::string& score) {
   return r;
 }
 
-void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key) {
-  const size_t dot = dotted_key.find('.');
-  if (dot == std::string::npos || dot == 0 || dot + 1 == dotted_key.size())
-    throw std::invalid_argument("--group-by '" + dotted_key + "': expected SECTION.KEY, e.g. sac.precision");
-  const std::string section = dotted_key.substr(0, dot), key = dotted_key.substr(dot + 1);
-  for (RunCurve& r : runs) {
-    const std::string v = config_value(r.config_toml, section, key);
-    if (v.empty())
-      throw std::runtime_error((fs::path(r.dir) / "config.toml").string() + ": no " + dotted_key + " to group by (--group-by)");
-    r.method += "/" + v;
+void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys) {
+  // SECTION.KEY[,SECTION.KEY...]: each checked before any run is renamed.
+  std::vector<std::pair<std::string, std::string>> keys;
+  std::istringstream list(dotted_keys);
+  for (std::string k; std::getline(list, k, ',');) {
+    const size_t dot = k.find('.');
+    if (dot == std::string::npos || dot == 0 || dot + 1 == k.size())
+      throw std::invalid_argument("--group-by '" + k + "': expected SECTION.KEY (several joined by commas), e.g. sac.precision");
+    keys.emplace_back(k.substr(0, dot), k.substr(dot + 1));
   }
+  if (keys.empty() || dotted_keys.back() == ',')
+    throw std::invalid_argument("--group-by '" + dotted_keys + "': expected SECTION.KEY (several joined by commas), e.g. sac.precision");
+  std::vector<std::string> suffixes;  // every run's, before any is renamed
+  for (const RunCurve& r : runs) {
+    std::string suffix;
+    for (const auto& [section, key] : keys) {
+      const std::string v = config_value(r.config_toml, section, key);
+      if (v.empty())
+        throw std::runtime_error((fs::path(r.dir) / "config.toml").string() + ": no " + section + "." + key +
+                                 " to group by (--group-by)");
+      suffix += "/" + v;
+    }
+    suffixes.push_back(std::move(suffix));
+  }
+  for (size_t k = 0; k < runs.size(); ++k) runs[k].method += suffixes[k];
 }
 
 void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& tasks) {

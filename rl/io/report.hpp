@@ -56,10 +56,12 @@ void parse_progress_csv(const std::string& csv, const std::string& source, RunCu
 // field of the wrong type.
 void parse_run_summary(const std::string& json, const std::string& source, RunCurve& r);
 
-// Splits each method's runs by a config value: method becomes "<method>/<value>", e.g.
+// Splits each method's runs by config values: method becomes "<method>/<value>", e.g.
 // "qmp/bf16" for key "sac.precision", so that runs of one method trained differently compare
-// like methods. Throws naming the run's config.toml when it lacks the key.
-void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_key);
+// like methods. Several keys, comma-separated (a sweep's grid), append a value each in their
+// order: "qswitch.score,qswitch.warmup" makes "qmp/mean/375". Throws naming the run's
+// config.toml when it lacks a key.
+void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys);
 
 // Keeps only the given tasks (the env's indices, e.g. 4-9 for the maze's medium and long ones)
 // in every run, so that every statistic is over runs x those tasks. The mixture is dropped: a

@@ -1,6 +1,7 @@
 // qmp report's reading and grouping of run directories: synthetic runs with known curves, the
 // statistics taken at the right evaluation, the common-evaluation rule, the mixture average and
 // the errors for bad input. (The statistics themselves: tests/rl/stats/rliable_test.cpp.)
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -10,6 +11,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -205,6 +207,34 @@ TEST_F(ReportRuns, GroupByAConfigValueSplitsAMethod) {
     EXPECT_NE(std::string(e.what()).find("separated/seed0/config.toml: no sac.precision"), std::string::npos) << e.what();
   }
   EXPECT_THROW(group_runs_by(runs, "precision"), std::invalid_argument);
+  EXPECT_THROW(group_runs_by(runs, "sac.precision,"), std::invalid_argument);
+  EXPECT_THROW(group_runs_by(runs, "sac.precision,,env.name"), std::invalid_argument);
+}
+
+// --group-by with several keys (a sweep's two-key grid): a value each, in the keys' order.
+TEST_F(ReportRuns, GroupByTwoKeysSplitsByBoth) {
+  for (int seed = 0; seed < 2; ++seed)
+    for (const char* score : {"mean", "sampled"})
+      for (int warmup : {0, 375}) {
+        const std::string d = write_run(fmt::format("qmp_{}_{}", score, warmup), seed, {{0.1, 0.2}, {0.5, 0.6}});
+        std::ofstream(d + "/config.toml") << "[env]\nname = \"toy\"\n\n[train]\nmethod = \"qmp\"\nseed = " << seed
+                                          << "\n\n[qswitch]\nscore = \"" << score << "\"\nwarmup = " << warmup << "\n"
+                                          << (warmup == 0 ? "\n[sac]\nlr = 0.001\n" : "");  // sac.lr in half the runs
+      }
+  std::vector<RunCurve> runs = find_runs({root_.string()});
+  group_runs_by(runs, "qswitch.score,qswitch.warmup");
+  std::map<std::string, int> count;
+  for (const RunCurve& r : runs) ++count[r.method];
+  EXPECT_EQ(count, (std::map<std::string, int>{{"qmp/mean/0", 2}, {"qmp/mean/375", 2}, {"qmp/sampled/0", 2},
+                                               {"qmp/sampled/375", 2}}));
+  runs = find_runs({root_.string()});
+  try {
+    group_runs_by(runs, "qswitch.score,sac.lr");
+    FAIL() << "no throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("config.toml: no sac.lr"), std::string::npos) << e.what();
+  }
+  for (const RunCurve& r : runs) EXPECT_EQ(r.method, "qmp") << "a failed grouping renames no run, not even those with sac.lr";
 }
 
 // --tasks: the report over a subset equals, bit for bit, the report of runs that only ever had

@@ -169,7 +169,8 @@ void add_report_command(CLI::App& app) {
       ->check(CLI::IsMember({"success", "subgoal"}));
   c->add_option("--compare", o->compare, "method pair X:Y for P(X > Y), repeatable (default: qmp against every other)");
   c->add_option("--group-by", o->group_by,
-                 "split each method's runs by a config value, e.g. sac.precision: methods become qmp/fp32, qmp/bf16");
+                 "split each method's runs by a config value, e.g. sac.precision: methods become qmp/fp32, qmp/bf16; "
+                 "several keys joined by commas (a sweep's grid) append a value each");
   c->add_option("--tasks", o->tasks,
                  "report on these tasks only, e.g. 4-9 or 0,2,5-7 (the env's task indices): every statistic is over them");
   c->add_option("--plots", o->plots, "also write report.json, report.csv, the figures and a README.md page into DIR")
