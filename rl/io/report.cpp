@@ -319,14 +319,19 @@ Scores scores_at(const std::vector<const RunCurve*>& runs, int64_t step, int n_t
 
 Aggregates aggregates_of(const std::vector<Interval>& v) { return {v[0], v[1], v[2], v[3]}; }
 
+// Each task's mean over runs.
+void task_mean_statistics(const Scores& s, double* out) {
+  const std::vector<double> per_task = stats::task_means(s);
+  std::copy(per_task.begin(), per_task.end(), out);
+}
+
 // IQM, mean, median, optimality gap, then each task's mean over runs.
 void point_statistics(const Scores& s, double* out) {
   out[0] = stats::iqm(s);
   out[1] = stats::mean(s);
   out[2] = stats::median(s);
   out[3] = stats::optimality_gap(s);
-  const std::vector<double> per_task = stats::task_means(s);
-  std::copy(per_task.begin(), per_task.end(), out + 4);
+  task_mean_statistics(s, out + 4);
 }
 
 MethodReport report_method(const std::string& method, std::vector<const RunCurve*> runs, const EnvReport& env,
@@ -359,13 +364,8 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
 
   // Stages completed per episode at the final point, per task, when every run recorded them.
   if (std::all_of(m.runs.begin(), m.runs.end(), [](const RunCurve* r) { return !r->stages.empty(); }))
-    m.per_task_stages = stats::stratified_bootstrap(
-        scores_at(m.runs, env.steps.back(), T, &RunCurve::stages),
-        [](const Scores& s, double* out) {
-          const std::vector<double> per_task = stats::task_means(s);
-          std::copy(per_task.begin(), per_task.end(), out);
-        },
-        T, opt.bootstrap);
+    m.per_task_stages = stats::stratified_bootstrap(scores_at(m.runs, env.steps.back(), T, &RunCurve::stages),
+                                                    task_mean_statistics, T, opt.bootstrap);
 
   // Performance profile at the final point.
   const int P = std::max(2, opt.profile_points);
