@@ -207,16 +207,19 @@ RunCurve read_run(const std::string& dir_text, const std::string& score) {
 
 void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys) {
   // SECTION.KEY[,SECTION.KEY...]: each checked before any run is renamed.
+  // Every comma-separated piece, an empty one (a stray or trailing comma) included.
   std::vector<std::pair<std::string, std::string>> keys;
-  std::istringstream list(dotted_keys);
-  for (std::string k; std::getline(list, k, ',');) {
+  for (size_t start = 0;;) {
+    const size_t end = std::min(dotted_keys.find(',', start), dotted_keys.size());
+    const std::string k = dotted_keys.substr(start, end - start);
     const size_t dot = k.find('.');
     if (dot == std::string::npos || dot == 0 || dot + 1 == k.size())
-      throw std::invalid_argument("--group-by '" + k + "': expected SECTION.KEY (several joined by commas), e.g. sac.precision");
+      throw std::invalid_argument("--group-by '" + dotted_keys + "': '" + k +
+                                  "' is not SECTION.KEY (several joined by commas), e.g. sac.precision");
     keys.emplace_back(k.substr(0, dot), k.substr(dot + 1));
+    if (end == dotted_keys.size()) break;
+    start = end + 1;
   }
-  if (keys.empty() || dotted_keys.back() == ',')
-    throw std::invalid_argument("--group-by '" + dotted_keys + "': expected SECTION.KEY (several joined by commas), e.g. sac.precision");
   std::vector<std::string> suffixes;  // every run's, before any is renamed
   for (const RunCurve& r : runs) {
     std::string suffix;
