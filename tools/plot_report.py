@@ -14,6 +14,9 @@ Writes into DIR (created if missing), for every env of the report:
   improvement_<env>.png        probability of improvement P(X > Y) of the final success and of
                                the AUC (skipped if there is none)
   intervals_<env>.png          Median / IQM / Mean / Optimality gap interval estimates
+  learner_<env>.png            the learner's alpha, entropy, alpha x entropy (the soft target's
+                               bonus per step) and mean Q1 vs env steps, for the methods whose
+                               "learner" is not null (skipped if none has it)
 
 The whole report is checked before anything is written; a malformed report exits 1 with
 "plot_report.py: error: FILE: what is wrong". Null numbers are read as NaN and not drawn.
@@ -34,6 +37,9 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 PROG = "plot_report.py"
+# The "learner" series of a method, as qmp report names them, with each panel's label.
+LEARNER_PANELS = [("alpha", "entropy coefficient alpha"), ("entropy", "entropy (-log pi)"),
+                  ("alpha_x_entropy", "alpha x entropy (bonus per step)"), ("qf1_values", "mean Q1")]
 FINAL_PANELS = [("median", "Median", "success"), ("iqm", "IQM", "success"),
                 ("mean", "Mean", "success"),
                 ("optimality_gap", "Optimality gap", "optimality gap (lower is better)")]
@@ -98,6 +104,7 @@ class Method:
     tau: np.ndarray
     profile: np.ndarray         # (n_tau, 3): fraction, lo, hi
     mixture: np.ndarray = None  # (n_task, n_task) or None
+    learner: dict = None        # LEARNER_PANELS key -> (n_steps, 3), or None
     to_threshold: float = None  # first step at which the IQM reaches the threshold, or None
     color: tuple = None
 
@@ -143,6 +150,12 @@ def read_mixture(value, where, n_task):
     return np.array([numbers(r, f"{where}[{i}]", n_task) for i, r in enumerate(rows)]).reshape(n_task, n_task)
 
 
+def read_learner(value, where, n_steps):
+    if value is None:
+        return None
+    return {key: intervals(field(value, key, where), f"{where}.{key}", n_steps) for key, _ in LEARNER_PANELS}
+
+
 def read_method(m, where, n_task, n_steps):
     where = f"{where} ({name_of(m, 'method', where)})"
     final = field(m, "final", where)
@@ -162,6 +175,7 @@ def read_method(m, where, n_task, n_steps):
                               for i, t in enumerate(tasks)]).reshape(n_task, n_steps, 3),
         tau=tau, profile=profile,
         mixture=read_mixture(field(m, "mixture", where), f"{where}.mixture", n_task),
+        learner=read_learner(m.get("learner"), f"{where}.learner", n_steps),  # optional: newer reports
         to_threshold=None if stt is None else number(stt, f"{where}.steps_to_threshold.iqm"))
 
 
@@ -420,6 +434,32 @@ def plot_intervals(env, conf):
     return fig
 
 
+def plot_learner(env, conf):
+    """One panel per learner series; a NaN point (no update before that evaluation) is a gap."""
+    methods = [m for m in env.methods if m.learner is not None]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True, squeeze=False)
+    for ax, (key, label) in zip(axes.flat, LEARNER_PANELS):
+        for m in methods:
+            band_line(ax, env.steps, m.learner[key], m.color, m.name)
+        if key == "alpha":
+            est = np.concatenate([m.learner[key][:, 1] for m in methods])
+            if np.any(np.isfinite(est) & (est > 0)):
+                ax.set_yscale("log")
+        else:
+            ax.axhline(0.0, color="grey", linestyle=":", linewidth=1)
+        ax.xaxis.set_major_formatter(FuncFormatter(fmt_steps))
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("env steps (all tasks)")
+    fig.suptitle(f"{env.title}: the learner, means over tasks and runs ({conf}% CI, {runs_text(methods)})")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False)
+    legend_h = 0.3 * math.ceil(len(labels) / 4)
+    fig.tight_layout(rect=(0, legend_h / fig.get_figheight(), 1, 1))
+    return fig
+
+
 def plot_env(env, out, conf, threshold):
     name = safe_name(env.name)
     save(plot_curves(env, conf, "IQM", lambda m: m.curve, threshold), out, f"curves_{name}.png")
@@ -432,6 +472,8 @@ def plot_env(env, out, conf, threshold):
     if env.improvement:
         save(plot_improvement(env, conf), out, f"improvement_{name}.png")
     save(plot_intervals(env, conf), out, f"intervals_{name}.png")
+    if any(m.learner is not None for m in env.methods):
+        save(plot_learner(env, conf), out, f"learner_{name}.png")
 
 
 def main():

@@ -90,7 +90,8 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
   std::string line;
   if (!std::getline(in, line)) throw std::runtime_error(csv_path + ": empty (expected a header line)");
   const std::vector<std::string> header = split_csv_line(line);
-  int col_steps = -1, col_wall = -1;
+  int col_steps = -1, col_wall = -1, col_grad = -1;
+  std::array<int, 3> col_learner = {-1, -1, -1};  // alpha, entropy, qf1_values
   std::vector<int> col_success, col_stages;
   std::map<std::pair<int, int>, int> col_mix;
   for (int k = 0; k < int(header.size()); ++k) {
@@ -98,6 +99,10 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
     int i = 0, j = 0;
     if (h == "env_steps") col_steps = k;
     else if (h == "wall_s") col_wall = k;
+    else if (h == "grad_steps") col_grad = k;
+    else if (h == "alpha") col_learner[0] = k;
+    else if (h == "entropy") col_learner[1] = k;
+    else if (h == "qf1_values") col_learner[2] = k;
     else if (h.rfind(score_prefix, 0) == 0) col_success.push_back(k);
     else if (h.rfind("stages_task", 0) == 0) col_stages.push_back(k);
     else if (std::sscanf(h.c_str(), "mix_%d_%d", &i, &j) == 2) col_mix[{i, j}] = k;
@@ -111,6 +116,8 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
   // A mixture method writes mix_<i>_<j> for every pair of tasks, and nothing else counts as one.
   bool mixture = int(col_mix.size()) == r.n_task * r.n_task;
   for (const auto& [ij, k] : col_mix) mixture &= ij.first >= 0 && ij.first < r.n_task && ij.second >= 0 && ij.second < r.n_task;
+  const bool learner = std::all_of(col_learner.begin(), col_learner.end(), [](int k) { return k >= 0; });
+  double last_grad_steps = 0;
   for (int row = 2; std::getline(in, line); ++row) {
     if (line.empty()) continue;
     const std::vector<std::string> v = split_csv_line(line);
@@ -145,6 +152,18 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
       std::vector<double> m(size_t(r.n_task) * r.n_task);
       for (const auto& [ij, k] : col_mix) m[size_t(ij.first) * r.n_task + ij.second] = parse_number(v[k], csv_path, row, header[k]);
       r.mixture.push_back(std::move(m));
+    }
+    if (learner) {
+      const double alpha = parse_number(v[col_learner[0]], csv_path, row, "alpha");
+      const double entropy = parse_number(v[col_learner[1]], csv_path, row, "entropy");
+      const double q1 = parse_number(v[col_learner[2]], csv_path, row, "qf1_values");
+      const double grad = col_grad >= 0 ? parse_number(v[col_grad], csv_path, row, "grad_steps") : last_grad_steps + 1;
+      std::vector<double> l = {alpha, entropy, alpha * entropy, q1};
+      if (!(grad > last_grad_steps) || !std::all_of(l.begin(), l.end(), [](double x) { return std::isfinite(x); }))
+        l.assign(l.size(), std::nan(""));
+      static_assert(kLearnerSeries.size() == 4);
+      r.learner.push_back(std::move(l));
+      last_grad_steps = grad;
     }
     if (r.steps.size() > 1 && r.steps.back() <= r.steps[r.steps.size() - 2])
       throw std::runtime_error(fmt::format("{}: line {}: env_steps {} does not increase", csv_path, row, r.steps.back()));
@@ -257,6 +276,7 @@ void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& task
     r.task_ids = std::move(ids);
     r.n_task = int(r.task_ids.size());
     r.mixture.clear();
+    r.learner.clear();  // progress.csv's learner columns are means over all tasks, not over these
   }
 }
 
@@ -390,6 +410,25 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
     }
   m.auc = aggregates_of(stats::stratified_bootstrap(auc, point_statistics, n_point, opt.bootstrap));
   m.auc_scores = std::move(auc);
+
+  // The learner's series: at each evaluation, the mean over the runs that made updates before it.
+  if (std::all_of(m.runs.begin(), m.runs.end(), [](const RunCurve* r) { return !r->learner.empty(); })) {
+    const int S = int(kLearnerSeries.size());
+    m.learner_curves.assign(S, std::vector<Interval>(K));
+    for (int k = 0; k < K; ++k) {
+      std::vector<const std::vector<double>*> rows;
+      for (const RunCurve* r : m.runs)
+        if (const std::vector<double>& row = r->learner[row_at(*r, env.steps[k])]; std::isfinite(row[0])) rows.push_back(&row);
+      std::vector<Interval> iv(S, Interval{std::nan(""), std::nan(""), std::nan("")});
+      if (!rows.empty()) {
+        Scores s(int(rows.size()), S);  // one column per series: each resampled over runs alone
+        for (size_t r = 0; r < rows.size(); ++r)
+          for (int c = 0; c < S; ++c) s.at(int(r), c) = (*rows[r])[c];
+        iv = stats::stratified_bootstrap(s, task_mean_statistics, S, opt.bootstrap);
+      }
+      for (int c = 0; c < S; ++c) m.learner_curves[c][k] = iv[c];
+    }
+  }
 
   // Mixture: the mean over every evaluation interval up to at_steps and over runs.
   bool all_mixture = true;
@@ -723,6 +762,9 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
       for (size_t t = 0; t < m.per_task_stages.size(); ++t)
         row(e.env, m.method, fmt::format("stages_task{}", e.task_ids[t]), e.at_steps, "", m.per_task_stages[t]);
       for (size_t p = 0; p < m.tau.size(); ++p) row(e.env, m.method, "profile", e.at_steps, fmt::format("{:g}", m.tau[p]), m.profile[p]);
+      for (size_t c = 0; c < m.learner_curves.size(); ++c)
+        for (size_t k = 0; k < e.steps.size(); ++k)
+          row(e.env, m.method, std::string("learner_") + kLearnerSeries[c], e.steps[k], "", m.learner_curves[c][k]);
     }
     for (const Improvement& p : e.improvements) {
       row(e.env, p.x + ">" + p.y, "probability_of_improvement", e.at_steps, "", p.p);
@@ -777,6 +819,11 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
         for (int i = 0; i < e.n_task; ++i)
           mixture.push_back(std::vector<double>(m.mixture.begin() + i * e.n_task, m.mixture.begin() + (i + 1) * e.n_task));
       }
+      json learner = nullptr;  // NaN estimates are written as null
+      if (!m.learner_curves.empty()) {
+        learner = json::object();
+        for (size_t c = 0; c < m.learner_curves.size(); ++c) learner[kLearnerSeries[c]] = jlist(m.learner_curves[c]);
+      }
       je["methods"].push_back({{"method", m.method},
                                {"runs", runs},
                                {"builds", m.builds},
@@ -788,7 +835,8 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
                                {"task_curves", tasks},
                                {"steps_to_threshold", {{"iqm", jopt(m.steps_to_threshold)}, {"iqm_lower", jopt(m.steps_to_threshold_lower)}}},
                                {"profile", profile},
-                               {"mixture", mixture}});
+                               {"mixture", mixture},
+                               {"learner", learner}});
     }
     for (const Improvement& p : e.improvements)
       je["improvement"].push_back({{"x", p.x}, {"y", p.y}, {"estimate", p.p.estimate}, {"lo", p.p.lo}, {"hi", p.p.hi},

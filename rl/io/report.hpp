@@ -4,6 +4,7 @@
 // rate at one evaluation (progress.csv's success_task<t> columns).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -13,6 +14,14 @@
 #include "rl/stats/rliable.hpp"
 
 namespace qmp::rl::io {
+
+// The learner's state that `qmp report` follows beside success (RunCurve::learner): progress.csv's
+// alpha, entropy (-log pi of the sampled actions) and qf1_values (mean Q1 over the sampled
+// batches), each averaged over the interval's updates and over tasks, and alpha * entropy of those
+// means, the soft target's bonus per step: while it is larger than a step's cost, continuing an
+// episode is worth more than ending it (docs/RESULTS.md, "the entropy bonus pays for not reaching
+// the goal").
+inline constexpr std::array<const char*, 4> kLearnerSeries = {"alpha", "entropy", "alpha_x_entropy", "qf1_values"};
 
 // One run directory, as written by `qmp train`.
 struct RunCurve {
@@ -28,6 +37,10 @@ struct RunCurve {
   // (rows x n_task) stages completed per episode (progress.csv's stages_task<t>: envs of several
   // stages, the Reacher), empty when the run has none.
   std::vector<std::vector<double>> stages;
+  // (rows x kLearnerSeries) empty when progress.csv lacks alpha, entropy or qf1_values; a row is
+  // NaN throughout when its interval made no gradient step (grad_steps did not grow: the columns
+  // hold zeros then) or a value is not finite.
+  std::vector<std::vector<double>> learner;
   bool finished = false;                     // summary.json exists
   std::string config_toml;                   // its config.toml, as read (for group_runs_by)
   // From summary.json: each training session's build and GEMM backend, "<commit> (<backend>)";
@@ -65,7 +78,8 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys);
 
 // Keeps only the given tasks (the env's indices, e.g. 4-9 for the maze's medium and long ones)
 // in every run, so that every statistic is over runs x those tasks. The mixture is dropped: a
-// subset of its rows is not a mixture over the tasks kept. Throws naming the first run whose env
+// subset of its rows is not a mixture over the tasks kept; so is the learner series (means over
+// all tasks). Throws naming the first run whose env
 // lacks one of the tasks.
 void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& tasks);
 
@@ -102,6 +116,9 @@ struct MethodReport {
   std::vector<double> tau;                          // performance profile at at_steps
   std::vector<stats::Interval> profile;             // (tau)
   std::vector<double> mixture;                      // (n_task^2) mean over rows and runs, or empty
+  // (kLearnerSeries x steps) mean over the runs with a value at that evaluation, with its
+  // bootstrap CI; NaN where no run has one; empty unless every run has the learner columns.
+  std::vector<std::vector<stats::Interval>> learner_curves;
   std::vector<std::string> builds;                  // every distinct RunCurve::builds entry, sorted
 };
 

@@ -120,6 +120,14 @@ void check_options(const BootstrapOptions& opt) {
     throw std::invalid_argument("bootstrap: confidence must be in (0, 1), got " + std::to_string(opt.confidence));
 }
 
+// Below this many resampled scores a bootstrap runs on one thread: waking a thread team costs
+// more than a few hundred small replications (qmp report's per-evaluation curves with --reps
+// 100, the fuzz target), and far more on a loaded machine. The replications do not depend on
+// the thread count, so neither do the intervals.
+constexpr int64_t kParallelBootstrapScores = int64_t(1) << 16;
+
+bool parallel_worth_it(int reps, const Scores& s) { return int64_t(reps) * int64_t(s.v.size()) >= kParallelBootstrapScores; }
+
 // lo/hi of each statistic from its replications: values is (reps x n_out), replication-major.
 std::vector<Interval> percentile_intervals(std::vector<double>& values, int reps, int n_out, const double* estimate,
                                            double confidence) {
@@ -143,7 +151,7 @@ std::vector<Interval> stratified_bootstrap(const Scores& s, const MultiStatistic
   std::vector<double> estimate(n_out);
   stat(s, estimate.data());
   std::vector<double> values(size_t(opt.reps) * n_out);
-#pragma omp parallel
+#pragma omp parallel if (parallel_worth_it(opt.reps, s))
   {
     Scores resampled;
 #pragma omp for schedule(static)
@@ -165,7 +173,7 @@ Interval probability_of_improvement_interval(const Scores& x, const Scores& y, c
   check_options(opt);
   const double estimate = probability_of_improvement(x, y);
   std::vector<double> values(opt.reps);
-#pragma omp parallel
+#pragma omp parallel if (parallel_worth_it(opt.reps, x) || parallel_worth_it(opt.reps, y))
   {
     Scores rx, ry;
 #pragma omp for schedule(static)

@@ -1,11 +1,13 @@
 #!/usr/bin/python3
 """Smoke test of tools/plot_report.py on a synthetic report.json (schema of `qmp report`).
 
-Env "reacher": 3 tasks, methods "qmp" (with a mixture matrix) and "separated", 3 runs, 6 steps,
-one improvement entry, a null steps_to_threshold and null (NaN) interval bounds.
+Env "reacher": 3 tasks, methods "qmp" (with a mixture matrix and learner series whose first
+point is null: no update before it) and "separated" (no "learner" key: an older report), 3 runs,
+6 steps, one improvement entry, a null steps_to_threshold and null (NaN) interval bounds.
 Env "point": 1 method, 1 task, 1 run, 1 step (zero-width intervals), no improvement.
 Checks that exactly the expected PNGs are written (valid signature, > 5 kB), and that a report
-without "envs" fails with "missing key" and writes nothing. Exits 0 on success.
+without "envs" fails with "missing key" and writes nothing, and that a learner lacking a series
+fails naming it. Exits 0 on success.
 """
 import json
 import os
@@ -51,6 +53,11 @@ def report():
     steps = [10000 * (k + 1) for k in range(6)]
     qmp = method("qmp", "reacher", 3, steps, 3, 0.1,
                  mixture=[[0.8, 0.1, 0.1], [0.2, 0.7, 0.1], [0.05, 0.15, 0.8]])
+    nan = {"estimate": None, "lo": None, "hi": None}
+    qmp["learner"] = {"alpha": [nan] + [iv(1.0 / (k + 1), 0.05) for k in range(1, 6)],
+                      "entropy": [nan] + [iv(1.0 - 0.4 * k, 0.1) for k in range(1, 6)],
+                      "alpha_x_entropy": [nan] + [iv((1.0 - 0.4 * k) / (k + 1), 0.05) for k in range(1, 6)],
+                      "qf1_values": [nan] + [iv(0.5 - 0.3 * k, 0.2) for k in range(1, 6)]}
     separated = method("separated", "reacher", 3, steps, 3, 0.1)
     separated["curve"]["iqm"][2] = {"estimate": 0.3, "lo": None, "hi": None}  # NaN bounds
     separated["steps_to_threshold"]["iqm"] = None
@@ -65,7 +72,7 @@ def report():
 
 
 EXPECTED = {f"{kind}_reacher.png" for kind in ("curves", "curves_mean", "tasks", "profile", "improvement", "intervals")}
-EXPECTED |= {"mixture_reacher_qmp.png"}
+EXPECTED |= {"mixture_reacher_qmp.png", "learner_reacher.png"}
 EXPECTED |= {f"{kind}_point.png" for kind in ("curves", "curves_mean", "tasks", "profile", "intervals")}
 
 
@@ -127,12 +134,23 @@ def check_bad_title(tmp, failures):
         failures.append(f"a numeric title: exit {r.returncode}, stderr {r.stderr.strip()!r}")
 
 
+def check_bad_learner(tmp, failures):
+    path = os.path.join(tmp, "bad_learner.json")
+    doc = report()
+    del doc["envs"][0]["methods"][0]["learner"]["entropy"]
+    write_json(path, doc)
+    r = run(path, os.path.join(tmp, "bad_learner_figs"))
+    if r.returncode == 0 or "missing key 'entropy'" not in r.stderr or "(qmp).learner" not in r.stderr:
+        failures.append(f"a learner without entropy: exit {r.returncode}, stderr {r.stderr.strip()!r}")
+
+
 def main():
     failures = []
     with tempfile.TemporaryDirectory() as tmp:
         check_good(tmp, failures)
         check_missing_envs(tmp, failures)
         check_bad_title(tmp, failures)
+        check_bad_learner(tmp, failures)
     for f in failures:
         print(f"plot_report_smoke: FAIL: {f}")
     if failures:

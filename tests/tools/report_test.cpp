@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -331,6 +332,63 @@ TEST_F(ReportRuns, StagesCompletedAreReportedPerTaskWhenEveryRunHasThem) {
   std::vector<RunCurve> sub = runs;
   select_tasks(sub, {1});
   EXPECT_EQ(sub[0].stages.back(), std::vector<double>{1.0});
+}
+
+// The learner's series (alpha, entropy, their product, mean Q1) are each run's progress.csv
+// values averaged over the runs at each evaluation; an interval without a gradient step (its
+// columns hold zeros) counts for no run, and a method with a run lacking the columns has none.
+TEST_F(ReportRuns, LearnerSeriesAverageTheRunsThatMadeUpdates) {
+  // (alpha, entropy, qf1) at 20k and 30k; seed 2 makes its first update only after 20k.
+  auto learning = [&](int seed, int64_t grad_at_20k, std::vector<double> at20, std::vector<double> at30) {
+    const fs::path d = make_run_dir("qmp", seed);
+    std::ofstream(d / "progress.csv") << "env_steps,grad_steps,success_task0,success_task1,alpha,entropy,qf1_values\n"
+                                      << "10000,0,0,0,0,0,0\n"
+                                      << "20000," << grad_at_20k << ",0.5,0," << at20[0] << "," << at20[1] << ","
+                                      << at20[2] << "\n"
+                                      << "30000,200,1,0.5," << at30[0] << "," << at30[1] << "," << at30[2] << "\n";
+    std::ofstream(d / "summary.json") << "{}\n";
+  };
+  learning(0, 100, {0.5, 1.0, 2.0}, {0.25, -1.0, 1.0});
+  learning(1, 100, {0.3, 2.0, 4.0}, {0.15, 0.0, 3.0});
+  learning(2, 0, {0.0, 0.0, 0.0}, {0.20, 2.0, -1.0});
+  write_run("separated", 0, {{0, 0}, {0.1, 0.0}, {0.2, 0.1}});  // no learner columns
+  const std::vector<RunCurve> runs = find_runs({root_.string()});
+  ASSERT_EQ(runs[0].learner.size(), 3u);
+  EXPECT_TRUE(std::isnan(runs[0].learner[0][0]));  // no update before the first evaluation
+  EXPECT_TRUE(std::isnan(runs[2].learner[1][3]));
+  EXPECT_DOUBLE_EQ(runs[0].learner[1][2], 0.5);    // alpha x entropy
+  EXPECT_TRUE(runs[3].learner.empty());
+  const std::vector<EnvReport> rep = build_report(runs, quick());
+  const MethodReport& q = rep[0].methods[0];
+  ASSERT_EQ(q.learner_curves.size(), kLearnerSeries.size());
+  for (const auto& series : q.learner_curves) {
+    ASSERT_EQ(series.size(), 3u);
+    EXPECT_TRUE(std::isnan(series[0].estimate));
+  }
+  // 20k: seeds 0 and 1 only; 30k: all three.
+  EXPECT_DOUBLE_EQ(q.learner_curves[0][1].estimate, 0.4);
+  EXPECT_DOUBLE_EQ(q.learner_curves[1][1].estimate, 1.5);
+  EXPECT_DOUBLE_EQ(q.learner_curves[2][1].estimate, (0.5 + 0.6) / 2);  // the mean of the products
+  EXPECT_DOUBLE_EQ(q.learner_curves[3][1].estimate, 3.0);
+  EXPECT_NEAR(q.learner_curves[0][2].estimate, 0.2, 1e-15);
+  EXPECT_NEAR(q.learner_curves[2][2].estimate, (-0.25 + 0.0 + 0.4) / 3, 1e-15);
+  for (const auto& series : q.learner_curves) {
+    EXPECT_LE(series[2].lo, series[2].estimate);
+    EXPECT_GE(series[2].hi, series[2].estimate);
+    EXPECT_LT(series[2].lo, series[2].hi);  // three different runs: a CI of some width
+  }
+  EXPECT_TRUE(rep[0].methods[1].learner_curves.empty());
+  const nlohmann::json j = nlohmann::json::parse(format_json(rep, quick()));
+  const nlohmann::json& jq = j["envs"][0]["methods"][0];
+  EXPECT_TRUE(jq["learner"]["alpha"][0]["estimate"].is_null());  // NaN is written as null
+  EXPECT_DOUBLE_EQ(jq["learner"]["qf1_values"][1]["estimate"].get<double>(), 3.0);
+  EXPECT_TRUE(j["envs"][0]["methods"][1]["learner"].is_null());
+  EXPECT_NE(format_csv(rep).find("toy,qmp,learner_entropy,20000,,1.5,"), std::string::npos);
+  // A task subset drops them: they are means over all tasks.
+  std::vector<RunCurve> sub = runs;
+  select_tasks(sub, {1});
+  EXPECT_TRUE(sub[0].learner.empty());
+  EXPECT_TRUE(build_report(sub, quick())[0].methods[0].learner_curves.empty());
 }
 
 TEST_F(ReportRuns, BuildsComeFromTheSummaryAndADifferenceIsNoted) {

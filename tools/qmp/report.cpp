@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
@@ -102,6 +103,10 @@ std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const st
     o += fmt::format("Interval estimates at the report point:\n\n![](intervals_{0}.png)\n\n", env);
     if (!e.improvements.empty()) o += fmt::format("Probability of improvement:\n\n![](improvement_{0}.png)\n\n", env);
     o += fmt::format("Performance profiles:\n\n![](profile_{0}.png)\n\n", env);
+    if (std::any_of(e.methods.begin(), e.methods.end(), [](const rl::io::MethodReport& m) { return !m.learner_curves.empty(); }))
+      o += fmt::format("The learner: entropy coefficient alpha, entropy (-log pi), their product (the soft target's bonus "
+                       "per step) and mean Q1, each the mean over tasks and runs (95% CI):\n\n![](learner_{0}.png)\n\n",
+                       env);
     for (const rl::io::MethodReport& m : e.methods)
       if (!m.mixture.empty())
         o += fmt::format("Mixture of {1} (row i: share of task i's data chosen from policy j), averaged over training and runs:\n\n"

@@ -109,6 +109,7 @@ TEST(StratifiedBootstrap, ResamplesRunsWithinEachTask) {
   for (int c : count) EXPECT_NEAR(c, 6000, 400);
 }
 
+// 5000 replications of 50 scores: above kParallelBootstrapScores, so the threads share them.
 TEST(StratifiedBootstrap, SameSeedSameIntervalOnAnyThreadCount) {
   Scores s(10, 5);
   kernels::RngStream rng(3, 1);
