@@ -284,6 +284,14 @@ def legend_below(ax):
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=min(n, 2), frameon=False, fontsize=9)
 
 
+def figure_legend_below(fig, ax, ncol):
+    """One legend for a grid of panels (ax's entries), in rows of ncol under them."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), ncol), frameon=False)
+    legend_h = 0.3 * math.ceil(len(labels) / ncol)
+    fig.tight_layout(rect=(0, legend_h / fig.get_figheight(), 1, 1))
+
+
 def interval_rows(ax, y, ivs, colors, lw):
     """Horizontal CI bars at heights y with a thin vertical tick at each estimate; NaN skipped."""
     for yy, (est, lo, hi), c in zip(y, ivs, colors):
@@ -348,10 +356,7 @@ def plot_tasks(env, conf):
         if t % ncol == 0:
             ax.set_ylabel("success (mean)")
     fig.suptitle(f"{env.title}: per-task mean success ({conf}% CI, {runs_text(env.methods)})")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False)
-    legend_h = 0.3 * math.ceil(len(labels) / 6)
-    fig.tight_layout(rect=(0, legend_h / fig.get_figheight(), 1, 1))
+    figure_legend_below(fig, axes.flat[0], 6)
     return fig
 
 
@@ -442,8 +447,9 @@ def plot_learner(env, conf):
         for m in methods:
             band_line(ax, env.steps, m.learner[key], m.color, m.name)
         if key == "alpha":
-            est = np.concatenate([m.learner[key][:, 1] for m in methods])
-            if np.any(np.isfinite(est) & (est > 0)):
+            est = np.concatenate([m.learner[key][:, 0] for m in methods])
+            est = est[np.isfinite(est)]
+            if len(est) and np.all(est > 0):  # alpha = exp(log alpha): a log axis shows its decay
                 ax.set_yscale("log")
         else:
             ax.axhline(0.0, color="grey", linestyle=":", linewidth=1)
@@ -453,10 +459,7 @@ def plot_learner(env, conf):
     for ax in axes[1]:
         ax.set_xlabel("env steps (all tasks)")
     fig.suptitle(f"{env.title}: the learner, means over tasks and runs ({conf}% CI, {runs_text(methods)})")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False)
-    legend_h = 0.3 * math.ceil(len(labels) / 4)
-    fig.tight_layout(rect=(0, legend_h / fig.get_figheight(), 1, 1))
+    figure_legend_below(fig, axes.flat[0], 4)
     return fig
 
 
