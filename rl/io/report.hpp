@@ -79,8 +79,7 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys);
 // Keeps only the given tasks (the env's indices, e.g. 4-9 for the maze's medium and long ones)
 // in every run, so that every statistic is over runs x those tasks. The mixture is dropped: a
 // subset of its rows is not a mixture over the tasks kept; so is the learner series (means over
-// all tasks). Throws naming the first run whose env
-// lacks one of the tasks.
+// all tasks). Throws naming the first run whose env lacks one of the tasks.
 void select_tasks(std::vector<RunCurve>& runs, const std::vector<uint64_t>& tasks);
 
 // Below this many runs per method, percentile-bootstrap intervals are too narrow to judge by:
