@@ -2,6 +2,7 @@
 
 #include "rl/io/run_dir.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <istream>
 #include <ostream>
@@ -34,6 +35,15 @@ void ReplayBuffer::add(const float* obs, const float* act, float reward, const f
   head_ = head_ + 1 == capacity_ ? 0 : head_ + 1;
   if (size_ < capacity_) ++size_;
   ++total_;
+}
+
+RewardRange ReplayBuffer::reward_range() const {
+  RewardRange r;
+  for (size_t k = 0; k < size_; ++k) {
+    r.lo = std::min(r.lo, reward_[k]);
+    r.hi = std::max(r.hi, reward_[k]);
+  }
+  return r;
 }
 
 template <class T>

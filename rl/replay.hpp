@@ -8,9 +8,12 @@
 // 1e6-transition default costs only what has been stored.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <iosfwd>
+#include <limits>
 #include <memory>
 #include <span>
 #include <vector>
@@ -18,6 +21,18 @@
 #include "kernels/rng.hpp"
 
 namespace qmp::rl {
+
+// The smallest and largest reward of some transitions; lo > hi when there are none.
+struct RewardRange {
+  float lo = std::numeric_limits<float>::infinity(), hi = -std::numeric_limits<float>::infinity();
+  bool empty() const { return lo > hi; }
+  float magnitude() const { return empty() ? 0.0f : std::max(std::abs(lo), std::abs(hi)); }  // max |r|
+  RewardRange& operator|=(const RewardRange& o) {
+    lo = std::min(lo, o.lo);
+    hi = std::max(hi, o.hi);
+    return *this;
+  }
+};
 
 class ReplayBuffer {
  public:
@@ -47,6 +62,8 @@ class ReplayBuffer {
   const float* act(size_t slot) const { return act_.get() + slot * act_dim_; }
   float reward(size_t slot) const { return reward_[slot]; }
   bool terminated(size_t slot) const { return terminated_[slot] != 0; }
+  // Over the transitions held (what the critic's targets are made of), not all ever added.
+  RewardRange reward_range() const;
 
   // Checkpoint: dims, capacity, counters, then the first size() slots of every array.
   void save(std::ostream& os) const;

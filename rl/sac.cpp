@@ -50,11 +50,12 @@ void SacConfig::validate() const {
 
 std::vector<std::string> metric_names() {
   return {"losses/qf1_loss", "losses/qf2_loss",  "losses/qf1_values", "losses/qf2_values", "losses/actor_loss",
-          "losses/alpha",    "losses/alpha_loss", "losses/entropy",    "losses/extra_actor_loss"};
+          "losses/alpha",    "losses/alpha_loss", "losses/entropy",    "losses/extra_actor_loss",
+          "policy/log_std_clamped", "policy/action_saturated"};
 }
 std::vector<double> metric_values(const SacMetrics& m) {
   return {m.qf1_loss, m.qf2_loss, m.qf1_values, m.qf2_values, m.actor_loss, m.alpha, m.alpha_loss, m.entropy,
-          m.extra_actor_loss};
+          m.extra_actor_loss, m.log_std_clamped, m.action_saturated};
 }
 
 SacStageTimes& SacStageTimes::operator+=(const SacStageTimes& o) {
@@ -292,6 +293,15 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
     metrics[h].actor_loss = loss / n;
     metrics[h].entropy = -logp_sum / n;
     metrics[h].alpha = alpha[h];
+    int64_t clamped = 0, saturated = 0;
+    for (ptrdiff_t j = seg[h]; j < seg[h + 1]; ++j)
+      for (int k = 0; k < A; ++k) {
+        const T raw_log_std = s.head_pi[j * 2 * A + A + k];
+        clamped += !(raw_log_std >= T(cfg.log_std_min) && raw_log_std <= T(cfg.log_std_max));
+        saturated += !(std::abs(s.a_pi[j * A + k]) <= T(0.999));
+      }
+    metrics[h].log_std_clamped = double(clamped) / double(n * A);
+    metrics[h].action_saturated = double(saturated) / double(n * A);
   }
   // dQ/da through both critics (no parameter gradients), then through the tanh-Gaussian.
   headed_input_grad(u.q1, critic_w, ws_q1, s.dq1.data(), 1, seg, O, A, s.d_sa1.data(), A);

@@ -77,6 +77,10 @@ struct SacMetrics {
   double alpha_loss = 0;                  // mean (-log alpha (log pi + target_entropy))
   double entropy = 0;                     // -mean log pi(a~|s)
   double extra_actor_loss = 0;            // sum of ActorLossTerm values
+  // How stuck the policy head is: the fraction of raw log-stds outside [log_std_min,
+  // log_std_max] (clamped there, so no gradient reaches them), and of actions with |a| > 0.999
+  // (tanh's slope below 0.002), over the batch's states and action dimensions.
+  double log_std_clamped = 0, action_saturated = 0;
 };
 std::vector<std::string> metric_names();  // "losses/qf1_loss", ...
 std::vector<double> metric_values(const SacMetrics& m);

@@ -90,7 +90,7 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
   std::string line;
   if (!std::getline(in, line)) throw std::runtime_error(csv_path + ": empty (expected a header line)");
   const std::vector<std::string> header = split_csv_line(line);
-  int col_steps = -1, col_wall = -1, col_grad = -1;
+  int col_steps = -1, col_wall = -1, col_grad = -1, col_critics = -1;
   std::array<int, 3> col_learner = {-1, -1, -1};  // alpha, entropy, qf1_values
   std::vector<int> col_success, col_stages;
   std::map<std::pair<int, int>, int> col_mix;
@@ -100,6 +100,7 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
     if (h == "env_steps") col_steps = k;
     else if (h == "wall_s") col_wall = k;
     else if (h == "grad_steps") col_grad = k;
+    else if (h == "critics_over_bound") col_critics = k;
     else if (h == "alpha") col_learner[0] = k;
     else if (h == "entropy") col_learner[1] = k;
     else if (h == "qf1_values") col_learner[2] = k;
@@ -164,6 +165,13 @@ void parse_progress_csv(const std::string& csv, const std::string& csv_path, Run
       static_assert(kLearnerSeries.size() == 4);
       r.learner.push_back(std::move(l));
       last_grad_steps = grad;
+    }
+    if (col_critics >= 0) {
+      const double n = parse_number(v[col_critics], csv_path, row, "critics_over_bound");
+      if (!(n >= 0 && n <= 1e6 && n == std::floor(n)))
+        throw std::runtime_error(fmt::format("{}: line {}, column critics_over_bound: expected a whole number >= 0, got {}",
+                                             csv_path, row, sim::io::one_line(v[col_critics])));
+      r.critics_over_bound.push_back(int(n));
     }
     if (r.steps.size() > 1 && r.steps.back() <= r.steps[r.steps.size() - 2])
       throw std::runtime_error(fmt::format("{}: line {}: env_steps {} does not increase", csv_path, row, r.steps.back()));
@@ -478,6 +486,32 @@ std::string steps_label(int64_t s) {
   return std::to_string(s);
 }
 
+// Which runs had a critic over the largest soft return its rewards allow (overestimating or
+// diverging, rl/critic_bound.hpp) at evaluations up to `at_steps`: "a critic ... at 7 evaluations
+// of 1 run (seed 3 at 375k-525k)"; empty when none did.
+std::string critics_over_bound_text(const std::vector<const RunCurve*>& runs, int64_t at_steps) {
+  int evaluations = 0, n_runs = 0;
+  std::string which;
+  for (const RunCurve* r : runs) {
+    int n = 0;
+    int64_t first = 0, last = 0;
+    for (size_t k = 0; k < r->critics_over_bound.size() && r->steps[k] <= at_steps; ++k)
+      if (r->critics_over_bound[k] > 0) {
+        if (n++ == 0) first = r->steps[k];
+        last = r->steps[k];
+      }
+    if (n == 0) continue;
+    evaluations += n;
+    ++n_runs;
+    which += fmt::format("{}seed {} at {}", which.empty() ? "" : "; ", r->seed,
+                         first == last ? steps_label(first) : steps_label(first) + "-" + steps_label(last));
+  }
+  if (n_runs == 0) return "";
+  return fmt::format("a critic was above the largest soft return its rewards allow (overestimating or diverging) "
+                     "at {} evaluation{} of {} run{} ({}; progress.csv critics_over_bound)",
+                     evaluations, evaluations == 1 ? "" : "s", n_runs, n_runs == 1 ? "" : "s", which);
+}
+
 }  // namespace
 
 std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const ReportOptions& opt) {
@@ -545,6 +579,9 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
                                         "transition dropped; summary.json blowups)",
                                         m.method, total, total == 1 ? "" : "s", runs_with, runs_with == 1 ? "" : "s"));
     }
+    for (const MethodReport& m : env.methods)
+      if (const std::string text = critics_over_bound_text(m.runs, env.at_steps); !text.empty())
+        env.notes.push_back(m.method + ": " + text);
     // Runs of one comparison trained by different builds: a learner change between them, or
     // another GEMM backend's rounding, is then part of the difference.
     for (const MethodReport& m : env.methods)

@@ -21,6 +21,7 @@
 
 #include "kernels/param_block.hpp"
 #include "rl/build_info.hpp"
+#include "rl/critic_bound.hpp"
 #include "rl/eval.hpp"
 #include "rl/gate/gate.hpp"
 #include "rl/io/run_dir.hpp"
@@ -132,6 +133,7 @@ class Trainer {
     done_.resize(n_env_);
     mix_.assign(size_t(T_) * T_, 0);
     metric_sum_.assign(size_t(T_) * metric_names().size(), 0.0);
+    alpha_max_.assign(size_t(T_), 0.0);
   }
 
   // The config.toml to write: on resume once the checkpoint has loaded, else at the start.
@@ -274,6 +276,7 @@ class Trainer {
     for (int t = 0; t < T_; ++t) {
       const auto v = metric_values(m[t]);
       for (size_t k = 0; k < M; ++k) metric_sum_[t * M + k] += v[k];
+      alpha_max_[size_t(t)] = std::max(alpha_max_[size_t(t)], m[t].alpha);
     }
     ++metric_count_;
     ++grad_steps_;
@@ -371,6 +374,7 @@ class Trainer {
     env->set_threads(threads_);
     const EvalResult ev = evaluate(*env, *sac_);  // one episode per instance: E per task
     times_.eval += clock.lap();
+    check_critics();
     ++n_evals_;
     next_eval_ += cfg_.eval.interval;
     while (next_eval_ <= env_steps_) next_eval_ += cfg_.eval.interval;
@@ -385,6 +389,49 @@ class Trainer {
     result_.wall_s = wall_s();
     last_eval_ = ev;
     report(TrainProgress::Kind::kEvaluation);
+  }
+
+  // Each critic's mean Q1 over the interval against the largest soft return the rewards it
+  // learns from allow (rl/critic_bound.hpp): one critic per task, Shared's one for all, whose
+  // batch pools every task's buffer. A critic over its bound overestimates (or diverges): it is
+  // counted in progress.csv (critics_over_bound) and summary.json, and named in a note.
+  void check_critics() {
+    critic_checks_.clear();
+    if (metric_count_ == 0) return;  // no update in this interval
+    const size_t M = metric_names().size();
+    const size_t k_q1 = metric_index("losses/qf1_values");
+    const bool shared = method_.variant == NetVariant::kShared;
+    const SacConfig& sc = sac_->config();
+    std::string over;  // one note per evaluation, naming every critic over its bound
+    for (int t = 0; t < (shared ? 1 : T_); ++t) {
+      RewardRange rewards = replay_[size_t(t)].reward_range();
+      if (shared)
+        for (const ReplayBuffer& rb : replay_) rewards |= rb.reward_range();
+      const double q1 = metric_sum_[size_t(t) * M + k_q1] / double(metric_count_);
+      const CriticCheck c = check_critic(q1, alpha_max_[size_t(t)], rewards, sc.act_dim, sc.gamma);
+      critic_checks_.push_back(c);
+      if (!c.over) continue;
+      over += fmt::format("{}{}", over.empty() ? "" : "; ", shared ? "the shared critic" : fmt::format("task {}", t));
+      over += std::isfinite(c.mean_q1)
+                  ? fmt::format(" (mean Q1 {:.4g} > {:.4g}: rewards <= {:.4g}, alpha <= {:.3g})", c.mean_q1, c.bound,
+                                rewards.hi, alpha_max_[size_t(t)])
+                  : fmt::format(" (mean Q1 {}: not finite)", c.mean_q1);
+    }
+    if (!over.empty())
+      report(TrainProgress::Kind::kNote,
+             fmt::format("critics over their bound at {} env steps (overestimating or diverging: a mean Q1 above the "
+                         "largest soft return their rewards allow, with {:.0f}% slack, over the last {} updates): {} "
+                         "(progress.csv critics_over_bound)",
+                         env_steps_, 100 * kCriticBoundSlack, metric_count_, over));
+  }
+  int critics_over_bound() const {
+    return int(std::count_if(critic_checks_.begin(), critic_checks_.end(), [](const CriticCheck& c) { return c.over; }));
+  }
+  static size_t metric_index(const char* name) {
+    const std::vector<std::string> metrics = metric_names();
+    const size_t k = size_t(std::find(metrics.begin(), metrics.end(), name) - metrics.begin());
+    if (k == metrics.size()) throw std::logic_error(std::string("Trainer: SAC's metrics lack ") + name);
+    return k;
   }
 
   // ---- progress.csv ----------------------------------------------------------------------
@@ -413,7 +460,8 @@ class Trainer {
     for (const TaskEval& e : ev.tasks) mean_return += e.mean_return / T_;
     add("return_mean", num(mean_return));
     per_task("return", [](const TaskEval& e) { return e.mean_return; });
-    // SAC's metrics, averaged over the interval's updates (and over tasks; alpha per task too).
+    // SAC's metrics, averaged over the interval's updates (and over tasks; per task too for the
+    // temperature, the entropy and the clamped log-stds, where one task's learner going wrong shows).
     const std::vector<std::string> metrics = metric_names();
     const size_t M = metrics.size();
     const double updates = double(std::max<int64_t>(metric_count_, 1));
@@ -422,9 +470,12 @@ class Trainer {
       for (int t = 0; t < T_; ++t) sum += metric_sum_[t * M + k];
       add(metrics[k].substr(metrics[k].find('/') + 1), num(sum / updates / T_));
     }
-    const size_t k_alpha = size_t(std::find(metrics.begin(), metrics.end(), "losses/alpha") - metrics.begin());
-    if (k_alpha == M) throw std::logic_error("progress_cells: SAC's metrics lack losses/alpha");
-    for (int t = 0; t < T_; ++t) add(fmt::format("alpha_task{}", t), num(metric_sum_[t * M + k_alpha] / updates));
+    for (const char* name : {"losses/alpha", "losses/entropy", "policy/log_std_clamped"}) {
+      const size_t k = metric_index(name);
+      const std::string column = std::string(name).substr(std::string(name).find('/') + 1);
+      for (int t = 0; t < T_; ++t) add(fmt::format("{}_task{}", column, t), num(metric_sum_[t * M + k] / updates));
+    }
+    add("critics_over_bound", std::to_string(critics_over_bound()));
     if (method_.mixture())  // fraction of task i's collected data chosen from policy j
       for (int i = 0; i < T_; ++i) {
         double row = 0;
@@ -495,6 +546,7 @@ class Trainer {
     // The next interval starts empty.
     std::fill(mix_.begin(), mix_.end(), 0);
     std::fill(metric_sum_.begin(), metric_sum_.end(), 0.0);
+    std::fill(alpha_max_.begin(), alpha_max_.end(), 0.0);
     metric_count_ = 0;
     times_ = StageTimes{};
     steps_at_last_eval_ = env_steps_;
@@ -524,6 +576,7 @@ class Trainer {
     }
     j["threads"] = threads_;
     j["blowups"] = blowups_;
+    if (const int64_t n = evaluations_with_critics_over_bound(); n >= 0) j["evaluations_with_critics_over_bound"] = n;
     j["state_hash"] = fmt::format("{:016x}", state_hash());
     j["build_commit"] = build_commit();
     // Which builds made which env steps, when a run was extended or resumed by other binaries.
@@ -541,6 +594,31 @@ class Trainer {
     result_.env_steps = env_steps_;
     result_.wall_s = wall_s();
     report(TrainProgress::Kind::kFinished);
+  }
+
+  // The evaluations at which some critic was over its bound, as progress.csv has them (so a
+  // resumed run counts its earlier ones); -1 when the run's progress.csv lacks the column (a run
+  // begun by an older build).
+  int64_t evaluations_with_critics_over_bound() const {
+    std::istringstream in(csv_);
+    std::string line;
+    std::getline(in, line);
+    const std::vector<std::string> header = split_csv(line);
+    const auto at = std::find(header.begin(), header.end(), "critics_over_bound");
+    if (at == header.end()) return -1;
+    const size_t col = size_t(at - header.begin());
+    int64_t n = 0;
+    while (std::getline(in, line)) {
+      const std::vector<std::string> cells = split_csv(line);
+      if (col < cells.size() && cells[col] != "0") ++n;
+    }
+    return n;
+  }
+  static std::vector<std::string> split_csv(const std::string& line) {
+    std::vector<std::string> cells;
+    std::istringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
+    return cells;
   }
 
   // The learning state at the end: every network block (params, grads, Adam moments and step
@@ -740,7 +818,9 @@ class Trainer {
   // Interval accumulators (empty at every checkpoint, which follows an evaluation).
   std::vector<int64_t> mix_;
   std::vector<double> metric_sum_;
+  std::vector<double> alpha_max_;  // (n_task) the largest temperature an update used
   int64_t metric_count_ = 0;
+  std::vector<CriticCheck> critic_checks_;  // of the interval just evaluated (check_critics)
   StageTimes times_;
   std::string csv_;
   std::vector<int> run_columns_;  // see map_run_columns

@@ -38,6 +38,27 @@ TEST(Replay, WrapsAroundOverwritingTheOldest) {
   EXPECT_EQ(rb.obs(2)[0], 5.0f);
 }
 
+// The reward range is over the transitions held: an overwritten reward leaves it.
+TEST(Replay, RewardRangeIsOverTheTransitionsHeld) {
+  ReplayBuffer rb(2, 1, 3);
+  EXPECT_TRUE(rb.reward_range().empty());
+  EXPECT_EQ(rb.reward_range().magnitude(), 0.0f);
+  for (int k = 0; k < 3; ++k) add_item(rb, k - 2);  // rewards -20, -10, 0
+  EXPECT_EQ(rb.reward_range().lo, -20.0f);
+  EXPECT_EQ(rb.reward_range().hi, 0.0f);
+  EXPECT_EQ(rb.reward_range().magnitude(), 20.0f);
+  add_item(rb, 1);  // overwrites -20
+  EXPECT_EQ(rb.reward_range().lo, -10.0f);
+  EXPECT_EQ(rb.reward_range().hi, 10.0f);
+  RewardRange both = rb.reward_range();
+  both |= RewardRange{-30.0f, 5.0f};
+  EXPECT_EQ(both.lo, -30.0f);
+  EXPECT_EQ(both.hi, 10.0f);
+  both |= RewardRange{};  // an empty range changes nothing
+  EXPECT_EQ(both.lo, -30.0f);
+  EXPECT_EQ(both.hi, 10.0f);
+}
+
 TEST(Replay, GatherAndSampleStayInRange) {
   ReplayBuffer rb(2, 1, 8);
   for (int k = 0; k < 5; ++k) add_item(rb, k);

@@ -211,6 +211,27 @@ void set_hand_params(SacUnit<double>& u, const HandCase& hc) {
   }
 }
 
+// The policy head's stuck fractions, by hand: the head bias sets every sample's raw log-std
+// and mean, so which are outside the clamp, and which actions saturate, is known.
+TEST(SacHandCase, ClampedLogStdsAndSaturatedActionsAreCounted) {
+  struct Case {
+    double mu, ls, clamped, saturated;
+  };
+  // eps_pi = {-0.3, 1.2}: with mu 3 and std 1, u = 2.7 and 4.2, so |tanh(u)| = 0.991 and 0.9996.
+  for (const Case c : {Case{0.3, -0.5, 0.0, 0.0}, Case{0.3, -25.0, 1.0, 0.0}, Case{0.3, 2.5, 1.0, 0.5},
+                       Case{3.0, 0.0, 0.0, 0.5}, Case{20.0, -30.0, 1.0, 1.0}}) {
+    HandCase hc;
+    hc.mu = c.mu;
+    hc.ls = c.ls;
+    SacUnit<double> u(hc.cfg, 0);
+    set_hand_params(u, hc);
+    SacMetrics m;
+    sac_update(u, hc.cfg, std::span(&m, 1));
+    EXPECT_DOUBLE_EQ(m.log_std_clamped, c.clamped) << "mu " << c.mu << " log-std " << c.ls;
+    EXPECT_DOUBLE_EQ(m.action_saturated, c.saturated) << "mu " << c.mu << " log-std " << c.ls;
+  }
+}
+
 TEST(SacHandCase, TdTargetEntropyAndTemperature) {
   HandCase hc;
   SacUnit<double> u(hc.cfg, 0);

@@ -391,6 +391,51 @@ TEST_F(ReportRuns, LearnerSeriesAverageTheRunsThatMadeUpdates) {
   EXPECT_TRUE(build_report(sub, quick())[0].methods[0].learner_curves.empty());
 }
 
+// A run whose critic went over its soft-return bound (progress.csv critics_over_bound) is named
+// in a note with the evaluations it was over at, up to the report's point; a malformed count is
+// refused naming the line; runs without the column (older builds) have none.
+TEST_F(ReportRuns, CriticsOverTheirBoundAreNamedInANote) {
+  auto run = [&](const std::string& method, int seed, const std::vector<int>& over) {
+    const fs::path d = make_run_dir(method, seed);
+    std::ofstream csv(d / "progress.csv");
+    csv << "env_steps,success_task0,success_task1,critics_over_bound\n";
+    for (size_t k = 0; k < over.size(); ++k) csv << (k + 1) * 10000 << ",0.5,0.5," << over[k] << "\n";
+    std::ofstream(d / "summary.json") << "{}\n";
+  };
+  run("shared", 0, {0, 0, 0, 0});
+  run("shared", 3, {0, 1, 1, 0});
+  run("shared", 4, {0, 0, 0, 2});
+  write_run("separated", 0, {{0, 0}, {0.1, 0.0}, {0.2, 0.1}, {0.3, 0.2}});  // no such column
+  const std::vector<RunCurve> runs = find_runs({root_.string()});
+  ASSERT_EQ(runs.size(), 4u);  // by path: separated, then shared seeds 0, 3, 4
+  EXPECT_TRUE(runs[0].critics_over_bound.empty());
+  EXPECT_EQ(runs[2].critics_over_bound, (std::vector<int>{0, 1, 1, 0}));
+  auto notes_of = [&](const ReportOptions& opt) {
+    const std::vector<EnvReport> rep = build_report(runs, opt);
+    std::string all;
+    for (const std::string& n : rep[0].notes) all += n + "\n";
+    return all;
+  };
+  const std::string at_end = notes_of(quick());
+  EXPECT_NE(at_end.find("shared: a critic was above the largest soft return its rewards allow (overestimating or "
+                        "diverging) at 3 evaluations of 2 runs (seed 3 at 20k-30k; seed 4 at 40k;"),
+            std::string::npos)
+      << at_end;
+  EXPECT_EQ(at_end.find("separated: a critic"), std::string::npos) << at_end;
+  ReportOptions at30 = quick();
+  at30.at_steps = 30000;
+  const std::string early = notes_of(at30);
+  EXPECT_NE(early.find("at 2 evaluations of 1 run (seed 3 at 20k-30k;"), std::string::npos) << early;
+  // A count that is not a whole number >= 0 is refused, naming the file, line and column.
+  RunCurve r;
+  try {
+    parse_progress_csv("env_steps,success_task0,critics_over_bound\n10000,0.5,-1\n", "p.csv", r);
+    ADD_FAILURE() << "expected a negative count to be refused";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("p.csv: line 2, column critics_over_bound"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(ReportRuns, BuildsComeFromTheSummaryAndADifferenceIsNoted) {
   const std::string two_sessions =
       R"({"build_commit": "bbb", "sessions": [{"env_steps_from": 0, "env_steps_to": 10000, "build_commit": "aaa",

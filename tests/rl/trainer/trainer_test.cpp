@@ -83,8 +83,15 @@ void expect_every_method_completes(const std::string& tag, MakeConfig config, in
     ASSERT_EQ(rows.size(), n_evals + 1) << tag << " " << m.name;  // header + evaluations
     const auto& h = rows[0];
     const std::string last_task = "success_task" + std::to_string(n_task - 1);
-    for (const std::string col : {"env_steps", "success_mean", "success_task0", last_task.c_str(), "env_steps_per_s"})
+    for (const std::string col :
+         {"env_steps", "success_mean", "success_task0", last_task.c_str(), "critics_over_bound", "env_steps_per_s"})
       EXPECT_NE(std::find(h.begin(), h.end(), col), h.end()) << tag << " " << m.name << " " << col;
+    // No critic of these short runs runs away (rl/critic_bound.hpp), and the summary says so.
+    const size_t col_over = size_t(std::find(h.begin(), h.end(), "critics_over_bound") - h.begin());
+    for (size_t r = 1; r < rows.size() && col_over < h.size(); ++r)
+      EXPECT_EQ(rows[r][col_over], "0") << tag << " " << m.name << " row " << r;
+    const auto summary = nlohmann::json::parse(io::read_file(dir + "/summary.json"));
+    EXPECT_EQ(summary.value("evaluations_with_critics_over_bound", -1), 0) << tag << " " << m.name;
     // Mixture methods: mix_i_j columns, every row of the matrix sums to 1.
     const bool has_mix = std::find(h.begin(), h.end(), "mix_0_0") != h.end();
     EXPECT_EQ(has_mix, m.mixture()) << tag << " " << m.name;
@@ -124,6 +131,40 @@ TEST(Trainer, EveryMethodCompletesOnTheReacher) {
                            "dnc.distill_steps=5"});
   };
   expect_every_method_completes("reacher", reacher, 5, 2);
+}
+
+// A learner whose step size makes it blow up (Adam at lr 1: the policy's log-stds leave their
+// clamp, so no gradient can raise the entropy, the temperature climbs past 1e7 and the networks
+// turn non-finite within a few hundred updates) keeps training, as before, but every evaluation
+// after it counts each task's critic in critics_over_bound, summary.json counts those
+// evaluations, and a note names them.
+TEST(Trainer, CriticsThatBlowUpAreCountedAndNamed) {
+  const std::string dir = tmp_dir("critic_blowup");
+  std::vector<std::string> notes;
+  TrainHooks hooks;
+  hooks.progress = [&](const TrainProgress& p) {
+    if (p.kind == TrainProgress::Kind::kNote) notes.push_back(p.text);
+  };
+  const TrainResult r =
+      train(small("separated", {"sac.lr=1", "sac.precision=fp32", "train.env_steps=3200"}), dir, false, hooks);
+  ASSERT_TRUE(r.finished);
+  const auto rows = rows_of(io::read_file(dir + "/progress.csv"));
+  const auto& h = rows[0];
+  const size_t col = size_t(std::find(h.begin(), h.end(), "critics_over_bound") - h.begin());
+  ASSERT_LT(col, h.size());
+  EXPECT_EQ(rows.back()[col], "4");  // all four tasks' critics, at the last evaluation
+  int64_t flagged = 0;
+  for (size_t k = 1; k < rows.size(); ++k) flagged += rows[k][col] != "0";
+  ASSERT_GT(flagged, 0);
+  const auto summary = nlohmann::json::parse(io::read_file(dir + "/summary.json"));
+  EXPECT_EQ(summary.value("evaluations_with_critics_over_bound", -1), flagged);
+  ASSERT_EQ(int64_t(notes.size()), flagged);
+  EXPECT_NE(notes.back().find("critics over their bound at 3200 env steps"), std::string::npos) << notes.back();
+  EXPECT_NE(notes.back().find("task 3 (mean Q1 "), std::string::npos) << notes.back();
+  // The stuck policy head shows in its own columns: nearly every log-std outside the clamp.
+  const size_t col_clamped = size_t(std::find(h.begin(), h.end(), "log_std_clamped_task0") - h.begin());
+  ASSERT_LT(col_clamped, h.size());
+  EXPECT_GT(std::stod(rows[2][col_clamped]), 0.5);
 }
 
 // A run's files, path -> contents (evaluate_run must leave them as they are).
