@@ -63,7 +63,9 @@ void tanh_gaussian_backward(T* d_head, ptrdiff_t ld_dhead, const T* head, ptrdif
       // d log pi / du = -d log(1 - tanh^2 u)/du = 2 tanh(u); d log pi / d ls (explicit) = -1.
       const T du = da[k] * (T(1) - a * a) + dlp * T(2) * a;
       d_mu[k] = du;
-      d_ls[k] = inside ? du * sd * e[k] - dlp : T(0);
+      const T d_clamped = du * sd * e[k] - dlp;  // d loss / d ls at the clamped value
+      const bool inward = (raw_ls[k] > hi && d_clamped > T(0)) || (raw_ls[k] < lo && d_clamped < T(0));
+      d_ls[k] = inside || (cfg.pass_inward && inward) ? d_clamped : T(0);
     }
   }
 }

@@ -16,6 +16,12 @@ namespace qmp::kernels {
 struct TanhGaussianConfig {
   float log_std_min = -20.0f;
   float log_std_max = 2.0f;
+  // The backward pass at a raw log-std outside the clamp. false: nothing (the clamp's true
+  // derivative, as garage and Stable-Baselines3 have it). true: the gradient at the clamped value
+  // when a descent step on it moves the raw log-std back toward the interval, else nothing, so a
+  // head that has left the clamp can return (docs/RESULTS.md "Learner failures"). The forward
+  // pass is the same either way.
+  bool pass_inward = false;
 };
 
 // action (A x B), log_prob (B). ld_head / ld_eps / ld_act are leading dimensions.
@@ -28,7 +34,8 @@ template <class T>
 void tanh_gaussian_mean_action(T* action, ptrdiff_t ld_act, const T* head, ptrdiff_t ld_head, ptrdiff_t A, ptrdiff_t B);
 
 // Given d(loss)/d(action) (A x B) and d(loss)/d(log_prob) (B) for the sample drawn with the
-// same head and eps, writes d(loss)/d(head) (2A x B) through the reparameterisation.
+// same head and eps, writes d(loss)/d(head) (2A x B) through the reparameterisation (for a raw
+// log-std outside the clamp, see TanhGaussianConfig::pass_inward).
 // For SAC's actor loss mean(alpha log pi - Q(s, a)): d_action = -dQ/da / B, d_log_prob = alpha / B.
 template <class T>
 void tanh_gaussian_backward(T* d_head, ptrdiff_t ld_dhead, const T* head, ptrdiff_t ld_head, const T* eps,

@@ -197,7 +197,7 @@ void sac_update(SacUnit<T>& u, SacWorkspace<T>& ws, const SacConfig& cfg, std::s
   SacScratch<T>& s = u.s;
   const int O = cfg.obs_dim, A = cfg.act_dim, N = s.N(), H = u.n_heads;
   const std::span<const ptrdiff_t> seg(s.seg);
-  const kernels::TanhGaussianConfig tg{cfg.log_std_min, cfg.log_std_max};
+  const kernels::TanhGaussianConfig tg{cfg.log_std_min, cfg.log_std_max, cfg.log_std_pass_inward};
   const T gamma = T(cfg.gamma), target_entropy = T(cfg.resolved_target_entropy());
   const T* log_alpha = u.alpha_block.param(u.log_alpha);
   T* alpha = s.alpha.data();

@@ -51,6 +51,7 @@ struct SacConfig {
   float target_entropy = std::numeric_limits<float>::quiet_NaN();  // NaN: -act_dim
   float log_std_min = -20.0f;
   float log_std_max = 2.0f;
+  bool log_std_pass_inward = false;  // kernels::TanhGaussianConfig::pass_inward
   uint64_t seed = 0;
   int threads = 0;  // OpenMP threads for the per-unit updates; 0: the OpenMP default
   // Units left over after whole rounds of one unit per thread (all units when there are fewer

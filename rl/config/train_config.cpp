@@ -63,6 +63,7 @@ std::vector<Field> fields(TrainConfig& c) {
       {"sac.gamma", Kind::kDouble, &c.sac.gamma, 0, 1},
       {"sac.polyak_keep", Kind::kDouble, &c.sac.polyak_keep, 0, 1},
       {"sac.init_log_alpha", Kind::kDouble, &c.sac.init_log_alpha, -20, 20},
+      {"sac.log_std_clamp", Kind::kString, &c.sac.log_std_clamp, 0, 0, {"hard", "pass-inward"}},
       {"sac.precision", Kind::kString, &c.sac.precision, 0, 0, {"auto", "fp32", "bf16"}},
       {"sac.backend", Kind::kString, &c.sac.backend, 0, 0, backend_choices()},
       {"eval.interval", Kind::kInt64, &c.eval.interval, 1, 1e13},

@@ -41,6 +41,9 @@ struct SacSection {
   double gamma = 0.99;
   double polyak_keep = 0.995;
   double init_log_alpha = 0.0;
+  // The policy's log-std clamp [-20, 2] in the backward pass: hard (no gradient outside it, the
+  // spec's) | pass-inward (the gradient that points back inside; kernels/tanh_gaussian.hpp).
+  std::string log_std_clamp = "hard";
   // Precision of the network products (kernels/gemm_backend.hpp): fp32 | bf16 | auto (see
   // kAutoPrecision), and the backend that computes them: auto (the fastest of that precision on
   // this CPU) or a backend name. A run's config.toml records the resolved pair, e.g. bf16 /

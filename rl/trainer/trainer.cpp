@@ -105,6 +105,7 @@ class Trainer {
     sc.polyak_keep = float(cfg_.sac.polyak_keep);
     sc.lr_actor = sc.lr_critic = sc.lr_alpha = float(cfg_.sac.lr);
     sc.init_log_alpha = float(cfg_.sac.init_log_alpha);
+    sc.log_std_pass_inward = cfg_.sac.log_std_clamp == "pass-inward";
     sc.seed = cfg_.train.seed;
     sc.threads = threads_;
     sac_ = std::make_unique<Sac>(sc);

@@ -57,6 +57,36 @@ TEST(TanhGaussian, LogStdIsClampedAndMeanActionIsTanhOfMean) {
   EXPECT_NE(dhead[0], 0.0f);
 }
 
+// pass_inward: outside the clamp the log-std gets the clamped value's gradient exactly when a
+// descent step moves it back toward [-20, 2]; inside, and for the mean, nothing changes. At a
+// raw log-std above the top, a tanh-Gaussian this wide loses entropy as it widens, so the
+// log-prob's gradient (d_log_prob > 0, SAC's alpha) points down: back inside. The log-prob's
+// gradient alone, d log pi / d ls at the clamped value, is known in closed form.
+TEST(TanhGaussian, PassInwardReturnsOnlyTheGradientThatPointsBackInside) {
+  const TanhGaussianConfig hard{}, inward{-20.0f, 2.0f, true};
+  auto grads = [](float mu, float raw_ls, float e, float d_action, float d_logp, const TanhGaussianConfig& cfg) {
+    std::vector<float> head = {mu, raw_ls}, eps = {e}, dhead(2), da = {d_action}, dlp = {d_logp};
+    tanh_gaussian_backward(dhead.data(), 2, head.data(), 2, eps.data(), 1, da.data(), 1, dlp.data(), 1, 1, cfg);
+    return dhead;
+  };
+  for (const float e : {-1.3f, -0.2f, 0.7f, 1.5f}) {
+    // Inside: identical.
+    EXPECT_EQ(grads(0.1f, 0.5f, e, 0.3f, 0.2f, hard), grads(0.1f, 0.5f, e, 0.3f, 0.2f, inward));
+    // Above the top, the log-prob term only (d_action 0): d/d ls [-e^2/2 - ls - log(1 - tanh^2 u)]
+    // at ls = 2, u = mu + e^2 e: -1 + 2 tanh(u) e^2 e.
+    const double u = 0.1 + std::exp(2.0) * e;
+    const double d_ls = -1 + 2 * std::tanh(u) * std::exp(2.0) * e;
+    const std::vector<float> up = grads(0.1f, 5.0f, e, 0.0f, 1.0f, inward);
+    EXPECT_NEAR(up[1], d_ls > 0 ? d_ls : 0.0, 1e-4 * std::abs(d_ls)) << "eps " << e;
+    EXPECT_EQ(grads(0.1f, 5.0f, e, 0.0f, 1.0f, hard)[1], 0.0f);
+    EXPECT_EQ(up[0], grads(0.1f, 5.0f, e, 0.0f, 1.0f, hard)[0]);  // the mean's gradient is the same
+    // Below the bottom the same rule mirrored: a descent step must raise the log-std, so only a
+    // negative gradient passes (d log pi / d ls = -1 there: d_log_prob > 0 passes, < 0 does not).
+    EXPECT_NEAR(grads(0.1f, -25.0f, e, 0.0f, 1.0f, inward)[1], -1.0f, 1e-6f);
+    EXPECT_EQ(grads(0.1f, -25.0f, e, 0.0f, -1.0f, inward)[1], 0.0f);
+  }
+}
+
 // SAC's actor loss through the head: L = mean_j( alpha logp_j - sum_k c_kj a_kj ), the linear
 // term standing in for Q(s, a). Analytic gradient against central differences in double.
 TEST(TanhGaussian, ActorLossGradientMatchesFiniteDifferences) {
