@@ -167,6 +167,21 @@ TEST(Trainer, CriticsThatBlowUpAreCountedAndNamed) {
   EXPECT_GT(std::stod(rows[2][col_clamped]), 0.5);
 }
 
+// sac.log_std_clamp = pass-inward changes only the backward pass at raw log-stds outside the
+// clamp: a run in which none leaves it is bit for bit the hard clamp's run.
+TEST(Trainer, PassInwardIsTheHardClampWhileNoLogStdLeavesIt) {
+  TrainHooks quiet;
+  const std::string hard = tmp_dir("clamp_hard"), inward = tmp_dir("clamp_inward");
+  train(small("separated", {"sac.precision=fp32"}), hard, false, quiet);
+  train(small("separated", {"sac.precision=fp32", "sac.log_std_clamp=pass-inward"}), inward, false, quiet);
+  const std::string csv = io::read_file(hard + "/progress.csv");
+  const auto rows = rows_of(csv);
+  const size_t col = size_t(std::find(rows[0].begin(), rows[0].end(), "log_std_clamped") - rows[0].begin());
+  ASSERT_LT(col, rows[0].size());
+  for (size_t r = 1; r < rows.size(); ++r) ASSERT_EQ(rows[r][col], "0") << "row " << r;
+  EXPECT_EQ(without_timing(io::read_file(inward + "/progress.csv")), without_timing(csv));
+}
+
 // A run's files, path -> contents (evaluate_run must leave them as they are).
 std::map<std::string, std::string> files_of(const std::string& dir) {
   std::map<std::string, std::string> out;
