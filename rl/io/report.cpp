@@ -44,14 +44,6 @@ std::string config_value(const std::string& toml, const std::string& section, co
   return "";
 }
 
-std::vector<std::string> split_csv_line(const std::string& line) {
-  std::vector<std::string> out;
-  std::string x;
-  for (std::istringstream in(line); std::getline(in, x, ',');) out.push_back(x);
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  return out;
-}
-
 double parse_number(const std::string& text, const std::string& file, int line, const std::string& column) {
   try {
     size_t used = 0;

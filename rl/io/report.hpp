@@ -42,8 +42,8 @@ struct RunCurve {
   // hold zeros then) or a value is not finite.
   std::vector<std::vector<double>> learner;
   // (rows) how many of the run's critics were over the largest soft return their rewards allow
-  // at each evaluation (progress.csv's critics_over_bound: diverging); empty when the run's
-  // progress.csv lacks the column (runs trained before 2026-12-24).
+  // at each evaluation (progress.csv's critics_over_bound: overestimating or diverging); empty
+  // when the run's progress.csv lacks the column (runs trained before 2026-12-24).
   std::vector<int> critics_over_bound;
   bool finished = false;                     // summary.json exists
   std::string config_toml;                   // its config.toml, as read (for group_runs_by)

@@ -59,6 +59,14 @@ void make_dirs(const std::string& path) {
   if (ec) throw std::runtime_error(path + ": cannot create directory: " + ec.message());
 }
 
+std::vector<std::string> split_csv_line(const std::string& line) {
+  std::vector<std::string> out;
+  std::string x;
+  for (std::istringstream in(line); std::getline(in, x, ',');) out.push_back(x);
+  if (!line.empty() && line.back() == ',') out.emplace_back();
+  return out;
+}
+
 void put_string(std::ostream& os, const std::string& s) {
   put(os, uint64_t(s.size()));
   os.write(s.data(), static_cast<std::streamsize>(s.size()));

@@ -7,6 +7,7 @@
 #include <ostream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace qmp::rl::io {
 
@@ -20,6 +21,8 @@ std::string read_file(const std::string& path);
 bool file_exists(const std::string& path);
 // Creates the directory and its parents; throws naming the path on failure.
 void make_dirs(const std::string& path);
+// The comma-separated cells of one progress.csv line (a trailing comma ends an empty cell).
+std::vector<std::string> split_csv_line(const std::string& line);
 
 // Where a run directory is in its life, from the files it holds (train.lock aside).
 enum class RunState {

@@ -405,9 +405,11 @@ class Trainer {
     const SacConfig& sc = sac_->config();
     std::string over;  // one note per evaluation, naming every critic over its bound
     for (int t = 0; t < (shared ? 1 : T_); ++t) {
-      RewardRange rewards = replay_[size_t(t)].reward_range();
+      RewardRange rewards;
       if (shared)
         for (const ReplayBuffer& rb : replay_) rewards |= rb.reward_range();
+      else
+        rewards = replay_[size_t(t)].reward_range();
       const double q1 = metric_sum_[size_t(t) * M + k_q1] / double(metric_count_);
       const CriticCheck c = check_critic(q1, alpha_max_[size_t(t)], rewards, sc.act_dim, sc.gamma);
       critic_checks_.push_back(c);
@@ -604,22 +606,16 @@ class Trainer {
     std::istringstream in(csv_);
     std::string line;
     std::getline(in, line);
-    const std::vector<std::string> header = split_csv(line);
+    const std::vector<std::string> header = io::split_csv_line(line);
     const auto at = std::find(header.begin(), header.end(), "critics_over_bound");
     if (at == header.end()) return -1;
     const size_t col = size_t(at - header.begin());
     int64_t n = 0;
     while (std::getline(in, line)) {
-      const std::vector<std::string> cells = split_csv(line);
+      const std::vector<std::string> cells = io::split_csv_line(line);
       if (col < cells.size() && cells[col] != "0") ++n;
     }
     return n;
-  }
-  static std::vector<std::string> split_csv(const std::string& line) {
-    std::vector<std::string> cells;
-    std::istringstream ls(line);
-    for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
-    return cells;
   }
 
   // The learning state at the end: every network block (params, grads, Adam moments and step
