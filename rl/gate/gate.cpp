@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -17,10 +18,13 @@
 namespace qmp::rl {
 
 int qswitch_argmax(const float* s, int T, int own) {
-  int best = 0;
-  for (int j = 1; j < T; ++j)
-    if (s[j] > s[best]) best = j;
-  return s[own] >= s[best] ? own : best;
+  // A non-finite score (a diverged critic) never wins: every comparison with NaN is false, so
+  // without the check a NaN at index 0 would pick policy 0 for every instance.
+  int best = -1;
+  for (int j = 0; j < T; ++j)
+    if (std::isfinite(s[j]) && (best < 0 || s[j] > s[best])) best = j;
+  if (best < 0 || (std::isfinite(s[own]) && s[own] >= s[best])) return own;
+  return best;
 }
 
 // Per-thread buffers for scoring one task's instances (sized for the largest task group).

@@ -106,7 +106,8 @@ void qswitch_scores_ref(const Sac& sac, std::span<const int> task_of_instance, c
                         std::span<const float* const> cand, bool score_min, float* scores);
 
 // Argmax with the Q-switch's tie rule: the own policy wins a tie with the maximum, otherwise
-// the lowest index. s: (T) scores of one instance of task `own`.
+// the lowest index. Non-finite scores are skipped; with none finite the own policy is chosen.
+// s: (T) scores of one instance of task `own`.
 int qswitch_argmax(const float* s, int T, int own);
 
 }  // namespace qmp::rl

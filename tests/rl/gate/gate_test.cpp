@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "kernels/rng.hpp"
@@ -39,6 +40,20 @@ TEST(QSwitchArgmax, PicksMaximumAndOwnOnTies) {
   EXPECT_EQ(qswitch_argmax(s, 4, 2), 1);
   const float flat[] = {2.0f, 2.0f, 2.0f};
   for (int own = 0; own < 3; ++own) EXPECT_EQ(qswitch_argmax(flat, 3, own), own);
+}
+
+TEST(QSwitchArgmax, NonFiniteScoresNeverWin) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  const float first_nan[] = {nan, 0.2f, 0.7f};
+  EXPECT_EQ(qswitch_argmax(first_nan, 3, 0), 2);  // the finite maximum, not the NaN at index 0
+  EXPECT_EQ(qswitch_argmax(first_nan, 3, 1), 2);
+  const float own_nan[] = {0.1f, nan, 0.4f};
+  EXPECT_EQ(qswitch_argmax(own_nan, 3, 1), 2);
+  const float overflow[] = {inf, 0.3f, -inf};
+  EXPECT_EQ(qswitch_argmax(overflow, 3, 2), 1);
+  const float all_bad[] = {nan, nan, inf, nan};
+  for (int own = 0; own < 4; ++own) EXPECT_EQ(qswitch_argmax(all_bad, 4, own), own);  // a diverged critic keeps its own policy
 }
 
 // Batched scores (state part once, all proposals in one product) == Sac::q_values per pair.
