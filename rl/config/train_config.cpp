@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <utility>
 #include <sstream>
 #include <stdexcept>
 
@@ -370,6 +371,32 @@ void apply_toml_file(TrainConfig& cfg, const std::string& path, const std::strin
     throw std::invalid_argument(e.what());
   }
   apply_toml(cfg, text, path, method);
+}
+
+namespace {
+
+// Keys whose default changed after builds had begun writing config.toml without them: the value
+// those builds trained with. A key enters here when its default changes.
+constexpr std::pair<const char*, const char*> kRecordedDefaults[] = {
+    {"sac.log_std_clamp", "hard"},  // pass-inward since 2026-12-25; the key exists since e3d068f
+};
+
+}  // namespace
+
+std::string recorded_default(const std::string& dotted_key) {
+  for (const auto& [key, value] : kRecordedDefaults)
+    if (dotted_key == key) return value;
+  return "";
+}
+
+void apply_recorded_toml(TrainConfig& cfg, const std::string& toml_text, const std::string& source) {
+  for (const auto& [key, value] : kRecordedDefaults) apply_set(cfg, std::string(key) + "=" + value);
+  apply_toml(cfg, toml_text, source);
+}
+
+void apply_recorded_toml_file(TrainConfig& cfg, const std::string& path) {
+  for (const auto& [key, value] : kRecordedDefaults) apply_set(cfg, std::string(key) + "=" + value);
+  apply_toml_file(cfg, path);
 }
 
 void apply_set(TrainConfig& cfg, const std::string& kv) {

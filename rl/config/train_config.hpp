@@ -41,9 +41,10 @@ struct SacSection {
   double gamma = 0.99;
   double polyak_keep = 0.995;
   double init_log_alpha = 0.0;
-  // The policy's log-std clamp [-20, 2] in the backward pass: hard (no gradient outside it, the
-  // spec's) | pass-inward (the gradient that points back inside; kernels/tanh_gaussian.hpp).
-  std::string log_std_clamp = "hard";
+  // The policy's log-std clamp [-20, 2] in the backward pass: pass-inward (a raw log-std outside
+  // it gets the gradient that points back inside; kernels/tanh_gaussian.hpp) | hard (none, so a
+  // head can stick above the top: docs/RESULTS.md "Learner failures"; the default until 2026-12-25).
+  std::string log_std_clamp = "pass-inward";
   // Precision of the network products (kernels/gemm_backend.hpp): fp32 | bf16 | auto (see
   // kAutoPrecision), and the backend that computes them: auto (the fastest of that precision on
   // this CPU) or a backend name. A run's config.toml records the resolved pair, e.g. bf16 /
@@ -106,6 +107,14 @@ ConfigDifference first_difference(const TrainConfig& a, const TrainConfig& b, co
 void apply_toml(TrainConfig& cfg, const std::string& toml_text, const std::string& source,
                 const std::string& method = "");
 void apply_toml_file(TrainConfig& cfg, const std::string& path, const std::string& method = "");
+// Applies a run's recorded config (its config.toml, or a checkpoint's copy). A key it lacks is
+// read with the default of the builds that wrote it (kRecordedDefaults), not today's, so an
+// older run resumes, evaluates and is checked against a sweep as it was trained.
+void apply_recorded_toml(TrainConfig& cfg, const std::string& toml_text, const std::string& source);
+void apply_recorded_toml_file(TrainConfig& cfg, const std::string& path);
+// The value a recorded config lacking `dotted_key` (e.g. sac.log_std_clamp) was trained with, as
+// config.toml spells it unquoted; "" for a key whose default has not changed.
+std::string recorded_default(const std::string& dotted_key);
 // Applies one `key=value` override; value is TOML (1e-3, [256, 256], true) or a bare string.
 void apply_set(TrainConfig& cfg, const std::string& key_eq_value);
 

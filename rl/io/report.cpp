@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "rl/config/train_config.hpp"
 #include "rl/io/run_dir.hpp"
 #include "sim/io/text_file.hpp"
 
@@ -243,7 +244,8 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys) 
   for (const RunCurve& r : runs) {
     std::string suffix;
     for (const auto& [section, key] : keys) {
-      const std::string v = config_value(r.config_toml, section, key);
+      std::string v = config_value(r.config_toml, section, key);
+      if (v.empty()) v = recorded_default(section + "." + key);  // a run from before the key existed
       if (v.empty())
         throw std::runtime_error((fs::path(r.dir) / "config.toml").string() + ": no " + section + "." + key +
                                  " to group by (--group-by)");

@@ -243,7 +243,7 @@ ConfigDifference cell_config_difference(const Cell& cell, const std::string& dir
   const std::string path = dir + "/config.toml";
   if (!fs::exists(path)) return {};
   TrainConfig stored;
-  apply_toml(stored, io::read_file(path), path);
+  apply_recorded_toml(stored, io::read_file(path), path);
   std::vector<std::string> may_change = {"train.env_steps", "train.threads", "sac.backend"};
   if (cell.config.sac.precision == "auto") may_change.push_back("sac.precision");
   return first_difference(stored, cell.config, may_change);

@@ -750,7 +750,7 @@ class Trainer {
   // an edited, cut or swapped file (or a checkpoint copied from another run) is refused.
   void check_stored_config(const std::string& stored_toml, const std::string& path) const {
     TrainConfig stored;
-    apply_toml(stored, stored_toml, path + " (its stored config)");
+    apply_recorded_toml(stored, stored_toml, path + " (its stored config)");
     const ConfigDifference d = first_difference(cfg_, stored, kResumeMayChange);
     if (d.key.empty()) return;
     throw std::runtime_error(dir_ + "/config.toml: " + d.key + " is " + d.first + " but " + path + " was written with " +
@@ -934,7 +934,7 @@ PreparedRun prepare_run(const TrainConfig& cfg_in, const std::string& out_dir, b
     const std::string path = out_dir + "/config.toml";
     if (!io::file_exists(path)) throw std::runtime_error(path + ": no config.toml to resume from");
     TrainConfig saved;
-    apply_toml_file(saved, path);
+    apply_recorded_toml_file(saved, path);
     if (hooks.resume_env_steps > 0) saved.train.env_steps = hooks.resume_env_steps;  // extending (or shortening)
     p.recorded_cfg = saved;  // keeps the run's own train.threads: this session's may differ
     // This session's threads when given, else the run's own (all cores would be a surprise
@@ -1010,7 +1010,7 @@ TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& e
     throw std::runtime_error(run_dir + "/checkpoint.bin: no checkpoint to evaluate (train.checkpoint_every = 0, or the "
                              "run has not reached its first one)");
   TrainConfig cfg;
-  apply_toml_file(cfg, config_path);
+  apply_recorded_toml_file(cfg, config_path);
   cfg.train.threads = threads;
   // The run's own backend; another one is refused.
   const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded_backend(cfg.sac), false, run_dir);

@@ -212,6 +212,21 @@ TEST_F(ReportRuns, GroupByAConfigValueSplitsAMethod) {
   EXPECT_THROW(group_runs_by(runs, "sac.precision,,env.name"), std::invalid_argument);
 }
 
+// --group-by on a key whose default changed: a run from before the key existed is grouped by the
+// value it trained with (the hard clamp), not today's default, and not refused.
+TEST_F(ReportRuns, GroupByReadsARunFromBeforeTheKeyWithItsRecordedDefault) {
+  for (const char* clamp : {"", "pass-inward", "hard"}) {
+    const std::string d = write_run(std::string("qmp_") + (*clamp ? clamp : "old"), 0, {{0.1, 0.2}});
+    std::ofstream(d + "/config.toml") << "[env]\nname = \"toy\"\n\n[train]\nmethod = \"qmp\"\nseed = 0\n\n[sac]\nlr = 0.001\n"
+                                      << (*clamp ? std::string("log_std_clamp = \"") + clamp + "\"\n" : "");
+  }
+  std::vector<RunCurve> runs = find_runs({root_.string()});
+  group_runs_by(runs, "sac.log_std_clamp");
+  std::map<std::string, int> count;
+  for (const RunCurve& r : runs) ++count[r.method];
+  EXPECT_EQ(count, (std::map<std::string, int>{{"qmp/hard", 2}, {"qmp/pass-inward", 1}}));
+}
+
 // --group-by with several keys (a sweep's two-key grid): a value each, in the keys' order.
 TEST_F(ReportRuns, GroupByTwoKeysSplitsByBoth) {
   for (int seed = 0; seed < 2; ++seed)

@@ -154,6 +154,17 @@ TEST(CellConfig, OnlyWhatASweepMayChangeIsIgnored) {
   EXPECT_EQ(d.key, "eval.interval");
   EXPECT_EQ(d.first, "200");
   EXPECT_EQ(d.second, "400");
+  // A run from before sac.log_std_clamp existed trained with the hard clamp, not today's default,
+  // so it is not the cell's run.
+  ran.eval.interval = cell.config.eval.interval;
+  std::string old = ran.to_toml();
+  const size_t at = old.find("log_std_clamp = ");
+  ASSERT_NE(at, std::string::npos);
+  old.erase(at, old.find('\n', at) + 1 - at);
+  std::ofstream(dir / "config.toml") << old;
+  const ConfigDifference legacy = cell_config_difference(cell, dir.string());
+  EXPECT_EQ(legacy.key, "sac.log_std_clamp");
+  EXPECT_EQ(legacy.first, "\"hard\"");
   fs::remove_all(dir);
 }
 

@@ -146,7 +146,8 @@ TEST(Trainer, CriticsThatBlowUpAreCountedAndNamed) {
     if (p.kind == TrainProgress::Kind::kNote) notes.push_back(p.text);
   };
   const TrainResult r =
-      train(small("separated", {"sac.lr=1", "sac.precision=fp32", "train.env_steps=3200"}), dir, false, hooks);
+      train(small("separated", {"sac.lr=1", "sac.precision=fp32", "sac.log_std_clamp=hard", "train.env_steps=3200"}),
+            dir, false, hooks);
   ASSERT_TRUE(r.finished);
   const auto rows = rows_of(io::read_file(dir + "/progress.csv"));
   const auto& h = rows[0];
@@ -172,7 +173,7 @@ TEST(Trainer, CriticsThatBlowUpAreCountedAndNamed) {
 TEST(Trainer, PassInwardIsTheHardClampWhileNoLogStdLeavesIt) {
   TrainHooks quiet;
   const std::string hard = tmp_dir("clamp_hard"), inward = tmp_dir("clamp_inward");
-  train(small("separated", {"sac.precision=fp32"}), hard, false, quiet);
+  train(small("separated", {"sac.precision=fp32", "sac.log_std_clamp=hard"}), hard, false, quiet);
   train(small("separated", {"sac.precision=fp32", "sac.log_std_clamp=pass-inward"}), inward, false, quiet);
   const std::string csv = io::read_file(hard + "/progress.csv");
   const auto rows = rows_of(csv);
@@ -552,6 +553,27 @@ TEST(TrainConfig, TomlRoundTripKeepsEveryCharacterOfAStringOption) {
   apply_toml(back, c.to_toml(), "round trip");
   EXPECT_EQ(back.env.options.at("note"), odd);
   EXPECT_EQ(back.to_toml(), c.to_toml());
+}
+
+// A recorded config.toml that lacks a key whose default has changed since is read with the value
+// the builds that wrote it used (runs from before sac.log_std_clamp existed trained with the hard
+// clamp); one that has the key keeps it; a new config gets today's default.
+TEST(TrainConfig, RecordedConfigsReadMissingKeysWithTheDefaultsTheyWereTrainedWith) {
+  const TrainConfig fresh = resolve_config("point", "qmp", "", {});
+  EXPECT_EQ(fresh.sac.log_std_clamp, "pass-inward");
+  std::string old = fresh.to_toml();
+  const size_t at = old.find("log_std_clamp = ");
+  ASSERT_NE(at, std::string::npos);
+  old.erase(at, old.find('\n', at) + 1 - at);
+  ASSERT_EQ(old.find("log_std_clamp"), std::string::npos);
+  TrainConfig as_recorded, as_preset;
+  apply_recorded_toml(as_recorded, old, "old config.toml");
+  apply_toml(as_preset, old, "old config.toml");
+  EXPECT_EQ(as_recorded.sac.log_std_clamp, "hard");
+  EXPECT_EQ(as_preset.sac.log_std_clamp, "pass-inward");
+  TrainConfig recent;
+  apply_recorded_toml(recent, fresh.to_toml(), "recent config.toml");
+  EXPECT_EQ(recent.to_toml(), fresh.to_toml());
 }
 
 TEST(TrainConfig, ErrorsNameTheKeyAndTheExpectation) {
