@@ -10,9 +10,9 @@
 #include <fstream>
 #include <functional>
 #include <limits>
-#include <utility>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "kernels/gemm_backend.hpp"
 #include "rl/io/run_dir.hpp"
@@ -381,6 +381,10 @@ constexpr std::pair<const char*, const char*> kRecordedDefaults[] = {
     {"sac.log_std_clamp", "hard"},  // pass-inward since 2026-12-25; the key exists since e3d068f
 };
 
+void apply_recorded_defaults(TrainConfig& cfg) {
+  for (const auto& [key, value] : kRecordedDefaults) apply_set(cfg, std::string(key) + "=" + value);
+}
+
 }  // namespace
 
 std::string recorded_default(const std::string& dotted_key) {
@@ -390,12 +394,12 @@ std::string recorded_default(const std::string& dotted_key) {
 }
 
 void apply_recorded_toml(TrainConfig& cfg, const std::string& toml_text, const std::string& source) {
-  for (const auto& [key, value] : kRecordedDefaults) apply_set(cfg, std::string(key) + "=" + value);
+  apply_recorded_defaults(cfg);  // then the document's own keys over them
   apply_toml(cfg, toml_text, source);
 }
 
 void apply_recorded_toml_file(TrainConfig& cfg, const std::string& path) {
-  for (const auto& [key, value] : kRecordedDefaults) apply_set(cfg, std::string(key) + "=" + value);
+  apply_recorded_defaults(cfg);
   apply_toml_file(cfg, path);
 }
 
