@@ -17,10 +17,9 @@ qmp=build/release/qmp
 out=runs/quickstart
 rm -rf "$out"
 mkdir -p "$out"
-# The docs' 10-seed runs were made with these settings, in FP32, so on the same kernels these
-# runs reproduce the first 400k env steps of their seed 0 (another CPU's kernels round
-# differently, and then the runs may differ). sac.precision=bf16 runs faster and learns the same
-# (docs/RESULTS.md), but it would not reproduce them bit for bit.
+# The docs' 10-seed runs were made with these settings, in FP32, so these runs are of the same
+# distribution as their seed 0 (not the same bits: those predate the 2026-12-18 rounding change,
+# README "What it shows"). sac.precision=bf16 runs faster and learns the same (docs/RESULTS.md).
 common=(--env reacher --preset authors --env-steps 400000 --set eval.interval=25000
         --set train.checkpoint_every=4 --set sac.precision=fp32 --threads 1)
 "$qmp" train --method separated --seed 0 "${common[@]}" --plain --out "$out/separated/seed0" \
