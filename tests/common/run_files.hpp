@@ -39,13 +39,21 @@ inline std::string summary_without_timing(const std::string& json_text) {
   return j.dump(1);
 }
 
-// config.toml without its train.threads line (results do not depend on it).
-inline std::string config_without_threads(const std::string& toml) {
+// config.toml without the lines that start with `key_eq` (e.g. "threads = ").
+inline std::string config_without_key(const std::string& toml, const std::string& key_eq) {
   std::istringstream in(toml);
   std::string line, out;
   while (std::getline(in, line))
-    if (line.rfind("threads = ", 0) != 0) out += line + "\n";
+    if (line.rfind(key_eq, 0) != 0) out += line + "\n";
   return out;
+}
+
+// config.toml without its train.threads line (results do not depend on it).
+inline std::string config_without_threads(const std::string& toml) { return config_without_key(toml, "threads = "); }
+
+// config.toml as a build from before sac.log_std_clamp existed wrote it.
+inline std::string config_without_log_std_clamp(const std::string& toml) {
+  return config_without_key(toml, "log_std_clamp = ");
 }
 
 }  // namespace qmp::test

@@ -12,6 +12,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/run_files.hpp"
+
 namespace qmp::rl::sweep {
 namespace {
 
@@ -157,10 +159,8 @@ TEST(CellConfig, OnlyWhatASweepMayChangeIsIgnored) {
   // A run from before sac.log_std_clamp existed trained with the hard clamp, not today's default,
   // so it is not the cell's run.
   ran.eval.interval = cell.config.eval.interval;
-  std::string old = ran.to_toml();
-  const size_t at = old.find("log_std_clamp = ");
-  ASSERT_NE(at, std::string::npos);
-  old.erase(at, old.find('\n', at) + 1 - at);
+  const std::string old = test::config_without_log_std_clamp(ran.to_toml());
+  ASSERT_EQ(old.find("log_std_clamp"), std::string::npos);
   std::ofstream(dir / "config.toml") << old;
   const ConfigDifference legacy = cell_config_difference(cell, dir.string());
   EXPECT_EQ(legacy.key, "sac.log_std_clamp");

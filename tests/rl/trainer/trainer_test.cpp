@@ -561,10 +561,8 @@ TEST(TrainConfig, TomlRoundTripKeepsEveryCharacterOfAStringOption) {
 TEST(TrainConfig, RecordedConfigsReadMissingKeysWithTheDefaultsTheyWereTrainedWith) {
   const TrainConfig fresh = resolve_config("point", "qmp", "", {});
   EXPECT_EQ(fresh.sac.log_std_clamp, "pass-inward");
-  std::string old = fresh.to_toml();
-  const size_t at = old.find("log_std_clamp = ");
-  ASSERT_NE(at, std::string::npos);
-  old.erase(at, old.find('\n', at) + 1 - at);
+  const std::string old = test::config_without_log_std_clamp(fresh.to_toml());
+  ASSERT_NE(fresh.to_toml().find("log_std_clamp = "), std::string::npos);
   ASSERT_EQ(old.find("log_std_clamp"), std::string::npos);
   TrainConfig as_recorded, as_preset;
   apply_recorded_toml(as_recorded, old, "old config.toml");
