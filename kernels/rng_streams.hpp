@@ -33,7 +33,7 @@ struct Range {
 
 // Domains (the former sim::RngDomain values).
 inline constexpr uint32_t kEnvDomain = 1, kLearnerDomain = 2, kPolicyDomain = 3, kInitDomain = 4, kGateDomain = 5,
-                          kBootstrapDomain = 7;
+                          kBootstrapDomain = 7, kDispersionDomain = 8;
 
 // Env instance i's resets and noise (sim::BatchEnv), keyed by the env's seed.
 inline constexpr Range kEnvInstance{"env instance", kEnvDomain, 0, 0xFFFFFFFFu};
@@ -51,9 +51,11 @@ inline constexpr Range kInit{"network init", kInitDomain, 0, 0x40000u};
 inline constexpr Range kGate{"behaviour gate", kGateDomain, 0, 1};
 // Bootstrap replication r of the report's statistics (rl/stats), keyed by the report's seed.
 inline constexpr Range kBootstrap{"bootstrap", kBootstrapDomain, 0, 0xFFFFFFFFu};
+// The report's policy-change test k (rl/stats/dispersion.hpp), keyed by the report's seed.
+inline constexpr Range kDispersion{"dispersion test", kDispersionDomain, 0, 0xFFFFFFFFu};
 
 inline constexpr std::array kAll = {kEnvInstance, kReplaySample, kUpdateNoise, kDistill, kRandomPolicy,
-                                    kEvalPolicy,  kInit,         kGate,        kBootstrap};
+                                    kEvalPolicy,  kInit,         kGate,        kBootstrap,   kDispersion};
 
 constexpr bool overlap(const Range& a, const Range& b) {
   return a.domain == b.domain && uint64_t(a.first) < uint64_t(b.first) + b.count &&

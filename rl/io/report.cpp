@@ -14,6 +14,7 @@
 
 #include "rl/config/train_config.hpp"
 #include "rl/io/run_dir.hpp"
+#include "rl/stats/dispersion.hpp"
 #include "sim/io/text_file.hpp"
 
 namespace qmp::rl::io {
@@ -72,6 +73,14 @@ void parse_run_config(const std::string& toml, const std::string& source, RunCur
   } catch (const std::exception&) {
     throw std::runtime_error(source + ": [train] seed: expected a whole number below 2^64, got '" +
                              sim::io::one_line(seed.substr(0, 60)) + "'");
+  }
+  const std::string episodes = config_value(toml, "eval", "episodes");
+  r.eval_episodes = 0;
+  if (!episodes.empty()) {
+    if (episodes.size() > 9 || episodes.find_first_not_of("0123456789") != std::string::npos || std::stoi(episodes) < 1)
+      throw std::runtime_error(source + ": [eval] episodes: expected a whole number >= 1, got '" +
+                               sim::io::one_line(episodes.substr(0, 60)) + "'");
+    r.eval_episodes = std::stoi(episodes);
   }
 }
 
@@ -359,8 +368,43 @@ void point_statistics(const Scores& s, double* out) {
   task_mean_statistics(s, out + 4);
 }
 
+// A run's success counts for one task at the given evaluations: each rate times its eval.episodes,
+// when every one is a whole count (a rate the trainer wrote); none otherwise.
+std::optional<std::vector<int>> success_counts(const RunCurve& run, const std::vector<int64_t>& steps, int task) {
+  if (run.eval_episodes < 1) return std::nullopt;
+  std::vector<int> counts;
+  for (int64_t step : steps) {
+    const double c = run.success[row_at(run, step)][task] * run.eval_episodes;
+    if (std::abs(c - std::round(c)) > 1e-6 * run.eval_episodes) return std::nullopt;
+    counts.push_back(int(std::round(c)));
+  }
+  return counts;
+}
+
+// MethodReport's window statistics; `next_test` numbers the dispersion tests of the report.
+void window_statistics(MethodReport& m, const EnvReport& env, const ReportOptions& opt, uint32_t& next_test) {
+  const int T = env.n_task, R = int(m.runs.size());
+  Scores mean_over_window(R, T);
+  m.window_tested.assign(T, 0);
+  m.window_changed.assign(T, 0);
+  for (int r = 0; r < R; ++r)
+    for (int t = 0; t < T; ++t) {
+      double sum = 0;
+      for (int64_t step : env.window_steps) sum += m.runs[r]->success[row_at(*m.runs[r], step)][t];
+      mean_over_window.at(r, t) = sum / double(env.window_steps.size());
+      const uint32_t test_index = next_test++;
+      const std::optional<std::vector<int>> counts = success_counts(*m.runs[r], env.window_steps, t);
+      if (!counts) continue;
+      ++m.window_tested[t];
+      const stats::DispersionTest d = stats::binomial_dispersion_test(*counts, m.runs[r]->eval_episodes, opt.bootstrap.seed,
+                                                                      test_index, opt.bootstrap.reps);
+      m.window_changed[t] += d.p_value <= opt.change_level;
+    }
+  m.per_task_window = stats::stratified_bootstrap(mean_over_window, task_mean_statistics, T, opt.bootstrap);
+}
+
 MethodReport report_method(const std::string& method, std::vector<const RunCurve*> runs, const EnvReport& env,
-                           const ReportOptions& opt) {
+                           const ReportOptions& opt, uint32_t& next_test) {
   MethodReport m;
   m.method = method;
   m.runs = std::move(runs);
@@ -386,6 +430,8 @@ MethodReport report_method(const std::string& method, std::vector<const RunCurve
     if (!m.steps_to_threshold && iv[0].estimate >= opt.threshold) m.steps_to_threshold = env.steps[k];
     if (!m.steps_to_threshold_lower && iv[0].lo >= opt.threshold) m.steps_to_threshold_lower = env.steps[k];
   }
+
+  if (!env.window_steps.empty()) window_statistics(m, env, opt, next_test);
 
   // Stages completed per episode at the final point, per task, when every run recorded them.
   if (std::all_of(m.runs.begin(), m.runs.end(), [](const RunCurve* r) { return !r->stages.empty(); }))
@@ -557,12 +603,26 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
     if (is_task_subset(env))
       env.notes.push_back(fmt::format("tasks {} of the env's {} only (--tasks): every statistic is over runs x these "
                                       "tasks; the mixture is not shown for a subset", tasks_text(env), env.env_tasks));
+    if (!(opt.window >= 0 && opt.window <= 1))
+      throw std::invalid_argument(fmt::format("window {}: expected a share of the budget in [0, 1]", opt.window));
+    if (opt.window > 0) {
+      const double from = double(env.at_steps) * (1 - opt.window);
+      for (int64_t s : env.steps)
+        if (double(s) > from) env.window_steps.push_back(s);
+      if (env.window_steps.size() < kMinWindowEvaluations) {
+        env.notes.push_back(fmt::format("the last {:g}% of {} holds {} evaluation{}; the window statistics need {}",
+                                        100 * opt.window, steps_label(env.at_steps), env.window_steps.size(),
+                                        env.window_steps.size() == 1 ? "" : "s", kMinWindowEvaluations));
+        env.window_steps.clear();
+      }
+    }
+    uint32_t next_test = 0;
     for (auto& [method, rs] : by_method) {
       if (rs.size() < kMinRunsToJudge)
         env.notes.push_back(fmt::format("{}: {} run{}; bootstrap intervals over fewer than {} runs are too narrow "
                                         "(zero-width for one run), so read them as descriptive only",
                                         method, rs.size(), rs.size() == 1 ? "" : "s", kMinRunsToJudge));
-      env.methods.push_back(report_method(method, rs, env, opt));
+      env.methods.push_back(report_method(method, rs, env, opt, next_test));
     }
     for (const MethodReport& m : env.methods) {
       int64_t total = 0, runs_with = 0;
@@ -687,6 +747,25 @@ std::string per_task_table(const EnvReport& e, std::vector<Interval> MethodRepor
   return t.text();
 }
 
+// Per task: the window's mean success and how many runs' policies changed within it.
+std::string window_table(const EnvReport& e) {
+  std::vector<std::string> header = {"method"};
+  for (int id : e.task_ids) header.push_back(fmt::format("task {}", id));
+  MdTable t(header);
+  for (const MethodReport& m : e.methods) {
+    std::vector<std::string> cells = {m.method};
+    for (size_t k = 0; k < m.per_task_window.size(); ++k) {
+      const int untested = int(m.runs.size()) - m.window_tested[k];
+      cells.push_back(iv(m.per_task_window[k]) +
+                      (m.window_tested[k] == 0 ? ", untested"
+                                               : fmt::format(", {}/{} changed", m.window_changed[k], m.window_tested[k])) +
+                      (untested > 0 && m.window_tested[k] > 0 ? fmt::format(" ({} untested)", untested) : ""));
+    }
+    t.row(cells);
+  }
+  return t.text();
+}
+
 bool any_stages(const EnvReport& e) {
   return std::any_of(e.methods.begin(), e.methods.end(), [](const MethodReport& m) { return !m.per_task_stages.empty(); });
 }
@@ -758,6 +837,16 @@ std::string format_markdown(const std::vector<EnvReport>& reports, const ReportO
     if (any_stages(e))
       o += fmt::format("\nStages completed per episode at {} (mean over runs, {}):\n\n", at, ci) +
            per_task_table(e, &MethodReport::per_task_stages);
+    if (!e.window_steps.empty())
+      o += fmt::format("\nOver the last {:g}% of the budget ({} evaluations, {} to {} env steps), per task: the success "
+                       "averaged over those evaluations (mean over runs, {}), and the runs whose policy for the task "
+                       "changed between them (its successes spread wider than one unchanging policy's would at the "
+                       "run's eval.episodes: Pearson dispersion, parametric bootstrap, p <= {:g}; untested: no "
+                       "eval.episodes in its config.toml). A changing policy makes one evaluation a draw from a moving "
+                       "target, which more evaluation episodes will not steady: read this mean or the AUC instead.\n\n",
+                       100 * opt.window, e.window_steps.size(), steps_label(e.window_steps.front()),
+                       steps_label(e.window_steps.back()), ci, opt.change_level) +
+           window_table(e);
     o += fmt::format("\nSample efficiency: IQM at each evaluation ({}):\n\n", ci) + efficiency_table(e);
     o += fmt::format("\nEnv steps until the IQM reaches {:g} (first evaluation; \"-\": not within {}):\n\n", opt.threshold,
                      at) + threshold_table(e);
@@ -792,6 +881,8 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
       }
       for (size_t t = 0; t < m.per_task_stages.size(); ++t)
         row(e.env, m.method, fmt::format("stages_task{}", e.task_ids[t]), e.at_steps, "", m.per_task_stages[t]);
+      for (size_t t = 0; t < m.per_task_window.size(); ++t)
+        row(e.env, m.method, fmt::format("window_task{}", e.task_ids[t]), e.at_steps, "", m.per_task_window[t]);
       for (size_t p = 0; p < m.tau.size(); ++p) row(e.env, m.method, "profile", e.at_steps, fmt::format("{:g}", m.tau[p]), m.profile[p]);
       for (size_t c = 0; c < m.learner_curves.size(); ++c)
         for (size_t k = 0; k < e.steps.size(); ++k)
@@ -822,6 +913,8 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
             {"reps", opt.bootstrap.reps},
             {"seed", opt.bootstrap.seed},
             {"threshold", opt.threshold},
+            {"window", opt.window},
+            {"change_level", opt.change_level},
             {"score", opt.score},
             {"envs", json::array()}};
   for (const EnvReport& e : reports) {
@@ -830,7 +923,7 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
     if (is_task_subset(e)) title += fmt::format(" (tasks {} of {})", tasks_text(e), e.env_tasks);
     if (opt.score == "subgoal") title += ", authors' success rule";
     json je{{"env", e.env}, {"title", title}, {"n_task", e.n_task}, {"env_tasks", e.env_tasks}, {"task_ids", e.task_ids},
-            {"at_steps", e.at_steps}, {"steps", e.steps},
+            {"at_steps", e.at_steps}, {"steps", e.steps}, {"window_steps", e.window_steps},
             {"methods", json::array()}, {"improvement", json::array()}, {"notes", e.notes}};
     for (const MethodReport& m : e.methods) {
       json runs = json::array();
@@ -862,6 +955,9 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
                                {"auc", jagg(m.auc)},
                                {"per_task_final", jlist(m.per_task_final)},
                                {"per_task_stages", jlist(m.per_task_stages)},
+                               {"window", {{"per_task", jlist(m.per_task_window)},
+                                           {"tested", m.window_tested},
+                                           {"changed", m.window_changed}}},
                                {"curve", {{"iqm", jlist(m.curve_iqm)}, {"mean", jlist(m.curve_mean)}}},
                                {"task_curves", tasks},
                                {"steps_to_threshold", {{"iqm", jopt(m.steps_to_threshold)}, {"iqm_lower", jopt(m.steps_to_threshold_lower)}}},

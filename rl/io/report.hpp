@@ -47,6 +47,7 @@ struct RunCurve {
   std::vector<int> critics_over_bound;
   bool finished = false;                     // summary.json exists
   std::string config_toml;                   // its config.toml, as read (for group_runs_by)
+  int eval_episodes = 0;                     // config.toml's [eval] episodes (per task per evaluation); 0: not recorded
   // From summary.json: each training session's build and GEMM backend, "<commit> (<backend>)";
   // for a run that predates the session record, the one build its summary names; empty while
   // unfinished.
@@ -97,7 +98,15 @@ struct ReportOptions {
   std::vector<std::pair<std::string, std::string>> compare;  // (x, y) pairs; empty: the default
   int profile_points = 101;  // tau = 0, 1/(n-1), ..., 1
   std::string score = "success";  // the columns the runs were read with (find_runs), for the titles
+  // The window: the evaluations in the last `window` share of at_steps, over which each task's
+  // success is averaged and each run tested for a policy that changed between them
+  // (rl/stats/dispersion.hpp, flagged at p <= change_level, the bootstrap's reps and seed). 0: none.
+  double window = 0.2;
+  double change_level = 0.01;
 };
+
+// Fewer evaluations in the window than this and it is not reported (a note says why).
+constexpr size_t kMinWindowEvaluations = 3;
 
 struct Aggregates {
   stats::Interval iqm, mean, median, optimality_gap;
@@ -123,6 +132,12 @@ struct MethodReport {
   // bootstrap CI; NaN where no run has one; empty unless every run has the learner columns.
   std::vector<std::vector<stats::Interval>> learner_curves;
   std::vector<std::string> builds;                  // every distinct RunCurve::builds entry, sorted
+  // Over the window (EnvReport::window_steps), per task: the success averaged over its
+  // evaluations (mean over runs, CI); the runs tested for a policy change (those whose config
+  // records eval.episodes and whose rates are whole counts of it) and those whose policy changed.
+  // Empty without a window.
+  std::vector<stats::Interval> per_task_window;
+  std::vector<int> window_tested, window_changed;
 };
 
 struct Improvement {
@@ -138,6 +153,7 @@ struct EnvReport {
   std::vector<int> task_ids;  // (n_task) the env's index of each reported task
   int64_t at_steps = 0;
   std::vector<int64_t> steps;  // evaluations every run of the env has, up to at_steps
+  std::vector<int64_t> window_steps;  // those in the window (ReportOptions::window); empty: none reported
   std::vector<MethodReport> methods;
   std::vector<Improvement> improvements;
   std::vector<std::string> notes;  // e.g. runs that have not reached the last evaluation

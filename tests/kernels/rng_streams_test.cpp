@@ -23,6 +23,7 @@ TEST(RngStreams, IdsAreTheHistoricalOnes) {
   EXPECT_EQ(kInit(4 * 7 + 2), id(4, 30));
   EXPECT_EQ(kGate(), id(5, 0));
   EXPECT_EQ(kBootstrap(123), id(7, 123));
+  EXPECT_EQ(kDispersion(5), id(8, 5));
   // The derived env keys of seed 0 (the committed runs' first segment and evaluation).
   EXPECT_EQ(env_segment_seed(0, 0), mix64(0));
   EXPECT_EQ(eval_env_seed(0, 0), mix64(0x5eed5eedull));

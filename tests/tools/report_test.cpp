@@ -179,6 +179,75 @@ TEST_F(ReportRuns, BadInputIsNamed) {
   EXPECT_THROW(build_report(find_runs({root_.string()}), o), std::invalid_argument);
 }
 
+// The window (the last share of the budget): each task's success averaged over its evaluations,
+// and the runs whose policy changed between them, tested from the run's eval.episodes: a task
+// that flips all-or-nothing is flagged, a steady one is not, a run whose config lacks
+// eval.episodes (or whose rates are not whole counts of it) is untested.
+TEST_F(ReportRuns, TheWindowFlagsAPolicyThatChangesBetweenEvaluations) {
+  const std::vector<double> flips = {0, 1, 0, 1, 0, 1, 0, 1, 0, 1}, steady = {0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.4, 0.6, 0.5, 0.5};
+  auto rows_of = [](const std::vector<double>& t0, const std::vector<double>& t1) {
+    std::vector<std::vector<double>> rows;
+    for (size_t k = 0; k < t0.size(); ++k) rows.push_back({t0[k], t1[k]});
+    return rows;
+  };
+  auto add_episodes = [](const std::string& dir, const std::string& value) {
+    std::ofstream(fs::path(dir) / "config.toml", std::ios::app) << "\n[eval]\nepisodes = " << value << "\n";
+  };
+  add_episodes(write_run("qmp", 0, rows_of(flips, steady)), "10");
+  add_episodes(write_run("qmp", 1, rows_of(std::vector<double>(10, 1.0), std::vector<double>(10, 0.5))), "10");
+  write_run("separated", 0, rows_of(flips, steady));  // no eval.episodes recorded
+  add_episodes(write_run("separated", 1, rows_of(std::vector<double>(10, 0.55), steady)), "10");  // 5.5 of 10: not counts
+  const std::vector<RunCurve> runs = find_runs({root_.string()});
+  EXPECT_EQ(runs[0].eval_episodes, 10);
+  EXPECT_EQ(runs[2].eval_episodes, 0);
+
+  ReportOptions o = quick();
+  o.window = 0.5;  // 50k < steps <= 100k: the last 5 evaluations
+  const std::vector<EnvReport> rep = build_report(runs, o);
+  const EnvReport& e = rep[0];
+  EXPECT_EQ(e.window_steps, (std::vector<int64_t>{60000, 70000, 80000, 90000, 100000}));
+  const MethodReport& q = e.methods[0];
+  // Task 0 over the window: seed 0 {1, 0, 1, 0, 1} (mean 0.6), seed 1 all 1.
+  EXPECT_DOUBLE_EQ(q.per_task_window[0].estimate, 0.8);
+  EXPECT_DOUBLE_EQ(q.per_task_window[1].estimate, 0.5);
+  EXPECT_EQ(q.window_tested, (std::vector<int>{2, 2}));
+  EXPECT_EQ(q.window_changed, (std::vector<int>{1, 0}));
+  const MethodReport& sep = e.methods[1];
+  EXPECT_EQ(sep.window_tested, (std::vector<int>{0, 1}));  // seed 1's task 1 (0.4-0.6 of 10) is counts
+  EXPECT_EQ(sep.window_changed, (std::vector<int>{0, 0}));
+  const std::string md = format_markdown(rep, o);
+  EXPECT_NE(md.find("Over the last 50% of the budget (5 evaluations, 60k to 100k env steps)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| qmp | 0.800 [0.600, 1.000], 1/2 changed | 0.500 [0.500, 0.500], 0/2 changed |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find(", untested | "), std::string::npos) << md;
+  EXPECT_NE(md.find("0/1 changed (1 untested)"), std::string::npos) << md;
+  EXPECT_NE(format_csv(rep).find("toy,qmp,window_task0,100000,,0.8,"), std::string::npos);
+  const nlohmann::json j = nlohmann::json::parse(format_json(rep, o));
+  EXPECT_EQ(j["envs"][0]["methods"][0]["window"]["changed"], nlohmann::json::array({1, 0}));
+
+  // The default window, the last 20% of 100k, holds 2 evaluations: too few, and a note says so.
+  const EnvReport short_window = build_report(runs, quick())[0];
+  EXPECT_TRUE(short_window.window_steps.empty());
+  EXPECT_TRUE(short_window.methods[0].per_task_window.empty());
+  EXPECT_TRUE(std::any_of(short_window.notes.begin(), short_window.notes.end(), [](const std::string& n) {
+    return n.find("the last 20% of 100k holds 2 evaluations; the window statistics need 3") != std::string::npos;
+  }));
+  o.window = 0;
+  EXPECT_EQ(format_markdown(build_report(runs, o), o).find("Over the last"), std::string::npos);
+  o.window = 1.5;
+  EXPECT_THROW(build_report(runs, o), std::invalid_argument);
+
+  // A malformed eval.episodes names the file and the field.
+  add_episodes((root_ / "separated" / "seed0").string(), "ten");
+  try {
+    find_runs({root_.string()});
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& err) {
+    EXPECT_NE(std::string(err.what()).find("config.toml: [eval] episodes: expected a whole number >= 1, got 'ten'"),
+              std::string::npos) << err.what();
+  }
+}
+
 // --group-by: one method trained two ways becomes two groups named by the config value, and a
 // run lacking the key is an error naming its config.toml.
 TEST_F(ReportRuns, GroupByAConfigValueSplitsAMethod) {

@@ -168,6 +168,15 @@ void add_report_command(CLI::App& app) {
   c->add_option("--threshold", o->report.threshold, "success level for 'env steps until the IQM reaches' (default 0.5)")
       ->check(finite_number())
       ->check(CLI::Range(0.0, 1.0));
+  c->add_option("--window", o->report.window,
+                 "share of the budget at the end whose evaluations give each task's averaged success and the test for "
+                 "policies that changed between them (default 0.2; 0: none)")
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1.0));
+  c->add_option("--change-level", o->report.change_level,
+                 "p-value at or below which a run's policy for a task counts as changed within the window (default 0.01)")
+      ->check(finite_number())
+      ->check(CLI::Range(0.0001, 0.5));
   c->add_option("--score", o->report.score,
                  "success (success_task<t>, the env's rule; default) or subgoal (subgoal_task<t>: the Reacher under the "
                  "authors' rule, an episode counting once it reaches a subgoal)")
