@@ -129,7 +129,7 @@ class Probe:
             "train": ["--env", "--method", "--seed", "--seeds", "--env-steps", "--threads", "--set", "--preset",
                       "--resume", "--allow-backend-change", "--quiet", "--plain"],
             "report": ["--format", "--at-steps", "--reps", "--seed", "--confidence", "--threshold", "--compare",
-                       "--group-by", "--plots"],
+                       "--group-by", "--window", "--change-level", "--plots"],
             "model": ["--help", "--no-such-flag"],
             "profile": ["--set", "--preset", "--no-such-flag"],
             "bench": ["--threads", "--json", "--no-such-flag"],

@@ -95,6 +95,8 @@ TEST_F(HostileInput, BadValuesAreOneLineErrors) {
       {"eval --env point --episodes 1 --seed -3", "--seed"},
       {"report " + path("a-dir") + " --confidence nan", "--confidence"},
       {"report " + path("a-dir") + " --threshold nan", "--threshold"},
+      {"report " + path("a-dir") + " --window nan", "--window"},
+      {"report " + path("a-dir") + " --change-level 2", "--change-level"},
       {point + " --set train.replay_capacity=1000000000 --env-steps 10000000000", "train.replay_capacity / train.env_steps: this run needs at least"},
       {point + " --set sac.hidden=[65536,65536,65536]", "sac.hidden: this run needs at least"},
       {"train --resume --out " + path("a-dir") + " --set sac.lr=1", "--resume continues the run"},
