@@ -400,7 +400,10 @@ void window_statistics(MethodReport& m, const EnvReport& env, const ReportOption
                                                                       test_index, opt.bootstrap.reps);
       m.window_changed[t] += d.p_value <= opt.change_level;
     }
-  m.per_task_window = stats::stratified_bootstrap(mean_over_window, task_mean_statistics, T, opt.bootstrap);
+  const std::vector<Interval> iv = stats::stratified_bootstrap(mean_over_window, point_statistics, 4 + T, opt.bootstrap);
+  m.window = aggregates_of(iv);
+  m.per_task_window.assign(iv.begin() + 4, iv.end());
+  m.window_scores = std::move(mean_over_window);
 }
 
 MethodReport report_method(const std::string& method, std::vector<const RunCurve*> runs, const EnvReport& env,
@@ -662,7 +665,10 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
       env.improvements.push_back(
           {x, y,
            stats::probability_of_improvement_interval(mx->final_scores, my->final_scores, opt.bootstrap),
-           stats::probability_of_improvement_interval(mx->auc_scores, my->auc_scores, opt.bootstrap)});
+           stats::probability_of_improvement_interval(mx->auc_scores, my->auc_scores, opt.bootstrap),
+           env.window_steps.empty() ? std::nullopt
+                                    : std::optional(stats::probability_of_improvement_interval(
+                                          mx->window_scores, my->window_scores, opt.bootstrap))});
     }
     out.push_back(std::move(env));
   }
@@ -706,15 +712,25 @@ class MdTable {
   std::string text_;
 };
 
-std::string aggregates_table(const EnvReport& e) {
-  MdTable t({"method", "runs", "IQM", "mean", "median", "optimality gap", "AUC (IQM)", "AUC (mean)"});
-  for (const MethodReport& m : e.methods)
-    t.row({m.method, std::to_string(m.runs.size()), iv(m.final_point.iqm), iv(m.final_point.mean), iv(m.final_point.median),
-           iv(m.final_point.optimality_gap), iv(m.auc.iqm), iv(m.auc.mean)});
+// "last 20%": the window's name in the tables.
+std::string window_label(const ReportOptions& opt) { return fmt::format("last {:g}%", 100 * opt.window); }
+
+std::string aggregates_table(const EnvReport& e, const ReportOptions& opt) {
+  const bool window = !e.window_steps.empty();
+  std::vector<std::string> header = {"method", "runs", "IQM", "mean", "median", "optimality gap", "AUC (IQM)", "AUC (mean)"};
+  if (window) header.insert(header.end(), {window_label(opt) + " (IQM)", window_label(opt) + " (mean)"});
+  MdTable t(header);
+  for (const MethodReport& m : e.methods) {
+    std::vector<std::string> cells = {m.method,          std::to_string(m.runs.size()), iv(m.final_point.iqm),
+                                      iv(m.final_point.mean), iv(m.final_point.median), iv(m.final_point.optimality_gap),
+                                      iv(m.auc.iqm),     iv(m.auc.mean)};
+    if (window) cells.insert(cells.end(), {iv(m.window.iqm), iv(m.window.mean)});
+    t.row(cells);
+  }
   return t.text();
 }
 
-std::string improvement_table(const EnvReport& e) {
+std::string improvement_table(const EnvReport& e, const ReportOptions& opt) {
   auto runs_of = [&](const std::string& method) {
     for (const MethodReport& m : e.methods)
       if (m.method == method) return m.runs.size();
@@ -727,8 +743,15 @@ std::string improvement_table(const EnvReport& e) {
            : i.hi < 0.5 ? p.y + " better (CI below 0.5)"
                         : std::string("no significant difference (CI holds 0.5)");
   };
-  MdTable t({"X", "Y", "P(X > Y), success", "at this confidence", "P(X > Y), AUC", "at this confidence"});
-  for (const Improvement& p : e.improvements) t.row({p.x, p.y, iv(p.p), verdict(p, p.p), iv(p.p_auc), verdict(p, p.p_auc)});
+  const bool window = !e.window_steps.empty();
+  std::vector<std::string> header = {"X", "Y", "P(X > Y), success", "at this confidence", "P(X > Y), AUC", "at this confidence"};
+  if (window) header.insert(header.end(), {"P(X > Y), " + window_label(opt), "at this confidence"});
+  MdTable t(header);
+  for (const Improvement& p : e.improvements) {
+    std::vector<std::string> cells = {p.x, p.y, iv(p.p), verdict(p, p.p), iv(p.p_auc), verdict(p, p.p_auc)};
+    if (window && p.p_window) cells.insert(cells.end(), {iv(*p.p_window), verdict(p, *p.p_window)});
+    t.row(cells);
+  }
   return t.text();
 }
 
@@ -828,11 +851,18 @@ std::string format_markdown(const std::vector<EnvReport>& reports, const ReportO
     if (opt.score == "subgoal")
       o += "Success here is the authors' rule (progress.csv's subgoal_task<t>): an episode counts once a step reaches "
            "the goal of its stage, i.e. its first subgoal.\n\n";
-    o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}:\n\n",
-                     ci, at) + aggregates_table(e);
+    const std::string window = e.window_steps.empty() ? "" : window_label(opt);
+    o += fmt::format("Aggregates over runs x tasks ({}); AUC is each run's success averaged over its curve to {}{}:\n\n",
+                     ci, at,
+                     window.empty() ? ""
+                                    : fmt::format("; {} is its success averaged over the {} evaluations from {} (below)",
+                                                  window, e.window_steps.size(), steps_label(e.window_steps.front()))) +
+         aggregates_table(e, opt);
     if (!e.improvements.empty())
-      o += fmt::format("\nProbability of improvement, of the success at {} and of the AUC (Mann-Whitney U over runs, "
-                       "averaged over tasks; {}):\n\n", at, ci) + improvement_table(e);
+      o += fmt::format("\nProbability of improvement, of the success at {}, of the AUC{} (Mann-Whitney U over runs, "
+                       "averaged over tasks; {}):\n\n",
+                       at, window.empty() ? "" : " and of the " + window + " mean", ci) +
+           improvement_table(e, opt);
     o += fmt::format("\nPer-task success at {} (mean over runs, {}):\n\n", at, ci) + per_task_table(e);
     if (any_stages(e))
       o += fmt::format("\nStages completed per episode at {} (mean over runs, {}):\n\n", at, ci) +
@@ -865,13 +895,13 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
   };
   for (const EnvReport& e : reports) {
     for (const MethodReport& m : e.methods) {
-      const Aggregates* both[] = {&m.final_point, &m.auc};
-      const char* prefix[] = {"", "auc_"};
-      for (int a = 0; a < 2; ++a) {
-        row(e.env, m.method, std::string(prefix[a]) + "iqm", e.at_steps, "", both[a]->iqm);
-        row(e.env, m.method, std::string(prefix[a]) + "mean", e.at_steps, "", both[a]->mean);
-        row(e.env, m.method, std::string(prefix[a]) + "median", e.at_steps, "", both[a]->median);
-        row(e.env, m.method, std::string(prefix[a]) + "optimality_gap", e.at_steps, "", both[a]->optimality_gap);
+      const Aggregates* all[] = {&m.final_point, &m.auc, &m.window};
+      const char* prefix[] = {"", "auc_", "window_"};
+      for (int a = 0; a < (m.per_task_window.empty() ? 2 : 3); ++a) {
+        row(e.env, m.method, std::string(prefix[a]) + "iqm", e.at_steps, "", all[a]->iqm);
+        row(e.env, m.method, std::string(prefix[a]) + "mean", e.at_steps, "", all[a]->mean);
+        row(e.env, m.method, std::string(prefix[a]) + "median", e.at_steps, "", all[a]->median);
+        row(e.env, m.method, std::string(prefix[a]) + "optimality_gap", e.at_steps, "", all[a]->optimality_gap);
       }
       for (size_t k = 0; k < e.steps.size(); ++k) {
         row(e.env, m.method, "curve_iqm", e.steps[k], "", m.curve_iqm[k]);
@@ -891,6 +921,7 @@ std::string format_csv(const std::vector<EnvReport>& reports) {
     for (const Improvement& p : e.improvements) {
       row(e.env, p.x + ">" + p.y, "probability_of_improvement", e.at_steps, "", p.p);
       row(e.env, p.x + ">" + p.y, "auc_probability_of_improvement", e.at_steps, "", p.p_auc);
+      if (p.p_window) row(e.env, p.x + ">" + p.y, "window_probability_of_improvement", e.at_steps, "", *p.p_window);
     }
   }
   return o;
@@ -955,7 +986,8 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
                                {"auc", jagg(m.auc)},
                                {"per_task_final", jlist(m.per_task_final)},
                                {"per_task_stages", jlist(m.per_task_stages)},
-                               {"window", {{"per_task", jlist(m.per_task_window)},
+                               {"window", {{"aggregates", m.per_task_window.empty() ? json(nullptr) : jagg(m.window)},
+                                           {"per_task", jlist(m.per_task_window)},
                                            {"tested", m.window_tested},
                                            {"changed", m.window_changed}}},
                                {"curve", {{"iqm", jlist(m.curve_iqm)}, {"mean", jlist(m.curve_mean)}}},
@@ -967,7 +999,7 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
     }
     for (const Improvement& p : e.improvements)
       je["improvement"].push_back({{"x", p.x}, {"y", p.y}, {"estimate", p.p.estimate}, {"lo", p.p.lo}, {"hi", p.p.hi},
-                                   {"auc", jv(p.p_auc)}});
+                                   {"auc", jv(p.p_auc)}, {"window", p.p_window ? jv(*p.p_window) : json(nullptr)}});
     root["envs"].push_back(je);
   }
   return root.dump(1) + "\n";

@@ -132,10 +132,12 @@ struct MethodReport {
   // bootstrap CI; NaN where no run has one; empty unless every run has the learner columns.
   std::vector<std::vector<stats::Interval>> learner_curves;
   std::vector<std::string> builds;                  // every distinct RunCurve::builds entry, sorted
-  // Over the window (EnvReport::window_steps), per task: the success averaged over its
-  // evaluations (mean over runs, CI); the runs tested for a policy change (those whose config
-  // records eval.episodes and whose rates are whole counts of it) and those whose policy changed.
-  // Empty without a window.
+  // Over the window (EnvReport::window_steps): each run's success per task averaged over its
+  // evaluations (window_scores, runs x tasks), their aggregates, and per task their mean over
+  // runs (CI); the runs tested for a policy change (those whose config records eval.episodes and
+  // whose rates are whole counts of it) and those whose policy changed. Empty without a window.
+  stats::Scores window_scores;
+  Aggregates window;
   std::vector<stats::Interval> per_task_window;
   std::vector<int> window_tested, window_changed;
 };
@@ -144,6 +146,7 @@ struct Improvement {
   std::string x, y;
   stats::Interval p;      // P(X > Y) of the success at at_steps
   stats::Interval p_auc;  // P(X > Y) of the area under the curve up to at_steps
+  std::optional<stats::Interval> p_window;  // P(X > Y) of the success averaged over the window, if any
 };
 
 struct EnvReport {

@@ -5,7 +5,8 @@
 
 Writes synthetic run directories (2 methods with 7 and 9 runs, 4 tasks of very different
 difficulty, 5 evaluations, success rates in steps of 0.1 so that ties occur, as in real
-evaluations), runs `qmp report --format json` on them and checks:
+evaluations; every third run's task 2 flips between 0 and 1), runs `qmp report --format json`
+on them and checks:
   - IQM against scipy.stats.trim_mean(scores, 0.25) over runs x tasks;
   - mean, median (of the task means), optimality gap, per-task means, profile fractions,
     and the normalised AUC (numpy trapezoid) against numpy;
@@ -14,7 +15,11 @@ evaluations), runs `qmp report --format json` on them and checks:
     with another generator (agreement within Monte Carlo error), and a plain bootstrap that
     ignores the tasks, which must give a visibly wider interval here (so the stratification
     is really there);
-  - with --tasks 3,1, the same statistics over those two tasks' columns alone, labelled 3 and 1.
+  - with --tasks 3,1, the same statistics over those two tasks' columns alone, labelled 3 and 1;
+  - with --window 0.6 (the last 3 evaluations), the window's mean, IQM, per-task means and
+    P(X > Y) against numpy/scipy, and its count of runs whose policy changed (the success rates
+    rise over the evaluations here) against a numpy parametric bootstrap of Pearson's X^2:
+    every run numpy finds far below the 0.01 level is counted, none far above it.
 Exits 0 when all hold, 1 naming the first that does not.
 """
 import json
@@ -43,13 +48,16 @@ def make_runs(root, method, n_runs, rng, shift):
         d = os.path.join(root, method, f"seed{seed}")
         os.makedirs(d)
         with open(os.path.join(d, "config.toml"), "w") as f:
-            f.write(f'[env]\nname = "toy"\n\n[train]\nmethod = "{method}"\nseed = {seed}\n')
+            f.write(f'[env]\nname = "toy"\n\n[train]\nmethod = "{method}"\nseed = {seed}\n\n'
+                    f'[eval]\nepisodes = {EPISODES}\n')
         rows = []
         for k, _ in enumerate(STEPS):
             frac = (k + 1) / len(STEPS)
             p = np.clip(np.array(TASK_P) * frac + shift, 0, 1)
             rows.append(rng.binomial(EPISODES, p) / EPISODES)
         rows = np.array(rows)  # (steps x tasks)
+        if seed % 3 == 0:  # a policy that flips between all and nothing on task 2
+            rows[:, 2] = [k % 2 for k in range(len(STEPS))]
         header = ["env_steps", "success_mean"] + [f"success_task{t}" for t in range(len(TASK_P))] + ["wall_s"]
         with open(os.path.join(d, "progress.csv"), "w") as f:
             f.write(",".join(header) + "\n")
@@ -73,6 +81,21 @@ def stratified_bootstrap(scores, stat, reps, rng, stratified=True):
             sample = flat[rng.integers(0, flat.size, size=flat.size)].reshape(n_run, n_task)
         out[b] = stat(sample)
     return np.percentile(out, 2.5), np.percentile(out, 97.5)
+
+
+def dispersion_p_value(counts, n, reps, rng):
+    """P(X^2 >= observed) for Binomial(n, pooled rate) counts: numpy's own parametric bootstrap."""
+    def x2(c):
+        p = c.sum(axis=-1, keepdims=True) / (n * c.shape[-1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = ((c - n * p) ** 2).sum(axis=-1) / (n * p * (1 - p)).squeeze(-1)
+        return np.where((p.squeeze(-1) > 0) & (p.squeeze(-1) < 1), v, 0.0)
+    observed = x2(np.asarray(counts, dtype=float))
+    rate = np.sum(counts) / (n * len(counts))
+    if rate <= 0 or rate >= 1:
+        return 1.0
+    sims = x2(rng.binomial(n, rate, size=(reps, len(counts))).astype(float))
+    return (1 + np.sum(sims >= observed * (1 - 1e-12))) / (reps + 1)
 
 
 failures = []
@@ -101,6 +124,12 @@ def main():
             print("qmp report --tasks failed:", out.stderr)
             return 1
         sub_env = json.loads(out.stdout)["envs"][0]
+        out = subprocess.run([qmp, "report", root, "--format", "json", "--reps", "2000", "--window", "0.6"],
+                             capture_output=True, text=True)
+        if out.returncode != 0:
+            print("qmp report --window failed:", out.stderr)
+            return 1
+        win_env = json.loads(out.stdout)["envs"][0]
     env = report["envs"][0]
     if env["steps"] != STEPS or env["at_steps"] != STEPS[-1]:
         failures.append(f"steps {env['steps']} / at_steps {env['at_steps']}, expected {STEPS}")
@@ -166,11 +195,40 @@ def main():
               poi(runs["qmp"][:, -1, subset], runs["separated"][:, -1, subset]))
     else:
         failures.append(f"--tasks: expected one qmp > separated comparison, got {sub_env['improvement']}")
+    # --window 0.6: the evaluations after 20k, each run's success averaged over them.
+    window = slice(2, None)
+    if win_env["window_steps"] != STEPS[window]:
+        failures.append(f"--window 0.6: window_steps {win_env['window_steps']}, expected {STEPS[window]}")
+    win_methods = {m["method"]: m for m in win_env["methods"]}
+    drng = np.random.default_rng(99)
+    far_below = 0
+    for name, r in runs.items():
+        m, scores = win_methods[name], r[:, window, :].mean(axis=1)  # (runs x tasks)
+        check(f"--window {name} mean", m["window"]["aggregates"]["mean"]["estimate"], mean(scores))
+        check(f"--window {name} IQM", m["window"]["aggregates"]["iqm"]["estimate"], iqm(scores))
+        for t in range(len(TASK_P)):
+            check(f"--window {name} task {t}", m["window"]["per_task"][t]["estimate"], scores[:, t].mean())
+            counts = np.rint(r[:, window, t] * EPISODES).astype(int)  # (runs x evaluations)
+            p = np.array([dispersion_p_value(c, EPISODES, 20000, drng) for c in counts])
+            sure, maybe, ours = int(np.sum(p < 0.003)), int(np.sum(p <= 0.03)), m["window"]["changed"][t]
+            far_below += sure
+            if not (sure <= ours <= maybe) or m["window"]["tested"][t] != len(counts):
+                failures.append(f"--window {name} task {t}: {ours} of {m['window']['tested'][t]} changed; numpy: "
+                                f"{sure} far below the level, {maybe} at most 0.03 (p-values {np.round(p, 4).tolist()})")
+    if far_below == 0:
+        failures.append("--window: no run's policy change is far below the level: the count check has no teeth")
+    win_poi = [p for p in win_env["improvement"] if p["x"] == "qmp" and p["y"] == "separated"]
+    if len(win_poi) == 1 and win_poi[0]["window"] is not None:
+        check("--window P(qmp > separated)", win_poi[0]["window"]["estimate"],
+              poi(runs["qmp"][:, window, :].mean(axis=1), runs["separated"][:, window, :].mean(axis=1)))
+    else:
+        failures.append(f"--window: expected one qmp > separated comparison with a window, got {win_env['improvement']}")
     if failures:
         print("report_scipy_check: FAILED\n  " + "\n  ".join(failures))
         return 1
     print(f"report_scipy_check: OK (IQM, mean, median, optimality gap, per-task, AUC, profiles, P(X > Y) "
-          f"against scipy/numpy; CIs against a numpy stratified bootstrap; the same over --tasks 3,1)")
+          f"against scipy/numpy; CIs against a numpy stratified bootstrap; the same over --tasks 3,1; the window's statistics and "
+          f"policy-change counts)")
     return 0
 
 

@@ -221,7 +221,15 @@ TEST_F(ReportRuns, TheWindowFlagsAPolicyThatChangesBetweenEvaluations) {
       << md;
   EXPECT_NE(md.find(", untested | "), std::string::npos) << md;
   EXPECT_NE(md.find("0/1 changed (1 untested)"), std::string::npos) << md;
+  // Its aggregates and P(X > Y): qmp's window scores {0.6, 0.5; 1, 0.5}, separated's {0.6, 0.5; 0.55, 0.5}.
+  EXPECT_DOUBLE_EQ(q.window.mean.estimate, (0.8 + 0.5) / 2);
+  ASSERT_TRUE(e.improvements[0].p_window.has_value());
+  // Task 0: qmp {0.6, 1} against {0.6, 0.55}: a tie and three wins; task 1: all ties.
+  EXPECT_DOUBLE_EQ(e.improvements[0].p_window->estimate, ((0.5 + 1 + 1 + 1) / 4 + 0.5) / 2);
+  EXPECT_NE(md.find("| last 50% (IQM) | last 50% (mean) |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| P(X > Y), last 50% | at this confidence |"), std::string::npos) << md;
   EXPECT_NE(format_csv(rep).find("toy,qmp,window_task0,100000,,0.8,"), std::string::npos);
+  EXPECT_NE(format_csv(rep).find("toy,qmp>separated,window_probability_of_improvement,100000,,"), std::string::npos);
   const nlohmann::json j = nlohmann::json::parse(format_json(rep, o));
   EXPECT_EQ(j["envs"][0]["methods"][0]["window"]["changed"], nlohmann::json::array({1, 0}));
 
@@ -229,6 +237,7 @@ TEST_F(ReportRuns, TheWindowFlagsAPolicyThatChangesBetweenEvaluations) {
   const EnvReport short_window = build_report(runs, quick())[0];
   EXPECT_TRUE(short_window.window_steps.empty());
   EXPECT_TRUE(short_window.methods[0].per_task_window.empty());
+  EXPECT_FALSE(short_window.improvements[0].p_window.has_value());
   EXPECT_TRUE(std::any_of(short_window.notes.begin(), short_window.notes.end(), [](const std::string& n) {
     return n.find("the last 20% of 100k holds 2 evaluations; the window statistics need 3") != std::string::npos;
   }));
