@@ -111,26 +111,20 @@ def main():
     rng = np.random.default_rng(12345)
     with tempfile.TemporaryDirectory() as root:
         runs = {"qmp": make_runs(root, "qmp", 7, rng, 0.05), "separated": make_runs(root, "separated", 9, rng, 0.0)}
-        reps = 20000
-        out = subprocess.run([qmp, "report", root, "--format", "json", "--reps", str(reps)], capture_output=True, text=True)
-        if out.returncode != 0:
-            print("qmp report failed:", out.stderr)
-            return 1
-        report = json.loads(out.stdout)
+
+        def report_of(*flags):
+            """The env of `qmp report ROOT --format json FLAGS`, or None (the error printed)."""
+            out = subprocess.run([qmp, "report", root, "--format", "json", *flags], capture_output=True, text=True)
+            if out.returncode != 0:
+                print(f"qmp report {' '.join(flags)} failed:", out.stderr)
+                return None
+            return json.loads(out.stdout)["envs"][0]
         subset = [3, 1]
-        out = subprocess.run([qmp, "report", root, "--format", "json", "--reps", "200", "--tasks", "3,1"],
-                             capture_output=True, text=True)
-        if out.returncode != 0:
-            print("qmp report --tasks failed:", out.stderr)
+        env = report_of("--reps", "20000")
+        sub_env = report_of("--reps", "200", "--tasks", "3,1")
+        win_env = report_of("--reps", "2000", "--window", "0.6")
+        if env is None or sub_env is None or win_env is None:
             return 1
-        sub_env = json.loads(out.stdout)["envs"][0]
-        out = subprocess.run([qmp, "report", root, "--format", "json", "--reps", "2000", "--window", "0.6"],
-                             capture_output=True, text=True)
-        if out.returncode != 0:
-            print("qmp report --window failed:", out.stderr)
-            return 1
-        win_env = json.loads(out.stdout)["envs"][0]
-    env = report["envs"][0]
     if env["steps"] != STEPS or env["at_steps"] != STEPS[-1]:
         failures.append(f"steps {env['steps']} / at_steps {env['at_steps']}, expected {STEPS}")
     methods = {m["method"]: m for m in env["methods"]}
