@@ -220,9 +220,9 @@ def main():
     if failures:
         print("report_scipy_check: FAILED\n  " + "\n  ".join(failures))
         return 1
-    print(f"report_scipy_check: OK (IQM, mean, median, optimality gap, per-task, AUC, profiles, P(X > Y) "
-          f"against scipy/numpy; CIs against a numpy stratified bootstrap; the same over --tasks 3,1; the window's statistics and "
-          f"policy-change counts)")
+    print("report_scipy_check: OK (IQM, mean, median, optimality gap, per-task, AUC, profiles, P(X > Y) "
+          "against scipy/numpy; CIs against a numpy stratified bootstrap; the same over --tasks 3,1; "
+          "the window's statistics and policy-change counts)")
     return 0
 
 
