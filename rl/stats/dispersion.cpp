@@ -45,11 +45,12 @@ double pearson_dispersion(std::span<const int> successes, int episodes) {
   if (successes.empty()) return 0;
   double total = 0;
   for (int c : successes) total += c;
-  const double n = episodes, p = total / (n * double(successes.size()));
-  if (p <= 0 || p >= 1) return 0;
+  // About the mean count m = n p, not n times p: equal counts then give exactly 0.
+  const double n = episodes, m = total / double(successes.size());
+  if (m <= 0 || m >= n) return 0;
   double x2 = 0;
-  for (int c : successes) x2 += (c - n * p) * (c - n * p);
-  return x2 / (n * p * (1 - p));
+  for (int c : successes) x2 += (c - m) * (c - m);
+  return x2 / (m * (1 - m / n));
 }
 
 DispersionTest binomial_dispersion_test(std::span<const int> successes, int episodes, uint64_t seed,
