@@ -106,6 +106,7 @@ class Method:
     mixture: np.ndarray = None  # (n_task, n_task) or None
     learner: dict = None        # LEARNER_PANELS key -> (n_steps, 3), or None
     to_threshold: float = None  # first step at which the IQM reaches the threshold, or None
+    window: dict = None         # statistic -> (estimate, lo, hi) over the report's window, or None
     color: tuple = None
 
 
@@ -115,6 +116,7 @@ class Improvement:
     y: str
     iv: tuple              # P(X > Y) of the success at the report point
     auc_iv: tuple = None   # P(X > Y) of the area under the curve, when the report has it
+    window_iv: tuple = None  # P(X > Y) of the success averaged over the window, when the report has one
 
 
 @dataclass
@@ -127,6 +129,7 @@ class Env:
     steps: np.ndarray
     methods: list
     improvement: list
+    window_steps: list = None  # the evaluations of the report's window, or None
 
 
 def name_of(obj, key, where):
@@ -176,7 +179,17 @@ def read_method(m, where, n_task, n_steps):
         tau=tau, profile=profile,
         mixture=read_mixture(field(m, "mixture", where), f"{where}.mixture", n_task),
         learner=read_learner(m.get("learner"), f"{where}.learner", n_steps),  # optional: newer reports
-        to_threshold=None if stt is None else number(stt, f"{where}.steps_to_threshold.iqm"))
+        to_threshold=None if stt is None else number(stt, f"{where}.steps_to_threshold.iqm"),
+        window=read_window(m.get("window"), f"{where}.window"))  # optional: reports before 2026-12-25 lack it
+
+
+def read_window(value, where):
+    """The window's aggregates, or None when the report has none (no window, or an older report)."""
+    aggregates = value.get("aggregates") if isinstance(value, dict) else None
+    if aggregates is None:
+        return None
+    return {key: interval(field(aggregates, key, f"{where}.aggregates"), f"{where}.aggregates.{key}")
+            for key, _, _ in FINAL_PANELS}
 
 
 def read_env(e, k):
@@ -208,9 +221,11 @@ def read_env(e, k):
     for j, d in enumerate(as_list(field(e, "improvement", where), f"{where}.improvement")):
         w = f"{where}.improvement[{j}]"
         auc = interval(d["auc"], f"{w}.auc") if "auc" in d else None
-        improvement.append(Improvement(str(field(d, "x", w)), str(field(d, "y", w)), interval(d, w), auc))
+        window = interval(d["window"], f"{w}.window") if d.get("window") is not None else None
+        improvement.append(Improvement(str(field(d, "x", w)), str(field(d, "y", w)), interval(d, w), auc, window))
     return Env(name=name, n_task=n_task, task_ids=task_ids, title=title, at_steps=number(field(e, "at_steps", where), f"{where}.at_steps"),
-               steps=steps, methods=methods, improvement=improvement)
+               steps=steps, methods=methods, improvement=improvement,
+               window_steps=list(numbers(e["window_steps"], f"{where}.window_steps")) if e.get("window_steps") else None)
 
 
 def load_report(path):
@@ -399,11 +414,13 @@ def plot_profile(env, conf):
 
 def plot_improvement(env, conf):
     colors = {m.name: m.color for m in env.methods}
-    rows = []  # (label, interval, colour): the success row of each pair, then its AUC row
+    rows = []  # (label, interval, colour): the success row of each pair, then its AUC and window rows
     for d in env.improvement:
         rows.append((f"P({d.x} > {d.y}), success", d.iv, colors.get(d.x, "grey")))
         if d.auc_iv is not None:
             rows.append((f"P({d.x} > {d.y}), AUC", d.auc_iv, colors.get(d.x, "grey")))
+        if d.window_iv is not None:
+            rows.append((f"P({d.x} > {d.y}), window mean", d.window_iv, colors.get(d.x, "grey")))
     n = len(rows)
     fig, ax = plt.subplots(figsize=(7.5, 1.5 + 0.55 * n), constrained_layout=True)
     y = np.arange(n)
@@ -420,20 +437,26 @@ def plot_improvement(env, conf):
 
 
 def plot_intervals(env, conf):
+    """The aggregates at the report point; below them, when the report has a window, the same of
+    each run's success averaged over the window's evaluations."""
     n = len(env.methods)
-    fig, axes = plt.subplots(1, len(FINAL_PANELS), figsize=(12, 1.6 + 0.5 * n), sharey=True,
-                             constrained_layout=True)
+    rows = [("final", f"at {fmt_steps(env.at_steps)}")]
+    if env.window_steps and all(m.window is not None for m in env.methods):
+        rows.append(("window", f"{fmt_steps(env.window_steps[0])}-{fmt_steps(env.window_steps[-1])} mean"))
+    fig, axes = plt.subplots(len(rows), len(FINAL_PANELS), figsize=(12, len(rows) * (1.6 + 0.5 * n)), sharey=True,
+                             squeeze=False, constrained_layout=True)
     y = np.arange(n)
-    for ax, (key, title, xlabel) in zip(axes, FINAL_PANELS):
-        interval_rows(ax, y, [m.final[key] for m in env.methods], [m.color for m in env.methods], lw=12)
-        ax.set_title(title)
-        ax.set_xlabel(xlabel)
-        ax.margins(x=0.15)
-        ax.grid(axis="x", alpha=0.3)
-        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
-    axes[0].set_yticks(y)
-    axes[0].set_yticklabels([m.name for m in env.methods])
-    axes[0].set_ylim(n - 0.5, -0.5)
+    for r, (attr, label) in enumerate(rows):
+        for ax, (key, title, xlabel) in zip(axes[r], FINAL_PANELS):
+            interval_rows(ax, y, [getattr(m, attr)[key] for m in env.methods], [m.color for m in env.methods], lw=12)
+            ax.set_title(f"{title}, {label}" if len(rows) > 1 else title)
+            ax.set_xlabel(xlabel)
+            ax.margins(x=0.15)
+            ax.grid(axis="x", alpha=0.3)
+            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
+        axes[r][0].set_yticks(y)
+        axes[r][0].set_yticklabels([m.name for m in env.methods])
+        axes[r][0].set_ylim(n - 0.5, -0.5)
     fig.suptitle(f"{env.title}: final scores at {fmt_steps(env.at_steps)} steps "
                  f"({conf}% stratified-bootstrap CI, {runs_text(env.methods)})")
     return fig

@@ -3,7 +3,8 @@
 
 Env "reacher": 3 tasks, methods "qmp" (with a mixture matrix and learner series whose first
 point is null: no update before it) and "separated" (no "learner" key: an older report), 3 runs,
-6 steps, one improvement entry, a null steps_to_threshold and null (NaN) interval bounds.
+6 steps, one improvement entry, a null steps_to_threshold and null (NaN) interval bounds, and a
+window (its aggregates drawn below the final ones).
 Env "point": 1 method, 1 task, 1 run, 1 step (zero-width intervals), no improvement.
 Checks that exactly the expected PNGs are written (valid signature, > 5 kB), and that a report
 without "envs" fails with "missing key" and writes nothing, and that a learner lacking a series
@@ -62,9 +63,13 @@ def report():
     separated["curve"]["iqm"][2] = {"estimate": 0.3, "lo": None, "hi": None}  # NaN bounds
     separated["steps_to_threshold"]["iqm"] = None
     separated["final"]["median"] = {"estimate": None, "lo": None, "hi": None}
-    reacher = {"env": "reacher", "title": "reacher, authors' success rule", "n_task": 3, "at_steps": steps[-1], "steps": steps,
+    for m in (qmp, separated):  # the window's aggregates: a second row of interval panels
+        m["window"] = {"aggregates": {k: iv(0.2 if k == "optimality_gap" else 0.8, 0.1) for k in STATS},
+                       "per_task": [iv(0.8, 0.1) for _ in range(3)], "tested": [3, 3, 3], "changed": [0, 1, 3]}
+    reacher = {"env": "reacher", "window_steps": steps[3:], "title": "reacher, authors' success rule", "n_task": 3, "at_steps": steps[-1], "steps": steps,
                "methods": [qmp, separated],
-               "improvement": [{"x": "qmp", "y": "separated", "estimate": 0.7, "lo": 0.5, "hi": 0.9}]}
+               "improvement": [{"x": "qmp", "y": "separated", "estimate": 0.7, "lo": 0.5, "hi": 0.9,
+                                "window": iv(0.6, 0.2)}]}
     point = {"env": "point", "n_task": 1, "at_steps": 5000, "steps": [5000],
              "methods": [method("qmp", "point", 1, [5000], 1, 0.0)], "improvement": []}
     return {"generator": "qmp report", "confidence": 0.95, "reps": 1000, "seed": 0, "threshold": 0.5,

@@ -100,7 +100,8 @@ std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const st
                      "![](curves_mean_{0}.png)\n\n",
                      env);
     o += fmt::format("Per-task success (mean over runs, 95% CI):\n\n![](tasks_{0}.png)\n\n", env);
-    o += fmt::format("Interval estimates at the report point:\n\n![](intervals_{0}.png)\n\n", env);
+    o += fmt::format("Interval estimates at the report point{1}:\n\n![](intervals_{0}.png)\n\n", env,
+                     e.window_steps.empty() ? "" : " (below: of each run's success averaged over the window)");
     if (!e.improvements.empty()) o += fmt::format("Probability of improvement:\n\n![](improvement_{0}.png)\n\n", env);
     o += fmt::format("Performance profiles:\n\n![](profile_{0}.png)\n\n", env);
     if (std::any_of(e.methods.begin(), e.methods.end(), [](const rl::io::MethodReport& m) { return !m.learner_curves.empty(); }))
