@@ -368,14 +368,14 @@ void point_statistics(const Scores& s, double* out) {
   task_mean_statistics(s, out + 4);
 }
 
-// A run's success counts for one task at the given evaluations: each rate times its eval.episodes,
-// when every one is a whole count (a rate the trainer wrote); none otherwise.
-std::optional<std::vector<int>> success_counts(const RunCurve& run, const std::vector<int64_t>& steps, int task) {
-  if (run.eval_episodes < 1) return std::nullopt;
+// Success rates as counts of `episodes` per evaluation, when every one is a whole count (a rate
+// the trainer wrote) and episodes is known (>= 1); none otherwise.
+std::optional<std::vector<int>> success_counts(const std::vector<double>& rates, int episodes) {
+  if (episodes < 1) return std::nullopt;
   std::vector<int> counts;
-  for (int64_t step : steps) {
-    const double c = run.success[row_at(run, step)][task] * run.eval_episodes;
-    if (std::abs(c - std::round(c)) > 1e-6 * run.eval_episodes) return std::nullopt;
+  for (double rate : rates) {
+    const double c = rate * episodes;
+    if (std::abs(c - std::round(c)) > 1e-6 * episodes) return std::nullopt;
     counts.push_back(int(std::round(c)));
   }
   return counts;
@@ -387,16 +387,19 @@ void window_statistics(MethodReport& m, const EnvReport& env, const ReportOption
   Scores mean_over_window(R, T);
   m.window_tested.assign(T, 0);
   m.window_changed.assign(T, 0);
+  std::vector<double> rates(env.window_steps.size());
   for (int r = 0; r < R; ++r)
     for (int t = 0; t < T; ++t) {
+      const RunCurve& run = *m.runs[r];
+      for (size_t k = 0; k < rates.size(); ++k) rates[k] = run.success[row_at(run, env.window_steps[k])][t];
       double sum = 0;
-      for (int64_t step : env.window_steps) sum += m.runs[r]->success[row_at(*m.runs[r], step)][t];
-      mean_over_window.at(r, t) = sum / double(env.window_steps.size());
+      for (double rate : rates) sum += rate;
+      mean_over_window.at(r, t) = sum / double(rates.size());
       const uint32_t test_index = next_test++;
-      const std::optional<std::vector<int>> counts = success_counts(*m.runs[r], env.window_steps, t);
+      const std::optional<std::vector<int>> counts = success_counts(rates, run.eval_episodes);
       if (!counts) continue;
       ++m.window_tested[t];
-      const stats::DispersionTest d = stats::binomial_dispersion_test(*counts, m.runs[r]->eval_episodes, opt.bootstrap.seed,
+      const stats::DispersionTest d = stats::binomial_dispersion_test(*counts, run.eval_episodes, opt.bootstrap.seed,
                                                                       test_index, opt.bootstrap.reps);
       m.window_changed[t] += d.p_value <= opt.change_level;
     }
@@ -558,6 +561,8 @@ std::string critics_over_bound_text(const std::vector<const RunCurve*>& runs, in
 }  // namespace
 
 std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const ReportOptions& opt) {
+  if (!(opt.window >= 0 && opt.window <= 1))
+    throw std::invalid_argument(fmt::format("window {}: expected a share of the budget in [0, 1]", opt.window));
   std::map<std::string, std::map<std::string, std::vector<const RunCurve*>>> groups;
   for (const RunCurve& r : runs) {
     if (r.steps.empty()) throw std::runtime_error(r.dir + "/progress.csv: no evaluation yet");
@@ -606,8 +611,6 @@ std::vector<EnvReport> build_report(const std::vector<RunCurve>& runs, const Rep
     if (is_task_subset(env))
       env.notes.push_back(fmt::format("tasks {} of the env's {} only (--tasks): every statistic is over runs x these "
                                       "tasks; the mixture is not shown for a subset", tasks_text(env), env.env_tasks));
-    if (!(opt.window >= 0 && opt.window <= 1))
-      throw std::invalid_argument(fmt::format("window {}: expected a share of the budget in [0, 1]", opt.window));
     if (opt.window > 0) {
       const double from = double(env.at_steps) * (1 - opt.window);
       for (int64_t s : env.steps)
