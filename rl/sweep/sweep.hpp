@@ -3,6 +3,7 @@
 // state is read off its directory, and the sweep itself holds no state that a kill can lose.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -75,5 +76,24 @@ ConfigDifference cell_config_difference(const Cell& cell, const std::string& run
 
 // The env steps of a run's last evaluation (progress.csv's last row), 0 if there is none.
 int64_t last_evaluation_steps(const std::string& run_dir);
+
+// The env steps a sweep's cells have computed since it started, for its rate, from each cell's
+// last evaluation as read now and then. A resumed cell starts again from its checkpoint, which
+// can lie before its last evaluation: its count falls back, and the steps it computes again
+// count again. So only each cell's advances add up; its progress alone made a resumed sweep's
+// rate negative ("-9973 env steps/s").
+class StepsComputed {
+ public:
+  explicit StepsComputed(std::vector<int64_t> steps_at_start) : last_(std::move(steps_at_start)) {}
+  void observe(size_t cell, int64_t steps) {
+    total_ += std::max<int64_t>(0, steps - last_.at(cell));
+    last_[cell] = steps;
+  }
+  int64_t total() const { return total_; }
+
+ private:
+  std::vector<int64_t> last_;  // each cell's steps when last observed
+  int64_t total_ = 0;
+};
 
 }  // namespace qmp::rl::sweep

@@ -110,12 +110,12 @@ class Sweep {
     const std::vector<size_t> order = rl::sweep::start_order(cells_);
     const size_t offset = cells_.size() * size_t(rank_) / size_t(ranks_);
     check_cells_match_spec();
-    int64_t steps_at_start = 0;
+    std::vector<int64_t> steps_at_start(cells_.size());
     for (size_t i = 0; i < cells_.size(); ++i) {
       const size_t k = order[(i + offset) % cells_.size()];
       const rl::sweep::CellStatus st = rl::sweep::cell_status(dir_of(k), spec_.env_steps);
       records_[k].env_steps = st.env_steps;
-      steps_at_start += std::min(st.env_steps, spec_.env_steps);
+      steps_at_start[k] = st.env_steps;
       if (st.state == CellState::kDone) {
         mark_done(k);
       } else if (st.state == CellState::kRunning) {
@@ -125,7 +125,8 @@ class Sweep {
         queue.push_back(k);
       }
     }
-    recent_rate_.add(0.0, double(steps_at_start));
+    computed_ = rl::sweep::StepsComputed(std::move(steps_at_start));
+    recent_rate_.add(0.0, 0.0);
     say(fmt::format("qmp sweep: {} cells ({} done, {} to run), {} at a time, {} thread{} each -> {}{}", cells_.size(),
                     count("done"), queue.size(), jobs_, o_.threads, o_.threads == 1 ? "" : "s", o_.out,
                     ranks_ > 1 ? fmt::format(" (rank {} of {})", rank_, ranks_) : ""));
@@ -344,8 +345,10 @@ class Sweep {
       if (records_[k].status != "done") records_[k].env_steps = rl::sweep::last_evaluation_steps(dir_of(k));
       if (records_[k].status == "running" && running_by_me(k)) names += (names.empty() ? "" : ", ") + cells_[k].dir;
       steps += std::min(records_[k].env_steps, spec_.env_steps);
+      computed_.observe(k, records_[k].env_steps);
     }
-    recent_rate_.add(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(), double(steps));
+    recent_rate_.add(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(),
+                     double(computed_.total()));
     const double rate = recent_rate_.per_second();
     const double left = double(spec_.env_steps) * double(cells_.size()) - double(steps);
     if (stopping_)  // the cells run on to their checkpoints; no ETA for the whole sweep
@@ -399,6 +402,7 @@ class Sweep {
   std::map<pid_t, size_t> running_;
   int jobs_ = 1, rank_ = 0, ranks_ = 1, shard_ = 0, shards_ = 1;
   bool stopping_ = false;  // a SIGINT/SIGTERM came: the running cells stop at their checkpoints
+  rl::sweep::StepsComputed computed_{{}};
   rl::RecentRate recent_rate_{600.0};  // env steps/s over the last 10 minutes, for the ETA
   std::chrono::steady_clock::time_point start_;
 };

@@ -204,5 +204,21 @@ TEST(CellStatus, AnInterruptedRunCountsItsLastEvaluation) {
   fs::remove_all(dir);
 }
 
+// The sweep's rate counts the steps its cells compute: a resumed cell that falls back from its
+// last evaluation to its checkpoint subtracts nothing, and the steps it computes again count.
+TEST(StepsComputed, CountsAdvancesAndNotFallsBack) {
+  StepsComputed c({5000, 0, 12000});  // an interrupted cell, a new one, a finished one
+  EXPECT_EQ(c.total(), 0);
+  c.observe(0, 4000);  // resumed from its checkpoint at 4000
+  c.observe(1, 1000);
+  c.observe(2, 12000);
+  EXPECT_EQ(c.total(), 1000);
+  c.observe(0, 6000);  // 4000 -> 6000 computed, 1000 of it again
+  EXPECT_EQ(c.total(), 3000);
+  c.observe(1, 1000);
+  EXPECT_EQ(c.total(), 3000);
+  EXPECT_THROW(c.observe(3, 1), std::out_of_range);
+}
+
 }  // namespace
 }  // namespace qmp::rl::sweep
