@@ -52,20 +52,23 @@ int eval_instances(int64_t episodes_per_task, int n_task) {
   return static_cast<int>(n);
 }
 
-EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
+EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy, const EvalStepObserver& observe) {
   const int T = env.n_task(), n = env.n_env();
   const TaskColumns groups(env.task_ids(), T);
   for (int t = 0; t < T; ++t)
     if (groups.cols[t].empty()) throw std::invalid_argument("evaluate: the env has no instance of task " + std::to_string(t));
   std::vector<double> ret(n, 0.0), ret_sq(T, 0.0);
   std::vector<uint8_t> succ(n, 0), subgoal(n, 0), stages(n, 0), counted(n, 0);
-  std::vector<float> actions(static_cast<size_t>(env.act_dim()) * n);
+  const int O = env.obs_dim(), A = env.act_dim();
+  std::vector<float> actions(static_cast<size_t>(A) * n);
+  std::vector<float> acted_on(observe ? static_cast<size_t>(O) * n : 0);  // the step replaces env.obs()
   std::vector<TaskEval> res(T);
   env.reset_all();
   int open = n;
   // Every first episode has ended (at the latest by truncation) after max_episode_steps steps.
   for (int k = 0; k < env.spec().max_episode_steps && open > 0; ++k) {
     policy.act(env, actions.data());
+    if (observe) std::memcpy(acted_on.data(), env.obs(), sizeof(float) * acted_on.size());
     env.step(actions.data());
     policy.observe_step(env);
     for (int i = 0; i < n; ++i) {
@@ -75,6 +78,9 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
       subgoal[i] |= env.subgoal()[i];
       stages[i] = std::max(stages[i], env.stages()[i]);
       const bool blowup = env.invalid()[i] != 0;
+      if (observe)
+        observe({i, env.task_ids()[i], k, {acted_on.data() + ptrdiff_t(i) * O, size_t(O)},
+                 {actions.data() + ptrdiff_t(i) * A, size_t(A)}, env.reward()[i], env.success()[i] != 0, env.terminated()[i] != 0, env.truncated()[i] != 0, blowup});
       if (!(env.terminated()[i] || env.truncated()[i] || blowup)) continue;
       counted[i] = 1;
       --open;
@@ -112,9 +118,9 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy) {
   return out;
 }
 
-EvalResult evaluate(sim::BatchEnv& env, const Sac& sac) {
+EvalResult evaluate(sim::BatchEnv& env, const Sac& sac, const EvalStepObserver& observe) {
   DeterministicSacPolicy policy(sac, env.task_ids());
-  return evaluate(env, policy);
+  return evaluate(env, policy, observe);
 }
 
 OwnPolicyCollector::OwnPolicyCollector(sim::BatchEnv& env, const Sac& sac, uint64_t seed)

@@ -1,6 +1,7 @@
 // Collection with each task's own policy, and evaluation of the deterministic policies.
 #pragma once
 
+#include <functional>
 #include <span>
 #include <vector>
 
@@ -56,6 +57,20 @@ struct EvalResult {
   int blowups = 0;
 };
 
+// One step of a counted episode as the evaluator saw it: the observation the policy acted on,
+// its action, and what the step gave. For recording rollouts (`qmp eval --record`).
+struct EvalStep {
+  int instance = 0;
+  int task = 0;
+  int step = 0;                   // 0 for the action taken on the reset's observation
+  std::span<const float> obs;     // obs_dim values
+  std::span<const float> action;  // act_dim values
+  float reward = 0;
+  bool success = false;
+  bool terminated = false, truncated = false, blowup = false;  // the episode ended at this step
+};
+using EvalStepObserver = std::function<void(const EvalStep&)>;
+
 // The one evaluator, for the trainer and `qmp eval`. Resets the env, then every instance runs
 // exactly one episode, from the reset to its first end (terminated, truncated or blow-up);
 // episodes begun by an auto-reset are not counted. So task t gets one episode per instance of
@@ -63,13 +78,14 @@ struct EvalResult {
 // in the order they end would let a fast-succeeding instance fill its task's quota before the
 // slow failures finish.) An episode succeeds if any of its steps reports success, Meta-World's
 // rule (likewise for subgoal), and completed the most stages any of its steps reports; a blow-up
-// is a failure on every count. Runs at most max_episode_steps batched steps.
-EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy);
+// is a failure on every count. Runs at most max_episode_steps batched steps. `observe`, if set,
+// sees every step of every counted episode, in step order, instances in order within a step.
+EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy, const EvalStepObserver& observe = {});
 // The env instances an evaluation of `episodes_per_task` episodes of each of n_task tasks needs
 // (one episode per instance); throws std::invalid_argument above 4194304.
 int eval_instances(int64_t episodes_per_task, int n_task);
 // The SAC policies pi_i, deterministic (tanh of the mean).
-EvalResult evaluate(sim::BatchEnv& env, const Sac& sac);
+EvalResult evaluate(sim::BatchEnv& env, const Sac& sac, const EvalStepObserver& observe = {});
 
 // The deterministic SAC policies as a batch policy: instance i acts with pi_{task(i)}.
 class DeterministicSacPolicy final : public sim::BatchPolicy {

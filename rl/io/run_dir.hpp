@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <fstream>
 #include <istream>
 #include <ostream>
 #include <stdexcept>
@@ -10,6 +11,24 @@
 #include <vector>
 
 namespace qmp::rl::io {
+
+// A file written in pieces to path.tmp.<pid> and renamed into place by commit(); destroyed
+// uncommitted (an exception on the way), it removes the temporary, so `path` is either the old
+// file or the whole new one. For output too large to hold in memory first (`qmp eval --record`).
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string path);  // throws naming the path if it cannot be written
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  ~AtomicFile();
+  std::ostream& out() { return out_; }
+  void commit();  // throws naming the path (a failed write, the rename)
+
+ private:
+  std::string path_, tmp_;
+  std::ofstream out_;
+  bool committed_ = false;
+};
 
 // Writes `bytes` to `path` via path.tmp.<pid> + rename. Throws naming the path.
 void write_atomic(const std::string& path, const std::string& bytes);

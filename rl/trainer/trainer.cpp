@@ -732,7 +732,8 @@ class Trainer {
  public:
   // The policies as the run's checkpoint holds them, evaluated on a fresh env of `episodes`
   // instances per task: the run's env.<option>s with `env_overrides` over them. Writes nothing.
-  TrainedRunEval evaluate_checkpoint(const sim::EnvOptions& env_overrides, int episodes, uint64_t seed) {
+  TrainedRunEval evaluate_checkpoint(const sim::EnvOptions& env_overrides, int episodes, uint64_t seed,
+                                     const EvalStepObserver& observe) {
     const int n_env = eval_instances(episodes, T_);
     load_checkpoint(/*restore_progress=*/false);
     TrainedRunEval out;
@@ -740,7 +741,7 @@ class Trainer {
     for (const auto& [k, v] : env_overrides) out.config.env.options[k] = v;
     auto env = family_.make(n_env, seed, out.config.env.options);
     env->set_threads(threads_);
-    out.result = evaluate(*env, *sac_);
+    out.result = evaluate(*env, *sac_, observe);
     out.env_steps = env_steps_;
     return out;
   }
@@ -1003,7 +1004,7 @@ std::string where_stopped(const TrainResult& r, std::string_view resume) {
 }
 
 TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& env_overrides, int episodes,
-                            uint64_t seed, int threads) {
+                            uint64_t seed, int threads, const EvalStepObserver& observe) {
   const std::string config_path = run_dir + "/config.toml";
   if (!io::file_exists(config_path)) throw std::runtime_error(config_path + ": no config.toml (not a run directory?)");
   if (!io::file_exists(run_dir + "/checkpoint.bin"))
@@ -1016,7 +1017,7 @@ TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& e
   const kernels::GemmBackend& backend = choose_run_backend(cfg.sac, recorded_backend(cfg.sac), false, run_dir);
   const kernels::ScopedGemmBackend use_backend(backend);
   Trainer t(cfg, run_dir, TrainHooks{});
-  TrainedRunEval out = t.evaluate_checkpoint(env_overrides, episodes, seed);
+  TrainedRunEval out = t.evaluate_checkpoint(env_overrides, episodes, seed, observe);
   out.backend = backend.name;
   return out;
 }

@@ -114,7 +114,7 @@ struct TrainedRunEval {
   TrainConfig config;        // the run's config.toml, env_overrides applied (train.threads: this evaluation's)
 };
 TrainedRunEval evaluate_run(const std::string& run_dir, const sim::EnvOptions& env_overrides, int episodes,
-                            uint64_t seed, int threads = 0);
+                            uint64_t seed, int threads = 0, const EvalStepObserver& observe = {});
 
 // One run of a batch: its config and directory.
 struct RunRequest {

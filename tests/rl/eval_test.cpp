@@ -181,6 +181,74 @@ TEST(Evaluate, CountsEachInstanceOnceWithPerTaskCounts) {
   EXPECT_DOUBLE_EQ(r.mean_success, 0.5);
 }
 
+// Each action names its batched step and instance, so a recorded action can be traced back.
+class StampPolicy final : public sim::BatchPolicy {
+ public:
+  void act(const sim::BatchEnv& env, float* actions) override {
+    for (int i = 0; i < env.n_env(); ++i) actions[i] = float(calls_ * 1000 + i);
+    ++calls_;
+  }
+
+ private:
+  int calls_ = 0;
+};
+
+// The step observer (`qmp eval --record`) sees every step of every counted episode and nothing
+// else: per instance the steps 0, 1, ... in order, on the observation acted on (the coin-flip
+// env's obs is step / kMaxSteps) with that step's action, ending at the step that ended the
+// episode, and its rewards and successes add up to the evaluator's own counts. It leaves the
+// result as it was.
+TEST(Evaluate, StepObserverSeesEachCountedStepOnce) {
+  const std::vector<double> p = {0.5, 1.0, 0.0};
+  struct Seen {
+    int steps = 0;
+    double ret = 0;
+    bool success = false, ended = false;
+  };
+  CoinFlipEnv env(p, 6, 11);
+  std::vector<Seen> seen(env.n_env());
+  int out_of_order = 0, after_end = 0, wrong_obs = 0, wrong_action = 0;
+  StampPolicy stamp;
+  const EvalResult r = evaluate(env, stamp, [&](const EvalStep& s) {
+    Seen& e = seen.at(s.instance);
+    out_of_order += s.step != e.steps || s.task != env.task_ids()[s.instance];
+    after_end += e.ended;
+    wrong_obs += s.obs.size() != 1 || s.obs[0] != float(s.step) / kMaxSteps;
+    wrong_action += s.action.size() != 1 || s.action[0] != float(s.step * 1000 + s.instance);
+    ++e.steps;
+    e.ret += s.reward;
+    e.success |= s.success;
+    e.ended = s.terminated || s.truncated || s.blowup;
+  });
+  EXPECT_EQ(out_of_order, 0);
+  EXPECT_EQ(after_end, 0) << "a step after the counted episode's end was observed";
+  EXPECT_EQ(wrong_obs, 0);
+  EXPECT_EQ(wrong_action, 0);
+  std::vector<double> steps(p.size()), ret(p.size());
+  std::vector<int> successes(p.size());
+  for (int i = 0; i < env.n_env(); ++i) {
+    const int t = env.task_ids()[i];
+    EXPECT_TRUE(seen[i].ended) << "instance " << i;
+    steps[t] += seen[i].steps;
+    ret[t] += seen[i].ret;
+    successes[t] += seen[i].success;
+  }
+  for (size_t t = 0; t < p.size(); ++t) {
+    EXPECT_DOUBLE_EQ(steps[t], r.tasks[t].mean_length * r.tasks[t].episodes) << "task " << t;
+    EXPECT_NEAR(ret[t], r.tasks[t].mean_return * r.tasks[t].episodes, 1e-9) << "task " << t;
+    EXPECT_EQ(successes[t], r.tasks[t].successes) << "task " << t;
+  }
+  EXPECT_GT(r.tasks[0].successes, 0);  // task 0 has both kinds of episode
+  EXPECT_LT(r.tasks[0].successes, 6);
+  CoinFlipEnv same(p, 6, 11);
+  StampPolicy stamp_again;
+  const EvalResult unobserved = evaluate(same, stamp_again);
+  for (size_t t = 0; t < p.size(); ++t) {
+    EXPECT_EQ(unobserved.tasks[t].successes, r.tasks[t].successes);
+    EXPECT_EQ(unobserved.tasks[t].mean_length, r.tasks[t].mean_length);
+  }
+}
+
 TEST(Evaluate, SuccessAtAnyStepCounts) {
   ZeroPolicy policy;
   CoinFlipEnv env({1.0}, 5, 4, Mode::kFlash);

@@ -92,6 +92,8 @@ TEST_F(HostileInput, BadValuesAreOneLineErrors) {
       {point + " --set \"$(printf 'sac.precision=a\\nb')\"", "sac.precision"},  // a newline echoed back
       {"train --env point --method qmp --out ''", "--out"},
       {"eval --env point --episodes 1 --json ''", "--json"},
+      {"eval --env point --episodes 1 --record ''", "--record"},
+      {"eval --env point --episodes 1 --record " + path("no-such-dir") + "/steps.csv", "--record"},
       {"eval --env point --episodes 1 --seed -3", "--seed"},
       {"report " + path("a-dir") + " --confidence nan", "--confidence"},
       {"report " + path("a-dir") + " --threshold nan", "--threshold"},
@@ -112,6 +114,8 @@ TEST_F(HostileInput, OutputsNeverReplaceANonRegularFile) {
   expect_one_line_error("eval --env point --episodes 1 --json " + fifo, "not a regular file (a device, FIFO or socket)");
   expect_one_line_error("eval --env point --episodes 1 --json " + link, "not a regular file (a symlink)");
   expect_one_line_error("eval --env point --episodes 1 --json /dev/null", "/dev/null: exists and is not a regular file");
+  expect_one_line_error("eval --env point --episodes 1 --record " + fifo, "--record " + fifo + ": exists and is not a regular file");
+  expect_one_line_error("eval --env point --episodes 1 --record " + link, "not a regular file (a symlink)");
   EXPECT_TRUE(fs::is_fifo(fifo));
   EXPECT_TRUE(fs::is_symlink(link));
   EXPECT_FALSE(fs::exists(path("target.json")));

@@ -4,13 +4,21 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "common/qmp_cli.hpp"
 #include "common/run_files.hpp"
+#include "rl/io/run_dir.hpp"
 
 namespace {
 
@@ -57,6 +65,43 @@ constexpr const char* kTinyPointRun =
     " --env point --env-steps 800 --set sac.hidden=[16,16] --set sac.batch_size=16 --set train.min_buffer=32"
     " --set train.steps_per_update=8 --set train.grad_steps=1 --set eval.interval=400 --set eval.episodes=2 --quiet";
 
+// `qmp eval --record`: the CSV holds every step of every counted episode, and its rows add up to
+// the evaluation's own episode lengths, returns and successes in the JSON written beside it.
+void expect_recorded_rollouts_match_eval(const std::string& run_dir, const std::string& csv, const std::string& json) {
+  const Out o = run("eval --run " + run_dir + " --episodes 3 --record " + csv + " --json " + json);
+  ASSERT_EQ(o.code, 0) << o.text;
+  std::istringstream in(qmp::test::slurp(csv));
+  std::string line;
+  ASSERT_TRUE(std::getline(in, line));
+  const std::vector<std::string> header = qmp::rl::io::split_csv_line(line);
+  ASSERT_GE(header.size(), 8u);
+  EXPECT_EQ(header[0] + "," + header[1] + "," + header[2] + "," + header[3], "task,episode,step,obs_0");
+  EXPECT_EQ(header.back(), "blowup");
+  const size_t reward_col = header.size() - 5, success_col = header.size() - 4;
+  std::map<std::pair<int, int>, std::array<double, 3>> episodes;  // (task, episode): steps, return, success
+  while (std::getline(in, line)) {
+    const std::vector<std::string> cells = qmp::rl::io::split_csv_line(line);
+    ASSERT_EQ(cells.size(), header.size()) << line;
+    std::array<double, 3>& e = episodes[{std::stoi(cells[0]), std::stoi(cells[1])}];
+    EXPECT_EQ(std::stoi(cells[2]), int(e[0])) << "steps in order from 0: " << line;
+    e[0] += 1;
+    e[1] += std::stod(cells[reward_col]);
+    e[2] = std::max(e[2], std::stod(cells[success_col]));
+  }
+  const nlohmann::json j = nlohmann::json::parse(qmp::test::slurp(json));
+  ASSERT_EQ(episodes.size(), 3 * j["tasks"].size()) << "3 episodes of each task";
+  for (const auto& task : j["tasks"]) {
+    double steps = 0, ret = 0, successes = 0;
+    for (const auto& [key, e] : episodes)
+      if (key.first == task["task"].get<int>()) steps += e[0], ret += e[1], successes += e[2];
+    EXPECT_DOUBLE_EQ(steps, task["length_mean"].get<double>() * 3) << task.dump();
+    EXPECT_NEAR(ret, task["return_mean"].get<double>() * 3, 1e-4 * (1 + std::abs(ret))) << task.dump();
+    EXPECT_EQ(successes, task["successes"].get<double>()) << task.dump();
+  }
+  for (const auto& f : fs::directory_iterator(fs::path(csv).parent_path()))
+    EXPECT_EQ(f.path().string().find(".tmp."), std::string::npos) << "left behind: " << f.path();
+}
+
 TEST(TrainCli, TrainsSeedsAndReports) {
   const std::string out = tmp("runs");
   const std::string common = kTinyPointRun;
@@ -72,6 +117,7 @@ TEST(TrainCli, TrainsSeedsAndReports) {
   EXPECT_NE(o.text.find("policy trained (separated"), std::string::npos) << o.text;
   EXPECT_NE(o.text.find("checkpoint at 800 env steps"), std::string::npos) << o.text;
   EXPECT_TRUE(fs::exists(out + "/eval.json"));
+  expect_recorded_rollouts_match_eval(out + "/separated", out + "/steps.csv", out + "/steps.json");
   for (const std::string& args : {"eval --run " + out + "/separated --env point", std::string("eval"),
                                   "eval --run " + out + " --episodes 1"}) {
     o = run(args);

@@ -8,6 +8,7 @@
 // round-robin, so K per task), each running exactly one episode; an episode succeeds if any
 // of its steps reports success; a numerical blow-up counts as a failure and is reported. Envs of
 // several stages (the Reacher) also get the authors' rule (subgoal) and the stages completed.
+// `--record FILE` keeps the rollouts themselves, step by step, to see what a policy does.
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -15,6 +16,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -39,7 +41,48 @@ struct EvalOptions {
   int episodes = 10;
   uint64_t seed = 1;
   std::string json;
+  std::string record;  // a CSV of every step of every counted episode
   int threads = 0;
+};
+
+// `--record FILE`: one row per step of every counted episode (the observation the policy acted
+// on, its action, what the step gave), streamed to FILE's temporary and renamed into place once
+// the evaluation is whole. Episodes are numbered within their task in instance order, as the
+// evaluator counts them.
+class RolloutRecorder {
+ public:
+  explicit RolloutRecorder(const std::string& path) : file_(path) {}
+  void observe(const rl::EvalStep& s) {
+    if (s.step == 0) {  // every instance acts on its reset first, in instance order
+      if (!header_written_) write_header(s.obs.size(), s.action.size());
+      if (int(episode_of_.size()) <= s.instance) episode_of_.resize(s.instance + 1, -1);
+      if (int(episodes_of_task_.size()) <= s.task) episodes_of_task_.resize(s.task + 1, 0);
+      episode_of_[s.instance] = episodes_of_task_[s.task]++;
+    }
+    std::string& row = row_;  // one buffer, reused: a row per step and instance
+    row.clear();
+    fmt::format_to(std::back_inserter(row), "{},{},{}", s.task, episode_of_.at(s.instance), s.step);
+    for (const float v : s.obs) fmt::format_to(std::back_inserter(row), ",{:.9g}", v);
+    for (const float v : s.action) fmt::format_to(std::back_inserter(row), ",{:.9g}", v);
+    fmt::format_to(std::back_inserter(row), ",{:.9g},{:d},{:d},{:d},{:d}\n", s.reward, int(s.success), int(s.terminated),
+                   int(s.truncated), int(s.blowup));
+    file_.out() << row;
+  }
+  void commit() { file_.commit(); }
+
+ private:
+  void write_header(size_t obs_dim, size_t act_dim) {
+    file_.out() << "task,episode,step";
+    for (size_t j = 0; j < obs_dim; ++j) file_.out() << ",obs_" << j;
+    for (size_t j = 0; j < act_dim; ++j) file_.out() << ",action_" << j;
+    file_.out() << ",reward,success,terminated,truncated,blowup\n";
+    header_written_ = true;
+  }
+  rl::io::AtomicFile file_;
+  bool header_written_ = false;
+  std::vector<int> episode_of_;        // (instance) its episode's number within its task
+  std::vector<int> episodes_of_task_;  // (task) episodes numbered so far
+  std::string row_;
 };
 
 sim::EnvOptions parse_sets(const std::vector<std::string>& sets) {
@@ -98,14 +141,24 @@ void run_eval(const EvalOptions& o) {
       throw std::runtime_error(std::string("--json ") + e.what());
     }
   }
+  std::unique_ptr<RolloutRecorder> recorder;
+  if (!o.record.empty()) {
+    try {
+      recorder = std::make_unique<RolloutRecorder>(o.record);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(std::string("--record ") + e.what());
+    }
+  }
   const sim::EnvOptions sets = parse_sets(o.sets);
   if (o.run.empty() && o.env.empty()) throw std::invalid_argument("--env or --run is required");
   rl::EvalResult res;
   sim::EnvOptions env_options = sets;
   std::string env_name = o.env, policy_name = o.policy;
   const auto t0 = std::chrono::steady_clock::now();
+  rl::EvalStepObserver observe;
+  if (recorder) observe = [&](const rl::EvalStep& s) { recorder->observe(s); };
   if (!o.run.empty()) {
-    const rl::TrainedRunEval r = rl::evaluate_run(o.run, sets, o.episodes, o.seed, o.threads);
+    const rl::TrainedRunEval r = rl::evaluate_run(o.run, sets, o.episodes, o.seed, o.threads, observe);
     res = r.result;
     env_options = r.config.env.options;
     env_name = r.config.env.name;
@@ -124,7 +177,14 @@ void run_eval(const EvalOptions& o) {
     std::unique_ptr<sim::BatchPolicy> policy =
         o.policy == "expert" ? family.make_expert(*env)
                              : sim::make_random_policy(o.seed ^ 0xE7A1u);  // its own key, apart from the env's
-    res = rl::evaluate(*env, *policy);
+    res = rl::evaluate(*env, *policy, observe);
+  }
+  if (recorder) {
+    try {
+      recorder->commit();
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(std::string("--record ") + e.what());
+    }
   }
   const int n_task = static_cast<int>(res.tasks.size());
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -194,6 +254,10 @@ void add_eval_command(CLI::App& app) {
   cmd->add_option("--seed", opt->seed, "Seed for the env's reset noise and the random policy")
       ->check(seed_number());
   cmd->add_option("--json", opt->json, "Also write the results as JSON to FILE (atomically)")
+      ->check(non_empty());
+  cmd->add_option("--record", opt->record,
+                  "Also write every step of every episode to FILE (CSV: task, episode, step, the observation acted on, "
+                  "the action, reward, success, terminated, truncated, blowup; atomically)")
       ->check(non_empty());
   cmd->add_option("--threads", opt->threads, "Threads for the env step (0: the OpenMP default)")->check(CLI::Range(0, 1024));
   cmd->callback([opt] { run_eval(*opt); });
