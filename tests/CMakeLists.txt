@@ -89,7 +89,9 @@ endif()
 # (Debian's /usr/bin/python3 with python3-scipy and python3-matplotlib; tools/setup.sh).
 add_test(NAME ReportScipyCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_scipy_check.py $<TARGET_FILE:qmp>)
 add_test(NAME PlotReportSmoke COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/plot_report_smoke.py)
-set_tests_properties(ReportScipyCheck PlotReportSmoke PROPERTIES TIMEOUT 300 LABELS python)
+# tools/rollout_summary.py against the `qmp eval --json` of the evaluation it summarises.
+add_test(NAME RolloutSummaryCheck COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/rollout_summary_check.py $<TARGET_FILE:qmp>)
+set_tests_properties(ReportScipyCheck PlotReportSmoke RolloutSummaryCheck PROPERTIES TIMEOUT 300 LABELS python)
 set_tests_properties(PlotReportSmoke PROPERTIES LABELS "python;slow")
 
 # A hostile user at the command line: random command lines of hostile values and damaged run
