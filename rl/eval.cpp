@@ -80,7 +80,8 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy, const EvalStep
       const bool blowup = env.invalid()[i] != 0;
       if (observe)
         observe({i, env.task_ids()[i], k, {acted_on.data() + ptrdiff_t(i) * O, size_t(O)},
-                 {actions.data() + ptrdiff_t(i) * A, size_t(A)}, env.reward()[i], env.success()[i] != 0, env.terminated()[i] != 0, env.truncated()[i] != 0, blowup});
+                 {actions.data() + ptrdiff_t(i) * A, size_t(A)}, env.reward()[i], env.success()[i] != 0,
+                 env.terminated()[i] != 0, env.truncated()[i] != 0, blowup});
       if (!(env.terminated()[i] || env.truncated()[i] || blowup)) continue;
       counted[i] = 1;
       --open;

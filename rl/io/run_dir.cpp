@@ -43,7 +43,8 @@ void AtomicFile::commit() {
   out_.flush();
   const bool written = static_cast<bool>(out_);
   out_.close();
-  if (!written || out_.fail()) throw std::runtime_error(path_ + ": write failed (disk full?)");  // the destructor removes tmp
+  // On a throw the destructor removes the temporary.
+  if (!written || out_.fail()) throw std::runtime_error(path_ + ": write failed (disk full?)");
   if (std::rename(tmp_.c_str(), path_.c_str()) != 0)
     throw std::runtime_error(path_ + ": cannot rename into place: " + std::strerror(errno));
   committed_ = true;

@@ -59,14 +59,14 @@ class RolloutRecorder {
       if (int(episodes_of_task_.size()) <= s.task) episodes_of_task_.resize(s.task + 1, 0);
       episode_of_[s.instance] = episodes_of_task_[s.task]++;
     }
-    std::string& row = row_;  // one buffer, reused: a row per step and instance
-    row.clear();
-    fmt::format_to(std::back_inserter(row), "{},{},{}", s.task, episode_of_.at(s.instance), s.step);
-    for (const float v : s.obs) fmt::format_to(std::back_inserter(row), ",{:.9g}", v);
-    for (const float v : s.action) fmt::format_to(std::back_inserter(row), ",{:.9g}", v);
-    fmt::format_to(std::back_inserter(row), ",{:.9g},{:d},{:d},{:d},{:d}\n", s.reward, int(s.success), int(s.terminated),
-                   int(s.truncated), int(s.blowup));
-    file_.out() << row;
+    row_.clear();  // one buffer, reused: a row per step and instance
+    auto out = std::back_inserter(row_);
+    fmt::format_to(out, "{},{},{}", s.task, episode_of_.at(s.instance), s.step);
+    for (const float v : s.obs) fmt::format_to(out, ",{:.9g}", v);
+    for (const float v : s.action) fmt::format_to(out, ",{:.9g}", v);
+    fmt::format_to(out, ",{:.9g},{:d},{:d},{:d},{:d}\n", s.reward, int(s.success), int(s.terminated), int(s.truncated),
+                   int(s.blowup));
+    file_.out() << row_;
   }
   void commit() { file_.commit(); }
 
