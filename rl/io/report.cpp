@@ -5,7 +5,10 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <charconv>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -57,6 +60,19 @@ double parse_number(const std::string& text, const std::string& file, int line, 
                                        sim::io::one_line(column), sim::io::one_line(text.substr(0, 60))));
 }
 
+// A config.toml value that must be a whole number in [min, max] (digits only: no sign, no
+// exponent); the error names the file, the field and `expected`.
+uint64_t whole_number(const std::string& text, uint64_t min, uint64_t max, const std::string& source, const char* field,
+                      const char* expected) {
+  uint64_t v = 0;
+  const char* end = text.data() + text.size();
+  const auto [stop, ec] = std::from_chars(text.data(), end, v);
+  if (text.empty() || ec != std::errc() || stop != end || v < min || v > max)
+    throw std::runtime_error(fmt::format("{}: {}: expected {}, got '{}'", source, field, expected,
+                                         sim::io::one_line(text.substr(0, 60))));
+  return v;
+}
+
 }  // namespace
 
 void parse_run_config(const std::string& toml, const std::string& source, RunCurve& r) {
@@ -65,23 +81,10 @@ void parse_run_config(const std::string& toml, const std::string& source, RunCur
   r.method = config_value(toml, "train", "method");
   if (r.env.empty() || r.method.empty()) throw std::runtime_error(source + ": expected [env] name and [train] method");
   const std::string seed = config_value(toml, "train", "seed");
-  if (!seed.empty() && (seed.size() > 20 || seed.find_first_not_of("0123456789") != std::string::npos))
-    throw std::runtime_error(source + ": [train] seed: expected a whole number, got '" +
-                             sim::io::one_line(seed.substr(0, 60)) + "'");
-  try {
-    r.seed = seed.empty() ? 0 : std::stoull(seed);
-  } catch (const std::exception&) {
-    throw std::runtime_error(source + ": [train] seed: expected a whole number below 2^64, got '" +
-                             sim::io::one_line(seed.substr(0, 60)) + "'");
-  }
+  r.seed = seed.empty() ? 0 : whole_number(seed, 0, UINT64_MAX, source, "[train] seed", "a whole number below 2^64");
   const std::string episodes = config_value(toml, "eval", "episodes");
-  r.eval_episodes = 0;
-  if (!episodes.empty()) {
-    if (episodes.size() > 9 || episodes.find_first_not_of("0123456789") != std::string::npos || std::stoi(episodes) < 1)
-      throw std::runtime_error(source + ": [eval] episodes: expected a whole number >= 1, got '" +
-                               sim::io::one_line(episodes.substr(0, 60)) + "'");
-    r.eval_episodes = std::stoi(episodes);
-  }
+  r.eval_episodes = episodes.empty() ? 0 : int(whole_number(episodes, 1, INT_MAX, source, "[eval] episodes",
+                                                            "a whole number >= 1"));
 }
 
 void parse_progress_csv(const std::string& csv, const std::string& csv_path, RunCurve& r, const std::string& score) {

@@ -632,5 +632,39 @@ TEST(ProgressCsv, ParseErrorsNameFileLineAndColumn) {
                std::runtime_error);
 }
 
+// config.toml's whole numbers: the seed up to 2^64 - 1, eval.episodes from 1; anything else (a
+// sign, a fraction, an exponent, too large) is an error naming the file and the field.
+TEST(RunConfig, WholeNumbersAreCheckedNamingTheField) {
+  auto parse = [](const std::string& seed, const std::string& episodes) {
+    RunCurve c;
+    parse_run_config("[env]\nname = \"point\"\n[train]\nmethod = \"qmp\"\nseed = " + seed + "\n[eval]\nepisodes = " +
+                         episodes + "\n",
+                     "c.toml", c);
+    return c;
+  };
+  const RunCurve ok = parse("18446744073709551615", "10");
+  EXPECT_EQ(ok.seed, UINT64_MAX);
+  EXPECT_EQ(ok.eval_episodes, 10);
+  struct Case {
+    std::string seed, episodes, error;
+  } cases[] = {
+      {"-1", "10", "c.toml: [train] seed: expected a whole number below 2^64, got '-1'"},
+      {"+3", "10", "c.toml: [train] seed: expected a whole number below 2^64, got '+3'"},
+      {"18446744073709551616", "10", "c.toml: [train] seed: expected a whole number below 2^64, got '18446744073709551616'"},
+      {"3", "0", "c.toml: [eval] episodes: expected a whole number >= 1, got '0'"},
+      {"3", "1e3", "c.toml: [eval] episodes: expected a whole number >= 1, got '1e3'"},
+      {"3", "2.5", "c.toml: [eval] episodes: expected a whole number >= 1, got '2.5'"},
+      {"3", "2147483648", "c.toml: [eval] episodes: expected a whole number >= 1, got '2147483648'"},
+  };
+  for (const Case& k : cases) {
+    try {
+      parse(k.seed, k.episodes);
+      ADD_FAILURE() << "accepted seed " << k.seed << ", episodes " << k.episodes;
+    } catch (const std::runtime_error& e) {
+      EXPECT_EQ(std::string(e.what()), k.error);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace qmp::rl::io
