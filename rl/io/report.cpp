@@ -954,6 +954,7 @@ std::string format_json(const std::vector<EnvReport>& reports, const ReportOptio
             {"change_level", opt.change_level},
             {"score", opt.score},
             {"envs", json::array()}};
+  if (!opt.command.empty()) root["command"] = opt.command;
   for (const EnvReport& e : reports) {
     // The figures' title: the env, its task subset, the score when it is not the env's own.
     std::string title = e.env;

@@ -103,6 +103,7 @@ struct ReportOptions {
   // (rl/stats/dispersion.hpp, flagged at p <= change_level, the bootstrap's reps and seed). 0: none.
   double window = 0.2;
   double change_level = 0.01;
+  std::string command;  // the command line that made the report, recorded in its JSON; empty: none
 };
 
 // Fewer evaluations in the window than this and it is not reported (a note says why).

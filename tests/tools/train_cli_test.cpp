@@ -150,6 +150,15 @@ TEST(TrainCli, TrainsSeedsAndReports) {
                         "tasks_point.png", "intervals_point.png", "profile_point.png", "improvement_point.png",
                         "mixture_point_qmp.png"})
     EXPECT_TRUE(fs::exists(out + "/plots/" + f)) << f << "\n" << o.text;
+  // The page and its JSON say how they were made, quoted so a shell reads the line back.
+  const std::string spaced = fs::path(out).parent_path().string() + "/my runs";
+  fs::create_directory_symlink(out, spaced);
+  o = run("report '" + spaced + "' --reps 200 --plots " + out + "/plots2");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const std::string made_by = "qmp report '" + spaced + "' --reps 200 --plots " + out + "/plots2";
+  EXPECT_NE(qmp::test::slurp(out + "/plots2/README.md").find("```sh\n" + made_by + "\n```"), std::string::npos);
+  EXPECT_EQ(nlohmann::json::parse(qmp::test::slurp(out + "/plots2/report.json"))["command"], made_by);
+  fs::remove(spaced);
 }
 
 // --batch-seeds: the seeds in one process (or, with more seeds than a batch, one process per

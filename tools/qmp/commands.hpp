@@ -45,6 +45,11 @@ inline CLI::Validator non_empty() {
                         "PATH");
 }
 
+// The command line as given, "qmp" first, each argument shell-quoted where it needs it: for
+// outputs that record how they were made (`qmp report --plots`). Set once by main().
+void set_command_line(int argc, char** argv);
+const std::string& command_line();
+
 // `qmp info`: build configuration, CPU features, threads, and the measured FMA peak.
 void add_info_command(CLI::App& app);
 // `qmp eval`: scripted expert or random policy, K episodes per task, success/return/length.

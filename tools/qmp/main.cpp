@@ -41,9 +41,31 @@ std::string unknown_arguments(const std::vector<std::string>& extra) {
   return s;
 }
 
+std::string g_command_line;
+
+// An argument as a POSIX shell reads it back: bare when it holds only safe characters, else in
+// single quotes (a quote inside as '\'').
+std::string shell_quoted(std::string_view a) {
+  const bool safe = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"
+                                                      "_-.,/:=+@%") == std::string_view::npos;
+  if (safe) return std::string(a);
+  std::string q = "'";
+  for (const char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
 }  // namespace
 
+namespace qmp::cli {
+void set_command_line(int argc, char** argv) {
+  g_command_line = "qmp";
+  for (int i = 1; i < argc; ++i) g_command_line += " " + shell_quoted(argv[i]);
+}
+const std::string& command_line() { return g_command_line; }
+}  // namespace qmp::cli
+
 int main(int argc, char** argv) {
+  qmp::cli::set_command_line(argc, argv);
   CLI::App app{"qmp: GPU-free batched simulation and learning for multi-task RL (Q-switch Mixture of Policies)"};
   app.name("qmp");
   app.require_subcommand(1);

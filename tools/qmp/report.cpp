@@ -88,10 +88,11 @@ std::string file_part(std::string s) {
 
 // The page of --plots: the tables, then every figure of every env.
 std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const std::string& tables,
-                         const std::vector<std::string>& dirs) {
+                         const std::vector<std::string>& dirs, const std::string& command) {
   std::string o = "# qmp report\n\nRuns: ";
   for (size_t i = 0; i < dirs.size(); ++i) o += (i ? ", " : "") + ("`" + dirs[i] + "`");
   o += ". Files: `report.json` (everything below, and the performance profiles), `report.csv`.\n\n";
+  if (!command.empty()) o += "Made by:\n\n```sh\n" + command + "\n```\n\n";
   for (const rl::io::EnvReport& e : reports) {
     const std::string env = file_part(e.env);
     o += fmt::format("## Figures: {}\n\n", e.env);
@@ -118,6 +119,7 @@ std::string figures_page(const std::vector<rl::io::EnvReport>& reports, const st
 
 void run_report(const ReportCliOptions& o) {
   rl::io::ReportOptions opt = o.report;
+  opt.command = command_line();
   for (const std::string& c : o.compare) opt.compare.push_back(parse_pair(c));
   std::vector<std::string> notes;
   std::vector<rl::io::RunCurve> runs = rl::io::find_runs(o.dirs, &notes, opt.score);
@@ -144,7 +146,7 @@ void run_report(const ReportCliOptions& o) {
   const std::string json_path = o.plots + "/report.json";
   rl::io::write_atomic(json_path, json);
   rl::io::write_atomic(o.plots + "/report.csv", csv);
-  rl::io::write_atomic(o.plots + "/README.md", figures_page(reports, md, o.dirs));
+  rl::io::write_atomic(o.plots + "/README.md", figures_page(reports, md, o.dirs, opt.command));
   run_plot_script(json_path, o.plots);
   std::fprintf(stderr, "qmp report: figures and tables in %s/README.md\n", o.plots.c_str());
 }
