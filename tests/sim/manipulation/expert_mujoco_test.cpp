@@ -19,6 +19,10 @@ namespace {
 // stop (mean -2.01); ours stops at a median -1.83, and in 2 of 50 the hand slips off the bar after
 // success and the door creeps back (to -0.26 at worst). Meta-World's own scene in MuJoCo 2.2
 // stops at -1.77 (-1.83 to -1.70; tools/metaworld_door_open.cpp), nearer ours than MuJoCo on ours.
+// Drawer-open: MuJoCo's soft joint limit lets every drawer pass its -0.16 stop to -0.176 under the
+// expert's pull, while ours (an inelastic stop) ends at -0.155 to -0.157, slipping back from the
+// stop between the expert's approaches: the 2 cm is that difference of limit models, and it makes
+// our drawer-open harder to learn than Meta-World's (docs/RESULTS.md, 2026-12-25).
 constexpr double kDoorOpenAngleTolerance = 0.35;  // rad
 constexpr double kDoorCloseAngleTolerance = 0.01;  // rad
 constexpr double kDrawerTolerance = 0.05;          // m
