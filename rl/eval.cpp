@@ -62,6 +62,9 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy, const EvalStep
   const int O = env.obs_dim(), A = env.act_dim();
   std::vector<float> actions(static_cast<size_t>(A) * n);
   std::vector<float> acted_on(observe ? static_cast<size_t>(O) * n : 0);  // the step replaces env.obs()
+  std::vector<int> episode_of(n, 0);  // each instance's episode's number within its task
+  for (const std::vector<int>& cols : groups.cols)
+    for (size_t e = 0; e < cols.size(); ++e) episode_of[cols[e]] = int(e);
   std::vector<TaskEval> res(T);
   env.reset_all();
   int open = n;
@@ -79,7 +82,7 @@ EvalResult evaluate(sim::BatchEnv& env, sim::BatchPolicy& policy, const EvalStep
       stages[i] = std::max(stages[i], env.stages()[i]);
       const bool blowup = env.invalid()[i] != 0;
       if (observe)
-        observe({i, env.task_ids()[i], k, {acted_on.data() + ptrdiff_t(i) * O, size_t(O)},
+        observe({i, env.task_ids()[i], episode_of[i], k, {acted_on.data() + ptrdiff_t(i) * O, size_t(O)},
                  {actions.data() + ptrdiff_t(i) * A, size_t(A)}, env.reward()[i], env.success()[i] != 0,
                  env.terminated()[i] != 0, env.truncated()[i] != 0, blowup});
       if (!(env.terminated()[i] || env.truncated()[i] || blowup)) continue;

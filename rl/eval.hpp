@@ -62,6 +62,7 @@ struct EvalResult {
 struct EvalStep {
   int instance = 0;
   int task = 0;
+  int episode = 0;                // its number among the task's episodes, in instance order
   int step = 0;                   // 0 for the action taken on the reset's observation
   std::span<const float> obs;     // obs_dim values
   std::span<const float> action;  // act_dim values

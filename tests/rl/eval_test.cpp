@@ -194,7 +194,8 @@ class StampPolicy final : public sim::BatchPolicy {
 };
 
 // The step observer (`qmp eval --record`) sees every step of every counted episode and nothing
-// else: per instance the steps 0, 1, ... in order, on the observation acted on (the coin-flip
+// else: per instance (numbered within its task in instance order) the steps 0, 1, ... in order,
+// on the observation acted on (the coin-flip
 // env's obs is step / kMaxSteps) with that step's action, ending at the step that ended the
 // episode, and its rewards and successes add up to the evaluator's own counts. It leaves the
 // result as it was.
@@ -207,7 +208,9 @@ TEST(Evaluate, StepObserverSeesEachCountedStepOnce) {
   };
   CoinFlipEnv env(p, 6, 11);
   std::vector<Seen> seen(env.n_env());
-  int out_of_order = 0, after_end = 0, wrong_obs = 0, wrong_action = 0;
+  int out_of_order = 0, after_end = 0, wrong_obs = 0, wrong_action = 0, wrong_episode = 0;
+  std::vector<int> episodes_of_task(p.size(), 0), episode_of(env.n_env(), -1);  // numbered in instance order
+  for (int i = 0; i < env.n_env(); ++i) episode_of[i] = episodes_of_task[env.task_ids()[i]]++;
   StampPolicy stamp;
   const EvalResult r = evaluate(env, stamp, [&](const EvalStep& s) {
     Seen& e = seen.at(s.instance);
@@ -215,6 +218,7 @@ TEST(Evaluate, StepObserverSeesEachCountedStepOnce) {
     after_end += e.ended;
     wrong_obs += s.obs.size() != 1 || s.obs[0] != float(s.step) / kMaxSteps;
     wrong_action += s.action.size() != 1 || s.action[0] != float(s.step * 1000 + s.instance);
+    wrong_episode += s.episode != episode_of[s.instance];
     ++e.steps;
     e.ret += s.reward;
     e.success |= s.success;
@@ -224,6 +228,7 @@ TEST(Evaluate, StepObserverSeesEachCountedStepOnce) {
   EXPECT_EQ(after_end, 0) << "a step after the counted episode's end was observed";
   EXPECT_EQ(wrong_obs, 0);
   EXPECT_EQ(wrong_action, 0);
+  EXPECT_EQ(wrong_episode, 0);
   std::vector<double> steps(p.size()), ret(p.size());
   std::vector<int> successes(p.size());
   for (int i = 0; i < env.n_env(); ++i) {

@@ -47,21 +47,15 @@ struct EvalOptions {
 
 // `--record FILE`: one row per step of every counted episode (the observation the policy acted
 // on, its action, what the step gave), streamed to FILE's temporary and renamed into place once
-// the evaluation is whole. Episodes are numbered within their task in instance order, as the
-// evaluator counts them.
+// the evaluation is whole.
 class RolloutRecorder {
  public:
   explicit RolloutRecorder(const std::string& path) : file_(path) {}
   void observe(const rl::EvalStep& s) {
-    if (s.step == 0) {  // every instance acts on its reset first, in instance order
-      if (!header_written_) write_header(s.obs.size(), s.action.size());
-      if (int(episode_of_.size()) <= s.instance) episode_of_.resize(s.instance + 1, -1);
-      if (int(episodes_of_task_.size()) <= s.task) episodes_of_task_.resize(s.task + 1, 0);
-      episode_of_[s.instance] = episodes_of_task_[s.task]++;
-    }
+    if (!header_written_) write_header(s.obs.size(), s.action.size());
     row_.clear();  // one buffer, reused: a row per step and instance
     auto out = std::back_inserter(row_);
-    fmt::format_to(out, "{},{},{}", s.task, episode_of_.at(s.instance), s.step);
+    fmt::format_to(out, "{},{},{}", s.task, s.episode, s.step);
     for (const float v : s.obs) fmt::format_to(out, ",{:.9g}", v);
     for (const float v : s.action) fmt::format_to(out, ",{:.9g}", v);
     fmt::format_to(out, ",{:.9g},{:d},{:d},{:d},{:d}\n", s.reward, int(s.success), int(s.terminated), int(s.truncated),
@@ -80,8 +74,6 @@ class RolloutRecorder {
   }
   rl::io::AtomicFile file_;
   bool header_written_ = false;
-  std::vector<int> episode_of_;        // (instance) its episode's number within its task
-  std::vector<int> episodes_of_task_;  // (task) episodes numbered so far
   std::string row_;
 };
 
