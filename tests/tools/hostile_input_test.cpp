@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/qmp_cli.hpp"
+#include "common/scratch_dir.hpp"
 #include "rl/io/run_lock.hpp"
 
 namespace {
@@ -28,17 +29,8 @@ using Out = qmp::test::QmpOut;
 Out run(const std::string& args) { return qmp::test::run_qmp(args); }
 int lines(const std::string& s) { return qmp::test::count_lines(s); }
 
-class HostileInput : public ::testing::Test {
+class HostileInput : public qmp::test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("qmp_hostile_" + std::to_string(::getpid()));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-
-  std::string path(const std::string& name) const { return (root_ / name).string(); }
-
   // A tiny point run: 3 evaluations, a checkpoint after each.
   static std::string tiny(const std::string& seed = "0") {
     return " --env point --method qmp --seed " + seed + " --env-steps 1200 --set sac.hidden=[16,16]" +
@@ -53,8 +45,6 @@ class HostileInput : public ::testing::Test {
     return d;
   }
   static std::string deterministic_columns(const std::string& csv) { return qmp::test::deterministic_columns(csv); }
-
-  fs::path root_;
 };
 
 void expect_one_line_error(const std::string& args, const std::string& must_contain) {

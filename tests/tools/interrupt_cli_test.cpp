@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "common/qmp_cli.hpp"
+#include "common/scratch_dir.hpp"
 #include "rl/sweep/sweep.hpp"
 
 namespace {
@@ -32,16 +33,8 @@ using qmp::test::slurp;
 const std::vector<std::string> kSmallRun = {"--set", "sac.hidden=[32,32]", "--set", "sac.batch_size=32",
                                             "--set", "train.min_buffer=64", "--set", "eval.episodes=2"};
 
-class InterruptCli : public ::testing::Test {
+class InterruptCli : public qmp::test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("qmp_interrupt_test_" + std::to_string(::getpid()));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-  std::string path(const std::string& n) const { return (root_ / n).string(); }
-
   // `qmp ARGS` in the background, its output in `log`; in a process group of its own (as a shell
   // starts a job) when `own_group`.
   pid_t start(std::vector<std::string> args, const std::string& log, bool own_group = false) const {
@@ -90,8 +83,6 @@ class InterruptCli : public ::testing::Test {
   static bool unlocked(const std::string& run_dir) {
     return qmp::rl::sweep::cell_status(run_dir, 1).state != qmp::rl::sweep::CellState::kRunning;  // its lock is free
   }
-
-  fs::path root_;
 };
 
 std::vector<std::string> train_args(const std::string& out, const std::string& env_steps, const std::string& interval,

@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "common/qmp_cli.hpp"
+#include "common/scratch_dir.hpp"
 #include "rl/sweep/sweep.hpp"
 
 namespace {
@@ -43,18 +44,10 @@ std::string spec_text(int64_t env_steps, const std::string& methods = "\"qmp\", 
          "\"eval.interval\" = 1000\n\"eval.episodes\" = 2\n";
 }
 
-class SweepCli : public ::testing::Test {
+class SweepCli : public qmp::test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("qmp_sweep_test_" + std::to_string(::getpid()));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-  std::string path(const std::string& n) const { return (root_ / n).string(); }
   void write_spec(const std::string& text) const { std::ofstream(path("spec.toml")) << text; }
   nlohmann::json status() const { return nlohmann::json::parse(slurp(path("out/sweep.json"))); }
-  fs::path root_;
 };
 
 TEST_F(SweepCli, SurvivesKillNineAndFinishesAsStandaloneRuns) {

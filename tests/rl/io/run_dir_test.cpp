@@ -12,60 +12,55 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/scratch_dir.hpp"
+
 namespace qmp::rl::io {
 namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-class AtomicFileTest : public ::testing::Test {
+class AtomicFileTest : public qmp::test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("qmp_atomic_file_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  int files() const { return int(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{})); }
-  fs::path dir_;
+  int files() const { return int(std::distance(fs::directory_iterator(root_), fs::directory_iterator{})); }
 };
 
 TEST_F(AtomicFileTest, TheOldFileStaysUntilCommitThenTheNewOneIsWhole) {
-  const std::string path = (dir_ / "steps.csv").string();
-  write_atomic(path, "old\n");
+  const std::string file = path("steps.csv");
+  write_atomic(file, "old\n");
   {
-    AtomicFile f(path);
+    AtomicFile f(file);
     for (int k = 0; k < 1000; ++k) f.out() << "row " << k << "\n";
-    EXPECT_EQ(read_file(path), "old\n") << "visible before commit";
+    EXPECT_EQ(read_file(file), "old\n") << "visible before commit";
     EXPECT_EQ(files(), 2) << "the file and its temporary";
     f.commit();
   }
   std::ostringstream want;
   for (int k = 0; k < 1000; ++k) want << "row " << k << "\n";
-  EXPECT_EQ(read_file(path), want.str());
+  EXPECT_EQ(read_file(file), want.str());
   EXPECT_EQ(files(), 1) << "no temporary left";
 }
 
 TEST_F(AtomicFileTest, AnAbandonedFileLeavesNothingBehind) {
-  const std::string path = (dir_ / "steps.csv").string();
+  const std::string file = path("steps.csv");
   try {
-    AtomicFile f(path);
+    AtomicFile f(file);
     f.out() << "half a row";
     throw std::runtime_error("the evaluation failed");
   } catch (const std::runtime_error&) {
   }
   EXPECT_EQ(files(), 0);
-  write_atomic(path, "old\n");
+  write_atomic(file, "old\n");
   {
-    AtomicFile f(path);
+    AtomicFile f(file);
     f.out() << "new";
   }  // never committed
-  EXPECT_EQ(read_file(path), "old\n");
+  EXPECT_EQ(read_file(file), "old\n");
   EXPECT_EQ(files(), 1);
 }
 
 TEST_F(AtomicFileTest, FailuresNameThePath) {
-  const std::string missing_dir = (dir_ / "no-such-dir" / "steps.csv").string();
+  const std::string missing_dir = path("no-such-dir/steps.csv");
   try {
     AtomicFile f(missing_dir);
     FAIL() << "opened a file in a missing directory";
@@ -76,15 +71,15 @@ TEST_F(AtomicFileTest, FailuresNameThePath) {
     EXPECT_THROW(AtomicFile("/dev/full"), std::runtime_error);
   }
   // The rename fails: the target became a directory after the temporary was opened.
-  const std::string path = (dir_ / "target").string();
-  AtomicFile f(path);
+  const std::string file = path("target");
+  AtomicFile f(file);
   f.out() << "bytes";
-  fs::create_directories(fs::path(path) / "inside");
+  fs::create_directories(fs::path(file) / "inside");
   try {
     f.commit();
     FAIL() << "renamed over a non-empty directory";
   } catch (const std::runtime_error& e) {
-    EXPECT_THAT(e.what(), HasSubstr(path + ": cannot rename into place"));
+    EXPECT_THAT(e.what(), HasSubstr(file + ": cannot rename into place"));
   }
 }
 
