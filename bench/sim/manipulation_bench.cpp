@@ -1,7 +1,10 @@
 // The manipulation scene on qmp's articulated engine with contacts.
 //   BM_ManipulationEnvStep/N/threads   one env step (mocap target, frame skip 5 with one
 //                                      collision pass, rewards, obs, auto-reset) under random
-//                                      actions. items = env steps.
+//                                      actions. items = env steps. The door's and the drawer's
+//                                      limits are MuJoCo's soft limit (the default);
+//   BM_ManipulationEnvStepStop/N/threads  the same on the inelastic stop (env.joint_limits = stop),
+//                                      for the soft limits' cost side by side.
 // MuJoCo on the same file is in manipulation_mujoco.cpp (same binary).
 #include <benchmark/benchmark.h>
 
@@ -15,11 +18,12 @@ namespace {
 
 using namespace qmp;
 
-void BM_ManipulationEnvStep(benchmark::State& state) {
+void run_env_steps(benchmark::State& state, bool soft_limits) {
   const int n = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   bench::ThreadScope scope(threads);
-  sim::manipulation::ManipulationEnv env(sim::manipulation::ManipulationConfig{},
-                                         sim::round_robin_tasks(n, sim::manipulation::kTasks), 7);
+  sim::manipulation::ManipulationConfig cfg;
+  cfg.soft_limits = soft_limits;
+  sim::manipulation::ManipulationEnv env(cfg, sim::round_robin_tasks(n, sim::manipulation::kTasks), 7);
   env.set_threads(threads);
   env.reset_all();
   constexpr int kBlocks = 16;  // a pool of random action blocks, cycled
@@ -35,7 +39,13 @@ void BM_ManipulationEnvStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
   state.counters["physics_steps_per_env_step"] = env.config().frame_skip;
 }
+void BM_ManipulationEnvStep(benchmark::State& state) { run_env_steps(state, true); }
+void BM_ManipulationEnvStepStop(benchmark::State& state) { run_env_steps(state, false); }
 BENCHMARK(BM_ManipulationEnvStep)
+    ->ArgsProduct({{64, 1024, 4096}, {1, 2}})
+    ->ArgNames({"N", "threads"})
+    ->UseRealTime();
+BENCHMARK(BM_ManipulationEnvStepStop)
     ->ArgsProduct({{64, 1024, 4096}, {1, 2}})
     ->ArgNames({"N", "threads"})
     ->UseRealTime();

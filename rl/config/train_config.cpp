@@ -385,22 +385,50 @@ void apply_recorded_defaults(TrainConfig& cfg) {
   for (const auto& [key, value] : kRecordedDefaults) apply_set(cfg, std::string(key) + "=" + value);
 }
 
+// Env family options that change results: today's default (what complete_env_options writes
+// out) and the value a recorded config without the option was trained with.
+struct EnvOptionDefault {
+  const char* env;
+  const char* option;
+  const char* today;
+  const char* recorded;
+};
+constexpr EnvOptionDefault kEnvOptionDefaults[] = {
+    // MuJoCo's soft limit for the door and the drawer since 2026-12-25; the inelastic stop before.
+    {"manipulation", "joint_limits", "soft", "stop"},
+};
+
+// After the document: its env family's options it lacks, as the builds that wrote it ran them.
+void apply_recorded_env_options(TrainConfig& cfg) {
+  for (const EnvOptionDefault& d : kEnvOptionDefaults)
+    if (cfg.env.name == d.env && !cfg.env.options.contains(d.option)) cfg.env.options[d.option] = d.recorded;
+}
+
 }  // namespace
 
-std::string recorded_default(const std::string& dotted_key) {
+std::string recorded_default(const std::string& dotted_key, const std::string& env_name) {
   for (const auto& [key, value] : kRecordedDefaults)
     if (dotted_key == key) return value;
+  for (const EnvOptionDefault& d : kEnvOptionDefaults)
+    if (env_name == d.env && dotted_key == std::string("env.") + d.option) return d.recorded;
   return "";
+}
+
+void complete_env_options(TrainConfig& cfg) {
+  for (const EnvOptionDefault& d : kEnvOptionDefaults)
+    if (cfg.env.name == d.env && !cfg.env.options.contains(d.option)) cfg.env.options[d.option] = d.today;
 }
 
 void apply_recorded_toml(TrainConfig& cfg, const std::string& toml_text, const std::string& source) {
   apply_recorded_defaults(cfg);  // then the document's own keys over them
   apply_toml(cfg, toml_text, source);
+  apply_recorded_env_options(cfg);
 }
 
 void apply_recorded_toml_file(TrainConfig& cfg, const std::string& path) {
   apply_recorded_defaults(cfg);
   apply_toml_file(cfg, path);
+  apply_recorded_env_options(cfg);
 }
 
 void apply_set(TrainConfig& cfg, const std::string& kv) {

@@ -113,8 +113,13 @@ void apply_toml_file(TrainConfig& cfg, const std::string& path, const std::strin
 void apply_recorded_toml(TrainConfig& cfg, const std::string& toml_text, const std::string& source);
 void apply_recorded_toml_file(TrainConfig& cfg, const std::string& path);
 // The value a recorded config lacking `dotted_key` (e.g. sac.log_std_clamp) was trained with, as
-// config.toml spells it unquoted; "" for a key whose default has not changed.
-std::string recorded_default(const std::string& dotted_key);
+// config.toml spells it unquoted; "" for a key whose default has not changed. env_name: the
+// recorded env family, for env options (env.joint_limits of a manipulation run: "stop").
+std::string recorded_default(const std::string& dotted_key, const std::string& env_name = "");
+// Writes out the env family options whose default matters to a run's results (a manipulation
+// run's env.joint_limits = "soft"), so that config.toml records them and a recorded config
+// lacking one can be read as the older build that wrote it (recorded_default).
+void complete_env_options(TrainConfig& cfg);
 // Applies one `key=value` override; value is TOML (1e-3, [256, 256], true) or a bare string.
 void apply_set(TrainConfig& cfg, const std::string& key_eq_value);
 

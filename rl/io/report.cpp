@@ -257,7 +257,8 @@ void group_runs_by(std::vector<RunCurve>& runs, const std::string& dotted_keys) 
     std::string suffix;
     for (const auto& [section, key] : keys) {
       std::string v = config_value(r.config_toml, section, key);
-      if (v.empty()) v = recorded_default(section + "." + key);  // a run from before the key existed
+      if (v.empty())  // a run from before the key existed
+        v = recorded_default(section + "." + key, config_value(r.config_toml, "env", "name"));
       if (v.empty())
         throw std::runtime_error((fs::path(r.dir) / "config.toml").string() + ": no " + section + "." + key +
                                  " to group by (--group-by)");

@@ -59,6 +59,7 @@ TrainConfig resolve_config(const std::string& env, const std::string& method, co
   if (cfg.train.method != method)
     throw std::invalid_argument("--set train.method=" + cfg.train.method + " contradicts --method " + method +
                                 " (use --method)");
+  complete_env_options(cfg);
   cfg.validate();
   return cfg;
 }

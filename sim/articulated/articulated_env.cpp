@@ -53,7 +53,7 @@ uint64_t ArticulatedEnv::state_hash() const {
   };
   mix_rows(data_.qpos_, data_.nq);
   mix_rows(data_.qvel_, data_.nv);
-  mix_rows(data_.lambda_, 3 * data_.npair);
+  mix_rows(data_.lambda_, 3 * data_.nsolver_pairs);
   mix_rows(data_.top_offset_, 3 * data_.ntop);
   return h;
 }

@@ -7,6 +7,7 @@
 #include <limits>
 #include <numbers>
 
+#include "kernels/articulated/reference.hpp"
 #include "kernels/contact/narrow_phase.hpp"
 
 namespace qmp::sim::articulated {
@@ -183,6 +184,27 @@ ContactModel::ContactModel(const kernels::ArticulatedModel& model) : npair(model
     for (int j : chain[i]) slides = slides && model.joint_type[j] == kernels::JointType::kSlide;
     fixed_rotation.push_back(slides);
   }
+  // The soft limits: limited joints that no actuator drives.
+  Eigen::MatrixXd M_inv0;
+  for (int j = 0; j < nv; ++j) {
+    const bool driven = std::find(model.actuator_link.begin(), model.actuator_link.end(), j) != model.actuator_link.end();
+    if (!model.limited[j] || driven) continue;
+    if (M_inv0.size() == 0) {
+      kernels::RefData rd(model);
+      Eigen::MatrixXd M;
+      kernels::crba(model, rd, model.qpos0, M);
+      M_inv0 = M.inverse();
+    }
+    const float w = static_cast<float>(M_inv0(j, j));
+    const bool alone = model.parent[j] < 0 && std::find(model.parent.begin(), model.parent.end(), j) == model.parent.end();
+    const kernels::spatial::Vec3 axis = model.X_tree[j].E.row(2).transpose();  // a root joint's axis in the world
+    const double g = model.gravity.norm();
+    const bool quiet = alone && (model.joint_type[j] == kernels::JointType::kSlide ? std::abs(axis.dot(model.gravity)) <= 1e-12 * g
+                                                                                 : axis.cross(model.gravity).norm() <= 1e-12 * g);
+    limits.push_back({j, 1.0f, static_cast<float>(-model.range_lo[j]), w, quiet});
+    limits.push_back({j, -1.0f, static_cast<float>(model.range_hi[j]), w, quiet});
+    soft_limit_joints.push_back(j);
+  }
   for (int p = 0; p < model.npair; ++p) {
     std::vector<int> joints;
     for (int link : {model.geom_link[model.pair_geom1[p]], model.geom_link[model.pair_geom2[p]]})
@@ -269,6 +291,32 @@ void ContactScratch::reserve(int npair, int nv) {
   coupling.assign(size_t(npair) * 2, Lanes{});
   slot_lambda.assign(size_t(npair) * 3, Lanes{});
   slot_pair.assign(size_t(npair) * kLanes, -1);
+  law_mass_scale.assign(npair, Lanes{});
+  law_impulse_scale.assign(npair, Lanes{});
+  law_bias.assign(npair, Lanes{});
+}
+
+float limit_impedance(const ContactOptions& opt, float r) {
+  // MuJoCo clamps the impedances to [mjMINIMP, mjMAXIMP].
+  const float dmin = std::clamp(opt.limit_dmin, 1e-4f, 0.9999f), dmax = std::clamp(opt.limit_dmax, 1e-4f, 0.9999f);
+  const float x = std::abs(r) / opt.limit_width;
+  if (!(opt.limit_width > 0.0f) || x >= 1.0f) return dmax;
+  const float mid = opt.limit_midpoint, p = opt.limit_power;
+  float y = x;
+  if (p != 1.0f)
+    y = x <= mid ? std::pow(x, p) / std::pow(mid, p - 1.0f) : 1.0f - std::pow(1.0f - x, p) / std::pow(1.0f - mid, p - 1.0f);
+  return dmin + y * (dmax - dmin);
+}
+
+LimitLaw limit_law(const ContactOptions& opt, float h, float r, float v0, float rho) {
+  const float d = limit_impedance(opt, r);
+  const float dmax = std::clamp(opt.limit_dmax, 1e-4f, 0.9999f);
+  const float tc = std::max(opt.limit_timeconst, 2.0f * h);  // MuJoCo's refsafe: no stiffer than the step resolves
+  const float B = 2.0f / (dmax * tc);
+  const float K = 1.0f / (dmax * dmax * tc * tc * opt.limit_dampratio * opt.limit_dampratio);
+  const float a_ref = -B * v0 - K * d * r;
+  const float mass_scale = d / (d + (1.0f - d) * rho);
+  return {mass_scale, 1.0f - mass_scale, -(v0 + h * a_ref)};
 }
 
 void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesModel& lanes, const ContactModel& cm,
@@ -278,10 +326,10 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
   const int nv = cm.nv, npair = cm.npair, n_inst = nb * kLanes;
   u.first_column = first_column;
   u.n_inst = n_inst;
-  u.npair = npair;
+  u.npair = cm.nrow_pairs();
   u.n_group = 0;
   u.count.assign(n_inst, 0);
-  if (u.ref.size() < size_t(n_inst) * npair) u.ref.resize(size_t(n_inst) * npair);
+  if (u.ref.size() < size_t(n_inst) * u.npair) u.ref.resize(size_t(n_inst) * u.npair);
   if (u.frames.size() < size_t(nb)) u.frames.resize(nb);
   const int ng = static_cast<int>(cm.pair_geoms.size());  // poses only of the pair list's geoms, by slot
   if (u.pose.size() < size_t(nb) * ng) u.pose.resize(size_t(nb) * ng);
@@ -404,7 +452,7 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
         const bool near = l < n && active[l] != 0.0f;
         u.group_column[size_t(g) * kLanes + l] = near ? first_column + inst[l] : -1;
         if (!near) continue;
-        u.ref[size_t(inst[l]) * npair + u.count[inst[l]]++] = g * kLanes + l;
+        u.ref[size_t(inst[l]) * u.npair + u.count[inst[l]]++] = g * kLanes + l;
         if (live) live[size_t(first_column + inst[l]) / kLanes * npair + p] = 1;
       }
       // The joint frames and values of the lanes' instances, for the Jacobian rows.
@@ -443,6 +491,88 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
       // condim 1 is frictionless; 3 (and 4, 6: torsional and rolling friction are not modelled) slide.
       u.mu[g] = active * (model.pair_condim[p] == 1 ? 0.0f : static_cast<float>(model.pair_friction[p]));
     }
+  }
+}
+
+void collect_limits(const ContactModel& cm, bool enabled, int nb, int first_column, const float* q, const float* qvel,
+                    size_t stride, float horizon, float speculative_distance, float* lambda, float* has_row,
+                    UnitContacts& u) {
+  const int nv = cm.nv;
+  for (int j : cm.soft_limit_joints)
+    std::fill_n(has_row + size_t(j) * stride + first_column, size_t(nb) * kLanes, 0.0f);
+  // Per instance, the joints its contacts move (bit j), from the contacts alone (before the limit
+  // rows add to the counts).
+  static_assert(kernels::kMaxLanesLinks <= 64);
+  uint64_t touched[kMaxUnitBlocks * kLanes];
+  for (int i = 0; i < nb * kLanes; ++i) {
+    touched[i] = 0;
+    for (int k = 0; k < u.count[i]; ++k)
+      for (int j : cm.pair_joints[u.group_pair[u.ref[size_t(i) * u.npair + k] / kLanes]]) touched[i] |= uint64_t(1) << j;
+  }
+  for (int k = 0; k < cm.nlimit(); ++k) {
+    const ContactModel::Limit& lim = cm.limits[k];
+    const int slot_pair = cm.npair + k;
+    float* lam = lambda + size_t(3 * slot_pair) * stride;
+    for (int b = 0; b < nb; ++b) {
+      const size_t off = size_t(first_column) + size_t(b) * kLanes;
+      const Lanes qj = lanes_load(q + size_t(lim.joint) * stride + off);
+      const Lanes vj = lanes_load(qvel + size_t(lim.joint) * stride + off);
+      const Lanes r = lim.s_const + lim.sign * qj;
+      Lanes speed;
+      kernels::LanesI pushed;  // a contact on its body this control step (or, unless quiet, gravity) may push it
+      for (int l = 0; l < kLanes; ++l) {
+        speed[l] = std::abs(vj[l]);
+        pushed[l] = enabled && (!lim.quiet || (touched[b * kLanes + l] >> lim.joint & 1)) ? -1 : 0;
+      }
+      const kernels::LanesI on = enabled ? kernels::LanesI{} - 1 : kernels::LanesI{};
+      const auto near = ((r < 0.0f) & on) | ((r < 2.0f * horizon * speed) & on) | ((r < speculative_distance) & pushed);
+      bool any = false;
+      for (int l = 0; l < kLanes; ++l) any |= near[l] != 0;
+      for (int row = 0; row < 3; ++row) {
+        float* lr = lam + row * stride + off;
+        lanes_store(lr, near ? lanes_load(lr) : Lanes{});
+      }
+      if (!any) continue;
+      const int g = u.n_group++;
+      u.reserve_groups(u.n_group, nv);
+      u.group_pair[g] = slot_pair;
+      Lanes* J = &u.rows[size_t(g) * 3 * nv];
+      std::fill(J, J + 3 * nv, Lanes{});
+      float* flags = has_row + size_t(lim.joint) * stride + off;
+      for (int l = 0; l < kLanes; ++l) {
+        const int i = b * kLanes + l;
+        u.group_column[size_t(g) * kLanes + l] = near[l] ? first_column + i : -1;
+        if (!near[l]) continue;
+        u.ref[size_t(i) * u.npair + u.count[i]++] = g * kLanes + l;
+        J[lim.joint][l] = lim.sign;
+        flags[l] = 1.0f;
+      }
+      u.s_const[g] = near ? lanes_splat(lim.s_const) : Lanes{};
+      u.mu[g] = Lanes{};
+    }
+  }
+}
+
+void set_limit_laws(const ContactModel& cm, const ContactOptions& opt, float h, const float* q, const float* qvel,
+                    const float* qacc, size_t stride, ContactScratch& s) {
+  s.has_limits = false;
+  for (int k = 0; k < s.n_active; ++k) {
+    Lanes ms = {}, is = {}, bias = {};
+    for (int l = 0; l < kLanes; ++l) {
+      const int p = s.slot_pair[size_t(k) * kLanes + l];
+      if (p < cm.npair) continue;  // a contact or an empty slot
+      const ContactModel::Limit& lim = cm.limits[p - cm.npair];
+      const size_t at = size_t(lim.joint) * stride + size_t(s.column[l]);
+      const float r = lim.s_const + lim.sign * q[at];
+      const float v0 = lim.sign * (qvel[at] - h * qacc[at]);
+      // Short of the stop at the substep's start, MuJoCo's limit is off: no impulse (mass scale 0,
+      // impulse scale 1 clears what the warm start applied).
+      const float rho = lim.inv_weight0 * s.inv_mass[size_t(k) * 3][l];  // a0inv / a
+      const LimitLaw law = r > 0.0f ? LimitLaw{0.0f, 1.0f, 0.0f} : limit_law(opt, h, r, v0, rho);
+      ms[l] = law.mass_scale, is[l] = law.impulse_scale, bias[l] = law.bias;
+      s.has_limits = true;
+    }
+    s.law_mass_scale[k] = ms, s.law_impulse_scale[k] = is, s.law_bias[k] = bias;
   }
 }
 
@@ -509,6 +639,7 @@ int pack_contacts(const UnitContacts& u, int nv, const float* lambda, size_t str
         s.slot_lambda[size_t(3 * k + r)] = used ? kernels::lanes_gather(lambda + size_t(r) * stride, at_lambda) : Lanes{};
     }
     s.n_active = n_slot;
+    s.has_limits = false;  // until set_limit_laws finds a limit slot
   }
   return n_solver;
 }
@@ -652,6 +783,15 @@ template <int NV>
     bias = apart ? bias : soft;
     ms = apart ? ms : lanes_splat(k.mass_scale);
     is = apart ? is : lanes_splat(k.impulse_scale);
+  }
+  if (s.has_limits) {
+    // A limit row follows its law for the substep in every pass (it is the physics, not a
+    // position correction): MuJoCo's past the stop, none short of it (contact.hpp).
+    const Lanes law_is = s.law_impulse_scale[e];
+    const auto law = law_is > 0.0f;
+    bias = law ? s.law_bias[e] : bias;
+    ms = law ? s.law_mass_scale[e] : ms;
+    is = law ? law_is : is;
   }
   // The three rows' velocities from qvel before this entry: the tangents' after the normal
   // impulse follow from the couplings J_t W_n (J_t (v + W_n dn) = J_t v + (J_t W_n) dn), so the

@@ -21,6 +21,14 @@
 //   with the pair's friction coefficient, clamped to the elliptic cone |lambda_t| <= mu lambda_n.
 // Why this and not penalty contact: the drawer weighs 0.38 kg against 100-400 N of finger and
 // hand force; holding penetration under 2 mm with a spring needs about 1e5 N/m and h < 1 ms.
+// Joint limits of joints no actuator drives (the door's hinge, the drawer's slide: the objects)
+// are rows of the same solver, with MuJoCo's soft limit law instead of Box2D's spring
+// (soft_limits below; LimitLaw). MuJoCo's limit is soft: pulled against its stop, the drawer
+// goes 16 mm past it under the scripted expert, and an inelastic stop (what every limit was here
+// before, and what the actuated joints keep: stage_positions) holds it at the stop, so the
+// opening reward saturates where MuJoCo's keeps paying (docs/ENVIRONMENTS.md, "Joint limits").
+// A limit row is one-sided on J = +e_j (lower) or -e_j (upper) with the separation r = q - lo or
+// hi - q, and no friction.
 // Why one point per pair: every body that can touch another here moves on slides or on a hinge
 // whose axis is the contact plane's normal (the door), so no face-on-face rotation needs a
 // manifold; the pair list is data, and a pair of rotating bodies would need more.
@@ -44,7 +52,35 @@ struct ContactOptions {
   float max_push_velocity = 3.0f;      // m/s: cap on the velocity that pushes penetrating bodies apart
   int iterations = 2;                  // solver passes per substep, with bias
   int relax_iterations = 1;            // passes per substep without bias
+  // Unactuated limited joints: MuJoCo's soft limit (true) or the inelastic stop (false, as the
+  // actuated joints always are). MuJoCo's defaults for the law: solreflimit = (timeconst,
+  // dampratio), solimplimit = (dmin, dmax, width, midpoint, power).
+  bool soft_limits = true;
+  float limit_timeconst = 0.02f, limit_dampratio = 1.0f;
+  float limit_dmin = 0.9f, limit_dmax = 0.95f, limit_width = 0.001f, limit_midpoint = 0.5f, limit_power = 2.0f;
 };
+
+// MuJoCo's soft limit law at separation r < 0 (past the stop) for one substep of h, on a row
+// whose velocity was v0 at the substep's start: the constrained acceleration is
+//   a1 = (1 - d) a0 + d a_ref,   a_ref = -B v0 - K d r,
+// with a0 the row's acceleration without it, d = impedance(r) (solimp's sigmoid from dmin at
+// r = 0 to dmax at |r| >= width), B = 2 / (dmax timeconst), K = 1 / (dmax^2 timeconst^2
+// dampratio^2) (MuJoCo's mj_makeImpedance, engine_core_constraint.c). As a velocity-level row
+// this is the regularised constraint v + R lambda = v_ref, v_ref = v0 + h a_ref, with MuJoCo's
+// R = (1 - d) / d * a0inv, a0inv = (M^-1)_jj at qpos0 (dof_invweight0). The row's own inverse
+// mass a = J (M + h damping)^-1 J^T is a little smaller (damping is implicit here), so with
+// rho = a0inv / a the sequential-impulse update has the soft contact's form:
+//   lambda += -(1 / a) * mass_scale * (v + bias) - impulse_scale * lambda,
+//   mass_scale = d / (d + (1 - d) rho), impulse_scale = 1 - mass_scale, bias = -v_ref.
+// Pulled by a steady force F it rests at r = -(1 - d) a0inv F / (d^2 K): MuJoCo's penetration.
+// Short of the stop (r > 0 at the substep's start) the row does nothing, as MuJoCo's limit does
+// nothing until the joint has crossed (not speculative like a contact: braking before the stop
+// halved the depth a falling body reaches past it, against MuJoCo's).
+struct LimitLaw {
+  float mass_scale, impulse_scale, bias;
+};
+float limit_impedance(const ContactOptions& opt, float r);
+LimitLaw limit_law(const ContactOptions& opt, float h, float r, float v0, float rho);
 
 // The constants the contact stages need, derived once from the model.
 struct ContactModel {
@@ -60,6 +96,23 @@ struct ContactModel {
   // it): the same in every lane, so the contact stages take it from one lane instead of gathering.
   std::vector<char> fixed_rotation;
   std::vector<std::vector<int>> pair_joints;  // (npair) the joints that move either geom of the pair, ascending
+  // The soft limits' rows (ContactOptions::soft_limits): each unactuated limited joint's lower
+  // (sign +1) then upper (sign -1) side, in joint order. Row k is the solver's pair npair + k: its
+  // impulses are lambda's rows 3 (npair + k) .. + 2 (the tangents stay 0).
+  struct Limit {
+    int joint = 0;
+    float sign = 1.0f;     // J = sign * e_joint
+    float s_const = 0.0f;  // r = s_const + sign * q: -lo (lower) or hi (upper)
+    float inv_weight0 = 0.0f;  // (M^-1)_jj at qpos0: MuJoCo's regulariser scale (LimitLaw)
+    // Nothing but a contact can set it moving: alone in its tree, and a slide across gravity or
+    // a hinge along it (the door and the drawer). A quiet joint at rest short of its stop and
+    // out of contact needs no row (collect_limits).
+    bool quiet = false;
+  };
+  std::vector<Limit> limits;
+  std::vector<int> soft_limit_joints;  // the joints of `limits`, each once, ascending
+  int nlimit() const { return static_cast<int>(limits.size()); }
+  int nrow_pairs() const { return npair + nlimit(); }  // pairs and limit rows: the solver's pairs
   // A broad phase above the pairs' bounds: the pair list's geoms grouped by the rigid body they
   // move with, each body's bounding sphere, and the pairs grouped by their two bodies. In a block
   // where two bodies' spheres are farther apart than the speculative distance in every lane, none
@@ -90,7 +143,7 @@ inline constexpr int kMaxUnitBlocks = 16;
 // Each thread keeps one (grown, never shrunk), so a step does not allocate.
 struct UnitContacts {
   int first_column = 0, n_inst = 0;  // the unit's instances: columns first_column .. + n_inst - 1
-  int npair = 0;
+  int npair = 0;                     // the solver's pairs: the pair list, then the limit rows
   int n_group = 0;
   std::vector<int> group_pair;           // (groups)
   std::vector<int> group_column;         // (groups x kLanes)
@@ -127,6 +180,10 @@ struct ContactScratch {
   std::vector<kernels::Lanes> slot_lambda;  // (npair x 3) impulses per slot and row
   std::vector<int> slot_pair;               // (npair x kLanes) the pair of slot k in lane l, -1: none
   std::vector<int> column;                  // (kLanes) the instance column of each lane, -1: none
+  // The soft limits' law per slot for this substep (set_limit_laws), in the lanes whose slot is a
+  // limit row (impulse scale > 0 marks them); all 0 in the others.
+  bool has_limits = false;
+  std::vector<kernels::Lanes> law_mass_scale, law_impulse_scale, law_bias;  // (npair)
   void reserve(int npair, int nv);
 };
 
@@ -150,6 +207,23 @@ void collide_unit(const kernels::ArticulatedModel& model, const kernels::LanesMo
                   const ContactOptions& opt, int nb, int first_column, const float* q, const float* top_offset,
                   size_t stride, float* lambda, uint8_t* live, float* dist_out, uint8_t* dist_live,
                   UnitContacts& u);
+// The soft limits' rows of the unit (ContactModel::limits; call after collide_unit, whose groups
+// they follow, so each instance's rows stay in pair order). A lane gets limit k's row when its
+// separation r is past the stop (r < 0), or within twice its travel at its current velocity over
+// `horizon` (the control step), or under the speculative distance while a contact of the
+// instance moves the joint or the joint is not quiet: so a joint cannot pass the stop between
+// two collisions unseen, and a closed door or drawer that nothing touches (most instances) stays
+// out of the solver. The other lanes' row impulses are cleared. has_row (nv x stride, by joint)
+// is set to 1 where a lane has a row on the joint, 0 elsewhere, for stage_positions' inelastic
+// stop, which stays the backstop for the lanes without one. enabled false (soft limits off): no
+// rows, every limit the inelastic stop.
+void collect_limits(const ContactModel& cm, bool enabled, int nb, int first_column, const float* q, const float* qvel,
+                    size_t stride, float horizon, float speculative_distance, float* lambda, float* has_row,
+                    UnitContacts& u);
+// The law of each limit slot of a solver block for the substep (limit_law), from the joints'
+// values, velocities and smooth accelerations at the substep's start (q, qvel - h qacc).
+void set_limit_laws(const ContactModel& cm, const ContactOptions& opt, float h, const float* q, const float* qvel,
+                    const float* qacc, size_t stride, ContactScratch& s);
 // Regroups a unit's contacts into solver blocks, and returns how many. Instances have few
 // contacts each, and unevenly (about 1.2 on average and 7 at most in a block of the
 // manipulation scene), so a solver block per lane block would run mostly empty slots: here the

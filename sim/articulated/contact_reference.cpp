@@ -30,12 +30,74 @@ struct Row {
 };
 
 // A pair closer than the speculative distance: its three rows (normal, tangent 1, tangent 2).
+// Or a soft limit row (limit_joint >= 0): the normal row only, on one joint.
 struct ActiveContact {
   int pair = 0;
   Row rows[3];
   double s_const = 0;  // s0 - J_n q0: the separation at q is s_const + J_n q
   double mu = 0;
+  int limit_joint = -1;
+  double limit_sign = 0, limit_inv_weight0 = 0;
+  // This substep's law (set_laws): impulse += -inv_mass * mass_scale * (v + bias) - impulse_scale * impulse.
+  double law_mass_scale = 0, law_impulse_scale = 0, law_bias = 0;
 };
+
+// The unactuated limited joints' sides, as (joint, sign, s_const): r = s_const + sign q.
+// inv_weight0: (M^-1)_jj at qpos0, MuJoCo's dof_invweight0. quiet: only a contact can move it
+// (alone in its tree; a slide across gravity, a hinge along it).
+struct LimitSide {
+  int joint;
+  double sign, s_const, inv_weight0;
+  bool quiet;
+};
+std::vector<LimitSide> limit_sides(const kernels::ArticulatedModel& model) {
+  std::vector<LimitSide> sides;
+  kernels::RefData data(model);
+  Eigen::MatrixXd M;
+  kernels::crba(model, data, model.qpos0, M);
+  const Eigen::MatrixXd M_inv = M.inverse();
+  for (int j = 0; j < model.nv(); ++j) {
+    bool driven = false;
+    for (int k = 0; k < model.nu; ++k) driven = driven || model.actuator_link[k] == j;
+    if (!model.limited[j] || driven) continue;
+    bool alone = model.parent[j] < 0;
+    for (int i = 0; i < model.nlink; ++i) alone = alone && model.parent[i] != j;
+    const Vec3 axis = model.X_tree[j].E.row(2).transpose();
+    const Vec3 g = model.gravity;
+    const bool along = model.joint_type[j] == kernels::JointType::kSlide ? std::abs(axis.dot(g)) > 1e-12 * g.norm()
+                                                                       : axis.cross(g).norm() > 1e-12 * g.norm();
+    sides.push_back({j, 1.0, -model.range_lo[j], M_inv(j, j), alone && !along});
+    sides.push_back({j, -1.0, model.range_hi[j], M_inv(j, j), alone && !along});
+  }
+  return sides;
+}
+
+// MuJoCo's soft limit at r <= 0, off at r > 0 (mj_makeImpedance: the impedance's sigmoid, solref's K and B,
+// refsafe), as a regularised velocity row J v + R lambda = v_ref with R = (1 - d) / d
+// inv_weight0 and v_ref = v0 + h (-B v0 - K d r): impulse += -(J v + R impulse - v_ref) / (J W + R).
+void set_law(const ContactOptions& opt, double h, double r, double v0, double inv_weight0, ActiveContact& e) {
+  if (r > 0) {  // short of the stop: off (no impulse, and the warm start's cleared)
+    e.law_mass_scale = 0, e.law_impulse_scale = 1, e.law_bias = 0;
+    return;
+  }
+  const double dmin = std::clamp(double(opt.limit_dmin), 1e-4, 0.9999);
+  const double dmax = std::clamp(double(opt.limit_dmax), 1e-4, 0.9999);
+  const double width = opt.limit_width, mid = opt.limit_midpoint, power = opt.limit_power;
+  double d = dmax;
+  const double x = std::abs(r) / width;
+  if (width > 0 && x < 1) {
+    const double y = x <= mid ? std::pow(x, power) * std::pow(mid, 1 - power)
+                              : 1 - std::pow(1 - x, power) * std::pow(1 - mid, 1 - power);
+    d = dmin + y * (dmax - dmin);
+  }
+  const double tc = std::max(double(opt.limit_timeconst), 2 * h), ratio = opt.limit_dampratio;
+  const double B = 2 / (dmax * tc), K = 1 / (dmax * dmax * tc * tc * ratio * ratio);
+  // In the pass's form: mass scale (J W) / (J W + R) (times inv_mass = 1 / (J W)), impulse scale R / (J W + R).
+  const double a = 1 / e.rows[0].inv_mass, R = (1 - d) / d * inv_weight0;
+  e.law_mass_scale = a / (a + R);
+  e.law_impulse_scale = R / (a + R);
+  e.law_bias = -(v0 + h * (-B * v0 - K * d * r));
+}
 
 // The scene at the collision's q: link frames with the top-level offsets added.
 struct Frames {
@@ -215,6 +277,46 @@ std::vector<ActiveContact> collide(const kernels::ArticulatedModel& model, const
   return active;
 }
 
+// The soft limits' rows of the step: a side past its stop, or within twice its travel at the
+// current speed over the control step (horizon), or under the speculative distance when one of
+// the active contacts moves the joint or, for a joint that is not quiet, gravity may push it;
+// the others' impulses are zeroed.
+void collect_limit_rows(const kernels::ArticulatedModel& model, const ContactOptions& opt, kernels::RefData& data,
+                        const std::vector<double>& q, const std::vector<double>& v, double horizon, bool enabled,
+                        std::vector<double>& lambda, std::vector<ActiveContact>& active) {
+  const std::vector<LimitSide> sides = limit_sides(model);
+  std::vector<char> touched(model.nv(), 0);  // moved by a contact: a joint on either geom's chain
+  for (const ActiveContact& e : active)
+    for (int g : {model.pair_geom1[e.pair], model.pair_geom2[e.pair]})
+      for (int j = model.geom_link[g]; j >= 0; j = model.parent[j]) touched[j] = 1;
+  const Eigen::LDLT<Eigen::MatrixXd> A = damped_mass(model, data, q).ldlt();
+  for (size_t k = 0; k < sides.size(); ++k) {
+    const LimitSide& side = sides[k];
+    const int p = model.npair + int(k);
+    const double r = side.s_const + side.sign * q[side.joint];
+    const bool pushed = touched[side.joint] || !side.quiet;
+    const bool row = r < 0 || r < 2 * horizon * std::abs(v[side.joint]) || (pushed && r < opt.speculative_distance);
+    if (!enabled || !row) {
+      for (int row = 0; row < 3; ++row) lambda[3 * p + row] = 0.0;
+      continue;
+    }
+    ActiveContact e;
+    e.pair = p;
+    e.limit_joint = side.joint;
+    e.limit_sign = side.sign;
+    e.limit_inv_weight0 = side.inv_weight0;
+    for (Row& row : e.rows) {
+      row.J = Eigen::VectorXd::Zero(model.nv());
+      row.W = Eigen::VectorXd::Zero(model.nv());
+    }
+    e.rows[0].J[side.joint] = side.sign;
+    e.rows[0].W = A.solve(e.rows[0].J);
+    e.rows[0].inv_mass = 1.0 / e.rows[0].J.dot(e.rows[0].W);
+    e.s_const = side.s_const;
+    active.push_back(std::move(e));
+  }
+}
+
 // Box2D's soft constraint: a spring-damper of contact_hertz and damping_ratio integrated
 // implicitly over h (b2MakeSoft).
 struct Softness {
@@ -234,16 +336,23 @@ struct Softness {
 // tangents from the same velocity, clamped together to the elliptic cone |lambda_t| <= mu lambda_n.
 void solve_pass(const std::vector<ActiveContact>& active, const ContactOptions& opt, const Softness& soft, double h,
                 bool use_bias, const Eigen::VectorXd& q, std::vector<double>& lambda, Eigen::VectorXd& qvel,
-                double& closest_to_touching) {
+                double& closest_to_touching, bool& limit_past_stop) {
   for (const ActiveContact& e : active) {
     double* lam = &lambda[3 * e.pair];
     const Row& normal = e.rows[0];
     const double separation = e.s_const + normal.J.dot(q);
-    closest_to_touching = std::min(closest_to_touching, std::abs(separation));
+    if (e.limit_joint < 0) closest_to_touching = std::min(closest_to_touching, std::abs(separation));
+    else limit_past_stop = limit_past_stop || separation < 0;
     // Apart: speculative, the impulse may only remove the velocity that would close the gap in h.
     // Penetrating: with bias, the soft spring pushes out (at most max_push_velocity); without, rigid.
+    // A limit past its stop: MuJoCo's law in every pass.
+    // A limit: its law for the substep in every pass (MuJoCo's past the stop, none short of it).
     double bias = 0, mass_scale = 1, impulse_scale = 0;
-    if (separation > 0) {
+    if (e.limit_joint >= 0) {
+      bias = e.law_bias;
+      mass_scale = e.law_mass_scale;
+      impulse_scale = e.law_impulse_scale;
+    } else if (separation > 0) {
       bias = separation / h;
     } else if (use_bias) {
       bias = std::max(separation * soft.bias_rate, -static_cast<double>(opt.max_push_velocity));
@@ -283,12 +392,12 @@ void velocity_update(const kernels::ArticulatedModel& model, kernels::RefData& d
 }
 
 // Stage 4: qpos += h qvel, then a limited joint past its range goes back onto it and keeps no
-// velocity into it.
-void position_update(const kernels::ArticulatedModel& model, bool enforce_limits, Eigen::VectorXd& q,
-                     Eigen::VectorXd& qvel) {
+// velocity into it, unless a soft limit row holds it (soft_row[j]).
+void position_update(const kernels::ArticulatedModel& model, bool enforce_limits, const std::vector<char>& soft_row,
+                     Eigen::VectorXd& q, Eigen::VectorXd& qvel) {
   for (int j = 0; j < model.nv(); ++j) {
     q[j] += model.timestep * qvel[j];
-    if (!enforce_limits || !model.limited[j]) continue;
+    if (!enforce_limits || !model.limited[j] || soft_row[j]) continue;
     if (q[j] < model.range_lo[j]) q[j] = model.range_lo[j], qvel[j] = std::max(qvel[j], 0.0);
     if (q[j] > model.range_hi[j]) q[j] = model.range_hi[j], qvel[j] = std::min(qvel[j], 0.0);
   }
@@ -296,34 +405,49 @@ void position_update(const kernels::ArticulatedModel& model, bool enforce_limits
 
 }  // namespace
 
+int soft_limit_rows(const kernels::ArticulatedModel& model) { return static_cast<int>(limit_sides(model).size()); }
+
 ContactStepReport step_contact_reference(const kernels::ArticulatedModel& model, const ContactOptions& opt,
                                          std::vector<double>& qpos, std::vector<double>& qvel,
                                          const std::vector<double>& ctrl, const double* top_offset,
                                          std::vector<double>& lambda, int n_steps, bool enforce_limits) {
   const int nv = model.nv();
   if (int(qpos.size()) != nv || int(qvel.size()) != nv || int(ctrl.size()) != model.nu ||
-      int(lambda.size()) != 3 * model.npair)
+      int(lambda.size()) != 3 * (model.npair + soft_limit_rows(model)))
     throw std::invalid_argument("step_contact_reference: wrong sizes");
   kernels::RefData data(model);
   ContactStepReport report;
   report.dist.assign(model.npair, kInf);
   const bool contacts = opt.enabled && model.npair > 0;
-  std::vector<ActiveContact> active;
-  if (contacts) active = collide(model, opt, data, qpos, top_offset, lambda, report);
-
   const double h = model.timestep;
+  std::vector<ActiveContact> active;
+  std::vector<char> soft_row(nv, 0);
+  if (contacts) {
+    active = collide(model, opt, data, qpos, top_offset, lambda, report);
+    collect_limit_rows(model, opt, data, qpos, qvel, n_steps * h, opt.soft_limits && enforce_limits, lambda, active);
+    for (const ActiveContact& e : active)
+      if (e.limit_joint >= 0) soft_row[e.limit_joint] = 1, ++report.n_limit_rows;
+  }
+
   const Softness soft(opt, h);
   Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(qpos.data(), nv);
   Eigen::VectorXd v = Eigen::Map<const Eigen::VectorXd>(qvel.data(), nv);
   for (int k = 0; k < n_steps; ++k) {
+    for (ActiveContact& e : active)  // the limits' laws, from the substep's start
+      if (e.limit_joint >= 0) {
+        const double r = e.s_const + e.limit_sign * q[e.limit_joint];
+        set_law(opt, h, r, e.limit_sign * v[e.limit_joint], e.limit_inv_weight0, e);
+        // A limit switches on at r = 0 here; an exact 0 (a joint placed on its stop) is 0 in float too.
+        if (r != 0) report.closest_to_touching = std::min(report.closest_to_touching, std::abs(r));
+      }
     velocity_update(model, data, std::vector<double>(q.data(), q.data() + nv), v, ctrl);
     for (const ActiveContact& e : active)  // warm start: the impulses carried in
       for (int r = 0; r < 3; ++r) v += e.rows[r].W * lambda[3 * e.pair + r];
     for (int it = 0; it < opt.iterations && !active.empty(); ++it)
-      solve_pass(active, opt, soft, h, true, q, lambda, v, report.closest_to_touching);
-    position_update(model, enforce_limits, q, v);
+      solve_pass(active, opt, soft, h, true, q, lambda, v, report.closest_to_touching, report.limit_past_stop);
+    position_update(model, enforce_limits, soft_row, q, v);
     for (int it = 0; it < opt.relax_iterations && !active.empty(); ++it)
-      solve_pass(active, opt, soft, h, false, q, lambda, v, report.closest_to_touching);
+      solve_pass(active, opt, soft, h, false, q, lambda, v, report.closest_to_touching, report.limit_past_stop);
   }
   std::copy(q.data(), q.data() + nv, qpos.begin());
   std::copy(v.data(), v.data() + nv, qvel.begin());

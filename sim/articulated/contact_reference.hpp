@@ -25,9 +25,14 @@ struct ContactStepReport {
   // (npair) the narrow phase says another contact point or normal would be as right (a face on a
   // face, an edge on a face: narrow_phase_reference.hpp), so a float run may pick another one.
   std::vector<unsigned char> pos_unique, normal_unique;
-  // The least |separation| any solver pass saw. The soft step switches at 0 (apart: speculative;
-  // penetrating: the soft spring, whose mass and impulse scales differ from 1 by 3%), and a
-  // speculative contact lands its bodies on 0, so near it float rounding picks the branch.
+  // Soft limit rows the step had, and whether any pass saw one past its stop (r < 0).
+  int n_limit_rows = 0;
+  bool limit_past_stop = false;
+  // The least |separation| any solver pass saw (a contact's or a limit's). The soft step switches
+  // at 0 (apart: speculative; penetrating: the soft spring, whose mass and impulse scales differ
+  // from 1 by 3%), and a speculative contact lands its bodies on 0, so near it float rounding
+  // picks the branch; a limit switches on at r = 0 at a substep's start (counted there, unless
+  // exactly 0).
   double closest_to_touching = std::numeric_limits<double>::infinity();
   // (npair) the rows J_n, J_t1, J_t2 (3 x nv, row-major) of each pair in contact; empty for the others.
   std::vector<std::vector<double>> jacobian;
@@ -35,9 +40,15 @@ struct ContactStepReport {
 
 // One control step of one instance: collision at the given state, then n_steps substeps.
 //   qpos, qvel: (nv); ctrl: (nu); top_offset: (ntop x 3, element [3 * top + k]) per-instance
-//   placement of the top-level bodies, or null; lambda: (npair x 3, element [3 * pair + row],
-//   rows normal, tangent 1, tangent 2): the warm-start impulses in, the step's impulses out.
+//   placement of the top-level bodies, or null; lambda: ((npair + nlimit) x 3, element
+//   [3 * pair + row], rows normal, tangent 1, tangent 2; the pairs, then the soft limits' rows,
+//   lower then upper side of each unactuated limited joint in joint order, as
+//   ContactModel::limits): the warm-start impulses in, the step's impulses out.
 // With opt.enabled false (or no pairs) the substeps are the contact-free ones and lambda is kept.
+// The number of soft limit rows of the model (2 per unactuated limited joint): lambda holds
+// 3 (npair + this) impulses.
+int soft_limit_rows(const kernels::ArticulatedModel& model);
+
 ContactStepReport step_contact_reference(const kernels::ArticulatedModel& model, const ContactOptions& opt,
                                          std::vector<double>& qpos, std::vector<double>& qvel,
                                          const std::vector<double>& ctrl, const double* top_offset,

@@ -55,7 +55,9 @@ BatchData::BatchData(const Engine& engine, int n_env) {
   npair = m.npair;
   ntop = m.ntop;
   top_offset_ = AlignedFloats(size_t(std::max(ntop, 1)) * 3 * n_pad);
-  lambda_ = AlignedFloats(size_t(std::max(npair, 1)) * 3 * n_pad);
+  nsolver_pairs = engine.contact_model().nrow_pairs();
+  lambda_ = AlignedFloats(size_t(std::max(nsolver_pairs, 1)) * 3 * n_pad);
+  limit_row_ = AlignedFloats(size_t(std::max(nv, 1)) * n_pad);
   impulses_live.assign(size_t(npair) * (n_pad / kernels::kLanes), 1);
   distances_live.assign(size_t(npair) * (n_pad / kernels::kLanes), 0);  // contact_dist_ starts at +inf
   contact_dist_ = AlignedFloats(size_t(std::max(npair, 1)) * n_pad);
@@ -71,7 +73,7 @@ void BatchData::set_state(int i, std::span<const double> q, std::span<const doub
   for (int j = 0; j < nq; ++j) qpos(j, i) = static_cast<float>(q[j]);
   for (int j = 0; j < nv; ++j) qvel(j, i) = static_cast<float>(v[j]);
   // A new state starts without contact history: warm-starting it from the old one would be wrong.
-  for (int r = 0; r < 3 * npair; ++r) lambda_[size_t(r) * n_pad + i] = 0.0f;
+  for (int r = 0; r < 3 * nsolver_pairs; ++r) lambda_[size_t(r) * n_pad + i] = 0.0f;
   blown[i] = 0;
 }
 
@@ -81,7 +83,7 @@ void BatchData::set_top_offset(int i, int top, float dx, float dy, float dz) {
   top_offset_[size_t(3 * top) * n_pad + i] = dx;
   top_offset_[size_t(3 * top + 1) * n_pad + i] = dy;
   top_offset_[size_t(3 * top + 2) * n_pad + i] = dz;
-  for (int r = 0; r < 3 * npair; ++r) lambda_[size_t(r) * n_pad + i] = 0.0f;
+  for (int r = 0; r < 3 * nsolver_pairs; ++r) lambda_[size_t(r) * n_pad + i] = 0.0f;
 }
 
 void BatchData::set_ctrl(int i, std::span<const double> u) {
@@ -216,7 +218,7 @@ void control_step_with_contacts(const Engine& e, BatchData& d, int b, int nb, bo
                                 bool update_sites) {
   thread_local UnitContacts unit;
   thread_local ContactScratch solver[kContactUnitBlocks];
-  stage_collision(e, d, b, nb, unit);
+  stage_collision(e, d, b, nb, unit, static_cast<float>(n_steps * e.model().timestep), enforce_limits);
   const int n_solver = stage_pack_contacts(e, d, b, nb, unit, solver);
   kernels::LanesI finite[kContactUnitBlocks];
   for (int k = 0; k < n_steps; ++k) {

@@ -7,7 +7,8 @@
 //   forces      qfrc = gear * (gain * clamp(ctrl) + bias_q * gear * q) - damping * qvel
 //   dynamics    qacc = (M + h diag(damping))^-1 (qfrc - bias)     (ABA; damping implicit)
 //   velocities  qvel += h qacc                                    (semi-implicit Euler)
-//   positions   qpos += h qvel, then the joint limits (an inelastic stop)
+//   positions   qpos += h qvel, then the joint limits (an inelastic stop; with contacts the
+//               unactuated joints' limits are MuJoCo's soft limit instead: contact.hpp)
 //   checks      a non-finite state or kinetic energy above max_kinetic_energy flags the lane
 #pragma once
 
@@ -67,6 +68,7 @@ struct BatchData {
   int n = 0;       // instances
   int n_pad = 0;   // n rounded up to kLanes; padding lanes hold a valid resting state
   int nq = 0, nv = 0, nu = 0, nsite = 0, npair = 0, ntop = 0;
+  int nsolver_pairs = 0;  // npair and the soft limits' rows (ContactModel::nrow_pairs): lambda_'s pairs
   AlignedFloats qpos_;       // (nq x n_pad)
   AlignedFloats qvel_;       // (nv x n_pad)
   AlignedFloats ctrl_;       // (nu x n_pad)
@@ -75,7 +77,10 @@ struct BatchData {
   AlignedFloats site_xpos_;  // (nsite x 3 x n_pad) after site_positions()
   AlignedFloats kinetic_;    // (n_pad) kinetic energy at the start of the last step
   AlignedFloats top_offset_;    // (ntop x 3 x n_pad) per-instance shift of each top-level body from its MJCF place
-  AlignedFloats lambda_;        // (npair x 3 x n_pad) contact impulses (normal, tangent 1, tangent 2), warm start
+  AlignedFloats lambda_;        // (nsolver_pairs x 3 x n_pad) contact impulses (normal, tangent 1, tangent 2), warm start
+  // (nv x n_pad) 1 where the lane has a soft limit row on the joint this control step
+  // (collect_limits), so stage_positions leaves its limit to the solver; 0 elsewhere.
+  AlignedFloats limit_row_;
   // (n_pad / kLanes x npair: each block's flags together, so threads stepping different blocks
   // do not share cache lines) 0 where a pair's impulse rows are 0 in every lane of a block, so the
   // collision need not walk them (most pairs touch in no lane of most blocks). Whoever writes a
@@ -97,6 +102,8 @@ struct BatchData {
   void set_top_offset(int i, int top, float dx, float dy, float dz);
   float contact_dist(int pair, int i) const { return contact_dist_[size_t(pair) * n_pad + i]; }
   float contact_impulse(int pair, int row, int i) const { return lambda_[size_t(3 * pair + row) * n_pad + i]; }
+  // The impulse of soft limit row k (ContactModel::limits) of instance i this control step.
+  float limit_impulse(int k, int i) const { return lambda_[size_t(3 * (npair + k)) * n_pad + i]; }
 };
 
 // Per-instance work a caller runs inside step()'s parallel pass, on each unit (with contacts) or

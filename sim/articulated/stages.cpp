@@ -102,7 +102,8 @@ kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool e
     if (enforce_limits && m.limited[j]) {
       const Lanes lo = kernels::lanes_splat(static_cast<float>(m.range_lo[j]));
       const Lanes hi = kernels::lanes_splat(static_cast<float>(m.range_hi[j]));
-      const auto below = qj < lo, above = qj > hi;
+      const auto stop = kernels::lanes_load(d.limit_row_.data() + j * st + off) == 0.0f;
+      const auto below = (qj < lo) & stop, above = (qj > hi) & stop;
       vj = below ? (vj > 0.0f ? vj : Lanes{}) : vj;
       vj = above ? (vj < 0.0f ? vj : Lanes{}) : vj;
       qj = below ? lo : (above ? hi : qj);
@@ -114,12 +115,17 @@ kernels::LanesI stage_positions(const Engine& e, BatchData& d, int block, bool e
   return ok;
 }
 
-void stage_collision(const Engine& e, BatchData& d, int first_block, int nb, UnitContacts& unit) {
+void stage_collision(const Engine& e, BatchData& d, int first_block, int nb, UnitContacts& unit, float horizon,
+                     bool enforce_limits) {
   const kernels::profile::Region region("arm.collision");
   const int first_column = int(block_offset(first_block));
   const float* top = d.ntop > 0 ? d.top_offset_.data() : nullptr;
   collide_unit(e.model(), e.lanes_model(), e.contact_model(), e.contact, nb, first_column, d.qpos_.data(), top, d.n_pad, d.lambda_.data(), d.impulses_live.data(), d.contact_dist_.data(),
                d.distances_live.data(), unit);
+  const ContactModel& cm = e.contact_model();
+  if (cm.nlimit() > 0)
+    collect_limits(cm, e.contact.soft_limits && enforce_limits, nb, first_column, d.qpos_.data(), d.qvel_.data(),
+                   d.n_pad, horizon, e.contact.speculative_distance, d.lambda_.data(), d.limit_row_.data(), unit);
 }
 
 int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, int nb, const UnitContacts& unit,
@@ -154,7 +160,7 @@ int stage_pack_contacts(const Engine& e, const BatchData& d, int first_block, in
   return n_solver;
 }
 
-void stage_constraints(const Engine& e, BatchData& d, const ContactScratch* solver, int n_solver, bool with_bias) {
+void stage_constraints(const Engine& e, BatchData& d, ContactScratch* solver, int n_solver, bool with_bias) {
   const int nv = e.model().nv();
   const float h = static_cast<float>(e.model().timestep);
   const int passes = with_bias ? e.contact.iterations : e.contact.relax_iterations;
@@ -168,7 +174,9 @@ void stage_constraints(const Engine& e, BatchData& d, const ContactScratch* solv
     float *vs[2] = {v[0], v[1]}, *lambda[2] = {};
     kernels::LanesI column[2], used[2];
     for (int i = 0; i < nb; ++i) {
-      const ContactScratch& s = solver[s0 + i];
+      ContactScratch& s = solver[s0 + i];
+      if (with_bias && e.contact_model().nlimit() > 0)
+        set_limit_laws(e.contact_model(), e.contact, h, d.qpos_.data(), d.qvel_.data(), d.qacc_.data(), st, s);
       for (int l = 0; l < kLanes; ++l) column[i][l] = s.column[l];
       used[i] = column[i] >= 0;
       column[i] = used[i] ? column[i] : kernels::LanesI{};  // empty lanes read column 0, then hold 0

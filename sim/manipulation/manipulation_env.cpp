@@ -81,6 +81,7 @@ ManipulationEnv::ManipulationEnv(ManipulationConfig config, std::vector<int> tas
          actuator("finger_l"), site("hand"), site("tcp_base"), site("pad_r_site"), site("pad_l_site"),
          top("door"), top("drawer")};
   sag_ = gravity_sag(m, path);
+  engine_.contact.soft_limits = cfg_.soft_limits;
   // Fingers: ctrl = [a3, -a3] (a3 = +1 closes); the hand's servos are drive_targets()'.
   set_drives({{id_.act_finger_r, 3, 1.0f}, {id_.act_finger_l, 3, -1.0f}});
 
@@ -172,7 +173,7 @@ void ManipulationEnv::start_episodes(std::span<const uint8_t> mask) {
   const auto& door0 = m.top_pos[id_.top_door];
   const auto& drawer0 = m.top_pos[id_.top_drawer];
   // Written field by field (BatchData::set_state and set_top_offset would clear each instance's
-  // 3 npair impulse rows, one cache line per row per instance); the impulses are cleared below,
+  // 3 nsolver_pairs impulse rows, one cache line per row per instance); the impulses are cleared below,
   // row by row. Each instance's writes are its own, so the loop may run in parallel.
   const int threads = step_threads();
   const bool parallel = threads > 1 && n_env() >= articulated::kMinParallelBlocks * kernels::kLanes;
@@ -206,7 +207,7 @@ void ManipulationEnv::start_episodes(std::span<const uint8_t> mask) {
     }
     // A new episode starts without contact history.
 #pragma omp for schedule(static)
-    for (int r = 0; r < 3 * data_.npair; ++r) {
+    for (int r = 0; r < 3 * data_.nsolver_pairs; ++r) {
       float* row = data_.lambda_.data() + size_t(r) * np;
       for (int i = 0; i < n_env(); ++i)
         if (mask[i]) row[i] = 0.0f;
@@ -241,9 +242,17 @@ EnvFamily manipulation_family() {
   f.make = [](int n_env, uint64_t seed, const EnvOptions& options) -> std::unique_ptr<BatchEnv> {
     ManipulationConfig cfg;
     for (const auto& [key, value] : options) {
-      if (key == "model") cfg.model_path = value;
-      else if (key == "tasks") cfg.tasks_path = value;
-      else throw std::invalid_argument("manipulation: unknown env option '" + key + "' (expected model, tasks)");
+      if (key == "model") {
+        cfg.model_path = value;
+      } else if (key == "tasks") {
+        cfg.tasks_path = value;
+      } else if (key == "joint_limits") {
+        if (value != "soft" && value != "stop")
+          throw std::invalid_argument("manipulation: env option joint_limits: expected soft or stop, got '" + value + "'");
+        cfg.soft_limits = value == "soft";
+      } else {
+        throw std::invalid_argument("manipulation: unknown env option '" + key + "' (expected model, tasks, joint_limits)");
+      }
     }
     return std::make_unique<ManipulationEnv>(cfg, round_robin_tasks(n_env, kTasks), seed);
   };

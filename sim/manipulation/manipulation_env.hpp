@@ -29,6 +29,9 @@ namespace qmp::sim::manipulation {
 struct ManipulationConfig {
   std::string model_path;   // the scene's MJCF; empty: the data root's models/door_drawer.xml
   std::string tasks_path;   // the task constants; empty: the data root's manipulation/tasks.toml
+  // The door's and the drawer's joint limits: MuJoCo's soft limit (true; since 2026-12-25) or the
+  // inelastic stop the runs before it trained with (env option joint_limits = soft | stop).
+  bool soft_limits = true;
   int frame_skip = 5;       // physics steps per env step (0.0125 s)
   int max_episode_steps = 500;
   float action_scale = 0.01f;                       // m of target motion per unit action
@@ -95,7 +98,7 @@ class ManipulationEnv final : public articulated::ArticulatedEnv {
   SceneState observe(int i);
 };
 
-// The family: "manipulation". Options: model=PATH, tasks=PATH.
+// The family: "manipulation". Options: model=PATH, tasks=PATH, joint_limits=soft|stop.
 EnvFamily manipulation_family();
 
 // The four Meta-World v2 scripted policies (tasks.hpp, expert_action), on each instance's obs.

@@ -574,6 +574,30 @@ TEST(TrainConfig, RecordedConfigsReadMissingKeysWithTheDefaultsTheyWereTrainedWi
   EXPECT_EQ(recent.to_toml(), fresh.to_toml());
 }
 
+// The same for an env option: a new manipulation config records env.joint_limits = "soft" (the
+// family's default since 2026-12-25); one recorded without it was trained on the inelastic stop.
+// Other families get no such option.
+TEST(TrainConfig, ManipulationRunsRecordTheirJointLimitsAndOlderOnesReadAsTheStop) {
+  const TrainConfig fresh = resolve_config("manipulation", "qmp", "", {});
+  EXPECT_EQ(fresh.env.options.at("joint_limits"), "soft");
+  ASSERT_NE(fresh.to_toml().find("joint_limits = \"soft\""), std::string::npos);
+  const std::string old = test::config_without_key(fresh.to_toml(), "joint_limits = ");
+  ASSERT_EQ(old.find("joint_limits"), std::string::npos);
+  TrainConfig as_recorded;
+  apply_recorded_toml(as_recorded, old, "old config.toml");
+  EXPECT_EQ(as_recorded.env.options.at("joint_limits"), "stop");
+  EXPECT_EQ(recorded_default("env.joint_limits", "manipulation"), "stop");
+  EXPECT_EQ(recorded_default("env.joint_limits", "maze"), "");
+  TrainConfig recent;
+  apply_recorded_toml(recent, fresh.to_toml(), "recent config.toml");
+  EXPECT_EQ(recent.env.options.at("joint_limits"), "soft");
+  const TrainConfig point = resolve_config("point", "qmp", "", {});
+  EXPECT_FALSE(point.env.options.contains("joint_limits"));
+  TrainConfig point_recorded;
+  apply_recorded_toml(point_recorded, point.to_toml(), "point config.toml");
+  EXPECT_FALSE(point_recorded.env.options.contains("joint_limits"));
+}
+
 TEST(TrainConfig, ErrorsNameTheKeyAndTheExpectation) {
   auto message = [](const std::vector<std::string>& sets) {
     try {

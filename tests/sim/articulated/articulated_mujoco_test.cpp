@@ -22,6 +22,7 @@
 
 #include "kernels/articulated/reference.hpp"
 #include "sim/articulated/compare_mujoco.hpp"
+#include "sim/articulated/engine.hpp"
 #include "sim/mjcf/mjcf.hpp"
 #include "test_models.hpp"
 
@@ -214,6 +215,69 @@ TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
     EXPECT_EQ(ours.pair_condim[q], m->pair_dim[p]) << g2;
   }
   std::filesystem::remove_all(dir);
+}
+
+// Unactuated limits are MuJoCo's soft limit in our contact engine (contact.hpp, LimitLaw): on
+// the same MJCF, a drawer-like slide pulled onto its stop by a steady force and a flap falling
+// onto its hinge's stop go as far past their stops as in MuJoCo 2.2, and settle where MuJoCo
+// does. (A far-away pair puts our model on the contact path; it never touches.)
+TEST(SoftLimitsVsMujoco, PastTheStopAsFarAsMujoco) {
+  const char* xml = R"(
+<mujoco model="soft_limits">
+  <compiler angle="radian"/>
+  <option timestep="0.0025" gravity="0 0 -100" integrator="Euler"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1" pos="0 0 -5"/>
+    <body name="slider" pos="0 0 1">
+      <joint name="slide" type="slide" axis="0 0 1" range="-0.1 0.1" limited="true" damping="2" armature="0.001"/>
+      <geom name="block" type="box" size="0.02 0.02 0.02" mass="0.38"/>
+    </body>
+    <body name="flap" pos="1 0 1">
+      <joint name="hinge" type="hinge" axis="0 1 0" range="-0.5 0.5" limited="true" damping="0.1" armature="0.001"/>
+      <geom name="leaf" type="box" size="0.1 0.01 0.01" pos="0.1 0 0" mass="0.2"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="block"/></contact>
+</mujoco>)";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_limits_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "soft_limits.xml").string();
+  std::ofstream(path) << xml;
+  const MjModelPtr m = mj_load(path);
+  ASSERT_TRUE(m);
+  const art::Engine engine(sim::mjcf::load_mjcf_file(path));
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(engine.contact_model().nlimit(), 4);
+  mjData* d = mj_makeData(m.get());
+  art::BatchData ours(engine, 1);
+  // 2 mm above the slide's lower stop, 0.05 rad short of the hinge's upper one, at rest.
+  const double q0[2] = {-0.098, 0.45};
+  for (int j = 0; j < 2; ++j) d->qpos[j] = q0[j], ours.qpos(j, 0) = static_cast<float>(q0[j]);
+  const double stop[2] = {-0.1, 0.5}, side[2] = {-1, 1};  // past the stop: side * (q - stop) > 0
+  double deepest_mj[2] = {0, 0}, deepest_ours[2] = {0, 0}, worst_gap[2] = {0, 0};
+  constexpr int kSubsteps = 5;
+  for (int step = 0; step < 80; ++step) {  // 1 s of control steps
+    for (int k = 0; k < kSubsteps; ++k) mj_step(m.get(), d);
+    engine.step(ours, true, 1, kSubsteps);
+    for (int j = 0; j < 2; ++j) {
+      const double past_mj = side[j] * (d->qpos[j] - stop[j]), past_ours = side[j] * (ours.qpos(j, 0) - stop[j]);
+      deepest_mj[j] = std::max(deepest_mj[j], past_mj);
+      deepest_ours[j] = std::max(deepest_ours[j], past_ours);
+      worst_gap[j] = std::max(worst_gap[j], std::abs(past_ours - past_mj));
+    }
+  }
+  const char* name[2] = {"slide (m)", "hinge (rad)"};
+  for (int j = 0; j < 2; ++j) {
+    const double final_mj = side[j] * (d->qpos[j] - stop[j]), final_ours = side[j] * (ours.qpos(j, 0) - stop[j]);
+    std::printf("%s past the stop: at rest MuJoCo %.5g, ours %.5g; deepest MuJoCo %.5g, ours %.5g; worst gap %.3g\n",
+                name[j], final_mj, final_ours, deepest_mj[j], deepest_ours[j], worst_gap[j]);
+    EXPECT_GT(final_mj, 0.0) << name[j] << ": MuJoCo's limit is soft";
+    EXPECT_NEAR(final_ours, final_mj, 0.01 * final_mj) << name[j];
+    EXPECT_NEAR(deepest_ours[j], deepest_mj[j], 0.1 * deepest_mj[j]) << name[j];
+  }
+  mj_deleteData(d);
 }
 
 std::string case_name(const ::testing::TestParamInfo<int>& info) { return cases()[info.param].name; }

@@ -8,7 +8,8 @@
 // distances are compared pair by pair first (the float rows from collide_unit); a step whose
 // contact the float narrow phase legitimately put elsewhere (non-unique points on the hinged door
 // or crate) is counted and left out; separated boxes' distances must match (both sides exact).
-// A ball sunk deep in the floor checks the cap on the push-out speed. And the twin's own check:
+// The door and the drawer are drawn at, near and past their stops, so their soft limit rows
+// (MuJoCo's law) are compared too. A ball sunk deep in the floor checks the cap on the push-out speed. And the twin's own check:
 // with contacts off it is the contact-free engine step.
 #include <gtest/gtest.h>
 
@@ -108,7 +109,7 @@ struct State {
 // Every joint at 0 and still, no control, every top-level body in its MJCF place, no impulses.
 State zero_state(const kernels::ArticulatedModel& m) {
   return {std::vector<double>(m.nq(), 0.0), std::vector<double>(m.nv(), 0.0), std::vector<double>(m.nu, 0.0),
-          std::vector<double>(3 * m.ntop, 0.0), std::vector<double>(3 * m.npair, 0.0)};
+          std::vector<double>(3 * m.ntop, 0.0), std::vector<double>(3 * (m.npair + reference::soft_limit_rows(m)), 0.0)};
 }
 
 // Instance i of d, float values read exactly into double.
@@ -119,7 +120,7 @@ State read_state(const BatchData& d, int i) {
   for (int j = 0; j < d.nv; ++j) s.v.push_back(d.qvel_[j * np + i]);
   for (int k = 0; k < d.nu; ++k) s.ctrl.push_back(d.ctrl_[k * np + i]);
   for (int r = 0; r < 3 * d.ntop; ++r) s.top.push_back(d.top_offset_[r * np + i]);
-  for (int r = 0; r < 3 * d.npair; ++r) s.lambda.push_back(d.lambda_[r * np + i]);
+  for (int r = 0; r < 3 * d.nsolver_pairs; ++r) s.lambda.push_back(d.lambda_[r * np + i]);
   return s;
 }
 
@@ -153,20 +154,22 @@ struct Worst {
   Errors away, at_switch;  // steps whose solver passes all stayed clear of separation 0, and the others
   double dist = 0, jacobian = 0;
   int instances = 0, compared = 0, in_contact = 0, penetrating = 0, switching = 0, other_point = 0,
-      unconverged_boxes = 0;
+      unconverged_boxes = 0, with_limit = 0, past_stop = 0;  // soft limit rows: any, one past its stop
   void add(const Worst& w) {
     away.add(w.away), at_switch.add(w.at_switch);
     dist = std::max(dist, w.dist), jacobian = std::max(jacobian, w.jacobian);
     instances += w.instances, compared += w.compared, in_contact += w.in_contact, penetrating += w.penetrating;
     switching += w.switching, other_point += w.other_point, unconverged_boxes += w.unconverged_boxes;
+    with_limit += w.with_limit, past_stop += w.past_stop;
   }
   void print(const char* what) const {
     std::printf("%s: %d instance steps, %d compared (%d in contact, %d penetrating, %d at the soft step's switch); "
                 "left out: %d where the float narrow phase took another equally right point, %d with unconverged "
                 "separated boxes\n  worst relative error qpos %.3g qvel %.3g lambda %.3g (at the switch: %.3g %.3g "
-                "%.3g); worst |J| error %.3g, |dist| error %.3g m\n",
+                "%.3g); worst |J| error %.3g, |dist| error %.3g m\n  soft limit rows in %d compared steps, past the "
+                "stop in %d\n",
                 what, instances, compared, in_contact, penetrating, switching, other_point, unconverged_boxes, away.q,
-                away.v, away.lambda, at_switch.q, at_switch.v, at_switch.lambda, jacobian, dist);
+                away.v, away.lambda, at_switch.q, at_switch.v, at_switch.lambda, jacobian, dist, with_limit, past_stop);
   }
 };
 
@@ -178,18 +181,20 @@ struct Worst {
 //   - a speculative contact's separation s = s0 + J_n (q - q0) is a difference of terms of size
 //     |J_n| |q| (about 0.7 m here), so float holds it to about 4e-8 m, and its bias s / h turns
 //     that into 2e-5 m/s: an impulse error of about 1e-5 N s on the 1 kg hand, 1e-3 of a light
-//     touch (measured worst: qpos 6e-6, qvel 1.3e-4, lambda 2e-3);
+//     touch (measured worst: qpos 6e-6, qvel 1.3e-4, lambda 2e-3; with the draws past the
+//     limits' stops, 5.1e-4 in qvel: the door pushed by both claws, its hinge's lever arms in float);
 //   - the soft step is discontinuous at separation 0 (apart: speculative, mass scale 1; touching:
 //     the spring, mass scale 0.97 and impulse scale 0.03), and a speculative contact lands its
 //     bodies on 0, so when a pass sees |s| < 1e-6 m (25 float roundings of s) rounding picks the
 //     branch: a few % of one pass's impulse, more in the friction that follows from it (measured
 //     worst, in 5-8% of the steps: qpos 1.2e-4, qvel 3.5e-2, lambda 0.14).
+// A soft limit row is continuous at its stop (contact.hpp), so its steps are held to the first bound.
 // J and the distance are compared per pair (the rows to 1e-5, about 100 float roundings of a lever
 // arm; the distance to 1e-5 m).
 struct Tolerance {
   double q, v, lambda;
 };
-constexpr Tolerance kContactFree{1e-6, 2e-5, 0}, kAway{2e-5, 5e-4, 5e-3}, kAtSwitch{1e-3, 0.1, 0.3};
+constexpr Tolerance kContactFree{1e-6, 2e-5, 0}, kAway{2e-5, 1.5e-3, 5e-3}, kAtSwitch{1e-3, 0.1, 0.3};
 constexpr double kSwitchBand = 1e-6;  // m
 constexpr double kTolDist = 1e-5, kTolJacobian = 1e-5, kTolJacobianSeparatedBoxes = 1e-4;
 constexpr double kFloorQ = 0.1, kFloorV = 0.01, kFloorLambda = 1e-3;
@@ -210,7 +215,7 @@ std::vector<std::vector<std::vector<double>>> float_jacobians(const Engine& engi
                  d.ntop > 0 ? d.top_offset_.data() : nullptr, d.n_pad, lambda.data(), nullptr, nullptr, nullptr, unit);
     for (int i = 0; i < unit.n_inst && first + i < d.n; ++i)
       for (int k = 0; k < unit.count[i]; ++k) {
-        const int ref = unit.ref[size_t(i) * m.npair + k], g = ref / kernels::kLanes, l = ref % kernels::kLanes;
+        const int ref = unit.ref[size_t(i) * unit.npair + k], g = ref / kernels::kLanes, l = ref % kernels::kLanes;
         EXPECT_EQ(unit.group_column[size_t(g) * kernels::kLanes + l], first + i);
         std::vector<double>& J = out[first + i][unit.group_pair[g]];
         for (int r = 0; r < 3; ++r)
@@ -282,6 +287,8 @@ Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn) {
       ++worst.compared;
       worst.in_contact += report.n_active > 0;
       worst.penetrating += penetrating;
+      worst.with_limit += report.n_limit_rows > 0;
+      worst.past_stop += report.limit_past_stop;
       const State after = read_state(d, i);
       const double eq = relative_error(after.q, twin.q, kFloorQ), ev = relative_error(after.v, twin.v, kFloorV);
       const double el = relative_error(after.lambda, twin.lambda, kFloorLambda);
@@ -308,7 +315,7 @@ Worst compare_with_twin(const Engine& engine, const std::vector<State>& drawn) {
 // engine never reaches, where a single contact point stands for a whole face.
 bool shallow(const kernels::ArticulatedModel& m, const State& s) {
   State probe = s;
-  probe.lambda.assign(3 * m.npair, 0.0);
+  probe.lambda.assign(3 * (m.npair + reference::soft_limit_rows(m)), 0.0);
   const auto report = reference::step_contact_reference(m, ContactOptions{}, probe.q, probe.v, probe.ctrl,
                                                         m.ntop > 0 ? probe.top.data() : nullptr, probe.lambda, 0, true);
   for (double dist : report.dist)
@@ -334,8 +341,12 @@ std::vector<State> draw_manipulation(const kernels::ArticulatedModel& m, std::mt
     s.top[3 * top_door] = range(0.0, 0.1);  // door x in [-0.1, 0], y in [0.85, 0.95]
     s.top[3 * top_door + 1] = range(-0.05, 0.05);
     s.top[3 * top_drawer] = range(-0.1, 0.0);  // drawer x in [0.3, 0.4]
-    s.q[door] = u(g) < 0.25 ? 0.0 : range(-2.0, 0.0);  // closed (the door tasks' start) or anywhere
-    s.q[drawer] = u(g) < 0.25 ? 0.0 : range(-0.16, 0.0);
+    // Closed (the tasks' start), or up to 5 mrad / 3 mm past a stop (where a push or a pull holds
+    // them: the soft limits' law), or anywhere.
+    const double door_at = u(g), drawer_at = u(g);
+    s.q[door] = door_at < 0.25 ? 0.0 : door_at < 0.35 ? range(0.0, 0.005) : door_at < 0.45 ? range(-2.005, -2.0) : range(-2.0, 0.0);
+    s.q[drawer] = drawer_at < 0.25 ? 0.0 : drawer_at < 0.35 ? range(0.0, 0.003) : drawer_at < 0.45 ? range(-0.163, -0.16)
+                                                                                                     : range(-0.16, 0.0);
     kernels::forward_kinematics(m, rd, s.q);
     auto site_world = [&](int site, int top) {
       kernels::spatial::Vec3 x = kernels::site_position(m, rd, site);
@@ -415,7 +426,7 @@ std::vector<State> draw_mixed(const kernels::ArticulatedModel& m, std::mt19937& 
   return out;
 }
 
-void check_scene(const Engine& engine, const std::function<std::vector<State>(std::mt19937&)>& draw,
+Worst check_scene(const Engine& engine, const std::function<std::vector<State>(std::mt19937&)>& draw,
                  const char* name, int rounds) {
   std::mt19937 g(17);
   Worst total;
@@ -432,16 +443,21 @@ void check_scene(const Engine& engine, const std::function<std::vector<State>(st
   EXPECT_EQ(total.unconverged_boxes, 0);
   EXPECT_LE(total.other_point, total.instances / 8);
   EXPECT_LE(total.switching, total.compared / 4) << "the loose tolerance must stay the exception";
+  return total;
 }
 
 TEST(ContactReference, ManipulationSceneMatchesTheTwin) {
   const Engine engine(mjcf::load_mjcf_file(door_drawer_path()));
-  check_scene(engine, [&](std::mt19937& g) { return draw_manipulation(engine.model(), g); }, "door_drawer", 8);
+  const Worst total =
+      check_scene(engine, [&](std::mt19937& g) { return draw_manipulation(engine.model(), g); }, "door_drawer", 8);
+  // The door's and the drawer's soft limits, held past their stops in some of the steps.
+  EXPECT_GE(total.past_stop, total.compared / 8);
 }
 
 TEST(ContactReference, MixedPairsMatchTheTwin) {
   const Engine engine(mjcf::load_mjcf_string(kMixedPairs, "mixed_pairs"));
-  check_scene(engine, [&](std::mt19937& g) { return draw_mixed(engine.model(), g); }, "mixed pairs", 8);
+  const Worst total = check_scene(engine, [&](std::mt19937& g) { return draw_mixed(engine.model(), g); }, "mixed pairs", 8);
+  EXPECT_GT(total.with_limit, 0) << "the ball's slide (unactuated) has a soft limit";
 }
 
 // The float engine regroups a unit's contacts by how many each instance has (pack_contacts) and
@@ -533,7 +549,7 @@ TEST(ContactReference, WithContactsOffTheTwinIsTheContactFreeStep) {
   double worst_ref = 0, worst_float_q = 0, worst_float_v = 0;
   for (int i = 0; i < kN; ++i) {
     State twin = before[i], plain = before[i];
-    twin.lambda.assign(3 * m.npair, 0.5);
+    twin.lambda.assign(3 * (m.npair + reference::soft_limit_rows(m)), 0.5);
     reference::step_contact_reference(m, engine.contact, twin.q, twin.v, twin.ctrl, twin.top.data(), twin.lambda,
                                       kSubsteps, true);
     for (double l : twin.lambda) EXPECT_EQ(l, 0.5);

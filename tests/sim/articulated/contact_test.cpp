@@ -2,11 +2,14 @@
 // 2 mm with no drift and no energy gain, speculative contacts stop a fast body at a thin wall,
 // Coulomb friction holds below mu m g and slides with (F - mu m g) / m above it, a hinged body
 // comes to rest on the floor (the hinge's lever arm in the Jacobian), top-level bodies can be
-// placed per instance, and the result is the same for 1 and 2 threads.
+// placed per instance, and the result is the same for 1 and 2 threads. An unactuated joint's
+// limit is MuJoCo's soft limit: it rests past its stop by MuJoCo's penetration under a steady
+// pull, and cannot pass the stop between two collisions.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 #include <string>
@@ -86,7 +89,30 @@ const char* kHingedBar = R"(
   <contact><pair geom1="floor" geom2="g"/></contact>
 </mujoco>)";
 
+// A drawer-like body (0.38 kg, armature 0.001, damping 2) on a vertical slide with a stop at
+// q = -0.1, pulled onto it by gravity g; no actuator, so its limit is soft. A far-away pair puts
+// the model on the contact path. %s: the gravity, filled in by slide_on_stop().
+const char* kSlideOnStop = R"(
+<mujoco model="slide_on_stop">
+  <option timestep="0.0025" gravity="0 0 %s"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1" pos="0 0 -5"/>
+    <body name="slider" pos="0 0 1">
+      <joint name="slide" type="slide" axis="0 0 1" range="-0.1 0.1" limited="true" damping="2" armature="0.001"/>
+      <geom name="block" type="box" size="0.02 0.02 0.02" mass="0.38"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="block"/></contact>
+</mujoco>)";
+
 Engine load(const char* xml) { return Engine(mjcf::load_mjcf_string(xml, "inline")); }
+
+Engine slide_on_stop(double gravity) {
+  char xml[2048];
+  std::snprintf(xml, sizeof xml, kSlideOnStop, std::to_string(gravity).c_str());
+  return load(xml);
+}
 
 TEST(Contact, RestingBoxHoldsPenetrationWithoutDriftOrEnergyGain) {
   const Engine engine = load(kBoxOnPlane);
@@ -169,6 +195,60 @@ TEST(Contact, TopLevelOffsetsPlaceBodiesPerInstance) {
   for (int step = 0; step < 60; ++step) engine.step(d, true, 1, kSubsteps);
   // Both stop at the wall, so instance 1's joint travelled 10 cm further.
   EXPECT_NEAR(d.qpos(0, 1) - d.qpos(0, 0), 0.1f, 3e-3f);
+}
+
+// MuJoCo's soft limit (contact.hpp, LimitLaw) under a steady pull: the body rests past its stop
+// by r = (1 - d) F / (m0 d^2 K) with d = dmax (|r| beyond solimp's width) and m0 = 1 / (M^-1)_jj
+// at qpos0 (MuJoCo's dof_invweight0: m_body + armature), and holds there without drift. With
+// soft_limits off, the inelastic stop holds it exactly at the stop.
+TEST(Contact, SoftLimitRestsPastItsStopByMujocosPenetration) {
+  const double g = 100.0;  // 38 N on the stop: about the pull the drawer's 16 mm needs, scaled down
+  Engine engine = slide_on_stop(-g);
+  ASSERT_EQ(engine.contact_model().nlimit(), 2);
+  BatchData d(engine, 1);
+  d.qpos(0, 0) = -0.098f;  // 2 mm above the stop, at rest
+  float deepest = 0;
+  for (int step = 0; step < 160; ++step) {  // 2 s
+    engine.step(d, true, 1, kSubsteps);
+    deepest = std::max(deepest, -0.1f - d.qpos(0, 0));
+  }
+  const ContactOptions& o = engine.contact;
+  const double d_max = o.limit_dmax, tc = o.limit_timeconst;
+  const double K = 1 / (d_max * d_max * tc * tc * o.limit_dampratio * o.limit_dampratio);
+  const double m0 = 0.38 + 0.001;
+  const double expected = (1 - d_max) * 0.38 * g / (m0 * d_max * d_max * K);
+  const double r = -0.1 - double(d.qpos(0, 0));
+  std::printf("soft limit under %.0f N: %.4f mm past the stop (law: %.4f mm), deepest %.4f mm, impulse %.5f N s\n",
+              0.38 * g, 1e3 * r, 1e3 * expected, 1e3 * deepest, d.limit_impulse(0, 0));
+  EXPECT_NEAR(r, expected, 0.002 * expected);
+  EXPECT_LT(std::abs(d.qvel(0, 0)), 1e-5f);
+  // The row carries the weight: impulse m g h per substep (the lower side is row 0).
+  EXPECT_NEAR(d.limit_impulse(0, 0), 0.38 * g * 0.0025, 1e-3 * 0.38 * g * 0.0025);
+  EXPECT_EQ(d.limit_impulse(1, 0), 0.0f);
+  EXPECT_EQ(d.blown[0], 0);
+
+  engine.contact.soft_limits = false;
+  for (int step = 0; step < 40; ++step) engine.step(d, true, 1, kSubsteps);
+  EXPECT_EQ(d.qpos(0, 0), -0.1f) << "the inelastic stop";
+  EXPECT_EQ(d.limit_impulse(0, 0), 0.0f);
+}
+
+// A joint that starts beyond the rows' reach and at rest, then accelerates across its stop within
+// one control step (the collision, which decides the rows, runs once per control step), is held
+// by the inelastic stop that stays behind the soft limit: it never passes the stop unseen.
+TEST(Contact, JointAcceleratingAcrossItsStopBetweenCollisionsIsStopped) {
+  const Engine engine = slide_on_stop(-2000.0);  // 7.8 cm in 12.5 ms from rest
+  BatchData d(engine, 1);
+  d.qpos(0, 0) = -0.07f;  // 3 cm above the stop: beyond the 2 cm speculative reach at rest
+  engine.step(d, true, 1, kSubsteps);
+  EXPECT_EQ(d.qpos(0, 0), -0.1f) << "stopped at the stop by the backstop";
+  EXPECT_GE(d.qvel(0, 0), 0.0f);
+  // From the next control step on the soft row holds it, past the stop by the law's depth
+  // ((1 - d) g / (d^2 K) ~ 4 cm at this 760 N), without blowing up.
+  for (int step = 0; step < 80; ++step) engine.step(d, true, 1, kSubsteps);
+  EXPECT_LT(d.qpos(0, 0), -0.1f);
+  EXPECT_GT(d.qpos(0, 0), -0.2f);
+  EXPECT_EQ(d.blown[0], 0);
 }
 
 TEST(Contact, SameResultForOneAndTwoThreads) {

@@ -12,20 +12,24 @@
 namespace qmp::sim::manipulation {
 namespace {
 
-// Measured on 2026-12-17 (printed below): mean |ours - MuJoCo| of the final joint over the 50
-// configurations was 0.21 rad for door-open, 0.002 rad for door-close, 2.0 cm for drawer-open and
-// 3.3 cm for drawer-close (the drawer runs on to its stop or not depending on the last push). The
-// bounds are about 1.5 times those. Door-open: MuJoCo on this scene holds every door at its -2 rad
-// stop (mean -2.01); ours stops at a median -1.83, and in 2 of 50 the hand slips off the bar after
-// success and the door creeps back (to -0.26 at worst). Meta-World's own scene in MuJoCo 2.2
-// stops at -1.77 (-1.83 to -1.70; tools/metaworld_door_open.cpp), nearer ours than MuJoCo on ours.
-// Drawer-open: MuJoCo's soft joint limit lets every drawer pass its -0.16 stop to -0.176 under the
-// expert's pull, while ours (an inelastic stop) ends at -0.155 to -0.157, slipping back from the
-// stop between the expert's approaches: the 2 cm is that difference of limit models, and it makes
-// our drawer-open harder to learn than Meta-World's (docs/RESULTS.md, 2026-12-25).
+// Measured on 2026-12-25 (printed below), with the door's and the drawer's limits MuJoCo's soft
+// limit (sim/articulated/contact.hpp): mean |ours - MuJoCo| of the final joint over the 50
+// configurations was 0.20 rad for door-open, 0.032 rad for door-close, 0.5 mm for drawer-open and
+// 0.3 mm for drawer-close. Drawer: both engines' expert holds the drawer 17 mm past its open stop
+// (-0.177 ours, -0.176 MuJoCo) and pushes it 34 mm past its closed one; with the inelastic stop
+// we had before, ours sat on the stops and the drawer-open gap was 2 cm (docs/RESULTS.md,
+// 2026-12-25). Door-close: at the end the expert's hand is jammed on the handle with about 1 kN of
+// servo force (MuJoCo: the x servo's target 0.46 m away, contacts of 100-280 N); ours ends 0.03
+// rad past the closed stop (the jam's 200 N m through the soft limit), MuJoCo's within 0.006 of it:
+// where a jam settles is the contact solvers' difference (the inelastic stop hid it: 0.002).
+// Door-open: MuJoCo on this scene holds every door at its -2 rad stop (mean -2.01); ours stops at
+// a median -1.83, and in 2 of 50 the hand slips off the bar after success and the door creeps back
+// (to -0.26 at worst). Meta-World's own scene in MuJoCo 2.2 stops at -1.77 (-1.83 to -1.70;
+// tools/metaworld_door_open.cpp), nearer ours than MuJoCo on ours. The bounds leave room over
+// the measured values (1.5x, and 4x for the drawer's sub-millimetre ones).
 constexpr double kDoorOpenAngleTolerance = 0.35;  // rad
-constexpr double kDoorCloseAngleTolerance = 0.01;  // rad
-constexpr double kDrawerTolerance = 0.05;          // m
+constexpr double kDoorCloseAngleTolerance = 0.05;  // rad
+constexpr double kDrawerTolerance = 0.002;         // m
 
 TEST(ManipulationMujoco, ExpertOutcomesAgree) {
   const ManipulationConfig cfg;

@@ -11,6 +11,7 @@
 #include <sstream>
 #include <fstream>
 #include <filesystem>
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -143,16 +144,24 @@ TEST(Manipulation, JointsStayInRangeAndStateStaysFiniteUnderRandomActions) {
   const int door = m.joint_id("door_hinge"), drawer = m.joint_id("drawer_slide");
   std::vector<float> a(size_t(kActDim) * env.n_env());
   const auto& d = env.data();
+  // The door's and the drawer's limits are soft (MuJoCo's): past their stops by what the hand's
+  // servos push (measured under random actions: 0.027 rad, 4.8 mm; the experts hold the drawer
+  // 17 mm past its open stop and 34 mm past its closed one, as MuJoCo does).
+  constexpr float kDoorPast = 0.1f, kDrawerPast = 0.04f;  // rad, m
+  float door_past = 0, drawer_past = 0;
   for (int step = 0; step < 245; ++step) {
     random->act(env, a.data());
     env.step(a.data());
     for (int i = 0; i < env.n_env(); ++i) {
       const float th = d.qpos_[size_t(door) * d.n_pad + i], q = d.qpos_[size_t(drawer) * d.n_pad + i];
-      ASSERT_TRUE(th >= -2.0f - 1e-5f && th <= 1e-5f) << "door angle " << th;
-      ASSERT_TRUE(q >= -0.16f - 1e-5f && q <= 1e-5f) << "drawer " << q;
+      door_past = std::max({door_past, -2.0f - th, th});
+      drawer_past = std::max({drawer_past, -0.16f - q, q});
+      ASSERT_TRUE(th >= -2.0f - kDoorPast && th <= kDoorPast) << "door angle " << th;
+      ASSERT_TRUE(q >= -0.16f - kDrawerPast && q <= kDrawerPast) << "drawer " << q;
       for (int k = 0; k < kObsDim; ++k) ASSERT_TRUE(std::isfinite(env.obs()[size_t(i) * kObsDim + k]));
     }
   }
+  std::printf("random actions: the door at most %.4f rad past a stop, the drawer %.4f m\n", door_past, drawer_past);
   EXPECT_EQ(env.blowup_count(), 0);
 }
 
@@ -284,6 +293,45 @@ TEST(Manipulation, MissingScenePartIsNamed) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("arm6.xml has no joint 'hand_x'"), std::string::npos) << e.what();
   }
+}
+
+// env.joint_limits picks the door's and the drawer's limit model: soft (MuJoCo's, the default)
+// or stop (the inelastic stop of the runs before 2026-12-25); anything else is named.
+TEST(Manipulation, JointLimitsOptionPicksTheLimitModel) {
+  const EnvFamily& family = find_env_family("manipulation");
+  auto soft_limits = [&](const EnvOptions& options) {
+    const auto env = family.make(8, 1, options);
+    return dynamic_cast<const ManipulationEnv&>(*env).engine().contact.soft_limits;
+  };
+  EXPECT_TRUE(soft_limits({}));
+  EXPECT_TRUE(soft_limits({{"joint_limits", "soft"}}));
+  EXPECT_FALSE(soft_limits({{"joint_limits", "stop"}}));
+  try {
+    soft_limits({{"joint_limits", "hard"}});
+    FAIL() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("joint_limits: expected soft or stop, got 'hard'"), std::string::npos) << e.what();
+  }
+  // Pulled open by the expert, the soft limit lets the drawer past its stop as MuJoCo's does; the
+  // stop holds it on the stop.
+  auto drawer_after_expert = [&](const char* limits) {
+    const auto env = family.make(4, 1, {{"joint_limits", limits}});
+    auto& manip = dynamic_cast<ManipulationEnv&>(*env);
+    manip.reset_all();
+    auto expert = family.make_expert(*env);
+    std::vector<float> a(size_t(kActDim) * env->n_env());
+    for (int step = 0; step < 300; ++step) {
+      expert->act(*env, a.data());
+      env->step(a.data());
+      expert->observe_step(*env);
+    }
+    const int drawer = manip.engine().model().joint_id("drawer_slide");
+    return manip.data().qpos_[size_t(drawer) * manip.data().n_pad + 2];  // instance 2: drawer-open
+  };
+  const float soft = drawer_after_expert("soft"), stop = drawer_after_expert("stop");
+  std::printf("drawer-open after 300 expert steps: soft limit %.4f m, stop %.4f m\n", soft, stop);
+  EXPECT_LT(soft, -0.165f);
+  EXPECT_GE(stop, -0.16f);
 }
 
 }  // namespace
