@@ -53,7 +53,9 @@ uint64_t ArticulatedEnv::state_hash() const {
   };
   mix_rows(data_.qpos_, data_.nq);
   mix_rows(data_.qvel_, data_.nv);
-  mix_rows(data_.lambda_, 3 * data_.nsolver_pairs);
+  // The soft limits' rows only when they can be nonzero, so that on the inelastic stop the hash is
+  // the one builds before soft limits gave (their runs' summary.json state_hash).
+  mix_rows(data_.lambda_, 3 * (engine_.contact.soft_limits ? data_.nsolver_pairs : data_.npair));
   mix_rows(data_.top_offset_, 3 * data_.ntop);
   return h;
 }

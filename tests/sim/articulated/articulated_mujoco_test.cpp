@@ -220,31 +220,13 @@ TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
 // Unactuated limits are MuJoCo's soft limit in our contact engine (contact.hpp, LimitLaw): on
 // the same MJCF, a drawer-like slide pulled onto its stop by a steady force and a flap falling
 // onto its hinge's stop go as far past their stops as in MuJoCo 2.2, and settle where MuJoCo
-// does. (A far-away pair puts our model on the contact path; it never touches.)
+// does (test::kSoftLimits).
 TEST(SoftLimitsVsMujoco, PastTheStopAsFarAsMujoco) {
-  const char* xml = R"(
-<mujoco model="soft_limits">
-  <compiler angle="radian"/>
-  <option timestep="0.0025" gravity="0 0 -100" integrator="Euler"/>
-  <default><geom contype="0" conaffinity="0"/></default>
-  <worldbody>
-    <geom name="floor" type="plane" size="0 0 1" pos="0 0 -5"/>
-    <body name="slider" pos="0 0 1">
-      <joint name="slide" type="slide" axis="0 0 1" range="-0.1 0.1" limited="true" damping="2" armature="0.001"/>
-      <geom name="block" type="box" size="0.02 0.02 0.02" mass="0.38"/>
-    </body>
-    <body name="flap" pos="1 0 1">
-      <joint name="hinge" type="hinge" axis="0 1 0" range="-0.5 0.5" limited="true" damping="0.1" armature="0.001"/>
-      <geom name="leaf" type="box" size="0.1 0.01 0.01" pos="0.1 0 0" mass="0.2"/>
-    </body>
-  </worldbody>
-  <contact><pair geom1="floor" geom2="block"/></contact>
-</mujoco>)";
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("qmp_articulated_mj_limits_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "soft_limits.xml").string();
-  std::ofstream(path) << xml;
+  std::ofstream(path) << test::kSoftLimits;
   const MjModelPtr m = mj_load(path);
   ASSERT_TRUE(m);
   const art::Engine engine(sim::mjcf::load_mjcf_file(path));

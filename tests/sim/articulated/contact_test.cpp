@@ -18,6 +18,7 @@
 #include "sim/articulated/engine.hpp"
 #include "sim/articulated/model_check.hpp"
 #include "sim/mjcf/mjcf.hpp"
+#include "test_models.hpp"
 
 namespace qmp::sim::articulated {
 namespace {
@@ -89,29 +90,13 @@ const char* kHingedBar = R"(
   <contact><pair geom1="floor" geom2="g"/></contact>
 </mujoco>)";
 
-// A drawer-like body (0.38 kg, armature 0.001, damping 2) on a vertical slide with a stop at
-// q = -0.1, pulled onto it by gravity g; no actuator, so its limit is soft. A far-away pair puts
-// the model on the contact path. %s: the gravity, filled in by slide_on_stop().
-const char* kSlideOnStop = R"(
-<mujoco model="slide_on_stop">
-  <option timestep="0.0025" gravity="0 0 %s"/>
-  <default><geom contype="0" conaffinity="0"/></default>
-  <worldbody>
-    <geom name="floor" type="plane" size="0 0 1" pos="0 0 -5"/>
-    <body name="slider" pos="0 0 1">
-      <joint name="slide" type="slide" axis="0 0 1" range="-0.1 0.1" limited="true" damping="2" armature="0.001"/>
-      <geom name="block" type="box" size="0.02 0.02 0.02" mass="0.38"/>
-    </body>
-  </worldbody>
-  <contact><pair geom1="floor" geom2="block"/></contact>
-</mujoco>)";
-
 Engine load(const char* xml) { return Engine(mjcf::load_mjcf_string(xml, "inline")); }
 
-Engine slide_on_stop(double gravity) {
-  char xml[2048];
-  std::snprintf(xml, sizeof xml, kSlideOnStop, std::to_string(gravity).c_str());
-  return load(xml);
+// test::kSoftLimits (its slide is joint 0) at gravity g along -z.
+Engine slide_on_stop(double g) {
+  kernels::ArticulatedModel m = mjcf::load_mjcf_string(test::kSoftLimits, "inline");
+  m.gravity = {0.0, 0.0, -g};
+  return Engine(std::move(m));
 }
 
 TEST(Contact, RestingBoxHoldsPenetrationWithoutDriftOrEnergyGain) {
@@ -203,10 +188,11 @@ TEST(Contact, TopLevelOffsetsPlaceBodiesPerInstance) {
 // soft_limits off, the inelastic stop holds it exactly at the stop.
 TEST(Contact, SoftLimitRestsPastItsStopByMujocosPenetration) {
   const double g = 100.0;  // 38 N on the stop: about the pull the drawer's 16 mm needs, scaled down
-  Engine engine = slide_on_stop(-g);
-  ASSERT_EQ(engine.contact_model().nlimit(), 2);
+  Engine engine = slide_on_stop(g);
+  ASSERT_EQ(engine.contact_model().nlimit(), 4);  // the slide's two sides, then the flap's
   BatchData d(engine, 1);
   d.qpos(0, 0) = -0.098f;  // 2 mm above the stop, at rest
+  d.qpos(1, 0) = 0.5f;     // the flap on its stop
   float deepest = 0;
   for (int step = 0; step < 160; ++step) {  // 2 s
     engine.step(d, true, 1, kSubsteps);
@@ -237,7 +223,7 @@ TEST(Contact, SoftLimitRestsPastItsStopByMujocosPenetration) {
 // one control step (the collision, which decides the rows, runs once per control step), is held
 // by the inelastic stop that stays behind the soft limit: it never passes the stop unseen.
 TEST(Contact, JointAcceleratingAcrossItsStopBetweenCollisionsIsStopped) {
-  const Engine engine = slide_on_stop(-2000.0);  // 7.8 cm in 12.5 ms from rest
+  const Engine engine = slide_on_stop(2000.0);  // 7.8 cm in 12.5 ms from rest
   BatchData d(engine, 1);
   d.qpos(0, 0) = -0.07f;  // 3 cm above the stop: beyond the 2 cm speculative reach at rest
   engine.step(d, true, 1, kSubsteps);

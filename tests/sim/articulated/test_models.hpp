@@ -199,4 +199,27 @@ inline const char* kContactFilter = R"(
   </contact>
 </mujoco>)";
 
+// Two unactuated limited joints pulled onto their stops by gravity, so their limits are soft
+// (sim/articulated/contact.hpp): a drawer-like slide (0.38 kg, armature 0.001, damping 2; stop at
+// q = -0.1, pulled with 38 N at this gravity) and a flap on a hinge (stop at 0.5 rad). A far-away
+// pair puts our model on the contact path; it never touches.
+inline const char* kSoftLimits = R"(
+<mujoco model="soft_limits">
+  <compiler angle="radian"/>
+  <option timestep="0.0025" gravity="0 0 -100" integrator="Euler"/>
+  <default><geom contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1" pos="0 0 -5"/>
+    <body name="slider" pos="0 0 1">
+      <joint name="slide" type="slide" axis="0 0 1" range="-0.1 0.1" limited="true" damping="2" armature="0.001"/>
+      <geom name="block" type="box" size="0.02 0.02 0.02" mass="0.38"/>
+    </body>
+    <body name="flap" pos="1 0 1">
+      <joint name="hinge" type="hinge" axis="0 1 0" range="-0.5 0.5" limited="true" damping="0.1" armature="0.001"/>
+      <geom name="leaf" type="box" size="0.1 0.01 0.01" pos="0.1 0 0" mass="0.2"/>
+    </body>
+  </worldbody>
+  <contact><pair geom1="floor" geom2="block"/></contact>
+</mujoco>)";
+
 }  // namespace qmp::test
