@@ -219,6 +219,26 @@ TEST(Contact, SoftLimitRestsPastItsStopByMujocosPenetration) {
   EXPECT_EQ(d.limit_impulse(0, 0), 0.0f);
 }
 
+// MuJoCo's impedance (solimp's sigmoid, getimpedance in engine_core_constraint.c) at its defaults
+// (0.9, 0.95, width 1 mm, midpoint 0.5, power 2): dmin at the stop, the midpoint value halfway,
+// dmax from the width on, the same on either side; y = 2 x^2 below the midpoint.
+TEST(Contact, LimitImpedanceIsMujocosSigmoid) {
+  const ContactOptions o;
+  EXPECT_FLOAT_EQ(limit_impedance(o, 0.0f), 0.9f);
+  EXPECT_FLOAT_EQ(limit_impedance(o, -0.00025f), 0.9f + 2 * 0.25f * 0.25f * 0.05f);
+  EXPECT_FLOAT_EQ(limit_impedance(o, -0.0005f), 0.925f);
+  EXPECT_FLOAT_EQ(limit_impedance(o, -0.00075f), 0.9f + (1 - 2 * 0.25f * 0.25f) * 0.05f);
+  EXPECT_FLOAT_EQ(limit_impedance(o, -0.001f), 0.95f);
+  EXPECT_FLOAT_EQ(limit_impedance(o, -0.5f), 0.95f);
+  EXPECT_FLOAT_EQ(limit_impedance(o, 0.0005f), 0.925f);
+  // The law at rest past the stop: no damping term, the spring K d r; mass scale d with rho = 1.
+  const LimitLaw law = limit_law(o, 0.0025f, -0.002f, 0.0f, 1.0f);
+  const float K = 1 / (0.95f * 0.95f * 0.02f * 0.02f);
+  EXPECT_FLOAT_EQ(law.mass_scale, 0.95f);
+  EXPECT_FLOAT_EQ(law.impulse_scale, 0.05f);
+  EXPECT_FLOAT_EQ(law.bias, -0.0025f * K * 0.95f * 0.002f);
+}
+
 // A joint that starts beyond the rows' reach and at rest, then accelerates across its stop within
 // one control step (the collision, which decides the rows, runs once per control step), is held
 // by the inelastic stop that stays behind the soft limit: it never passes the stop unseen.
