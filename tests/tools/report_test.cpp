@@ -305,6 +305,26 @@ TEST_F(ReportRuns, GroupByReadsARunFromBeforeTheKeyWithItsRecordedDefault) {
   EXPECT_EQ(count, (std::map<std::string, int>{{"qmp/hard", 2}, {"qmp/pass-inward", 1}}));
 }
 
+// The same for an env option: a manipulation run from before env.joint_limits trained on the
+// inelastic stop; another family's run without it has no such value and is refused.
+TEST_F(ReportRuns, GroupByReadsAnOldManipulationRunAsTrainedOnTheStop) {
+  for (const char* limits : {"", "soft", "stop"}) {
+    const std::string d = write_run(std::string("qmp_") + (*limits ? limits : "old"), 0, {{0.1, 0.2}});
+    std::ofstream(d + "/config.toml") << "[env]\nname = \"manipulation\"\n"
+                                      << (*limits ? std::string("joint_limits = \"") + limits + "\"\n" : "")
+                                      << "\n[train]\nmethod = \"qmp\"\nseed = 0\n";
+  }
+  std::vector<RunCurve> runs = find_runs({root_.string()});
+  group_runs_by(runs, "env.joint_limits");
+  std::map<std::string, int> count;
+  for (const RunCurve& r : runs) ++count[r.method];
+  EXPECT_EQ(count, (std::map<std::string, int>{{"qmp/soft", 1}, {"qmp/stop", 2}}));
+  const std::string d = write_run("maze_run", 0, {{0.1, 0.2}});
+  std::ofstream(d + "/config.toml") << "[env]\nname = \"maze\"\n\n[train]\nmethod = \"qmp\"\nseed = 0\n";
+  runs = find_runs({root_.string()});
+  EXPECT_THROW(group_runs_by(runs, "env.joint_limits"), std::runtime_error);
+}
+
 // --group-by with several keys (a sweep's two-key grid): a value each, in the keys' order.
 TEST_F(ReportRuns, GroupByTwoKeysSplitsByBoth) {
   for (int seed = 0; seed < 2; ++seed)
