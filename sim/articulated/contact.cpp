@@ -296,9 +296,13 @@ void ContactScratch::reserve(int npair, int nv) {
   law_bias.assign(npair, Lanes{});
 }
 
+namespace {
+// MuJoCo clamps the impedances to [mjMINIMP, mjMAXIMP].
+float clamped_impedance(float d) { return std::clamp(d, 1e-4f, 0.9999f); }
+}  // namespace
+
 float limit_impedance(const ContactOptions& opt, float r) {
-  // MuJoCo clamps the impedances to [mjMINIMP, mjMAXIMP].
-  const float dmin = std::clamp(opt.limit_dmin, 1e-4f, 0.9999f), dmax = std::clamp(opt.limit_dmax, 1e-4f, 0.9999f);
+  const float dmin = clamped_impedance(opt.limit_dmin), dmax = clamped_impedance(opt.limit_dmax);
   const float x = std::abs(r) / opt.limit_width;
   if (!(opt.limit_width > 0.0f) || x >= 1.0f) return dmax;
   const float mid = opt.limit_midpoint, p = opt.limit_power;
@@ -310,7 +314,7 @@ float limit_impedance(const ContactOptions& opt, float r) {
 
 LimitLaw limit_law(const ContactOptions& opt, float h, float r, float v0, float rho) {
   const float d = limit_impedance(opt, r);
-  const float dmax = std::clamp(opt.limit_dmax, 1e-4f, 0.9999f);
+  const float dmax = clamped_impedance(opt.limit_dmax);
   const float tc = std::max(opt.limit_timeconst, 2.0f * h);  // MuJoCo's refsafe: no stiffer than the step resolves
   const float B = 2.0f / (dmax * tc);
   const float K = 1.0f / (dmax * dmax * tc * tc * opt.limit_dampratio * opt.limit_dampratio);

@@ -38,11 +38,11 @@ struct ActiveContact {
   double mu = 0;
   int limit_joint = -1;
   double limit_sign = 0, limit_inv_weight0 = 0;
-  // This substep's law (set_laws): impulse += -inv_mass * mass_scale * (v + bias) - impulse_scale * impulse.
+  // This substep's law (set_law): impulse += -inv_mass * mass_scale * (v + bias) - impulse_scale * impulse.
   double law_mass_scale = 0, law_impulse_scale = 0, law_bias = 0;
 };
 
-// The unactuated limited joints' sides, as (joint, sign, s_const): r = s_const + sign q.
+// The unactuated limited joints' sides: joint, sign and s_const, with r = s_const + sign q.
 // inv_weight0: (M^-1)_jj at qpos0, MuJoCo's dof_invweight0. quiet: only a contact can move it
 // (alone in its tree; a slide across gravity, a hinge along it).
 struct LimitSide {
@@ -282,9 +282,9 @@ std::vector<ActiveContact> collide(const kernels::ArticulatedModel& model, const
 // the active contacts moves the joint or, for a joint that is not quiet, gravity may push it;
 // the others' impulses are zeroed.
 void collect_limit_rows(const kernels::ArticulatedModel& model, const ContactOptions& opt, kernels::RefData& data,
-                        const std::vector<double>& q, const std::vector<double>& v, double horizon, bool enabled,
-                        std::vector<double>& lambda, std::vector<ActiveContact>& active) {
-  const std::vector<LimitSide> sides = limit_sides(model);
+                        const std::vector<LimitSide>& sides, const std::vector<double>& q,
+                        const std::vector<double>& v, double horizon, bool enabled, std::vector<double>& lambda,
+                        std::vector<ActiveContact>& active) {
   std::vector<char> touched(model.nv(), 0);  // moved by a contact: a joint on either geom's chain
   for (const ActiveContact& e : active)
     for (int g : {model.pair_geom1[e.pair], model.pair_geom2[e.pair]})
@@ -295,8 +295,8 @@ void collect_limit_rows(const kernels::ArticulatedModel& model, const ContactOpt
     const int p = model.npair + int(k);
     const double r = side.s_const + side.sign * q[side.joint];
     const bool pushed = touched[side.joint] || !side.quiet;
-    const bool row = r < 0 || r < 2 * horizon * std::abs(v[side.joint]) || (pushed && r < opt.speculative_distance);
-    if (!enabled || !row) {
+    const bool has_row = r < 0 || r < 2 * horizon * std::abs(v[side.joint]) || (pushed && r < opt.speculative_distance);
+    if (!enabled || !has_row) {
       for (int row = 0; row < 3; ++row) lambda[3 * p + row] = 0.0;
       continue;
     }
@@ -345,7 +345,6 @@ void solve_pass(const std::vector<ActiveContact>& active, const ContactOptions& 
     else limit_past_stop = limit_past_stop || separation < 0;
     // Apart: speculative, the impulse may only remove the velocity that would close the gap in h.
     // Penetrating: with bias, the soft spring pushes out (at most max_push_velocity); without, rigid.
-    // A limit past its stop: MuJoCo's law in every pass.
     // A limit: its law for the substep in every pass (MuJoCo's past the stop, none short of it).
     double bias = 0, mass_scale = 1, impulse_scale = 0;
     if (e.limit_joint >= 0) {
@@ -412,8 +411,9 @@ ContactStepReport step_contact_reference(const kernels::ArticulatedModel& model,
                                          const std::vector<double>& ctrl, const double* top_offset,
                                          std::vector<double>& lambda, int n_steps, bool enforce_limits) {
   const int nv = model.nv();
+  const std::vector<LimitSide> sides = limit_sides(model);
   if (int(qpos.size()) != nv || int(qvel.size()) != nv || int(ctrl.size()) != model.nu ||
-      int(lambda.size()) != 3 * (model.npair + soft_limit_rows(model)))
+      int(lambda.size()) != 3 * (model.npair + int(sides.size())))
     throw std::invalid_argument("step_contact_reference: wrong sizes");
   kernels::RefData data(model);
   ContactStepReport report;
@@ -424,7 +424,8 @@ ContactStepReport step_contact_reference(const kernels::ArticulatedModel& model,
   std::vector<char> soft_row(nv, 0);
   if (contacts) {
     active = collide(model, opt, data, qpos, top_offset, lambda, report);
-    collect_limit_rows(model, opt, data, qpos, qvel, n_steps * h, opt.soft_limits && enforce_limits, lambda, active);
+    collect_limit_rows(model, opt, data, sides, qpos, qvel, n_steps * h, opt.soft_limits && enforce_limits, lambda,
+                       active);
     for (const ActiveContact& e : active)
       if (e.limit_joint >= 0) soft_row[e.limit_joint] = 1, ++report.n_limit_rows;
   }

@@ -20,6 +20,7 @@
 #include <memory>
 #include <set>
 
+#include "common/scratch_dir.hpp"
 #include "kernels/articulated/reference.hpp"
 #include "sim/articulated/compare_mujoco.hpp"
 #include "sim/articulated/engine.hpp"
@@ -94,6 +95,18 @@ MjModelPtr mj_load(const std::string& path) {
   return m;
 }
 
+// Tests that give both engines a model written to a file of their own scratch directory.
+class MjcfFileTest : public test::ScratchDirTest {
+ protected:
+  std::string write(const std::string& name, const std::string& xml) const {
+    const std::string p = path(name);
+    std::ofstream(p) << xml;
+    return p;
+  }
+};
+class ContactPairsVsMujoco : public MjcfFileTest {};
+class SoftLimitsVsMujoco : public MjcfFileTest {};
+
 // The scene as MuJoCo compiles it: the masses the spec derives (door 2.23 kg, 0.150 kg m^2
 // about the hinge, as the joint-space inertia at q = 0 shows it), the servo gains, the 50
 // explicit pairs; and our loader's numbers equal MuJoCo's.
@@ -156,12 +169,8 @@ TEST(DoorDrawerInMujoco, CompilesWithTheSpecsNumbers) {
 // Our pair list is the set of geom pairs MuJoCo 2.2 generates contacts for, on a model where
 // every candidate pair overlaps: contype/conaffinity, welded bodies, parent-child, the world,
 // <exclude> and explicit pairs.
-TEST(ContactPairsVsMujoco, SameGeomPairsAsMujocoCollides) {
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_pairs_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string path = (dir / "filter.xml").string();
-  std::ofstream(path) << test::kContactFilter;
+TEST_F(ContactPairsVsMujoco, SameGeomPairsAsMujocoCollides) {
+  const std::string path = write("filter.xml", test::kContactFilter);
   const MjModelPtr m = mj_load(path);
   ASSERT_TRUE(m);
   mjData* d = mj_makeData(m.get());
@@ -181,12 +190,11 @@ TEST(ContactPairsVsMujoco, SameGeomPairsAsMujocoCollides) {
   }
   std::printf("MuJoCo collides %zu geom pairs; our list has %d\n", mj_pairs.size(), ours.npair);
   EXPECT_EQ(our_pairs, mj_pairs);
-  std::filesystem::remove_all(dir);
 }
 
 // An explicit pair's friction, margin and condim: its own, or MuJoCo 2.2's pair defaults, never
 // the geoms' values (which the filtered pairs take).
-TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
+TEST_F(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
   const char* xml = R"(
 <mujoco><worldbody>
   <geom name="a" size="0.1" friction="0.5" margin="0.001" condim="1" contype="0" conaffinity="0"/>
@@ -196,11 +204,7 @@ TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
   <pair geom1="a" geom2="b"/>
   <pair geom1="a" geom2="c" friction="0.9 0.9 0.01 0.001 0.001" margin="0.02" condim="1"/>
 </contact></mujoco>)";
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_pairparams_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string path = (dir / "pairs.xml").string();
-  std::ofstream(path) << xml;
+  const std::string path = write("pairs.xml", xml);
   const MjModelPtr m = mj_load(path);
   ASSERT_TRUE(m);
   const kernels::ArticulatedModel ours = sim::mjcf::load_mjcf_file(path);
@@ -214,23 +218,17 @@ TEST(ContactPairsVsMujoco, ExplicitPairParametersAsMujoco) {
     EXPECT_DOUBLE_EQ(ours.pair_margin[q], m->pair_margin[p]) << g2;
     EXPECT_EQ(ours.pair_condim[q], m->pair_dim[p]) << g2;
   }
-  std::filesystem::remove_all(dir);
 }
 
 // Unactuated limits are MuJoCo's soft limit in our contact engine (contact.hpp, LimitLaw): on
 // the same MJCF, a drawer-like slide pulled onto its stop by a steady force and a flap falling
 // onto its hinge's stop go as far past their stops as in MuJoCo 2.2, and settle where MuJoCo
 // does (test::kSoftLimits).
-TEST(SoftLimitsVsMujoco, PastTheStopAsFarAsMujoco) {
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("qmp_articulated_mj_limits_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string path = (dir / "soft_limits.xml").string();
-  std::ofstream(path) << test::kSoftLimits;
+TEST_F(SoftLimitsVsMujoco, PastTheStopAsFarAsMujoco) {
+  const std::string path = write("soft_limits.xml", test::kSoftLimits);
   const MjModelPtr m = mj_load(path);
   ASSERT_TRUE(m);
   const art::Engine engine(sim::mjcf::load_mjcf_file(path));
-  std::filesystem::remove_all(dir);
   ASSERT_EQ(engine.contact_model().nlimit(), 4);
   mjData* d = mj_makeData(m.get());
   art::BatchData ours(engine, 1);
